@@ -1,0 +1,86 @@
+cmake_minimum_required(VERSION 3.25)
+# C is needed: PCL 1.13's config pulls VTK, which needs MPI's C target.
+project(picker VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+find_program(CCACHE ccache)
+if(CCACHE)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE})
+endif()
+
+find_package(PkgConfig REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(assimp REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search filters sample_consensus segmentation features registration)
+find_package(GTest REQUIRED)
+find_package(Threads REQUIRED)
+pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet)
+pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+
+# Project code is warning-clean; third-party headers are included as system headers.
+set(PICKER_WARNINGS -Wall -Wextra -Werror)
+
+function(picker_library name)
+  cmake_parse_arguments(A "" "" "SOURCES;DEPS" ${ARGN})
+  add_library(${name} STATIC ${A_SOURCES})
+  target_include_directories(${name} PUBLIC ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR})
+  target_compile_options(${name} PRIVATE ${PICKER_WARNINGS})
+  target_link_libraries(${name} PUBLIC ${A_DEPS})
+endfunction()
+
+picker_library(picker_core
+  SOURCES src/core/log.cpp src/core/config_reader.cpp src/core/config.cpp src/core/mesh.cpp src/core/camera_yaml.cpp
+  DEPS Eigen3::Eigen yaml-cpp assimp::assimp Threads::Threads)
+
+picker_library(picker_sim
+  SOURCES src/sim/physics.cpp src/sim/depth_renderer.cpp src/sim/sim_cell.cpp src/sim/sim_devices.cpp
+          src/sim/scene_io.cpp
+  DEPS picker_core embree PkgConfig::BULLET opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+target_include_directories(picker_sim SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+
+picker_library(picker_supervisor
+  SOURCES src/supervisor/packml.cpp src/supervisor/faults.cpp src/supervisor/supervisor.cpp
+          io/modbus/register_map.cpp
+  DEPS picker_core)
+
+# PCL templates are slow to build on two cores: all PCL code lives in few translation units.
+picker_library(picker_perception
+  SOURCES src/perception/cloud_stages.cpp src/perception/recognition.cpp src/perception/pipeline.cpp
+          src/perception/result_io.cpp src/perception/scan_archive.cpp
+  DEPS picker_core ${PCL_LIBRARIES} opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d nlohmann_json::nlohmann_json)
+target_include_directories(picker_perception SYSTEM PUBLIC ${PCL_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
+target_compile_definitions(picker_perception PUBLIC ${PCL_DEFINITIONS})
+# GCC 12 reports a false array-bounds error inside Eigen's SSE loads of Vector3f (GCC PR 106247).
+target_compile_options(picker_perception PRIVATE -Wno-array-bounds)
+
+picker_library(picker_modbus
+  SOURCES io/modbus/server.cpp io/modbus/frame_validator.cpp
+  DEPS picker_supervisor PkgConfig::MODBUS)
+
+picker_library(picker_services
+  SOURCES services/device_factory.cpp services/sd_notify.cpp
+  DEPS picker_sim picker_supervisor picker_perception picker_modbus)
+
+function(picker_executable name)
+  add_executable(${name} ${ARGN})
+  target_compile_options(${name} PRIVATE ${PICKER_WARNINGS})
+  target_link_libraries(${name} PRIVATE picker_services)
+  target_compile_definitions(${name} PRIVATE PICKER_VERSION="${PROJECT_VERSION}"
+                                             PICKER_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/firmware_cfg/station.yaml")
+endfunction()
+
+picker_executable(pickerd services/pickerd.cpp)
+picker_executable(picker services/picker_cli.cpp services/cmd_sim.cpp services/cmd_perceive.cpp
+                  services/cmd_plc.cpp services/cmd_docs.cpp)
+
+enable_testing()
+add_subdirectory(tests)

@@ -1,0 +1,31 @@
+#pragma once
+// `picker` subcommands. Each takes its own arguments (argv after the subcommand name) and
+// returns the process exit code.
+#include <string>
+#include <vector>
+
+namespace picker::cli {
+
+using Args = std::vector<std::string>;
+
+int sim(const Args& args);
+int perceive(const Args& args);
+int plc(const Args& args);
+int docs(const Args& args);
+
+// Small argument helper: --key value pairs and bare flags.
+class ArgParser {
+ public:
+  ArgParser(const Args& args, const std::vector<std::string>& flags);
+  bool has(const std::string& key) const;
+  std::string get(const std::string& key, const std::string& def = "") const;
+  const std::string& error() const { return error_; }
+  const std::vector<std::string>& positional() const { return positional_; }
+
+ private:
+  std::vector<std::pair<std::string, std::string>> values_;
+  std::vector<std::string> positional_;
+  std::string error_;
+};
+
+}  // namespace picker::cli

@@ -1,0 +1,172 @@
+// picker perceive: parts and grasps from one depth image or point cloud, as JSON.
+#include <pcl/io/pcd_io.h>
+#include <pcl/io/ply_io.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/camera_yaml.hpp"
+#include "core/config.hpp"
+#include "perception/pipeline.hpp"
+#include "perception/result_io.hpp"
+#include "services/cli.hpp"
+
+namespace picker::cli {
+namespace {
+
+const char* kUsage =
+    "usage: picker perceive (--depth FILE.png --camera CAMERA.yaml | --cloud FILE.pcd|ply)\n"
+    "                       --part FILE.ply|stl|obj|pcd [--unit mm|m] [--config station.yaml]\n"
+    "                       [--json FILE] [--image FILE.png] [--symmetric]\n";
+
+std::string extension(const std::string& path) {
+  std::string e = std::filesystem::path(path).extension().string();
+  for (auto& c : e) c = static_cast<char>(std::tolower(c));
+  return e;
+}
+
+Expected<perception::Cloud::Ptr> loadCloud(const std::string& path, double scale) {
+  perception::Cloud::Ptr cloud(new perception::Cloud);
+  pcl::PointCloud<pcl::PointXYZ> xyz;
+  int rc = -1;
+  if (!std::filesystem::is_regular_file(path)) return Error{path + ": no such file"};
+  const std::string e = extension(path);
+  if (e == ".pcd")
+    rc = pcl::io::loadPCDFile(path, xyz);
+  else if (e == ".ply")
+    rc = pcl::io::loadPLYFile(path, xyz);
+  else
+    return Error{path + ": unknown cloud type '" + e + "' (use .pcd or .ply)"};
+  if (rc < 0) return Error{path + ": cannot read the point cloud"};
+  cloud->width = xyz.width;
+  cloud->height = xyz.height;
+  cloud->is_dense = false;
+  cloud->points.resize(xyz.size());
+  for (size_t i = 0; i < xyz.size(); ++i) {
+    auto& p = cloud->points[i];
+    p.x = static_cast<float>(xyz[i].x * scale);
+    p.y = static_cast<float>(xyz[i].y * scale);
+    p.z = static_cast<float>(xyz[i].z * scale);
+  }
+  return cloud;
+}
+
+}  // namespace
+
+int perceive(const Args& args) {
+  ArgParser a(args, {"--symmetric"});
+  if (!a.error().empty() || (!a.has("--depth") && !a.has("--cloud")) || !a.has("--part")) {
+    std::fprintf(stderr, "picker perceive: %s\n%s", a.error().empty() ? "missing arguments" : a.error().c_str(), kUsage);
+    return 2;
+  }
+  const std::string unit = a.get("--unit", "mm");
+  if (unit != "mm" && unit != "m") {
+    std::fprintf(stderr, "picker perceive: --unit must be mm or m, not '%s'\n", unit.c_str());
+    return 2;
+  }
+  const double scale = unit == "m" ? 1000.0 : 1.0;
+  perception::PipelineOptions options;
+  Pose base_T_camera = Pose::Identity();
+  if (a.has("--config")) {
+    auto config = loadStationConfig(a.get("--config"));
+    if (!config) {
+      std::fprintf(stderr, "picker perceive: %s\n", config.error().message.c_str());
+      return 2;
+    }
+    options = perception::pipelineOptionsFrom(config.value());
+    base_T_camera = config->camera.base_T_camera;
+  } else {
+    // No station: look straight down the optical axis, find the bin in the image.
+    base_T_camera = poseFromXyzRpyDeg({0, 0, 0}, {180, 0, 0});
+  }
+  // The part model.
+  const std::string part_path = a.get("--part");
+  perception::PartModel model;
+  const Symmetry symmetry = a.has("--symmetric") ? Symmetry::kRotationalZ : Symmetry::kNone;
+  if (extension(part_path) == ".pcd") {
+    auto cloud = loadCloud(part_path, scale);
+    if (!cloud) {
+      std::fprintf(stderr, "picker perceive: %s\n", cloud.error().message.c_str());
+      return 1;
+    }
+    perception::estimateNormals(*cloud.value(), 12);
+    model = perception::modelFromCloud(part_path, cloud.value(), symmetry);
+  } else {
+    PartConfig pc;
+    pc.name = std::filesystem::path(part_path).stem().string();
+    pc.mesh_path = part_path;
+    pc.symmetry = symmetry;
+    auto m = perception::buildPartModel(pc, options.model_spacing_mm);
+    if (!m) {
+      std::fprintf(stderr, "picker perceive: %s\n", m.error().message.c_str());
+      return 1;
+    }
+    model = std::move(m.value());
+    if (scale != 1.0)
+      for (auto& p : model.points->points) p.getVector3fMap() *= static_cast<float>(scale);
+  }
+  if (model.grasps.empty()) {  // a top-down grasp through the part origin
+    GraspConfig g;
+    g.name = "top";
+    g.part_T_grasp = poseFromXyzRpyDeg({0, 0, 0}, {180, 0, 0});
+    model.grasps.push_back(g);
+  }
+  perception::Pipeline pipeline(options, {model});
+  Expected<PerceptionResult> result = Error{"not run"};
+  DepthFrame frame;
+  if (a.has("--depth")) {
+    if (!a.has("--camera")) {
+      std::fprintf(stderr, "picker perceive: --depth needs --camera CAMERA.yaml\n%s", kUsage);
+      return 2;
+    }
+    auto k = readCameraYaml(a.get("--camera"));
+    if (!k) {
+      std::fprintf(stderr, "picker perceive: %s\n", k.error().message.c_str());
+      return 1;
+    }
+    auto f = perception::readDepthPng(a.get("--depth"), k.value());
+    if (!f) {
+      std::fprintf(stderr, "picker perceive: %s\n", f.error().message.c_str());
+      return 1;
+    }
+    frame = std::move(f.value());
+    result = pipeline.perceive(frame, base_T_camera, 0);
+  } else {
+    auto cloud = loadCloud(a.get("--cloud"), scale);
+    if (!cloud) {
+      std::fprintf(stderr, "picker perceive: %s\n", cloud.error().message.c_str());
+      return 1;
+    }
+    result = pipeline.perceiveCloud(cloud.value(), base_T_camera, 0, false);
+  }
+  if (!result) {
+    std::fprintf(stderr, "picker perceive: %s\n", result.error().message.c_str());
+    return 1;
+  }
+  const std::string json = perception::resultToJson(result.value()).dump(2);
+  if (a.has("--json")) {
+    std::ofstream out(a.get("--json"));
+    out << json << "\n";
+    if (!out) {
+      std::fprintf(stderr, "picker perceive: cannot write %s\n", a.get("--json").c_str());
+      return 1;
+    }
+  } else {
+    std::printf("%s\n", json.c_str());
+  }
+  if (a.has("--image")) {
+    if (frame.depth.empty()) {
+      std::fprintf(stderr, "picker perceive: --image needs --depth input\n");
+      return 2;
+    }
+    if (!cv::imwrite(a.get("--image"), perception::renderResult(frame, result.value(), &model, options.gripper.stroke_mm))) {
+      std::fprintf(stderr, "picker perceive: cannot write %s\n", a.get("--image").c_str());
+      return 1;
+    }
+  }
+  return 0;
+}
+
+}  // namespace picker::cli

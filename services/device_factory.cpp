@@ -1,0 +1,51 @@
+#include "services/device_factory.hpp"
+
+#include "core/log.hpp"
+#include "perception/scan_archive.hpp"
+#include "sim/sim_devices.hpp"
+
+namespace picker {
+
+Expected<Station> buildStation(const StationConfig& config) {
+  Station s;
+  const bool any_sim = config.camera.backend == "sim" || config.robot.backend == "sim" ||
+                       config.gripper.backend == "sim";
+  if (any_sim)
+    s.clock = std::make_unique<ScaledClock>(config.sim.time_scale);
+  else
+    s.clock = std::make_unique<SteadyClock>();
+  if (any_sim) {
+    try {
+      s.cell = std::make_shared<sim::SimCell>(config);
+    } catch (const std::exception& e) {
+      return Error{std::string("simulated cell: ") + e.what()};
+    }
+    const auto report = s.cell->generate(config.sim.scenario, config.sim.part_count, config.sim.part_index,
+                                         config.sim.seed);
+    log::info("sim", "scene: " + std::to_string(s.cell->partsInBin()) + " " +
+                         config.parts[static_cast<size_t>(config.sim.part_index)].name + " parts, " +
+                         config.sim.scenario + ", seed " + std::to_string(config.sim.seed) + ", settled in " +
+                         std::to_string(static_cast<int>(report.settle_wall_ms)) + " ms");
+  }
+  if (config.camera.backend != "sim") return Error{"camera backend '" + config.camera.backend + "' is not available in this build yet"};
+  if (config.robot.backend != "sim") return Error{"robot backend '" + config.robot.backend + "' is not available in this build yet"};
+  if (config.gripper.backend != "sim") return Error{"gripper backend '" + config.gripper.backend + "' is not available in this build yet"};
+  if (config.dio.backend != "sim") return Error{"dio backend '" + config.dio.backend + "' is not available in this build yet"};
+
+  s.devices.camera = std::make_unique<sim::SimCamera>(config.camera, *s.clock, s.cell);
+  auto robot = std::make_unique<sim::SimRobot>(config.robot, *s.clock);
+  s.devices.gripper = std::make_unique<sim::SimGripper>(config.gripper, config.cycle, *s.clock, s.cell, robot.get());
+  s.devices.robot = std::move(robot);
+  s.devices.dio = std::make_unique<sim::SimDigitalIo>(config.dio);
+
+  auto pipeline = perception::Pipeline::create(perception::pipelineOptionsFrom(config), config.parts);
+  if (!pipeline) return Error{"perception: " + pipeline.error().message};
+  s.pipeline = pipeline.value().get();
+  s.devices.archive = std::make_unique<perception::FolderScanArchive>(
+      config.diagnostics.scan_folder, config.diagnostics.max_scans,
+      &s.pipeline->models()[static_cast<size_t>(config.sim.part_index)], config.gripper.stroke_mm);
+  s.devices.perception = std::move(pipeline.value());
+  return s;
+}
+
+}  // namespace picker

@@ -1,0 +1,24 @@
+#pragma once
+// The one place that turns the station configuration into backends. The supervisor sees only
+// interfaces.
+#include <memory>
+
+#include "core/clock.hpp"
+#include "core/config.hpp"
+#include "perception/pipeline.hpp"
+#include "sim/sim_cell.hpp"
+#include "supervisor/supervisor.hpp"
+
+namespace picker {
+
+struct Station {
+  std::unique_ptr<Clock> clock;
+  std::shared_ptr<sim::SimCell> cell;  // set when any backend is simulated
+  Devices devices;
+  perception::Pipeline* pipeline = nullptr;  // owned by devices.perception
+};
+
+// Builds every backend. Errors name the device and the reason.
+Expected<Station> buildStation(const StationConfig& config);
+
+}  // namespace picker

@@ -1,0 +1,66 @@
+// picker: the station's command-line tool (perceive, sim, plc, docs).
+#include <cstdio>
+#include <string>
+
+#include "services/cli.hpp"
+
+namespace picker::cli {
+
+ArgParser::ArgParser(const Args& args, const std::vector<std::string>& flags) {
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    if (a.rfind("--", 0) != 0) {
+      positional_.push_back(a);
+      continue;
+    }
+    bool is_flag = false;
+    for (const auto& f : flags) is_flag = is_flag || f == a;
+    if (is_flag) {
+      values_.push_back({a, "1"});
+    } else if (i + 1 < args.size()) {
+      values_.push_back({a, args[++i]});
+    } else {
+      error_ = a + " needs a value";
+    }
+  }
+}
+
+bool ArgParser::has(const std::string& key) const {
+  for (const auto& [k, v] : values_)
+    if (k == key) return true;
+  return false;
+}
+
+std::string ArgParser::get(const std::string& key, const std::string& def) const {
+  for (const auto& [k, v] : values_)
+    if (k == key) return v;
+  return def;
+}
+
+}  // namespace picker::cli
+
+int main(int argc, char** argv) {
+  using namespace picker::cli;
+  const char* usage =
+      "usage: picker COMMAND [ARGS]\n"
+      "  perceive   find parts and grasps in a depth image or point cloud (JSON on stdout)\n"
+      "  sim        simulated cell: sim scene --seed N --scenario separated|stacked --out DIR\n"
+      "  plc        PLC side over Modbus TCP: plc demo | plc status\n"
+      "  docs       print generated docs: docs plc | packml | config\n";
+  if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
+    std::fputs(usage, argc < 2 ? stderr : stdout);
+    return argc < 2 ? 2 : 0;
+  }
+  const std::string cmd = argv[1];
+  const Args args(argv + 2, argv + argc);
+  if (cmd == "perceive") return perceive(args);
+  if (cmd == "sim") return sim(args);
+  if (cmd == "plc") return plc(args);
+  if (cmd == "docs") return docs(args);
+  if (cmd == "--version") {
+    std::puts("picker " PICKER_VERSION);
+    return 0;
+  }
+  std::fprintf(stderr, "picker: unknown command '%s'\n%s", cmd.c_str(), usage);
+  return 2;
+}

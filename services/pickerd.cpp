@@ -1,0 +1,117 @@
+// pickerd: the station. Runs the supervisor and the PLC server in the foreground; logs one line
+// per state change and per cycle; SIGTERM or SIGINT goes through Stopping and exits 0.
+#include <csignal>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <thread>
+
+#include "core/config.hpp"
+#include "core/log.hpp"
+#include "io/modbus/server.hpp"
+#include "services/device_factory.hpp"
+#include "services/sd_notify.hpp"
+#include "supervisor/supervisor.hpp"
+
+namespace {
+volatile std::sig_atomic_t g_signal = 0;
+void onSignal(int s) { g_signal = s; }
+
+void usage() {
+  std::puts(
+      "usage: pickerd --config FILE [--check] [--verbose]\n"
+      "  --config FILE  station configuration (station.yaml)\n"
+      "  --check        validate the configuration and exit (0 valid, 2 invalid)\n"
+      "  --verbose      debug log lines");
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace picker;
+  std::string config_path;
+  bool check_only = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--config" && i + 1 < argc) {
+      config_path = argv[++i];
+    } else if (a == "--check") {
+      check_only = true;
+    } else if (a == "--verbose") {
+      log::setMinimumLevel(log::Level::kDebug);
+    } else if (a == "--help" || a == "-h") {
+      usage();
+      return 0;
+    } else if (a == "--version") {
+      std::puts("pickerd " PICKER_VERSION);
+      return 0;
+    } else {
+      std::fprintf(stderr, "pickerd: unknown argument '%s'\n", a.c_str());
+      usage();
+      return 2;
+    }
+  }
+  if (config_path.empty()) {
+    std::fprintf(stderr, "pickerd: --config FILE is required\n");
+    return 2;
+  }
+  auto config = loadStationConfig(config_path);
+  if (!config) {
+    std::fprintf(stderr, "pickerd: configuration error: %s\n", config.error().message.c_str());
+    return 2;
+  }
+  if (check_only) {
+    std::printf("%s: valid\n", config_path.c_str());
+    return 0;
+  }
+  auto station = buildStation(config.value());
+  if (!station) {
+    std::fprintf(stderr, "pickerd: %s\n", station.error().message.c_str());
+    return 1;
+  }
+  plc::PlcImage image;
+  Supervisor supervisor(config.value(), std::move(station->devices), *station->clock, &image);
+  plc::WriteLimits limits{static_cast<int>(config->parts.size()), static_cast<int>(config->cycle.place_poses.size())};
+  plc::ModbusServer server(config->plc, image, limits);
+  if (auto s = server.start(); !s) {
+    std::fprintf(stderr, "pickerd: PLC server: %s\n", s.error().message.c_str());
+    return 1;
+  }
+  std::signal(SIGTERM, onSignal);
+  std::signal(SIGINT, onSignal);
+  std::signal(SIGPIPE, SIG_IGN);
+  sdNotify("READY=1\nSTATUS=Stopped, ready for Reset");
+  log::info("pickerd", "station " + config->name + " ready");
+
+  const long long watchdog_usec = sdWatchdogUsec();
+  const auto tick = std::chrono::duration<double, std::milli>(config->tick_ms);
+  auto next = std::chrono::steady_clock::now();
+  auto last_watchdog = next;
+  auto shutdown_deadline = std::chrono::steady_clock::time_point::max();
+  while (true) {
+    if (g_signal && shutdown_deadline == std::chrono::steady_clock::time_point::max()) {
+      log::info("pickerd", std::string("signal ") + strsignal(g_signal) + ": stopping");
+      sdNotify("STOPPING=1");
+      supervisor.requestShutdown();
+      shutdown_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    }
+    supervisor.tick();
+    if (supervisor.shutdownComplete()) break;
+    const auto now = std::chrono::steady_clock::now();
+    if (now > shutdown_deadline) {
+      log::error("pickerd", "station did not stop within 30 s: aborting");
+      supervisor.command(packml::Command::kAbort);
+      shutdown_deadline = now + std::chrono::seconds(5);
+    }
+    if (watchdog_usec > 0 && now - last_watchdog > std::chrono::microseconds(watchdog_usec / 3)) {
+      sdNotify("WATCHDOG=1");
+      last_watchdog = now;
+    }
+    next += std::chrono::duration_cast<std::chrono::steady_clock::duration>(tick);
+    if (next < now) next = now;
+    std::this_thread::sleep_until(next);
+  }
+  server.stop();
+  log::info("pickerd", std::string("stopped in state ") + packml::name(supervisor.state()) + ", " +
+                           std::to_string(supervisor.counters().parts_placed) + " parts placed");
+  return 0;
+}

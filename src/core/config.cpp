@@ -1,0 +1,275 @@
+#include "core/config.hpp"
+
+#include <fstream>
+
+#include "core/config_reader.hpp"
+
+namespace picker {
+namespace {
+
+using config::MapReader;
+
+FaultInjection readFault(MapReader m) {
+  FaultInjection f;
+  f.fail_on_connect = m.flag("fail_on_connect", false, "device refuses to connect");
+  f.fail_after_ops = m.integer("fail_after_ops", 0, 0, 1000000, "operations",
+                               "operation N and every later one fail; 0 never");
+  f.latency_ms = m.number("latency_ms", 0, 0, 60000, "ms", "added to every operation");
+  f.disconnect_after_ops = m.integer("disconnect_after_ops", 0, 0, 1000000, "operations",
+                                     "device vanishes during operation N; 0 never");
+  m.finish();
+  return f;
+}
+
+const std::vector<std::string> kDioInputs = {"start", "stop", "reset", "estop", "gripper_open",
+                                             "gripper_close", "part_present"};
+const std::vector<std::string> kDioOutputs = {"ready", "running", "fault", "part_in_gripper",
+                                              "bin_empty", "heartbeat", "valve_open",
+                                              "valve_close"};
+
+void readCamera(MapReader m, CameraConfig& c) {
+  c.backend = m.choice("backend", "sim", {"sim", "openni2", "file"}, "camera backend");
+  {
+    auto i = m.map("intrinsics");
+    auto& k = c.intrinsics;
+    k.width = i.integer("width", 512, 16, 8192, "px", "image width");
+    k.height = i.integer("height", 424, 16, 8192, "px", "image height");
+    k.fx = i.number("fx", 365.5, 1, 100000, "px", "focal length x");
+    k.fy = i.number("fy", 365.5, 1, 100000, "px", "focal length y");
+    k.cx = i.number("cx", 254.9, -10000, 20000, "px", "principal point x");
+    k.cy = i.number("cy", 205.4, -10000, 20000, "px", "principal point y");
+    k.k1 = i.number("k1", 0, -10, 10, "", "radial distortion");
+    k.k2 = i.number("k2", 0, -10, 10, "", "radial distortion");
+    k.p1 = i.number("p1", 0, -1, 1, "", "tangential distortion");
+    k.p2 = i.number("p2", 0, -1, 1, "", "tangential distortion");
+    k.k3 = i.number("k3", 0, -10, 10, "", "radial distortion");
+    k.depth_unit_mm = i.number("depth_unit_mm", 1.0, 0.01, 100, "mm", "one depth count");
+    i.finish();
+  }
+  c.min_range_mm = m.number("min_range_mm", 500, 0, 20000, "mm", "nearest valid depth");
+  c.max_range_mm = m.number("max_range_mm", 4500, 1, 20000, "mm", "farthest valid depth");
+  if (c.max_range_mm <= c.min_range_mm)
+    m.fail(YAML::Node(), "max_range_mm", std::to_string(c.max_range_mm),
+           "a value above min_range_mm");
+  c.base_T_camera = m.pose("base_T_camera", c.base_T_camera,
+                           "camera pose in the robot base frame (eye-to-hand)");
+  c.calibration_file = m.filePath("calibration_file", "", false,
+                                  "hand-eye result (picker calib handeye); overrides base_T_camera");
+  {
+    auto n = m.map("noise");
+    auto& z = c.noise;
+    z.axial = n.flag("axial", true, "sim: Kinect V2 axial noise (Fankhauser 2015)");
+    z.lateral = n.flag("lateral", true, "sim: lateral (pixel) noise");
+    z.grazing_dropout = n.flag("grazing_dropout", true, "sim: no data past the grazing angle");
+    z.flying_pixels = n.flag("flying_pixels", true, "sim: mixed depths at discontinuities");
+    z.random_dropouts = n.flag("random_dropouts", true, "sim: random missing pixels");
+    z.grazing_angle_deg = n.number("grazing_angle_deg", 78, 10, 89.9, "deg", "sim: incidence limit");
+    z.dropout_fraction = n.number("dropout_fraction", 0.002, 0, 0.5, "", "sim: random dropouts");
+    z.flying_pixel_fraction =
+        n.number("flying_pixel_fraction", 0.3, 0, 1, "", "sim: share of edge pixels that fly");
+    z.seed = static_cast<uint64_t>(n.integer("seed", 1, 0, 2147483647, "", "sim: noise seed"));
+    n.finish();
+  }
+  c.capture_timeout_ms = m.number("capture_timeout_ms", 2000, 10, 60000, "ms", "capture step timeout");
+  c.fault = readFault(m.map("fault"));
+  m.finish();
+}
+
+void readPerception(MapReader m, PerceptionConfig& p) {
+  p.method = m.choice("method", "pca_icp", {"pca_icp"}, "recognition pipeline");
+  p.voxel_mm = m.number("voxel_mm", 2.5, 0.5, 50, "mm", "voxel grid leaf size");
+  p.plane_threshold_mm = m.number("plane_threshold_mm", 3, 0.5, 50, "mm", "MSAC inlier distance");
+  p.above_plane_mm = m.number("above_plane_mm", 4, 0.5, 100, "mm", "points closer to the floor are floor");
+  p.roi_margin_mm = m.number("roi_margin_mm", 6, 0, 100, "mm", "kept away from the bin walls");
+  p.cluster_tolerance_mm = m.number("cluster_tolerance_mm", 5, 0.5, 100, "mm", "Euclidean clustering distance");
+  p.min_cluster_points = m.integer("min_cluster_points", 60, 3, 1000000, "points", "smaller clusters are noise");
+  p.icp_max_correspondence_mm = m.number("icp_max_correspondence_mm", 8, 0.5, 200, "mm", "ICP pairing distance");
+  p.icp_iterations = m.integer("icp_iterations", 40, 1, 1000, "", "ICP iterations");
+  p.min_fitness = m.number("min_fitness", 0.6, 0, 1, "", "share of cluster points the model explains");
+  p.max_rmse_mm = m.number("max_rmse_mm", 3, 0.01, 100, "mm", "ICP inlier RMSE limit");
+  p.grasp_order = m.choice("grasp_order", "topmost", {"topmost", "most_visible"}, "grasp priority");
+  p.approach_cone_deg = m.number("approach_cone_deg", 35, 0, 90, "deg", "allowed approach tilt from vertical");
+  p.timeout_ms = m.number("timeout_ms", 10000, 10, 600000, "ms", "perception step timeout");
+  m.finish();
+}
+
+void readRobot(MapReader m, RobotConfig& r) {
+  r.backend = m.choice("backend", "sim", {"sim", "dds"}, "robot backend");
+  r.max_speed_mm_s = m.number("max_speed_mm_s", 1000, 1, 5000, "mm/s", "Cartesian speed limit");
+  r.max_accel_mm_s2 = m.number("max_accel_mm_s2", 2000, 1, 50000, "mm/s^2", "Cartesian acceleration limit");
+  r.home = m.pose("home", poseFromXyzRpyDeg({300, 0, 500}, {180, 0, 0}), "home TCP pose, base frame");
+  r.move_timeout_ms = m.number("move_timeout_ms", 15000, 100, 600000, "ms", "one move's timeout");
+  r.fault = readFault(m.map("fault"));
+  m.finish();
+}
+
+void readGripper(MapReader m, GripperConfig& g) {
+  g.backend = m.choice("backend", "sim", {"sim", "can", "dio"}, "gripper backend");
+  g.stroke_mm = m.number("stroke_mm", 140, 1, 1000, "mm", "finger gap when open");
+  g.finger_length_mm = m.number("finger_length_mm", 70, 1, 500, "mm", "finger length below the TCP");
+  g.finger_width_mm = m.number("finger_width_mm", 20, 1, 200, "mm", "finger width across the closing axis");
+  g.finger_thickness_mm = m.number("finger_thickness_mm", 10, 1, 100, "mm", "finger thickness along the closing axis");
+  g.close_time_ms = m.number("close_time_ms", 300, 1, 10000, "ms", "full close or open time");
+  g.tolerance_mm = m.number("tolerance_mm", 10, 0, 100, "mm", "allowed part offset between the fingers");
+  g.command_timeout_ms = m.number("command_timeout_ms", 3000, 10, 60000, "ms", "open/close timeout");
+  g.fault = readFault(m.map("fault"));
+  m.finish();
+}
+
+void readDio(MapReader m, DioConfig& d) {
+  d.backend = m.choice("backend", "sim", {"sim", "modbus-remote-io"}, "digital I/O backend");
+  d.debounce_ms = m.number("debounce_ms", 10, 0, 1000, "ms", "input debounce time");
+  d.inputs = m.channelMap("inputs", kDioInputs, 255, "24 V inputs to channels");
+  d.outputs = m.channelMap("outputs", kDioOutputs, 255, "24 V outputs to channels");
+  d.remote_address = m.text("remote_address", "127.0.0.1", "modbus-remote-io: coupler address");
+  d.remote_port = m.integer("remote_port", 502, 1, 65535, "", "modbus-remote-io: coupler port");
+  d.remote_unit_id = m.integer("remote_unit_id", 1, 0, 255, "", "modbus-remote-io: unit id");
+  d.poll_ms = m.number("poll_ms", 10, 1, 1000, "ms", "modbus-remote-io: poll period");
+  d.fault = readFault(m.map("fault"));
+  m.finish();
+}
+
+void readPlc(MapReader m, PlcConfig& p) {
+  p.backend = m.choice("backend", "modbus-tcp", {"modbus-tcp"}, "PLC link");
+  p.bind_address = m.text("bind_address", "127.0.0.1", "listen address; 0.0.0.0 only when intended");
+  p.port = m.integer("port", 1502, 1, 65535, "", "TCP port (502 on a real station)");
+  p.unit_id = m.integer("unit_id", 1, 0, 255, "", "Modbus unit id answered; others ignored");
+  p.max_clients = m.integer("max_clients", 4, 1, 64, "connections", "beyond this the longest-idle is dropped");
+  p.idle_timeout_ms = m.number("idle_timeout_ms", 60000, 100, 86400000, "ms", "idle connections are dropped");
+  p.byte_timeout_ms = m.number("byte_timeout_ms", 500, 1, 60000, "ms", "a half-sent frame is dropped after this");
+  p.heartbeat_timeout_ms = m.number("heartbeat_timeout_ms", 1000, 0, 600000, "ms", "PLC heartbeat watchdog; 0 disables");
+  const auto action = m.choice("heartbeat_loss_action", "hold", {"hold", "stop", "abort"}, "what heartbeat loss does");
+  p.heartbeat_loss_action = action == "hold"   ? HeartbeatLossAction::kHold
+                            : action == "stop" ? HeartbeatLossAction::kStop
+                                               : HeartbeatLossAction::kAbort;
+  p.word_order = m.choice("word_order", "abcd", {"abcd", "cdab"}, "32-bit word order") == "abcd"
+                     ? WordOrder::kAbcd
+                     : WordOrder::kCdab;
+  p.allow_clients = m.textList("allow_clients", "client IPv4 addresses allowed; empty: any");
+  p.writers = m.textList("writers", "addresses allowed to write; empty: any allowed client");
+  m.finish();
+}
+
+void readParts(MapReader& root, std::vector<PartConfig>& parts) {
+  auto list = root.mapList("parts", "part recipes; PartId indexes this list");
+  if (list.empty())
+    root.fail(YAML::Node(), "parts", "no parts", "a list with at least one part");
+  for (auto& m : list) {
+    PartConfig p;
+    p.name = m.text("name", "", "part name");
+    if (p.name.empty()) m.fail(YAML::Node(), "name", "no value", "a non-empty name");
+    p.mesh_path = m.filePath("mesh", "", true, "PLY, STL or OBJ mesh in millimetres; part frame = mesh frame");
+    p.symmetry = m.choice("symmetry", "none", {"none", "rotational_z"}, "rotational symmetry about the part z axis") ==
+                         "none"
+                     ? Symmetry::kNone
+                     : Symmetry::kRotationalZ;
+    p.mass_kg = m.number("mass_kg", 0.5, 0.001, 100, "kg", "sim: mass for settling");
+    for (auto& g : m.mapList("grasps", "grasp frames on the part (z approach, x closing)")) {
+      GraspConfig gc;
+      gc.name = g.text("name", "grasp", "grasp name");
+      gc.part_T_grasp = g.pose("part_T_grasp", Pose::Identity(), "grasp frame in the part frame");
+      g.finish();
+      p.grasps.push_back(gc);
+    }
+    if (p.grasps.empty()) m.fail(YAML::Node(), "grasps", "no grasps", "at least one grasp");
+    m.finish();
+    parts.push_back(std::move(p));
+  }
+}
+
+void readBin(MapReader m, BinConfig& b) {
+  const auto s = m.numberList("inner_size_mm", 2, {400, 300}, 10, 5000, "mm", "inner length x width");
+  b.inner_size_mm = {s[0], s[1]};
+  b.wall_height_mm = m.number("wall_height_mm", 150, 1, 2000, "mm", "wall height above the floor");
+  b.wall_thickness_mm = m.number("wall_thickness_mm", 10, 1, 200, "mm", "wall thickness");
+  b.base_T_bin = m.pose("base_T_bin", poseFromXyzRpyDeg({500, 0, 0}, {0, 0, 0}),
+                        "centre of the inner floor, base frame, z up");
+  m.finish();
+}
+
+void readSim(MapReader m, SimCellConfig& s, size_t part_count) {
+  s.time_scale = m.number("time_scale", 4, 0.1, 1000, "", "simulated seconds per real second");
+  s.scenario = m.choice("scenario", "separated", {"separated", "stacked"}, "how parts lie in the bin");
+  s.part_count = m.integer("part_count", 9, 0, 200, "parts", "parts in the bin");
+  s.seed = static_cast<uint64_t>(m.integer("seed", 1, 0, 2147483647, "", "scene seed"));
+  s.part_index = m.integer("part_index", 0, 0, 1000, "", "which entry of parts fills the bin");
+  if (static_cast<size_t>(s.part_index) >= part_count)
+    m.fail(YAML::Node(), "part_index", std::to_string(s.part_index),
+           "an index below the number of parts (" + std::to_string(part_count) + ")");
+  m.finish();
+}
+
+void readCycle(MapReader m, CycleConfig& c) {
+  for (auto& p : m.mapList("place_poses", "TCP poses at release, base frame; PlaceSlot indexes"))
+    c.place_poses.push_back(p.selfPose());
+  c.approach_mm = m.number("approach_mm", 100, 0, 1000, "mm", "approach distance above a grasp");
+  c.lift_mm = m.number("lift_mm", 150, 0, 2000, "mm", "lift after grasping");
+  c.target_count = m.integer("target_count", 0, 0, 1000000, "parts", "parts to place; 0 until the bin is empty");
+  c.max_retries = m.integer("max_retries", 3, 0, 100, "", "grasp candidates tried per cycle after the first");
+  c.step_timeout_ms = m.number("step_timeout_ms", 15000, 10, 600000, "ms", "timeout of each cycle step");
+  c.empty_scans_before_suspend =
+      m.integer("empty_scans_before_suspend", 2, 1, 100, "scans", "empty scans that mean the bin is empty");
+  m.finish();
+}
+
+void readDiagnostics(MapReader m, DiagnosticsConfig& d) {
+  d.scan_folder = m.text("scan_folder", "/var/lib/picker/scans", "where failed scans are saved");
+  d.max_scans = m.integer("max_scans", 50, 0, 100000, "scans", "oldest removed beyond this");
+  d.fault_log_size = m.integer("fault_log_size", 100, 1, 100000, "faults", "bounded fault log");
+  m.finish();
+}
+
+}  // namespace
+
+Expected<StationConfig> parseStationConfig(const std::string& path,
+                                           std::vector<config::KeyDoc>* docs) {
+  config::ReadContext ctx{path, docs};
+  YAML::Node doc;
+  {
+    std::ifstream in(path);
+    if (!in) return Error{path + ": cannot open the station configuration"};
+    try {
+      doc = YAML::Load(in);
+    } catch (const YAML::Exception& e) {
+      return Error{path + ":" + std::to_string(e.mark.line + 1) + ":" +
+                   std::to_string(e.mark.column + 1) + ": not valid YAML: " + e.msg};
+    }
+  }
+  try {
+    if (!doc.IsMap()) {
+      MapReader(doc, "", &ctx).fail(doc, "(top level)", config::describe(doc), "a map of sections");
+    }
+    StationConfig c;
+    c.source_file = path;
+    MapReader root(doc, "", &ctx);
+    {
+      auto s = root.map("station");
+      c.name = s.text("name", "picker", "station name, in logs and telemetry");
+      c.tick_ms = s.number("tick_ms", 5, 1, 100, "ms", "supervisor tick");
+      s.finish();
+    }
+    readCamera(root.map("camera"), c.camera);
+    readPerception(root.map("perception"), c.perception);
+    readRobot(root.map("robot"), c.robot);
+    readGripper(root.map("gripper"), c.gripper);
+    readDio(root.map("dio"), c.dio);
+    readPlc(root.map("plc"), c.plc);
+    readParts(root, c.parts);
+    readBin(root.map("bin"), c.bin);
+    readSim(root.map("sim"), c.sim, c.parts.size());
+    readCycle(root.map("cycle"), c.cycle);
+    if (c.cycle.place_poses.empty())
+      root.fail(YAML::Node(), "cycle.place_poses", "no place poses", "at least one pose");
+    readDiagnostics(root.map("diagnostics"), c.diagnostics);
+    root.finish();
+    return c;
+  } catch (const config::ConfigError& e) {
+    return Error{e.what()};
+  }
+}
+
+Expected<StationConfig> loadStationConfig(const std::string& path) {
+  return parseStationConfig(path, nullptr);
+}
+
+}  // namespace picker

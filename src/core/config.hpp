@@ -1,0 +1,198 @@
+#pragma once
+// The whole station in typed structs, with units in the names. Parsed once, at start-up, by
+// loadStationConfig(); component code never sees YAML.
+#include <array>
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/error.hpp"
+#include "core/pose.hpp"
+
+namespace picker {
+
+// Named fault-injection flags, per device (STYLE.md: never magic values).
+struct FaultInjection {
+  bool fail_on_connect = false;
+  int fail_after_ops = 0;        // 0 = never; else the Nth operation and all later ones fail
+  double latency_ms = 0.0;       // added to every operation
+  int disconnect_after_ops = 0;  // 0 = never; else the device vanishes during operation N
+};
+
+struct CameraIntrinsics {
+  int width = 512;
+  int height = 424;
+  double fx = 365.5, fy = 365.5, cx = 254.9, cy = 205.4;
+  double k1 = 0, k2 = 0, p1 = 0, p2 = 0, k3 = 0;
+  double depth_unit_mm = 1.0;
+  bool hasDistortion() const { return k1 != 0 || k2 != 0 || p1 != 0 || p2 != 0 || k3 != 0; }
+};
+
+struct DepthNoiseConfig {
+  bool axial = true;
+  bool lateral = true;
+  bool grazing_dropout = true;
+  bool flying_pixels = true;
+  bool random_dropouts = true;
+  double grazing_angle_deg = 78.0;
+  double dropout_fraction = 0.002;
+  double flying_pixel_fraction = 0.3;  // of discontinuity pixels
+  uint64_t seed = 1;
+};
+
+struct CameraConfig {
+  std::string backend = "sim";
+  CameraIntrinsics intrinsics;
+  double min_range_mm = 500.0;
+  double max_range_mm = 4500.0;
+  Pose base_T_camera = Pose::Identity();
+  std::string calibration_file;  // optional; overrides base_T_camera when set
+  DepthNoiseConfig noise;
+  double capture_timeout_ms = 2000.0;
+  FaultInjection fault;
+};
+
+struct PerceptionConfig {
+  std::string method = "pca_icp";  // pca_icp (yarn-bobbin cell)
+  double voxel_mm = 2.5;
+  double plane_threshold_mm = 3.0;
+  double above_plane_mm = 4.0;
+  double roi_margin_mm = 6.0;
+  double cluster_tolerance_mm = 5.0;
+  int min_cluster_points = 60;
+  double icp_max_correspondence_mm = 8.0;
+  int icp_iterations = 40;
+  double min_fitness = 0.6;
+  double max_rmse_mm = 3.0;
+  std::string grasp_order = "topmost";  // topmost | most_visible
+  double approach_cone_deg = 35.0;
+  double timeout_ms = 10000.0;
+};
+
+struct RobotConfig {
+  std::string backend = "sim";
+  double max_speed_mm_s = 1000.0;
+  double max_accel_mm_s2 = 2000.0;
+  Pose home = Pose::Identity();
+  double move_timeout_ms = 15000.0;
+  FaultInjection fault;
+};
+
+struct GripperConfig {
+  std::string backend = "sim";
+  double stroke_mm = 140.0;  // fully open finger gap
+  double finger_length_mm = 70.0;
+  double finger_width_mm = 20.0;
+  double finger_thickness_mm = 10.0;
+  double close_time_ms = 300.0;
+  double tolerance_mm = 10.0;  // lateral slack a part may have between the fingers
+  double command_timeout_ms = 3000.0;
+  FaultInjection fault;
+};
+
+struct DioConfig {
+  std::string backend = "sim";
+  double debounce_ms = 10.0;
+  std::map<std::string, int> inputs;   // signal -> channel
+  std::map<std::string, int> outputs;  // signal -> channel
+  std::string remote_address = "127.0.0.1";  // modbus-remote-io only
+  int remote_port = 502;
+  int remote_unit_id = 1;
+  double poll_ms = 10.0;
+  FaultInjection fault;
+};
+
+enum class WordOrder { kAbcd, kCdab };
+enum class HeartbeatLossAction { kHold, kStop, kAbort };
+
+struct PlcConfig {
+  std::string backend = "modbus-tcp";
+  std::string bind_address = "127.0.0.1";
+  int port = 1502;
+  int unit_id = 1;
+  int max_clients = 4;
+  double idle_timeout_ms = 60000.0;
+  double byte_timeout_ms = 500.0;
+  double heartbeat_timeout_ms = 1000.0;  // 0 disables the PLC heartbeat watchdog
+  HeartbeatLossAction heartbeat_loss_action = HeartbeatLossAction::kHold;
+  WordOrder word_order = WordOrder::kAbcd;
+  std::vector<std::string> allow_clients;  // empty: any
+  std::vector<std::string> writers;        // empty: any allowed client may write
+};
+
+struct GraspConfig {
+  std::string name;
+  Pose part_T_grasp = Pose::Identity();  // grasp z: approach direction; x: finger closing axis
+};
+
+enum class Symmetry { kNone, kRotationalZ };
+
+struct PartConfig {
+  std::string name;
+  std::string mesh_path;  // absolute after loading
+  Symmetry symmetry = Symmetry::kNone;
+  double mass_kg = 0.5;
+  std::vector<GraspConfig> grasps;
+};
+
+struct BinConfig {
+  std::array<double, 2> inner_size_mm{400.0, 300.0};
+  double wall_height_mm = 150.0;
+  double wall_thickness_mm = 10.0;
+  Pose base_T_bin = Pose::Identity();  // bin frame: origin at the centre of the inner floor, z up
+};
+
+struct SimCellConfig {
+  double time_scale = 4.0;  // simulated seconds per real second
+  std::string scenario = "separated";  // separated | stacked
+  int part_count = 9;
+  uint64_t seed = 1;
+  int part_index = 0;  // which of `parts` fills the bin
+};
+
+struct CycleConfig {
+  std::vector<Pose> place_poses;  // base_T_tcp at release
+  double approach_mm = 100.0;
+  double lift_mm = 150.0;
+  int target_count = 0;  // 0 = until the bin is empty
+  int max_retries = 3;
+  double step_timeout_ms = 15000.0;
+  double empty_scans_before_suspend = 2;
+};
+
+struct DiagnosticsConfig {
+  std::string scan_folder = "/var/lib/picker/scans";
+  int max_scans = 50;
+  int fault_log_size = 100;
+};
+
+struct StationConfig {
+  std::string source_file;
+  std::string name = "picker";
+  double tick_ms = 5.0;
+  CameraConfig camera;
+  PerceptionConfig perception;
+  RobotConfig robot;
+  GripperConfig gripper;
+  DioConfig dio;
+  PlcConfig plc;
+  std::vector<PartConfig> parts;
+  BinConfig bin;
+  SimCellConfig sim;
+  CycleConfig cycle;
+  DiagnosticsConfig diagnostics;
+};
+
+// Reads and validates the whole file. The error names the file, the key path and line, what was
+// found and what is allowed.
+Expected<StationConfig> loadStationConfig(const std::string& path);
+
+namespace config {
+struct KeyDoc;
+}
+// The same, recording every key read (with type, unit, default, range) for the generated docs.
+Expected<StationConfig> parseStationConfig(const std::string& path, std::vector<config::KeyDoc>* docs);
+
+}  // namespace picker

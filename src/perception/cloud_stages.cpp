@@ -1,0 +1,271 @@
+#include "perception/cloud_stages.hpp"
+
+#include <pcl/features/integral_image_normal.h>
+#include <pcl/features/normal_3d.h>
+#include <pcl/filters/statistical_outlier_removal.h>
+#include <pcl/filters/voxel_grid.h>
+#include <pcl/kdtree/kdtree_flann.h>
+#include <pcl/sample_consensus/method_types.h>
+#include <pcl/sample_consensus/model_types.h>
+#include <pcl/search/kdtree.h>
+#include <pcl/segmentation/extract_clusters.h>
+#include <pcl/segmentation/sac_segmentation.h>
+
+#include <chrono>
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace picker::perception {
+namespace {
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+}  // namespace
+
+Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDepthOptions& options) {
+  const auto t0 = Clock::now();
+  const auto& k = frame.intrinsics;
+  if (k.width <= 0 || k.height <= 0 || frame.depth.size() != static_cast<size_t>(k.width) * k.height)
+    return Error{"depth image is " + std::to_string(frame.depth.size()) + " pixels, camera says " +
+                 std::to_string(k.width) + "x" + std::to_string(k.height)};
+  CloudResult r;
+  r.cloud.reset(new Cloud(static_cast<uint32_t>(k.width), static_cast<uint32_t>(k.height)));
+  r.cloud->is_dense = false;
+  // Per-pixel undistorted ray directions (cv::undistortPoints handles the distortion model).
+  std::vector<cv::Point2f> pixels, rays;
+  pixels.reserve(frame.depth.size());
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) pixels.emplace_back(static_cast<float>(u), static_cast<float>(v));
+  if (k.hasDistortion()) {
+    const cv::Matx33d K(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+    const std::vector<double> D = {k.k1, k.k2, k.p1, k.p2, k.k3};
+    cv::undistortPoints(pixels, rays, K, D);
+  } else {
+    rays.resize(pixels.size());
+    for (size_t i = 0; i < pixels.size(); ++i)
+      rays[i] = {static_cast<float>((pixels[i].x - k.cx) / k.fx), static_cast<float>((pixels[i].y - k.cy) / k.fy)};
+  }
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (size_t i = 0; i < frame.depth.size(); ++i) {
+    Point& p = r.cloud->points[i];
+    const double z = frame.depth[i] * k.depth_unit_mm;
+    if (frame.depth[i] == 0 || z < options.min_depth_mm || z > options.max_depth_mm) {
+      p.x = p.y = p.z = nan;
+      p.normal_x = p.normal_y = p.normal_z = nan;
+      continue;
+    }
+    p.x = static_cast<float>(rays[i].x * z);
+    p.y = static_cast<float>(rays[i].y * z);
+    p.z = static_cast<float>(z);
+    ++r.valid_points;
+  }
+  if (options.normals) {
+    pcl::IntegralImageNormalEstimation<Point, Point> ne;
+    ne.setNormalEstimationMethod(ne.AVERAGE_3D_GRADIENT);
+    ne.setMaxDepthChangeFactor(0.02f);
+    ne.setNormalSmoothingSize(6.0f);
+    ne.setInputCloud(r.cloud);
+    pcl::PointCloud<Point> with_normals;
+    ne.compute(with_normals);
+    for (size_t i = 0; i < r.cloud->size(); ++i) {
+      Point& p = r.cloud->points[i];
+      p.normal_x = with_normals.points[i].normal_x;
+      p.normal_y = with_normals.points[i].normal_y;
+      p.normal_z = with_normals.points[i].normal_z;
+      p.curvature = with_normals.points[i].curvature;
+    }
+  }
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+void estimateNormals(Cloud& cloud, int k) {
+  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz(new pcl::PointCloud<pcl::PointXYZ>);
+  pcl::copyPointCloud(cloud, *xyz);
+  pcl::NormalEstimation<pcl::PointXYZ, pcl::Normal> ne;
+  ne.setInputCloud(xyz);
+  ne.setSearchMethod(pcl::search::KdTree<pcl::PointXYZ>::Ptr(new pcl::search::KdTree<pcl::PointXYZ>));
+  ne.setKSearch(k);
+  ne.setViewPoint(0, 0, 0);
+  pcl::PointCloud<pcl::Normal> normals;
+  ne.compute(normals);
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    cloud[i].normal_x = normals[i].normal_x;
+    cloud[i].normal_y = normals[i].normal_y;
+    cloud[i].normal_z = normals[i].normal_z;
+    cloud[i].curvature = normals[i].curvature;
+  }
+}
+
+CropResult cropBox(const Cloud& in, const CropOptions& o) {
+  const auto t0 = Clock::now();
+  CropResult r;
+  r.cloud.reset(new Cloud);
+  const Eigen::Isometry3f T = o.frame_T_camera.cast<float>();
+  const Eigen::Vector3f lo = o.min_mm.cast<float>(), hi = o.max_mm.cast<float>();
+  for (const auto& p : in.points) {
+    if (!std::isfinite(p.z)) continue;
+    const Eigen::Vector3f q = T * p.getVector3fMap();
+    if ((q.array() >= lo.array()).all() && (q.array() <= hi.array()).all()) r.cloud->push_back(p);
+  }
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+CropResult voxelDownsample(const Cloud& in, const VoxelOptions& o) {
+  const auto t0 = Clock::now();
+  CropResult r;
+  r.cloud.reset(new Cloud);
+  pcl::VoxelGrid<Point> vg;
+  vg.setInputCloud(Cloud::ConstPtr(new Cloud(in)));
+  const float leaf = static_cast<float>(o.leaf_mm);
+  vg.setLeafSize(leaf, leaf, leaf);
+  vg.filter(*r.cloud);
+  for (auto& p : r.cloud->points) {  // averaged normals: renormalise
+    Eigen::Vector3f n(p.normal_x, p.normal_y, p.normal_z);
+    if (std::isfinite(n.x()) && n.norm() > 1e-6f) n.normalize();
+    p.normal_x = n.x();
+    p.normal_y = n.y();
+    p.normal_z = n.z();
+  }
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+CropResult removeOutliers(const Cloud& in, const OutlierOptions& o) {
+  const auto t0 = Clock::now();
+  CropResult r;
+  r.cloud.reset(new Cloud);
+  pcl::StatisticalOutlierRemoval<Point> sor;
+  sor.setInputCloud(Cloud::ConstPtr(new Cloud(in)));
+  sor.setMeanK(o.mean_k);
+  sor.setStddevMulThresh(o.stddev_mul);
+  sor.filter(*r.cloud);
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+PlaneResult fitPlane(const Cloud& in, const PlaneOptions& o) {
+  const auto t0 = Clock::now();
+  PlaneResult r;
+  if (in.size() < 3) {
+    r.elapsed_ms = msSince(t0);
+    return r;
+  }
+  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz(new pcl::PointCloud<pcl::PointXYZ>);
+  pcl::copyPointCloud(in, *xyz);
+  pcl::SACSegmentation<pcl::PointXYZ> seg;
+  seg.setOptimizeCoefficients(true);
+  seg.setMethodType(o.ransac ? pcl::SAC_RANSAC : pcl::SAC_MSAC);
+  seg.setDistanceThreshold(o.threshold_mm);
+  seg.setMaxIterations(o.max_iterations);
+  if (o.axis) {
+    seg.setModelType(pcl::SACMODEL_PERPENDICULAR_PLANE);
+    seg.setAxis(o.axis->cast<float>());
+    seg.setEpsAngle(o.max_angle_deg * M_PI / 180.0);
+  } else {
+    seg.setModelType(pcl::SACMODEL_PLANE);
+  }
+  seg.setInputCloud(xyz);
+  pcl::PointIndices inliers;
+  pcl::ModelCoefficients coeff;
+  seg.segment(inliers, coeff);
+  if (coeff.values.size() == 4 && !inliers.indices.empty()) {
+    r.found = true;
+    Eigen::Vector4d c(coeff.values[0], coeff.values[1], coeff.values[2], coeff.values[3]);
+    if (c[3] < 0) c = -c;  // the camera (origin) on the positive side
+    r.coefficients = c;
+    r.inliers = inliers.indices;
+  }
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+CropResult abovePlane(const Cloud& in, const Eigen::Vector4d& plane, double min_height_mm) {
+  const auto t0 = Clock::now();
+  CropResult r;
+  r.cloud.reset(new Cloud);
+  const Eigen::Vector4f c = plane.cast<float>();
+  for (const auto& p : in.points) {
+    if (!std::isfinite(p.z)) continue;
+    const float h = c[0] * p.x + c[1] * p.y + c[2] * p.z + c[3];
+    if (h > min_height_mm) r.cloud->push_back(p);
+  }
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& o) {
+  const auto t0 = Clock::now();
+  ClusterResult r;
+  if (in.empty()) return r;
+  Cloud::Ptr cloud(new Cloud(in));
+  pcl::search::KdTree<Point>::Ptr tree(new pcl::search::KdTree<Point>);
+  tree->setInputCloud(cloud);
+  pcl::EuclideanClusterExtraction<Point> ec;
+  ec.setClusterTolerance(o.tolerance_mm);
+  ec.setMinClusterSize(o.min_points);
+  ec.setMaxClusterSize(o.max_points);
+  ec.setSearchMethod(tree);
+  ec.setInputCloud(cloud);
+  std::vector<pcl::PointIndices> idx;
+  ec.extract(idx);
+  for (const auto& c : idx) {
+    Cloud::Ptr part(new Cloud);
+    for (int i : c.indices) part->push_back(cloud->points[static_cast<size_t>(i)]);
+    r.clusters.push_back(part);
+  }
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+BinDetection detectBin(const Cloud& above_floor, const Eigen::Vector4d& floor) {
+  const auto t0 = Clock::now();
+  BinDetection r;
+  // Floor frame: z = plane normal (towards the camera), x along the camera's x projected.
+  const Eigen::Vector3d n = floor.head<3>().normalized();
+  Eigen::Vector3d x = Eigen::Vector3d::UnitX() - n * n.x();
+  x.normalize();
+  const Eigen::Vector3d y = n.cross(x);
+  Pose camera_T_floor = Pose::Identity();
+  camera_T_floor.linear() << x, y, n;
+  camera_T_floor.translation() = -n * floor[3] / floor.head<3>().norm();
+  const Pose floor_T_camera = camera_T_floor.inverse();
+  // The rim: tall points. Parts rarely stand as tall as the bin walls near its outline.
+  ClusterOptions co;
+  co.tolerance_mm = 8;
+  co.min_points = 200;
+  const auto clusters = euclideanClusters(above_floor, co);
+  double best_area = 0;
+  for (const auto& c : clusters.clusters) {
+    std::vector<cv::Point2f> pts;
+    for (const auto& p : c->points) {
+      const Eigen::Vector3d q = floor_T_camera * p.getVector3fMap().cast<double>();
+      pts.emplace_back(static_cast<float>(q.x()), static_cast<float>(q.y()));
+    }
+    const cv::RotatedRect rect = cv::minAreaRect(pts);
+    const double area = static_cast<double>(rect.size.area());
+    // A rim is hollow: few of its points lie in its middle.
+    size_t inner = 0;
+    const double cs = std::cos(rect.angle * M_PI / 180), sn = std::sin(rect.angle * M_PI / 180);
+    for (const auto& p : pts) {
+      const double dx = p.x - rect.center.x, dy = p.y - rect.center.y;
+      const double u = cs * dx + sn * dy, v = -sn * dx + cs * dy;
+      if (std::abs(u) < rect.size.width * 0.35 && std::abs(v) < rect.size.height * 0.35) ++inner;
+    }
+    if (inner > pts.size() / 10 || area < best_area || rect.size.width < 100 || rect.size.height < 100) continue;
+    best_area = area;
+    r.found = true;
+    Pose floor_T_bin = Pose::Identity();
+    floor_T_bin.linear() = Eigen::AngleAxisd(rect.angle * M_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    floor_T_bin.translation() = Eigen::Vector3d(rect.center.x, rect.center.y, 0);
+    r.camera_T_bin = camera_T_floor * floor_T_bin;
+    r.inner_size_mm = Eigen::Vector2d(rect.size.width, rect.size.height);
+  }
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+}  // namespace picker::perception

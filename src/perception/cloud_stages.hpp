@@ -1,0 +1,98 @@
+#pragma once
+// Point-cloud stages as free functions: Result stage(const Input&, const Options&). Every result
+// carries its output, quality figures and elapsed time. Units: millimetres, camera frame
+// (x right, y down, z forward) unless a frame is named.
+#include <pcl/ModelCoefficients.h>
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+
+#include <string>
+#include <vector>
+
+#include "camera/camera.hpp"
+#include "core/config.hpp"
+#include "core/pose.hpp"
+
+namespace picker::perception {
+
+using Point = pcl::PointNormal;
+using Cloud = pcl::PointCloud<Point>;
+
+struct StageTime {
+  double elapsed_ms = 0;
+};
+
+// 1. Depth image to an organized cloud with normals (integral-image normals); no data -> NaN.
+struct CloudFromDepthOptions {
+  double min_depth_mm = 100, max_depth_mm = 10000;
+  bool normals = true;
+};
+struct CloudResult : StageTime {
+  Cloud::Ptr cloud;
+  size_t valid_points = 0;
+};
+Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDepthOptions& options);
+
+// Normals for an unorganized cloud (k nearest neighbours, oriented towards the camera).
+void estimateNormals(Cloud& cloud, int k);
+
+// 2. Keep points inside an axis-aligned box of a frame: frame_T_camera maps camera points into it.
+struct CropOptions {
+  Pose frame_T_camera = Pose::Identity();
+  Eigen::Vector3d min_mm{-1e9, -1e9, -1e9}, max_mm{1e9, 1e9, 1e9};
+};
+struct CropResult : StageTime {
+  Cloud::Ptr cloud;
+};
+CropResult cropBox(const Cloud& in, const CropOptions& options);
+
+struct VoxelOptions {
+  double leaf_mm = 2.5;
+};
+CropResult voxelDownsample(const Cloud& in, const VoxelOptions& options);
+
+struct OutlierOptions {
+  int mean_k = 12;
+  double stddev_mul = 2.0;
+};
+CropResult removeOutliers(const Cloud& in, const OutlierOptions& options);
+
+// 3. Dominant plane by MSAC (RANSAC as option).
+struct PlaneOptions {
+  double threshold_mm = 3.0;
+  bool ransac = false;
+  int max_iterations = 500;
+  // When set, only planes whose normal is within max_angle_deg of this axis are accepted.
+  std::optional<Eigen::Vector3d> axis;
+  double max_angle_deg = 15.0;
+};
+struct PlaneResult : StageTime {
+  bool found = false;
+  Eigen::Vector4d coefficients{0, 0, 0, 0};  // a x + b y + c z + d = 0, normal towards the camera
+  std::vector<int> inliers;
+};
+PlaneResult fitPlane(const Cloud& in, const PlaneOptions& options);
+
+// Points farther than min_height_mm above the plane (on the camera's side).
+CropResult abovePlane(const Cloud& in, const Eigen::Vector4d& plane, double min_height_mm);
+
+// 4. Euclidean clustering.
+struct ClusterOptions {
+  double tolerance_mm = 5.0;
+  int min_points = 60;
+  int max_points = 200000;
+};
+struct ClusterResult : StageTime {
+  std::vector<Cloud::Ptr> clusters;
+};
+ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& options);
+
+// The bin found without configuration: its rim is the cluster that encloses the others.
+struct BinDetection : StageTime {
+  bool found = false;
+  Pose camera_T_bin = Pose::Identity();  // floor centre, z towards the camera (up)
+  Eigen::Vector2d inner_size_mm{0, 0};
+};
+BinDetection detectBin(const Cloud& above_floor, const Eigen::Vector4d& floor_plane);
+
+}  // namespace picker::perception

@@ -1,0 +1,45 @@
+#pragma once
+// What the supervisor needs from perception: parts and ordered grasps from one depth frame.
+#include <map>
+#include <string>
+#include <vector>
+
+#include "camera/camera.hpp"
+#include "core/error.hpp"
+#include "core/pose.hpp"
+
+namespace picker {
+
+struct PerceivedPart {
+  Pose camera_T_part = Pose::Identity();
+  double score = 0;        // 0..1
+  double fitness = 0;      // share of cluster points within the ICP inlier distance
+  double rmse_mm = 0;
+  int points = 0;
+  bool converged = false;
+  bool symmetric = false;  // spin about the part z axis is irrelevant
+};
+
+struct GraspCandidate {
+  int object = -1;                    // index into objects
+  std::string name;
+  Pose camera_T_grasp = Pose::Identity();
+  Pose base_T_grasp = Pose::Identity();
+  double score = 0;
+};
+
+struct PerceptionResult {
+  std::vector<PerceivedPart> objects;  // ordered by grasp priority
+  std::vector<GraspCandidate> grasps;  // ordered, first is best
+  std::map<std::string, double> timing_ms;
+  std::string reason;  // why nothing was found, when nothing was
+};
+
+class Perception {
+ public:
+  virtual ~Perception() = default;
+  virtual Expected<PerceptionResult> perceive(const DepthFrame& frame, const Pose& base_T_camera,
+                                              int part_index) = 0;
+};
+
+}  // namespace picker

@@ -1,0 +1,184 @@
+#include "perception/pipeline.hpp"
+
+#include <chrono>
+
+namespace picker::perception {
+namespace {
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+}  // namespace
+
+PipelineOptions pipelineOptionsFrom(const StationConfig& c) {
+  PipelineOptions o;
+  o.perception = c.perception;
+  o.gripper = c.gripper;
+  o.approach_mm = c.cycle.approach_mm;
+  o.bin = c.bin;
+  return o;
+}
+
+Pipeline::Pipeline(PipelineOptions options, std::vector<PartModel> models)
+    : options_(std::move(options)), models_(std::move(models)) {}
+
+Expected<std::unique_ptr<Pipeline>> Pipeline::create(const PipelineOptions& options,
+                                                     const std::vector<PartConfig>& parts) {
+  std::vector<PartModel> models;
+  for (const auto& p : parts) {
+    auto m = buildPartModel(p, options.model_spacing_mm);
+    if (!m) return Error{"part " + p.name + ": " + m.error().message};
+    models.push_back(std::move(m.value()));
+  }
+  return std::make_unique<Pipeline>(options, std::move(models));
+}
+
+Expected<PerceptionResult> Pipeline::perceive(const DepthFrame& frame, const Pose& base_T_camera, int part_index) {
+  const auto t0 = Clock::now();
+  CloudFromDepthOptions co;
+  auto cloud = cloudFromDepth(frame, co);
+  if (!cloud) return cloud.error();
+  auto r = perceiveCloud(cloud->cloud, base_T_camera, part_index, true);
+  if (r) {
+    r->timing_ms["cloud_from_depth"] = cloud->elapsed_ms;
+    r->timing_ms["total"] = msSince(t0);
+  }
+  return r;
+}
+
+Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose& base_T_camera, int part_index,
+                                                   bool organized) {
+  const auto t0 = Clock::now();
+  if (part_index < 0 || static_cast<size_t>(part_index) >= models_.size())
+    return Error{"part index " + std::to_string(part_index) + " is not configured (" +
+                 std::to_string(models_.size()) + " parts)"};
+  const PartModel& model = models_[static_cast<size_t>(part_index)];
+  const auto& po = options_.perception;
+  PerceptionResult result;
+
+  // ROI: the configured bin, in the camera frame.
+  std::optional<Pose> camera_T_bin;
+  Eigen::Vector2d bin_inner(0, 0);
+  Cloud::Ptr roi = cloud;
+  if (options_.bin) {
+    camera_T_bin = base_T_camera.inverse() * options_.bin->base_T_bin;
+    bin_inner = Eigen::Vector2d(options_.bin->inner_size_mm[0], options_.bin->inner_size_mm[1]);
+    CropOptions crop;
+    crop.frame_T_camera = camera_T_bin->inverse();
+    const double m = po.roi_margin_mm;
+    crop.min_mm = Eigen::Vector3d(-bin_inner.x() / 2 + m, -bin_inner.y() / 2 + m, -50);
+    crop.max_mm = Eigen::Vector3d(bin_inner.x() / 2 - m, bin_inner.y() / 2 - m, options_.bin->wall_height_mm + 600);
+    auto c = cropBox(*cloud, crop);
+    result.timing_ms["roi"] = c.elapsed_ms;
+    roi = c.cloud;
+  } else {
+    CropOptions crop;  // drop invalid points only
+    auto c = cropBox(*cloud, crop);
+    result.timing_ms["roi"] = c.elapsed_ms;
+    roi = c.cloud;
+  }
+  if (!organized) estimateNormals(*roi, 12);
+  if (roi->size() < 50) {
+    result.reason = "no depth data in the region of interest";
+    result.timing_ms["total"] = msSince(t0);
+    return result;
+  }
+
+  // Floor: the dominant plane, facing the camera.
+  PlaneOptions plo;
+  plo.threshold_mm = po.plane_threshold_mm;
+  if (camera_T_bin) plo.axis = camera_T_bin->linear().col(2);
+  auto plane = fitPlane(*roi, plo);
+  result.timing_ms["plane"] = plane.elapsed_ms;
+  if (!plane.found) {
+    result.reason = "no supporting plane found";
+    result.timing_ms["total"] = msSince(t0);
+    return result;
+  }
+  auto above = abovePlane(*roi, plane.coefficients, po.above_plane_mm);
+  result.timing_ms["above_plane"] = above.elapsed_ms;
+
+  if (!camera_T_bin) {
+    // No configured bin: find it from its rim, then crop inside its walls.
+    auto bin = detectBin(*above.cloud, plane.coefficients);
+    result.timing_ms["bin_detection"] = bin.elapsed_ms;
+    if (bin.found) {
+      camera_T_bin = bin.camera_T_bin;
+      constexpr double kWallAllowance = 20.0;
+      bin_inner = bin.inner_size_mm - Eigen::Vector2d::Constant(2 * kWallAllowance);
+      CropOptions crop;
+      crop.frame_T_camera = camera_T_bin->inverse();
+      const double m = po.roi_margin_mm;
+      crop.min_mm = Eigen::Vector3d(-bin_inner.x() / 2 + m, -bin_inner.y() / 2 + m, -1e6);
+      crop.max_mm = Eigen::Vector3d(bin_inner.x() / 2 - m, bin_inner.y() / 2 - m, 1e6);
+      above = cropBox(*above.cloud, crop);
+    }
+  }
+
+  auto voxel = voxelDownsample(*above.cloud, {po.voxel_mm});
+  result.timing_ms["voxel"] = voxel.elapsed_ms;
+  auto clean = removeOutliers(*voxel.cloud, {});
+  result.timing_ms["outliers"] = clean.elapsed_ms;
+  ClusterOptions cl;
+  cl.tolerance_mm = po.cluster_tolerance_mm;
+  cl.min_points = po.min_cluster_points;
+  auto clusters = euclideanClusters(*clean.cloud, cl);
+  result.timing_ms["clustering"] = clusters.elapsed_ms;
+
+  RegistrationOptions ro;
+  ro.max_correspondence_mm = po.icp_max_correspondence_mm;
+  ro.iterations = po.icp_iterations;
+  ro.inlier_mm = std::max(2.0, po.voxel_mm);
+  const auto tr = Clock::now();
+  for (const auto& c : clusters.clusters) {
+    // A cluster much larger than the part cannot be one part (merged parts, bin rim).
+    const auto reg = registerCluster(*c, model, ro);
+    if (!reg.converged || reg.fitness < po.min_fitness || reg.rmse_mm > po.max_rmse_mm) continue;
+    PerceivedPart p;
+    p.camera_T_part = reg.camera_T_part;
+    p.fitness = reg.fitness;
+    p.rmse_mm = reg.rmse_mm;
+    p.points = static_cast<int>(c->size());
+    p.converged = reg.converged;
+    p.symmetric = model.symmetry == Symmetry::kRotationalZ;
+    p.score = std::clamp(reg.fitness * (0.5 + 0.5 * reg.coverage), 0.0, 1.0);
+    result.objects.push_back(p);
+  }
+  result.timing_ms["registration"] = msSince(tr);
+
+  GraspOptions go;
+  go.approach_cone_deg = po.approach_cone_deg;
+  go.approach_mm = options_.approach_mm;
+  go.stroke_mm = options_.gripper.stroke_mm;
+  go.finger_length_mm = options_.gripper.finger_length_mm;
+  go.finger_width_mm = options_.gripper.finger_width_mm;
+  go.finger_thickness_mm = options_.gripper.finger_thickness_mm;
+  go.order = po.grasp_order;
+  go.camera_T_bin = camera_T_bin;
+  go.bin_inner_mm = bin_inner;
+  auto grasps = selectGrasps(result.objects, model, *clean.cloud, base_T_camera, go);
+  result.timing_ms["grasps"] = grasps.elapsed_ms;
+  result.grasps = std::move(grasps.grasps);
+
+  // Objects in grasp priority: those with a grasp first, in grasp order.
+  std::vector<PerceivedPart> ordered;
+  std::vector<int> remap(result.objects.size(), -1);
+  for (auto& g : result.grasps) {
+    const auto k = static_cast<size_t>(g.object);
+    if (remap[k] < 0) {
+      remap[k] = static_cast<int>(ordered.size());
+      ordered.push_back(result.objects[k]);
+    }
+    g.object = remap[k];
+  }
+  for (size_t k = 0; k < result.objects.size(); ++k)
+    if (remap[k] < 0) ordered.push_back(result.objects[k]);
+  result.objects = std::move(ordered);
+
+  if (result.objects.empty())
+    result.reason = clusters.clusters.empty() ? "nothing above the floor" : "no cluster matched the part model";
+  else if (result.grasps.empty())
+    result.reason = "parts found but every grasp collides or leaves the approach cone";
+  result.timing_ms["total"] = msSince(t0);
+  return result;
+}
+
+}  // namespace picker::perception

@@ -1,0 +1,41 @@
+#pragma once
+// The perception pipeline composed from its stages by options. Implements the supervisor's
+// Perception interface; `picker perceive` runs the same object.
+#include <optional>
+#include <vector>
+
+#include "perception/cloud_stages.hpp"
+#include "perception/perception.hpp"
+#include "perception/recognition.hpp"
+
+namespace picker::perception {
+
+struct PipelineOptions {
+  PerceptionConfig perception;
+  GripperConfig gripper;
+  double approach_mm = 100.0;
+  std::optional<BinConfig> bin;  // absent: the bin is found in the image
+  double model_spacing_mm = 3.0;
+};
+
+PipelineOptions pipelineOptionsFrom(const StationConfig& config);
+
+class Pipeline final : public Perception {
+ public:
+  Pipeline(PipelineOptions options, std::vector<PartModel> models);
+  static Expected<std::unique_ptr<Pipeline>> create(const PipelineOptions& options,
+                                                    const std::vector<PartConfig>& parts);
+
+  Expected<PerceptionResult> perceive(const DepthFrame& frame, const Pose& base_T_camera,
+                                      int part_index) override;
+  // From a cloud already in the camera frame (mm), e.g. a PCD file.
+  Expected<PerceptionResult> perceiveCloud(Cloud::Ptr cloud, const Pose& base_T_camera, int part_index,
+                                           bool organized);
+  const std::vector<PartModel>& models() const { return models_; }
+
+ private:
+  PipelineOptions options_;
+  std::vector<PartModel> models_;
+};
+
+}  // namespace picker::perception

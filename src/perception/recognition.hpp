@@ -1,0 +1,93 @@
+#pragma once
+// Recognition by the yarn-bobbin cell's method: PCA coarse alignment per cluster, with the
+// ambiguities of the principal axes enumerated and scored, then ICP against the side of the
+// model the camera can see (ICP against the whole model pulls the pose towards the camera).
+// Grasp selection: configured grasps, spun about a symmetric part's axis, checked against the
+// scene cloud with a finger model and against the approach cone.
+#include <memory>
+#include <vector>
+
+#include "core/config.hpp"
+#include "core/mesh.hpp"
+#include "perception/cloud_stages.hpp"
+#include "perception/perception.hpp"
+
+namespace picker::perception {
+
+// A part model sampled once at start-up: points and outward normals in the part frame.
+struct PartModel {
+  std::string name;
+  Cloud::Ptr points;
+  Symmetry symmetry = Symmetry::kNone;
+  Eigen::Matrix3d principal_axes = Eigen::Matrix3d::Identity();  // columns, largest variance first
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double radius_mm = 0;  // farthest point from the centroid
+  std::vector<GraspConfig> grasps;
+};
+
+Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm);
+PartModel modelFromCloud(const std::string& name, Cloud::Ptr points, Symmetry symmetry);
+
+struct RegistrationOptions {
+  double coarse_correspondence_mm = 30.0;
+  double max_correspondence_mm = 8.0;
+  int iterations = 40;
+  double inlier_mm = 3.0;  // fitness and RMSE are computed at this distance
+  bool point_to_plane = false;
+  int max_source_points = 700;
+};
+
+struct RegistrationResult : StageTime {
+  Pose camera_T_part = Pose::Identity();
+  double fitness = 0;   // cluster points explained by the model
+  double coverage = 0;  // visible model points with scene support
+  double rmse_mm = 0;
+  bool converged = false;
+  int hypotheses = 0;
+};
+
+// 6. ICP of source onto target (point-to-point as in the papers, point-to-plane as option: the
+// target then needs normals). The transform maps source points onto the target.
+struct IcpOptions {
+  double max_correspondence = 8.0;  // in the clouds' unit
+  int iterations = 40;
+  bool point_to_plane = false;
+  double inlier = 3.0;  // fitness and RMSE are computed at this distance
+};
+struct IcpResult : StageTime {
+  Eigen::Matrix4d target_T_source = Eigen::Matrix4d::Identity();
+  bool converged = false;
+  double fitness = 0, rmse = 0;
+};
+IcpResult icp(const Cloud& source, const Cloud& target, const IcpOptions& o);
+
+// Model points whose normals face a camera at the origin.
+Cloud::Ptr visibleSide(const PartModel& model, const Pose& camera_T_part);
+
+RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model, const RegistrationOptions& o);
+
+struct GraspOptions {
+  double approach_cone_deg = 35.0;
+  double approach_mm = 100.0;
+  double stroke_mm = 140.0;
+  double finger_length_mm = 70.0;
+  double finger_width_mm = 20.0;
+  double finger_thickness_mm = 10.0;
+  double clearance_mm = 3.0;  // scene points this close to a finger count as a collision
+  std::string order = "topmost";
+  // Optional bin, camera frame: fingers must stay inside its inner walls and above its floor.
+  std::optional<Pose> camera_T_bin;
+  Eigen::Vector2d bin_inner_mm{0, 0};
+  int spins = 24;  // trial spins about a symmetric part's axis
+};
+
+struct GraspResult : StageTime {
+  std::vector<GraspCandidate> grasps;
+  int rejected_collision = 0, rejected_cone = 0;
+};
+
+// Grasps on every object, ordered: topmost (nearest to the camera along base z) or most visible.
+GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartModel& model, const Cloud& scene,
+                         const Pose& base_T_camera, const GraspOptions& o);
+
+}  // namespace picker::perception

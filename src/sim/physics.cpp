@@ -1,0 +1,170 @@
+#include "sim/physics.hpp"
+
+#include <btBulletDynamicsCommon.h>
+
+#include <map>
+
+namespace picker::sim {
+namespace {
+constexpr double kMmToM = 0.001;
+
+btTransform toBt(const Pose& p) {
+  const Eigen::Quaterniond q(p.linear());
+  const Eigen::Vector3d t = p.translation() * kMmToM;
+  return btTransform(btQuaternion(q.x(), q.y(), q.z(), q.w()), btVector3(t.x(), t.y(), t.z()));
+}
+
+Pose fromBt(const btTransform& t) {
+  const btQuaternion q = t.getRotation();
+  Pose p = Pose::Identity();
+  p.linear() = Eigen::Quaterniond(q.w(), q.x(), q.y(), q.z()).normalized().toRotationMatrix();
+  const btVector3& o = t.getOrigin();
+  p.translation() = Eigen::Vector3d(o.x(), o.y(), o.z()) / kMmToM;
+  return p;
+}
+}  // namespace
+
+struct Physics::Impl {
+  btDefaultCollisionConfiguration config;
+  btCollisionDispatcher dispatcher{&config};
+  btDbvtBroadphase broadphase;
+  btSequentialImpulseConstraintSolver solver;
+  btDiscreteDynamicsWorld world{&dispatcher, &broadphase, &solver, &config};
+  std::vector<std::unique_ptr<btCollisionShape>> shapes;
+  std::vector<std::unique_ptr<btDefaultMotionState>> states;
+  std::vector<std::unique_ptr<btRigidBody>> statics;
+  std::map<int, std::unique_ptr<btRigidBody>> parts;
+  int next_id = 0;
+
+  Impl() { world.setGravity(btVector3(0, 0, -9.81)); }
+  ~Impl() {
+    for (auto& [id, b] : parts) world.removeRigidBody(b.get());
+    for (auto& b : statics) world.removeRigidBody(b.get());
+  }
+  int idOf(const btCollisionObject* o) const {
+    for (const auto& [id, b] : parts)
+      if (b.get() == o) return id;
+    return -1;
+  }
+};
+
+Physics::Physics() : impl_(std::make_unique<Impl>()) {}
+Physics::~Physics() = default;
+
+void Physics::addStaticBox(const BoxShape& box) {
+  const Eigen::Vector3d h = box.half_extents_mm * kMmToM;
+  auto shape = std::make_unique<btBoxShape>(btVector3(h.x(), h.y(), h.z()));
+  shape->setMargin(0.0005);
+  auto state = std::make_unique<btDefaultMotionState>(toBt(box.base_T_box));
+  btRigidBody::btRigidBodyConstructionInfo info(0.0, state.get(), shape.get());
+  info.m_friction = 0.6;
+  auto body = std::make_unique<btRigidBody>(info);
+  impl_->world.addRigidBody(body.get());
+  impl_->shapes.push_back(std::move(shape));
+  impl_->states.push_back(std::move(state));
+  impl_->statics.push_back(std::move(body));
+}
+
+int Physics::addPart(const TriangleMesh& mesh, const Pose& base_T_part, double mass_kg) {
+  auto hull = std::make_unique<btConvexHullShape>();
+  for (const auto& v : mesh.vertices)
+    hull->addPoint(btVector3(v.x() * kMmToM, v.y() * kMmToM, v.z() * kMmToM), false);
+  hull->recalcLocalAabb();
+  hull->optimizeConvexHull();
+  hull->setMargin(0.0005);
+  btVector3 inertia(0, 0, 0);
+  hull->calculateLocalInertia(mass_kg, inertia);
+  auto state = std::make_unique<btDefaultMotionState>(toBt(base_T_part));
+  btRigidBody::btRigidBodyConstructionInfo info(mass_kg, state.get(), hull.get(), inertia);
+  info.m_friction = 0.5;
+  info.m_rollingFriction = 0.002;
+  info.m_restitution = 0.05;
+  info.m_linearDamping = 0.05;
+  info.m_angularDamping = 0.1;
+  auto body = std::make_unique<btRigidBody>(info);
+  body->setCcdMotionThreshold(0.01);
+  body->setCcdSweptSphereRadius(0.01);
+  impl_->world.addRigidBody(body.get());
+  impl_->shapes.push_back(std::move(hull));
+  impl_->states.push_back(std::move(state));
+  const int id = impl_->next_id++;
+  impl_->parts[id] = std::move(body);
+  return id;
+}
+
+void Physics::removePart(int id) {
+  auto it = impl_->parts.find(id);
+  if (it == impl_->parts.end()) return;
+  impl_->world.removeRigidBody(it->second.get());
+  impl_->parts.erase(it);
+  for (auto& [other, b] : impl_->parts) b->activate(true);  // the rest may move now
+}
+
+bool Physics::exists(int id) const { return impl_->parts.count(id) > 0; }
+
+Pose Physics::pose(int id) const {
+  const auto& b = impl_->parts.at(id);
+  btTransform t;
+  b->getMotionState()->getWorldTransform(t);
+  return fromBt(t);
+}
+
+SettleReport Physics::settle(double max_s) {
+  SettleReport r;
+  constexpr double kStep = 1.0 / 240.0;
+  int calm_steps = 0;
+  for (double t = 0; t < max_s; t += kStep) {
+    impl_->world.stepSimulation(kStep, 1, kStep);
+    r.simulated_s = t + kStep;
+    bool calm = true;
+    for (const auto& [id, b] : impl_->parts) {
+      if (b->getLinearVelocity().length() > 0.002 || b->getAngularVelocity().length() > 0.02) {
+        calm = false;
+        break;
+      }
+    }
+    calm_steps = calm ? calm_steps + 1 : 0;
+    if (calm_steps >= 24) {  // 0.1 s without motion
+      r.at_rest = true;
+      break;
+    }
+  }
+  r.max_penetration_mm = maxPenetrationMm();
+  return r;
+}
+
+double Physics::maxPenetrationMm() const {
+  double worst = 0;
+  auto& d = impl_->dispatcher;
+  for (int i = 0; i < d.getNumManifolds(); ++i) {
+    const btPersistentManifold* m = d.getManifoldByIndexInternal(i);
+    for (int k = 0; k < m->getNumContacts(); ++k)
+      worst = std::max(worst, -m->getContactPoint(k).getDistance() / kMmToM);
+  }
+  return worst;
+}
+
+std::vector<int> Physics::partsOnTopOf(int id) const {
+  std::vector<int> out;
+  const auto it = impl_->parts.find(id);
+  if (it == impl_->parts.end()) return out;
+  const btRigidBody* self = it->second.get();
+  auto& d = impl_->dispatcher;
+  for (int i = 0; i < d.getNumManifolds(); ++i) {
+    const btPersistentManifold* m = d.getManifoldByIndexInternal(i);
+    const btCollisionObject* a = m->getBody0();
+    const btCollisionObject* b = m->getBody1();
+    if (a != self && b != self) continue;
+    const btCollisionObject* other = a == self ? b : a;
+    const int other_id = impl_->idOf(other);
+    if (other_id < 0) continue;
+    bool touching = false;
+    for (int k = 0; k < m->getNumContacts(); ++k) touching |= m->getContactPoint(k).getDistance() < 0.001;
+    if (!touching) continue;
+    if (other->getWorldTransform().getOrigin().z() > self->getWorldTransform().getOrigin().z() + 0.005)
+      out.push_back(other_id);
+  }
+  return out;
+}
+
+}  // namespace picker::sim

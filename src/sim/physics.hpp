@@ -1,0 +1,46 @@
+#pragma once
+// Rigid-body settling with Bullet: parts are dropped into the bin and simulated until at rest.
+// Bullet runs in metres and seconds; this interface speaks millimetres.
+#include <memory>
+#include <vector>
+
+#include "core/mesh.hpp"
+#include "core/pose.hpp"
+
+namespace picker::sim {
+
+struct BoxShape {
+  Pose base_T_box;
+  Eigen::Vector3d half_extents_mm;
+};
+
+struct SettleReport {
+  double simulated_s = 0;
+  bool at_rest = false;
+  double max_penetration_mm = 0;  // deepest contact after settling (positive = overlap)
+};
+
+class Physics {
+ public:
+  Physics();
+  ~Physics();
+  Physics(const Physics&) = delete;
+  Physics& operator=(const Physics&) = delete;
+
+  void addStaticBox(const BoxShape& box);
+  // Returns a body id. The convex hull of the mesh collides (a hollow core counts as filled).
+  int addPart(const TriangleMesh& mesh, const Pose& base_T_part, double mass_kg);
+  void removePart(int id);
+  Pose pose(int id) const;
+  bool exists(int id) const;
+  SettleReport settle(double max_s = 5.0);
+  // Parts resting on part `id` (contacts whose other body lies higher): `id` is pinned under them.
+  std::vector<int> partsOnTopOf(int id) const;
+  double maxPenetrationMm() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace picker::sim

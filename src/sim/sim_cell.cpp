@@ -1,0 +1,383 @@
+#include "sim/sim_cell.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+namespace picker::sim {
+
+const char* name(GraspOutcome o) {
+  switch (o) {
+    case GraspOutcome::kHolding: return "holding";
+    case GraspOutcome::kNoPart: return "no part between the fingers";
+    case GraspOutcome::kCollision: return "finger collision on approach";
+    case GraspOutcome::kPinned: return "part pinned under another";
+    case GraspOutcome::kOffCentre: return "part off centre";
+    case GraspOutcome::kTwoParts: return "two parts between the fingers";
+  }
+  return "?";
+}
+
+namespace {
+
+void addBox(TriangleMesh& m, const Pose& base_T_box, const Eigen::Vector3d& h) {
+  const auto base = static_cast<uint32_t>(m.vertices.size());
+  for (int i = 0; i < 8; ++i) {
+    const Eigen::Vector3d c((i & 1) ? h.x() : -h.x(), (i & 2) ? h.y() : -h.y(), (i & 4) ? h.z() : -h.z());
+    m.vertices.push_back((base_T_box * c).cast<float>());
+  }
+  const int q[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  for (const auto& f : q) {
+    m.triangles.push_back({base + f[0], base + f[1], base + f[2]});
+    m.triangles.push_back({base + f[0], base + f[2], base + f[3]});
+  }
+}
+
+struct Rect2 {  // oriented rectangle in the bin's xy plane
+  Eigen::Vector2d c, ax, ay;
+  double hx, hy;
+};
+
+bool overlaps(const Rect2& a, const Rect2& b, double gap) {
+  const Eigen::Vector2d d = b.c - a.c;
+  const Eigen::Vector2d axes[4] = {a.ax, a.ay, b.ax, b.ay};
+  for (const auto& n : axes) {
+    const double ra = (a.hx + gap / 2) * std::abs(a.ax.dot(n)) + (a.hy + gap / 2) * std::abs(a.ay.dot(n));
+    const double rb = (b.hx + gap / 2) * std::abs(b.ax.dot(n)) + (b.hy + gap / 2) * std::abs(b.ay.dot(n));
+    if (std::abs(d.dot(n)) > ra + rb) return false;
+  }
+  return true;
+}
+
+Eigen::Matrix3d randomRotation(std::mt19937_64& rng) {
+  std::normal_distribution<double> g(0, 1);
+  Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
+  return q.normalized().toRotationMatrix();
+}
+
+}  // namespace
+
+SimCell::SimCell(const StationConfig& config) : config_(config) {
+  for (const auto& p : config_.parts) {
+    auto mesh = loadMesh(p.mesh_path);
+    if (!mesh) throw std::runtime_error(mesh.error().message);
+    samples_.push_back(sampleSurface(mesh.value(), 4.0));
+    Eigen::Vector3f com = Eigen::Vector3f::Zero();
+    for (const auto& s : samples_.back().points) com += s;
+    part_com_.push_back(com / static_cast<float>(samples_.back().points.size()));
+    meshes_.push_back(std::move(mesh.value()));
+  }
+  buildBin();
+  physics_ = std::make_unique<Physics>();
+  for (const auto& b : bin_boxes_) physics_->addStaticBox(b);
+}
+
+void SimCell::buildBin() {
+  const auto& b = config_.bin;
+  const double lx = b.inner_size_mm[0], ly = b.inner_size_mm[1], h = b.wall_height_mm, t = b.wall_thickness_mm;
+  const auto box = [&](const Eigen::Vector3d& centre_in_bin, const Eigen::Vector3d& half) {
+    Pose p = b.base_T_bin;
+    p.translation() = b.base_T_bin * centre_in_bin;
+    bin_boxes_.push_back({p, half});
+    addBox(bin_mesh_, p, half);
+  };
+  box({0, 0, -t / 2}, {lx / 2 + t, ly / 2 + t, t / 2});                 // floor
+  box({lx / 2 + t / 2, 0, h / 2}, {t / 2, ly / 2 + t, h / 2});         // +x wall
+  box({-lx / 2 - t / 2, 0, h / 2}, {t / 2, ly / 2 + t, h / 2});        // -x wall
+  box({0, ly / 2 + t / 2, h / 2}, {lx / 2, t / 2, h / 2});             // +y wall
+  box({0, -ly / 2 - t / 2, h / 2}, {lx / 2, t / 2, h / 2});            // -y wall
+  // The table under the bin (render only; the bin floor carries the parts).
+  Pose table = b.base_T_bin;
+  table.translation() = b.base_T_bin * Eigen::Vector3d(0, 0, -t - 10);
+  addBox(bin_mesh_, table, {1500, 1500, 10});
+  for (const auto& p : sampleSurface(bin_mesh_, 5.0).points) bin_points_.push_back(p);
+}
+
+std::vector<RenderInstance> SimCell::instances(int only) const {
+  std::vector<RenderInstance> out;
+  out.push_back({&bin_mesh_, Pose::Identity(), -1, 0.5f});
+  for (size_t i = 0; i < parts_.size(); ++i) {
+    if (!parts_[i].in_bin) continue;
+    if (only >= 0 && static_cast<int>(i) != only) continue;
+    out.push_back({&meshes_[static_cast<size_t>(parts_[i].type)], parts_[i].base_T_part, static_cast<int>(i), 0.9f});
+  }
+  return out;
+}
+
+void SimCell::rebuildPhysics() {
+  physics_ = std::make_unique<Physics>();
+  for (const auto& b : bin_boxes_) physics_->addStaticBox(b);
+  body_.assign(parts_.size(), -1);
+  for (size_t i = 0; i < parts_.size(); ++i) {
+    if (!parts_[i].in_bin) continue;
+    const auto& pc = config_.parts[static_cast<size_t>(parts_[i].type)];
+    body_[i] = physics_->addPart(meshes_[static_cast<size_t>(parts_[i].type)], parts_[i].base_T_part, pc.mass_kg);
+  }
+}
+
+SceneReport SimCell::generate(const std::string& scenario, int count, int type, uint64_t seed) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::mt19937_64 rng(seed * 2654435761ULL + 12345);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  const auto& bin = config_.bin;
+  const double lx = bin.inner_size_mm[0], ly = bin.inner_size_mm[1];
+  const TriangleMesh& mesh = meshes_.at(static_cast<size_t>(type));
+  parts_.clear();
+  held_ = -1;
+  SceneReport report;
+  const auto t0 = std::chrono::steady_clock::now();
+  physics_ = std::make_unique<Physics>();
+  for (const auto& b : bin_boxes_) physics_->addStaticBox(b);
+  body_.clear();
+  const double mass = config_.parts.at(static_cast<size_t>(type)).mass_kg;
+
+  if (scenario == "separated") {
+    // Lying or standing, no contact, room for the fingers between parts.
+    constexpr double kGap = 45.0, kWallGap = 30.0;
+    std::vector<Rect2> rects;
+    for (int i = 0; i < count; ++i) {
+      for (int attempt = 0; attempt < 2000; ++attempt) {
+        Eigen::Matrix3d R;
+        const double yaw = uni(rng) * 2 * M_PI;
+        if (uni(rng) < 0.7)  // lying: part z horizontal
+          R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX());
+        else
+          R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+              Eigen::AngleAxisd(uni(rng) < 0.5 ? 0.0 : M_PI, Eigen::Vector3d::UnitX());
+        Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = -lo;
+        const Eigen::Matrix3d bin_R = bin.base_T_bin.linear();
+        for (const auto& v : mesh.vertices) {
+          const Eigen::Vector3d p = R * v.cast<double>();
+          lo = lo.cwiseMin(p);
+          hi = hi.cwiseMax(p);
+        }
+        // Footprint in the bin frame, axes from the part's horizontal extent.
+        Rect2 r;
+        Eigen::Vector3d axis_x = R.col(2);
+        axis_x.z() = 0;
+        if (axis_x.norm() < 0.5) axis_x = R.col(0), axis_x.z() = 0;
+        axis_x.normalize();
+        r.ax = axis_x.head<2>();
+        r.ay = Eigen::Vector2d(-r.ax.y(), r.ax.x());
+        r.hx = r.hy = 0;
+        for (const auto& v : mesh.vertices) {
+          const Eigen::Vector3d p = R * v.cast<double>();
+          r.hx = std::max(r.hx, std::abs(p.head<2>().dot(r.ax)));
+          r.hy = std::max(r.hy, std::abs(p.head<2>().dot(r.ay)));
+        }
+        const double ex = std::abs(r.ax.x()) * r.hx + std::abs(r.ay.x()) * r.hy;
+        const double ey = std::abs(r.ax.y()) * r.hx + std::abs(r.ay.y()) * r.hy;
+        const double free_x = lx / 2 - ex - kWallGap, free_y = ly / 2 - ey - kWallGap;
+        if (free_x <= 0 || free_y <= 0) continue;
+        r.c = Eigen::Vector2d((uni(rng) * 2 - 1) * free_x, (uni(rng) * 2 - 1) * free_y);
+        bool clash = false;
+        for (const auto& o : rects) clash = clash || overlaps(r, o, kGap);
+        if (clash) continue;
+        rects.push_back(r);
+        SimPart p;
+        p.type = type;
+        Pose bin_T_part = Pose::Identity();
+        bin_T_part.linear() = R;
+        bin_T_part.translation() = Eigen::Vector3d(r.c.x(), r.c.y(), -lo.z() + 0.6);
+        p.base_T_part = bin.base_T_bin * bin_T_part;
+        (void)bin_R;
+        parts_.push_back(p);
+        body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
+        break;
+      }
+    }
+    report.settle = physics_->settle(2.0);
+  } else {
+    // A disordered pile: dropped one by one from above the pile, random orientations.
+    const double radius = mesh.maxCorner().cast<double>().norm();
+    double top = 0;
+    for (int i = 0; i < count; ++i) {
+      SimPart p;
+      p.type = type;
+      Pose bin_T_part = Pose::Identity();
+      bin_T_part.linear() = randomRotation(rng);
+      const double mx = std::max(0.0, lx / 2 - radius - 10), my = std::max(0.0, ly / 2 - radius - 10);
+      bin_T_part.translation() = Eigen::Vector3d((uni(rng) * 2 - 1) * mx * 0.6, (uni(rng) * 2 - 1) * my * 0.6,
+                                                 top + radius + 20);
+      p.base_T_part = bin.base_T_bin * bin_T_part;
+      parts_.push_back(p);
+      body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
+      if (i % 3 == 2 || i == count - 1) {
+        physics_->settle(3.0);
+        top = 0;
+        for (size_t k = 0; k < parts_.size(); ++k)
+          top = std::max(top, (bin.base_T_bin.inverse() * physics_->pose(body_[k])).translation().z());
+      }
+    }
+    report.settle = physics_->settle(5.0);
+  }
+  for (size_t i = 0; i < parts_.size(); ++i) parts_[i].base_T_part = physics_->pose(body_[i]);
+  // Parts that bounced out of the bin are not in it.
+  for (auto& p : parts_) {
+    const Eigen::Vector3d in_bin = bin.base_T_bin.inverse() * p.base_T_part.translation();
+    if (std::abs(in_bin.x()) > lx / 2 || std::abs(in_bin.y()) > ly / 2 || in_bin.z() < -5) p.in_bin = false;
+  }
+  report.placed = static_cast<int>(parts_.size());
+  report.settle_wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  dirty_ = false;
+  return report;
+}
+
+SettleReport SimCell::settleIfNeeded() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  SettleReport r;
+  if (!dirty_) return r;
+  r = physics_->settle(3.0);
+  for (size_t i = 0; i < parts_.size(); ++i)
+    if (body_[i] >= 0) parts_[i].base_T_part = physics_->pose(body_[i]);
+  dirty_ = false;
+  return r;
+}
+
+RenderOutput SimCell::render(bool noisy, uint64_t frame_seed) {
+  settleIfNeeded();
+  std::lock_guard<std::mutex> lock(mutex_);
+  renderer_.setScene(instances(), config_.camera.base_T_camera);
+  return renderer_.render(config_.camera.intrinsics, config_.camera.min_range_mm, config_.camera.max_range_mm,
+                          config_.camera.noise, noisy, frame_seed);
+}
+
+void SimCell::computeVisibility() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  DepthNoiseConfig none;
+  renderer_.setScene(instances(), config_.camera.base_T_camera);
+  const auto& k = config_.camera.intrinsics;
+  const RenderOutput all = renderer_.render(k, config_.camera.min_range_mm, config_.camera.max_range_mm, none, false, 0);
+  for (size_t i = 0; i < parts_.size(); ++i) {
+    if (!parts_[i].in_bin) {
+      parts_[i].visible_fraction = 0;
+      continue;
+    }
+    renderer_.setScene(instances(static_cast<int>(i)), config_.camera.base_T_camera);
+    const RenderOutput alone = renderer_.render(k, config_.camera.min_range_mm, config_.camera.max_range_mm, none, false, 0);
+    size_t seen = 0, total = 0;
+    for (size_t p = 0; p < all.label.size(); ++p) {
+      seen += all.label[p] == static_cast<int>(i);
+      total += alone.label[p] == static_cast<int>(i);
+    }
+    parts_[i].visible_fraction = total ? static_cast<double>(seen) / static_cast<double>(total) : 0.0;
+  }
+}
+
+GraspReport SimCell::close(const Pose& base_T_tcp, double approach_mm) {
+  settleIfNeeded();
+  std::lock_guard<std::mutex> lock(mutex_);
+  const auto& g = config_.gripper;
+  const Pose tcp_T_base = base_T_tcp.inverse();
+  const double s2 = g.stroke_mm / 2, th = g.finger_thickness_mm, w2 = g.finger_width_mm / 2;
+  const double zmin = -(g.finger_length_mm + approach_mm);
+  const auto inFinger = [&](const Eigen::Vector3d& p) {
+    const double ax = std::abs(p.x());
+    return ax >= s2 && ax <= s2 + th && std::abs(p.y()) <= w2 && p.z() >= zmin && p.z() <= 0.0;
+  };
+  GraspReport r;
+  for (const auto& bp : bin_points_) {
+    if (inFinger(tcp_T_base * bp.cast<double>())) {
+      r.outcome = GraspOutcome::kCollision;
+      r.detail = "finger hits the bin or the floor";
+      return r;
+    }
+  }
+  std::vector<int> between(parts_.size(), 0);
+  for (size_t i = 0; i < parts_.size(); ++i) {
+    if (!parts_[i].in_bin) continue;
+    const Pose tcp_T_part = tcp_T_base * parts_[i].base_T_part;
+    for (const auto& sp : samples_[static_cast<size_t>(parts_[i].type)].points) {
+      const Eigen::Vector3d p = tcp_T_part * sp.cast<double>();
+      if (inFinger(p)) {
+        r.outcome = GraspOutcome::kCollision;
+        r.part = static_cast<int>(i);
+        r.detail = "finger hits part " + std::to_string(i);
+        return r;
+      }
+      if (std::abs(p.x()) < s2 && std::abs(p.y()) <= w2 && p.z() >= -g.finger_length_mm && p.z() <= 0) ++between[i];
+    }
+  }
+  int best = -1, second = -1;
+  for (size_t i = 0; i < between.size(); ++i) {
+    if (between[i] == 0) continue;
+    if (best < 0 || between[i] > between[static_cast<size_t>(best)]) {
+      second = best;
+      best = static_cast<int>(i);
+    } else if (second < 0 || between[i] > between[static_cast<size_t>(second)]) {
+      second = static_cast<int>(i);
+    }
+  }
+  if (best < 0 || between[static_cast<size_t>(best)] < 5) {
+    r.outcome = GraspOutcome::kNoPart;
+    return r;
+  }
+  r.part = best;
+  if (second >= 0 && between[static_cast<size_t>(second)] >= 5) {
+    r.outcome = GraspOutcome::kTwoParts;
+    r.detail = "parts " + std::to_string(best) + " and " + std::to_string(second);
+    return r;
+  }
+  const SimPart& part = parts_[static_cast<size_t>(best)];
+  const Eigen::Vector3d com = tcp_T_base * (part.base_T_part * part_com_[static_cast<size_t>(part.type)].cast<double>());
+  if (std::abs(com.y()) > g.tolerance_mm || com.z() > g.tolerance_mm || com.z() < -g.finger_length_mm) {
+    r.outcome = GraspOutcome::kOffCentre;
+    r.detail = "centre of mass at (" + std::to_string(com.x()) + ", " + std::to_string(com.y()) + ", " +
+               std::to_string(com.z()) + ") mm from the grasp point";
+    return r;
+  }
+  if (!physics_->partsOnTopOf(body_[static_cast<size_t>(best)]).empty()) {
+    r.outcome = GraspOutcome::kPinned;
+    return r;
+  }
+  r.outcome = GraspOutcome::kHolding;
+  parts_[static_cast<size_t>(best)].in_bin = false;
+  parts_[static_cast<size_t>(best)].held = true;
+  physics_->removePart(body_[static_cast<size_t>(best)]);
+  body_[static_cast<size_t>(best)] = -1;
+  held_ = best;
+  dirty_ = true;
+  return r;
+}
+
+void SimCell::release() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (held_ >= 0) parts_[static_cast<size_t>(held_)].held = false;
+  held_ = -1;
+}
+
+bool SimCell::holding() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return held_ >= 0;
+}
+
+std::vector<SimPart> SimCell::parts() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return parts_;
+}
+
+void SimCell::setParts(const std::vector<SimPart>& parts) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  parts_ = parts;
+  held_ = -1;
+  rebuildPhysics();
+  // A short settle establishes the contacts (pinning) and absorbs rounding in saved poses.
+  physics_->settle(0.25);
+  for (size_t i = 0; i < parts_.size(); ++i)
+    if (body_[i] >= 0) parts_[i].base_T_part = physics_->pose(body_[i]);
+  dirty_ = false;
+}
+
+int SimCell::partsInBin() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  int n = 0;
+  for (const auto& p : parts_) n += p.in_bin;
+  return n;
+}
+
+double SimCell::maxPenetrationMm() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return physics_->maxPenetrationMm();
+}
+
+}  // namespace picker::sim

@@ -1,0 +1,91 @@
+#pragma once
+// The simulated cell: parts from meshes in a bin on a table, settled by Bullet, seen by an
+// Embree depth camera, picked by a parallel gripper whose grasps succeed or fail for physical
+// reasons. Shared by the sim camera, robot and gripper; thread-safe.
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "core/config.hpp"
+#include "core/mesh.hpp"
+#include "sim/depth_renderer.hpp"
+#include "sim/physics.hpp"
+
+namespace picker::sim {
+
+struct SimPart {
+  int type = 0;       // index into config parts
+  Pose base_T_part = Pose::Identity();
+  bool in_bin = true;
+  bool held = false;
+  double visible_fraction = 0;  // filled by computeVisibility()
+};
+
+enum class GraspOutcome { kHolding, kNoPart, kCollision, kPinned, kOffCentre, kTwoParts };
+const char* name(GraspOutcome o);
+
+struct GraspReport {
+  GraspOutcome outcome = GraspOutcome::kNoPart;
+  int part = -1;  // the part between the fingers, or hit
+  std::string detail;
+};
+
+struct SceneReport {
+  int placed = 0;
+  SettleReport settle;
+  double settle_wall_ms = 0;
+};
+
+class SimCell {
+ public:
+  // Loads every configured part mesh. Throws std::runtime_error on an unreadable mesh (the config
+  // loader has already checked readability, so this is a broken file).
+  explicit SimCell(const StationConfig& config);
+
+  // New scene: `count` parts of `type`, scenario "separated" or "stacked".
+  SceneReport generate(const std::string& scenario, int count, int type, uint64_t seed);
+  // Settles the remaining parts if a pick disturbed them.
+  SettleReport settleIfNeeded();
+
+  RenderOutput render(bool noisy, uint64_t frame_seed);
+  void computeVisibility();  // per part: visible pixels / pixels when alone (for truth files)
+
+  // Gripper physics: the fingers close at base_T_tcp (z: approach, x: closing axis), having
+  // descended along z from approach_mm back.
+  GraspReport close(const Pose& base_T_tcp, double approach_mm);
+  void release();  // the held part is placed (leaves the cell)
+  bool holding() const;
+
+  std::vector<SimPart> parts() const;  // ground truth: tests, truth files, benchmarks only
+  void setParts(const std::vector<SimPart>& parts);  // a loaded scene (no settling)
+  int partsInBin() const;
+  const StationConfig& config() const { return config_; }
+  const TriangleMesh& mesh(int type) const { return meshes_.at(static_cast<size_t>(type)); }
+  double maxPenetrationMm() const;
+
+ private:
+  void rebuildPhysics();
+  void buildBin();
+  std::vector<RenderInstance> instances(int only = -1) const;
+
+  StationConfig config_;
+  std::vector<TriangleMesh> meshes_;
+  std::vector<SurfaceSample> samples_;
+  std::vector<Eigen::Vector3f> part_com_;  // in the part frame
+  TriangleMesh bin_mesh_;                  // base frame
+  std::vector<Eigen::Vector3f> bin_points_;
+  std::vector<BoxShape> bin_boxes_;
+
+  mutable std::mutex mutex_;
+  std::vector<SimPart> parts_;
+  std::vector<int> body_;  // physics id per part, -1 when not in the bin
+  std::unique_ptr<Physics> physics_;
+  bool dirty_ = false;
+  int held_ = -1;
+  DepthRenderer renderer_;
+};
+
+}  // namespace picker::sim

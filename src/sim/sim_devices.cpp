@@ -1,0 +1,260 @@
+#include "sim/sim_devices.hpp"
+
+#include <cmath>
+
+namespace picker::sim {
+namespace {
+// One profile for translation and rotation: a rotation of 1 rad counts as kMmPerRad of travel.
+constexpr double kMmPerRad = 300.0;
+
+double travel(const Pose& a, const Pose& b) {
+  const double lin = (b.translation() - a.translation()).norm();
+  const double ang = Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle();
+  return std::max(lin, ang * kMmPerRad);
+}
+
+// Trapezoid (or triangle) profile: fraction of the distance covered at time t.
+double profileS(double t, double dist, double v, double a) {
+  if (dist <= 0) return 1.0;
+  const double t_acc = v / a;
+  const double d_acc = 0.5 * a * t_acc * t_acc;
+  if (2 * d_acc >= dist) {  // triangle
+    const double tp = std::sqrt(dist / a);
+    if (t <= tp) return 0.5 * a * t * t / dist;
+    if (t >= 2 * tp) return 1.0;
+    const double td = 2 * tp - t;
+    return (dist - 0.5 * a * td * td) / dist;
+  }
+  const double t_flat = (dist - 2 * d_acc) / v;
+  if (t <= t_acc) return 0.5 * a * t * t / dist;
+  if (t <= t_acc + t_flat) return (d_acc + v * (t - t_acc)) / dist;
+  const double total = 2 * t_acc + t_flat;
+  if (t >= total) return 1.0;
+  const double td = total - t;
+  return (dist - 0.5 * a * td * td) / dist;
+}
+
+double profileDuration(double dist, double v, double a) {
+  if (dist <= 0) return 0;
+  const double t_acc = v / a;
+  const double d_acc = 0.5 * a * t_acc * t_acc;
+  if (2 * d_acc >= dist) return 2 * std::sqrt(dist / a);
+  return 2 * t_acc + (dist - 2 * d_acc) / v;
+}
+}  // namespace
+
+SimRobot::SimRobot(const RobotConfig& config, const Clock& clock)
+    : config_(config), clock_(clock), faults_(config.fault) {
+  from_ = to_ = config.home;
+  start_ = clock.now();
+}
+
+Status SimRobot::connect() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (auto s = faults_.onConnect("robot"); !s) return s;
+  connected_ = true;
+  return success();
+}
+
+void SimRobot::disconnect() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  connected_ = false;
+}
+
+double SimRobot::moveDurationS(const Pose& a, const Pose& b, double v, double acc) {
+  return profileDuration(travel(a, b), v, acc);
+}
+
+Pose SimRobot::poseAt(TimePoint t) const {
+  const double elapsed = toS(t - start_) - faults_.latencyMs() / 1000.0;
+  const double s = elapsed <= 0 ? 0.0 : profileS(elapsed, dist_, v_, a_);
+  Pose p = Pose::Identity();
+  p.translation() = from_.translation() + s * (to_.translation() - from_.translation());
+  p.linear() = Eigen::Quaterniond(from_.linear()).slerp(s, Eigen::Quaterniond(to_.linear())).toRotationMatrix();
+  return p;
+}
+
+Status SimRobot::moveTo(const Pose& target, double speed_fraction) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!connected_) return Error{"robot: not connected"};
+  if (!fault_.empty()) return Error{"robot: in fault: " + fault_};
+  bool vanish = false;
+  if (auto s = faults_.onOperation("robot", &vanish); !s) {
+    if (vanish) connected_ = false;
+    else fault_ = s.error().message;
+    return s;
+  }
+  const TimePoint now = clock_.now();
+  from_ = poseAt(now);
+  to_ = target;
+  start_ = now;
+  const double f = std::clamp(speed_fraction, 0.01, 1.0);
+  v_ = config_.max_speed_mm_s * f;
+  a_ = config_.max_accel_mm_s2 * f;
+  dist_ = travel(from_, to_);
+  duration_s_ = profileDuration(dist_, v_, a_) + faults_.latencyMs() / 1000.0;
+  return success();
+}
+
+void SimRobot::stop() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const TimePoint now = clock_.now();
+  from_ = to_ = poseAt(now);  // a kinematic robot stops where it is
+  start_ = now;
+  duration_s_ = 0;
+  dist_ = 0;
+}
+
+RobotStatus SimRobot::status() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  RobotStatus s;
+  const TimePoint now = clock_.now();
+  s.connected = connected_;
+  s.moving = connected_ && toS(now - start_) < duration_s_;
+  s.base_T_tcp = poseAt(now);
+  s.fault = fault_;
+  return s;
+}
+
+Status SimRobot::clearFault() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  fault_.clear();
+  return success();
+}
+
+Pose SimRobot::tcp() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return poseAt(clock_.now());
+}
+
+SimGripper::SimGripper(const GripperConfig& config, const CycleConfig& cycle, const Clock& clock,
+                       std::shared_ptr<SimCell> cell, SimRobot* robot)
+    : config_(config), approach_mm_(cycle.approach_mm), clock_(clock), cell_(std::move(cell)), robot_(robot),
+      faults_(config.fault) {}
+
+Status SimGripper::connect() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (auto s = faults_.onConnect("gripper"); !s) return s;
+  connected_ = true;
+  fault_.clear();
+  if (state_ == GripperState::kUnknown) state_ = cell_->holding() ? GripperState::kHolding : GripperState::kOpen;
+  return success();
+}
+
+void SimGripper::disconnect() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  connected_ = false;
+}
+
+Status SimGripper::open() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!connected_) return Error{"gripper: not connected"};
+  bool vanish = false;
+  if (auto s = faults_.onOperation("gripper", &vanish); !s) {
+    if (vanish) connected_ = false;
+    else fault_ = s.error().message;
+    return s;
+  }
+  if (state_ == GripperState::kOpen) return success();
+  target_ = GripperState::kOpen;
+  state_ = GripperState::kMoving;
+  done_at_ = clock_.now() + fromMs(config_.close_time_ms + faults_.latencyMs());
+  return success();
+}
+
+Status SimGripper::close() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!connected_) return Error{"gripper: not connected"};
+  bool vanish = false;
+  if (auto s = faults_.onOperation("gripper", &vanish); !s) {
+    if (vanish) connected_ = false;
+    else fault_ = s.error().message;
+    return s;
+  }
+  target_ = GripperState::kHolding;  // decided when the fingers meet
+  state_ = GripperState::kMoving;
+  done_at_ = clock_.now() + fromMs(config_.close_time_ms + faults_.latencyMs());
+  return success();
+}
+
+GripperStatus SimGripper::status() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (state_ == GripperState::kMoving && clock_.now() >= done_at_) {
+    if (target_ == GripperState::kOpen) {
+      cell_->release();
+      state_ = GripperState::kOpen;
+    } else {
+      last_ = cell_->close(robot_->tcp(), approach_mm_);
+      state_ = last_.outcome == GraspOutcome::kHolding ? GripperState::kHolding : GripperState::kClosedEmpty;
+    }
+  }
+  GripperStatus s;
+  s.connected = connected_;
+  s.state = fault_.empty() ? state_ : GripperState::kFault;
+  s.fault = fault_;
+  return s;
+}
+
+SimCamera::SimCamera(const CameraConfig& config, const Clock& clock, std::shared_ptr<SimCell> cell)
+    : config_(config), clock_(clock), cell_(std::move(cell)), faults_(config.fault) {}
+
+Status SimCamera::connect() {
+  if (auto s = faults_.onConnect("camera"); !s) return s;
+  connected_ = true;
+  return success();
+}
+
+void SimCamera::disconnect() { connected_ = false; }
+
+Expected<DepthFrame> SimCamera::capture() {
+  if (!connected_) return Error{"camera: not connected"};
+  bool vanish = false;
+  if (auto s = faults_.onOperation("camera", &vanish); !s) {
+    if (vanish) connected_ = false;
+    return s.error();
+  }
+  faults_.sleepLatency();
+  DepthFrame f;
+  f.intrinsics = config_.intrinsics;
+  f.sequence = ++sequence_;
+  RenderOutput r = cell_->render(true, f.sequence);
+  f.depth = std::move(r.depth);
+  f.intensity = std::move(r.intensity);
+  f.stamp = clock_.now();
+  return f;
+}
+
+SimDigitalIo::SimDigitalIo(const DioConfig& config) : faults_(config.fault) {
+  const auto e = config.inputs.find("estop");
+  if (e != config.inputs.end()) inputs_[e->second] = true;  // normally closed: healthy
+}
+
+Status SimDigitalIo::connect() {
+  if (auto s = faults_.onConnect("dio"); !s) return s;
+  connected_ = true;
+  return success();
+}
+
+bool SimDigitalIo::input(int channel) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const auto it = inputs_.find(channel);
+  return it != inputs_.end() && it->second;
+}
+
+void SimDigitalIo::setOutput(int channel, bool value) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  outputs_[channel] = value;
+}
+
+bool SimDigitalIo::output(int channel) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const auto it = outputs_.find(channel);
+  return it != outputs_.end() && it->second;
+}
+
+void SimDigitalIo::setInput(int channel, bool value) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  inputs_[channel] = value;
+}
+
+}  // namespace picker::sim

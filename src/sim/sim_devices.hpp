@@ -1,0 +1,108 @@
+#pragma once
+// Simulated backends of the device interfaces, over one SimCell and one station clock.
+#include <atomic>
+#include <map>
+#include <memory>
+#include <mutex>
+
+#include "camera/camera.hpp"
+#include "core/clock.hpp"
+#include "core/fault_injection.hpp"
+#include "io/dio/digital_io.hpp"
+#include "io/gripper/gripper.hpp"
+#include "motion/robot.hpp"
+#include "sim/sim_cell.hpp"
+
+namespace picker::sim {
+
+// Trapezoidal Cartesian moves (translation and rotation share one profile).
+class SimRobot final : public Robot {
+ public:
+  SimRobot(const RobotConfig& config, const Clock& clock);
+  Status connect() override;
+  void disconnect() override;
+  Status moveTo(const Pose& base_T_tcp, double speed_fraction) override;
+  void stop() override;
+  RobotStatus status() override;
+  Status clearFault() override;
+  Pose tcp();  // current pose, for the sim gripper
+  // Duration of a move from a to b at a speed fraction, from the profile alone.
+  static double moveDurationS(const Pose& a, const Pose& b, double v_mm_s, double a_mm_s2);
+
+ private:
+  Pose poseAt(TimePoint t) const;
+  RobotConfig config_;
+  const Clock& clock_;
+  std::mutex mutex_;
+  FaultInjector faults_;
+  bool connected_ = false;
+  std::string fault_;
+  Pose from_ = Pose::Identity(), to_ = Pose::Identity();
+  TimePoint start_{};
+  double duration_s_ = 0, v_ = 1, a_ = 1, dist_ = 0;
+};
+
+class SimGripper final : public Gripper {
+ public:
+  SimGripper(const GripperConfig& config, const CycleConfig& cycle, const Clock& clock,
+             std::shared_ptr<SimCell> cell, SimRobot* robot);
+  Status connect() override;
+  void disconnect() override;
+  Status open() override;
+  Status close() override;
+  GripperStatus status() override;
+  GraspReport lastGrasp() const { return last_; }
+
+ private:
+  GripperConfig config_;
+  double approach_mm_;
+  const Clock& clock_;
+  std::shared_ptr<SimCell> cell_;
+  SimRobot* robot_;
+  std::mutex mutex_;
+  FaultInjector faults_;
+  bool connected_ = false;
+  std::string fault_;
+  GripperState state_ = GripperState::kUnknown;
+  GripperState target_ = GripperState::kUnknown;
+  TimePoint done_at_{};
+  GraspReport last_;
+};
+
+class SimCamera final : public Camera {
+ public:
+  SimCamera(const CameraConfig& config, const Clock& clock, std::shared_ptr<SimCell> cell);
+  Status connect() override;
+  void disconnect() override;
+  bool connected() const override { return connected_; }
+  Expected<DepthFrame> capture() override;
+
+ private:
+  CameraConfig config_;
+  const Clock& clock_;
+  std::shared_ptr<SimCell> cell_;
+  FaultInjector faults_;
+  std::atomic<bool> connected_{false};
+  uint64_t sequence_ = 0;
+};
+
+// In-memory lines. E-stop (normally closed) reads closed until a test or operator opens it.
+class SimDigitalIo final : public DigitalIo {
+ public:
+  explicit SimDigitalIo(const DioConfig& config);
+  Status connect() override;
+  void disconnect() override { connected_ = false; }
+  bool connected() const override { return connected_; }
+  bool input(int channel) const override;
+  void setOutput(int channel, bool value) override;
+  bool output(int channel) const override;
+  void setInput(int channel, bool value);  // the simulated field side
+
+ private:
+  FaultInjector faults_;
+  std::atomic<bool> connected_{false};
+  mutable std::mutex mutex_;
+  std::map<int, bool> inputs_, outputs_;
+};
+
+}  // namespace picker::sim

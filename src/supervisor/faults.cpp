@@ -1,0 +1,58 @@
+#include "supervisor/faults.hpp"
+
+namespace picker {
+
+const std::vector<StopReasonInfo>& allStopReasons() {
+  static const std::vector<StopReasonInfo> v = {
+      {StopReason::kNone, "none"},
+      {StopReason::kStopCommand, "stop commanded"},
+      {StopReason::kAbortCommand, "abort commanded"},
+      {StopReason::kBinEmpty, "bin empty"},
+      {StopReason::kTargetReached, "target count reached"},
+      {StopReason::kPlcHeartbeatLost, "PLC heartbeat lost"},
+      {StopReason::kEstop, "E-stop"},
+      {StopReason::kCameraLost, "camera lost"},
+      {StopReason::kCameraTimeout, "camera timeout"},
+      {StopReason::kRobotFault, "robot fault"},
+      {StopReason::kRobotTimeout, "robot timeout"},
+      {StopReason::kGripperFault, "gripper fault"},
+      {StopReason::kGripperTimeout, "gripper timeout"},
+      {StopReason::kPerceptionFailed, "perception failed"},
+      {StopReason::kPerceptionTimeout, "perception timeout"},
+      {StopReason::kDeviceCheckFailed, "device check failed at reset"},
+      {StopReason::kShutdown, "service shutdown"},
+      {StopReason::kHoldCommand, "hold commanded"},
+      {StopReason::kSuspendCommand, "suspend commanded"},
+      {StopReason::kDioLost, "digital I/O lost"},
+      {StopReason::kPartLost, "part lost from the gripper"},
+      {StopReason::kNoGraspablePart, "parts seen but none graspable"},
+  };
+  return v;
+}
+
+const char* text(StopReason r) {
+  for (const auto& i : allStopReasons())
+    if (i.code == r) return i.text;
+  return "?";
+}
+
+const std::vector<WarningInfo>& allWarnings() {
+  static const std::vector<WarningInfo> v = {
+      {Warning::kNone, "none"},
+      {Warning::kGraspFailed, "last grasp attempt failed"},
+      {Warning::kPartHeldAtReset, "a part is in the gripper: open it in Idle to remove it"},
+      {Warning::kNothingFound, "last scan found no graspable part"},
+      {Warning::kPlcHeartbeatLost, "PLC heartbeat lost"},
+      {Warning::kEstopActive, "E-stop still open"},
+      {Warning::kGripperCommandRefused, "gripper command refused: robot moving"},
+  };
+  return v;
+}
+
+const char* text(Warning w) {
+  for (const auto& i : allWarnings())
+    if (i.code == w) return i.text;
+  return "?";
+}
+
+}  // namespace picker

@@ -1,0 +1,789 @@
+#include "supervisor/supervisor.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "core/log.hpp"
+#include "io/modbus/word_codec.hpp"
+
+namespace picker {
+
+using packml::Command;
+using packml::State;
+using plc::CommandResult;
+
+namespace {
+const char* kLog = "supervisor";
+
+std::string poseText(const Pose& p) {
+  const Eigen::Vector3d t = p.translation();
+  const Eigen::Vector3d r = rpyDegFromRotation(p.linear());
+  std::ostringstream s;
+  s.precision(1);
+  s << std::fixed << "(" << t.x() << ", " << t.y() << ", " << t.z() << ") mm, rpy (" << r.x()
+    << ", " << r.y() << ", " << r.z() << ") deg";
+  return s.str();
+}
+
+template <typename T>
+bool ready(const std::future<T>& f) {
+  return f.valid() && f.wait_for(std::chrono::seconds(0)) == std::future_status::ready;
+}
+
+Pose liftedBy(const Pose& p, double mm) {
+  Pose out = p;
+  out.translation().z() += mm;
+  return out;
+}
+}  // namespace
+
+Supervisor::Supervisor(const StationConfig& config, Devices devices, const Clock& clock,
+                       plc::PlcImage* plc)
+    : config_(config),
+      devices_(std::move(devices)),
+      clock_(clock),
+      plc_(plc),
+      fault_log_(static_cast<size_t>(config.diagnostics.fault_log_size)) {
+  state_entered_ = clock_.now();
+  last_tick_ = state_entered_;
+  log::info(kLog, std::string("state ") + packml::name(state_) + " (boot), ready for Reset");
+}
+
+Supervisor::~Supervisor() {
+  // Never leave a worker touching devices we are about to destroy.
+  if (scan_job_.valid()) scan_job_.wait();
+  if (connect_job_.valid()) connect_job_.wait();
+}
+
+void Supervisor::enter(State s) {
+  const TimePoint now = clock_.now();
+  counters_.state_time_s[static_cast<int>(state_)] += toS(now - state_entered_);
+  log::info(kLog, std::string("state ") + packml::name(state_) + " -> " + packml::name(s) +
+                      (stop_reason_ != StopReason::kNone && (s == State::kStopped || s == State::kAborted ||
+                                                             s == State::kHeld || s == State::kSuspended ||
+                                                             s == State::kComplete)
+                           ? std::string(" (") + text(stop_reason_) + ")"
+                           : std::string()));
+  state_ = s;
+  state_entered_ = now;
+  phase_ = 0;
+  switch (s) {
+    case State::kStarting:
+    case State::kResetting:
+      warning_ = Warning::kNone;
+      break;
+    case State::kAborting:
+      devices_.robot->stop();  // at once; the gripper is left as it is
+      pending_move_.reset();
+      break;
+    case State::kUnholding:
+      step_deadline_ = now + fromMs(config_.cycle.step_timeout_ms);
+      break;
+    case State::kUnsuspending:  // after a refill: look again
+      scan_.reset();
+      step_ = Step::kScan;
+      empty_scans_ = 0;
+      break;
+    default:
+      break;
+  }
+}
+
+void Supervisor::complete() {
+  const auto to = packml::onComplete(state_);
+  if (to) enter(*to);
+}
+
+CommandResult Supervisor::command(Command c) {
+  if (shutdown_requested_ && c != Command::kStop && c != Command::kAbort)
+    return CommandResult::kRejectedInState;
+  const auto to = packml::next(state_, c);
+  if (!to) {
+    log::warn(kLog, std::string("command ") + packml::name(c) + " rejected in state " +
+                        packml::name(state_));
+    return CommandResult::kRejectedInState;
+  }
+  log::info(kLog, std::string("command ") + packml::name(c));
+  switch (c) {
+    case Command::kStop: stop_reason_ = StopReason::kStopCommand; break;
+    case Command::kAbort:
+      stop_reason_ = StopReason::kAbortCommand;
+      fault_log_.add({StopReason::kAbortCommand, "abort commanded", "plc", std::chrono::system_clock::now()});
+      break;
+    case Command::kHold: stop_reason_ = StopReason::kHoldCommand; break;
+    case Command::kSuspend: stop_reason_ = StopReason::kSuspendCommand; break;
+    case Command::kReset:
+    case Command::kClear:
+    case Command::kStart:
+    case Command::kUnhold:
+    case Command::kUnsuspend: stop_reason_ = StopReason::kNone; break;
+  }
+  enter(*to);
+  return CommandResult::kAccepted;
+}
+
+CommandResult Supervisor::gripperCommand(int cmd) {
+  if (cmd != 1 && cmd != 2) return CommandResult::kInvalidValue;
+  if (!packml::robotStill(state_)) {
+    warning_ = Warning::kGripperCommandRefused;
+    return CommandResult::kRejectedInState;
+  }
+  const Status s = cmd == 1 ? devices_.gripper->open() : devices_.gripper->close();
+  if (!s) {
+    log::warn(kLog, "gripper command failed: " + s.error().message);
+    return CommandResult::kRejectedInState;
+  }
+  log::info(kLog, cmd == 1 ? "gripper open (manual)" : "gripper close (manual)");
+  return CommandResult::kAccepted;
+}
+
+void Supervisor::requestShutdown() {
+  if (shutdown_requested_) return;
+  shutdown_requested_ = true;
+  log::info(kLog, "shutdown requested");
+  if (packml::next(state_, Command::kStop)) {
+    command(Command::kStop);
+    stop_reason_ = StopReason::kShutdown;
+  }
+}
+
+bool Supervisor::shutdownComplete() const {
+  if (!shutdown_requested_) return false;
+  const bool at_rest = state_ == State::kStopped || state_ == State::kAborted;
+  return at_rest && !scanRunning() && !(connect_job_.valid() && !ready(connect_job_));
+}
+
+void Supervisor::fault(StopReason code, const std::string& component, const std::string& text_) {
+  stop_reason_ = code;
+  fault_log_.add({code, text_, component, std::chrono::system_clock::now()});
+  log::error(component, std::string(text(code)) + ": " + text_);
+}
+
+void Supervisor::abortFor(StopReason code, const std::string& component, const std::string& t) {
+  fault(code, component, t);
+  if (state_ != State::kAborting && state_ != State::kAborted) enter(State::kAborting);
+}
+
+void Supervisor::tick() {
+  const TimePoint now = clock_.now();
+  last_tick_ = now;
+  handlePlc();
+  handleDio();
+  checkDevices();
+  runState();
+  publish();
+}
+
+void Supervisor::handlePlc() {
+  if (!plc_) return;
+  const plc::ControlImage c = plc_->control();
+  const auto real_now = std::chrono::steady_clock::now();
+  if (!plc_seen_) {  // the first image only sets the baseline: nothing latched at boot
+    plc_seen_ = true;
+    last_cmd_seq_ = c.holding[plc::hr::kCmdSeq];
+    last_gripper_seq_ = c.holding[plc::hr::kGripperSeq];
+    cmd_ack_ = last_cmd_seq_;
+    gripper_ack_ = last_gripper_seq_;
+    heartbeat_changes_seen_ = c.heartbeat_changes;
+  }
+  if (c.holding[plc::hr::kCmdSeq] != last_cmd_seq_) {
+    last_cmd_seq_ = c.holding[plc::hr::kCmdSeq];
+    const int mode = c.holding[plc::hr::kUnitMode];
+    const int cmd = c.holding[plc::hr::kCntrlCmd];
+    cmd_result_ = CommandResult::kAccepted;
+    if (mode != static_cast<int>(unit_mode_)) {
+      if (!packml::validUnitMode(mode)) {
+        cmd_result_ = CommandResult::kInvalidValue;
+      } else if (packml::robotStill(state_)) {
+        unit_mode_ = static_cast<packml::UnitMode>(mode);
+        log::info(kLog, std::string("unit mode ") + packml::name(unit_mode_));
+      } else {
+        cmd_result_ = CommandResult::kRejectedInState;
+      }
+    }
+    if (cmd_result_ == CommandResult::kAccepted && cmd != 0) {
+      cmd_result_ = packml::validCommand(cmd) ? command(static_cast<Command>(cmd))
+                                              : CommandResult::kInvalidValue;
+    }
+    cmd_ack_ = last_cmd_seq_;
+  }
+  if (c.holding[plc::hr::kGripperSeq] != last_gripper_seq_) {
+    last_gripper_seq_ = c.holding[plc::hr::kGripperSeq];
+    const int g = c.holding[plc::hr::kGripperCmd];
+    gripper_result_ = g == 0 ? CommandResult::kAccepted : gripperCommand(g);
+    gripper_ack_ = last_gripper_seq_;
+  }
+  static constexpr std::array<std::pair<int, Command>, 9> kCoilCommands = {{
+      {plc::coil::kReset, Command::kReset}, {plc::coil::kStart, Command::kStart},
+      {plc::coil::kStop, Command::kStop}, {plc::coil::kHold, Command::kHold},
+      {plc::coil::kUnhold, Command::kUnhold}, {plc::coil::kSuspend, Command::kSuspend},
+      {plc::coil::kUnsuspend, Command::kUnsuspend}, {plc::coil::kAbort, Command::kAbort},
+      {plc::coil::kClear, Command::kClear},
+  }};
+  for (const auto& [bit, cmd] : kCoilCommands) {
+    if (c.coils & (1u << bit)) {
+      command(cmd);
+      coils_handled_ |= 1u << bit;
+    }
+  }
+  if (c.coils & (1u << plc::coil::kGripperOpen)) {
+    gripper_result_ = gripperCommand(1);
+    coils_handled_ |= 1u << plc::coil::kGripperOpen;
+  }
+  if (c.coils & (1u << plc::coil::kGripperClose)) {
+    gripper_result_ = gripperCommand(2);
+    coils_handled_ |= 1u << plc::coil::kGripperClose;
+  }
+  // Heartbeat watchdog, on the wall clock: the PLC lives in real time.
+  if (c.heartbeat_changes != heartbeat_changes_seen_) {
+    heartbeat_changes_seen_ = c.heartbeat_changes;
+    heartbeat_armed_ = config_.plc.heartbeat_timeout_ms > 0;
+    heartbeat_last_change_ = real_now;
+    if (warning_ == Warning::kPlcHeartbeatLost) warning_ = Warning::kNone;
+  } else if (heartbeat_armed_ &&
+             real_now - heartbeat_last_change_ >
+                 std::chrono::duration<double, std::milli>(config_.plc.heartbeat_timeout_ms)) {
+    heartbeat_armed_ = false;  // re-arms on the next change
+    warning_ = Warning::kPlcHeartbeatLost;
+    log::error("plc", "PLC heartbeat lost");
+    Command action = Command::kHold;
+    if (config_.plc.heartbeat_loss_action == HeartbeatLossAction::kStop) action = Command::kStop;
+    if (config_.plc.heartbeat_loss_action == HeartbeatLossAction::kAbort) action = Command::kAbort;
+    if (packml::next(state_, action)) {
+      command(action);
+      fault(StopReason::kPlcHeartbeatLost, "plc", "no PlcHeartbeat change within " +
+                                                    std::to_string(static_cast<int>(config_.plc.heartbeat_timeout_ms)) + " ms");
+    }
+  }
+}
+
+void Supervisor::handleDio() {
+  auto& dio = devices_.dio;
+  if (!dio || !dio->connected()) return;
+  const auto real_now = std::chrono::steady_clock::now();
+  const auto debounce = std::chrono::duration<double, std::milli>(config_.dio.debounce_ms);
+  for (const auto& [signal, channel] : config_.dio.inputs) {
+    const bool raw = dio->input(channel);
+    auto [it, inserted] = inputs_.try_emplace(signal);
+    Debounced& d = it->second;
+    if (inserted) {  // first read is the baseline: no edge at start-up
+      d.stable = d.raw = raw;
+      d.since = real_now;
+      continue;
+    }
+    if (raw != d.raw) {
+      d.raw = raw;
+      d.since = real_now;
+    }
+    if (d.raw != d.stable && real_now - d.since >= debounce) {
+      d.stable = d.raw;
+      const bool rising = d.stable;
+      if (signal == "estop") continue;  // level-triggered below
+      if (!rising) continue;
+      if (signal == "start") command(Command::kStart);
+      if (signal == "stop") command(Command::kStop);
+      if (signal == "reset") command(packml::next(state_, Command::kReset) ? Command::kReset : Command::kClear);
+      if (signal == "gripper_open") gripperCommand(1);
+      if (signal == "gripper_close") gripperCommand(2);
+    }
+  }
+  // E-stop is normally closed: an open line (false) aborts, and keeps aborting while open.
+  const auto e = inputs_.find("estop");
+  if (e != inputs_.end() && !e->second.stable && state_ != State::kAborting &&
+      state_ != State::kAborted && state_ != State::kClearing) {  // Clearing waits for it
+    abortFor(StopReason::kEstop, "dio", "E-stop input open");
+  }
+  const auto out = [&](const char* name, bool v) {
+    const auto it = config_.dio.outputs.find(name);
+    if (it != config_.dio.outputs.end()) dio->setOutput(it->second, v);
+  };
+  out("ready", state_ == State::kIdle);
+  out("running", state_ == State::kExecute);
+  out("fault", state_ == State::kAborting || state_ == State::kAborted);
+  out("part_in_gripper", gripper_status_.state == GripperState::kHolding);
+  out("bin_empty", state_ == State::kSuspended && stop_reason_ == StopReason::kBinEmpty);
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(real_now - started_real_).count();
+  out("heartbeat", (ms / 500) % 2 == 1);
+}
+
+void Supervisor::checkDevices() {
+  robot_status_ = devices_.robot->status();
+  gripper_status_ = devices_.gripper->status();
+  camera_ok_ = devices_.camera->connected();
+  const bool in_safety_state = state_ == State::kAborting || state_ == State::kAborted ||
+                               state_ == State::kClearing || state_ == State::kStopped ||
+                               state_ == State::kResetting;
+  if (in_safety_state) return;
+  // Every state past Resetting needs all devices.
+  if (!camera_ok_) abortFor(StopReason::kCameraLost, "camera", "camera disconnected");
+  else if (!robot_status_.connected) abortFor(StopReason::kRobotFault, "robot", "robot disconnected");
+  else if (!robot_status_.fault.empty()) abortFor(StopReason::kRobotFault, "robot", robot_status_.fault);
+  else if (!gripper_status_.connected) abortFor(StopReason::kGripperFault, "gripper", "gripper disconnected");
+  else if (!gripper_status_.fault.empty()) abortFor(StopReason::kGripperFault, "gripper", gripper_status_.fault);
+  else if (devices_.dio && !devices_.dio->connected()) abortFor(StopReason::kDioLost, "dio", "digital I/O disconnected");
+}
+
+void Supervisor::runState() {
+  const TimePoint now = clock_.now();
+  switch (state_) {
+    case State::kResetting: runResetting(); break;
+    case State::kStarting:
+      target_count_ = config_.cycle.target_count;
+      part_id_ = 0;
+      place_slot_ = 0;
+      if (plc_) {
+        const auto c = plc_->control();
+        part_id_ = c.holding[plc::hr::kPartId];
+        place_slot_ = c.holding[plc::hr::kPlaceSlot];
+        if (c.holding[plc::hr::kTargetCount] != 0) target_count_ = c.holding[plc::hr::kTargetCount];
+      }
+      placed_this_run_ = 0;
+      empty_scans_ = 0;
+      step_ = Step::kScan;
+      cycle_active_ = false;
+      scan_.reset();
+      log::info(kLog, "cycle armed: part " + config_.parts[static_cast<size_t>(part_id_)].name +
+                          ", target " + (target_count_ ? std::to_string(target_count_) : std::string("until empty")) +
+                          ", place slot " + std::to_string(place_slot_));
+      complete();
+      break;
+    case State::kExecute: runExecute(); break;
+    case State::kHolding:
+    case State::kStopping:
+      // Holding: safe stop at the next waypoint; Stopping: finish the current motion.
+      if (!robot_status_.moving) {
+        if (state_ == State::kStopping) {
+          step_ = Step::kNone;
+          pending_move_.reset();
+          cycle_active_ = false;
+        }
+        complete();
+      }
+      break;
+    case State::kSuspending:
+    case State::kCompleting:
+      // Out of the camera's way and ready for a refill: go home.
+      if (phase_ == 0 && !robot_status_.moving) {
+        const Status s = devices_.robot->moveTo(config_.robot.home, 1.0);
+        if (!s) return abortFor(StopReason::kRobotFault, "robot", s.error().message);
+        phase_ = 1;
+        phase_deadline_ = now + fromMs(config_.robot.move_timeout_ms);
+      } else if (phase_ == 1) {
+        if (!robot_status_.moving) {
+          if (state_ == State::kCompleting) stop_reason_ = StopReason::kTargetReached;
+          complete();
+        } else if (now > phase_deadline_) {
+          abortFor(StopReason::kRobotTimeout, "robot", "move home timed out");
+        }
+      }
+      break;
+    case State::kAborting:
+      if (!robot_status_.moving) complete();
+      break;
+    case State::kClearing: {
+      const Status s = devices_.robot->clearFault();
+      if (!s) {
+        fault(StopReason::kRobotFault, "robot", "fault not cleared: " + s.error().message);
+        enter(State::kAborting);
+        break;
+      }
+      const auto e = inputs_.find("estop");
+      if (e != inputs_.end() && !e->second.stable) {
+        warning_ = Warning::kEstopActive;
+        break;  // stays in Clearing until the E-stop closes (or Abort)
+      }
+      stop_reason_ = StopReason::kNone;
+      complete();
+      break;
+    }
+    case State::kUnholding:
+    case State::kUnsuspending:
+      complete();
+      break;
+    default:
+      break;
+  }
+}
+
+void Supervisor::runResetting() {
+  const TimePoint now = clock_.now();
+  switch (phase_) {
+    case 0:
+      if (connect_job_.valid() && !ready(connect_job_)) return;  // an earlier check still runs
+      if (scanRunning()) return;
+      connect_job_ = std::async(std::launch::async, [this]() -> Status {
+        if (auto s = devices_.camera->connected() ? success() : devices_.camera->connect(); !s)
+          return Error{"camera: " + s.error().message};
+        if (auto s = devices_.robot->connect(); !s) return Error{"robot: " + s.error().message};
+        if (auto s = devices_.gripper->connect(); !s) return Error{"gripper: " + s.error().message};
+        if (devices_.dio)
+          if (auto s = devices_.dio->connect(); !s) return Error{"dio: " + s.error().message};
+        return success();
+      });
+      phase_ = 1;
+      phase_deadline_ = now + fromMs(config_.cycle.step_timeout_ms);
+      break;
+    case 1: {
+      if (!ready(connect_job_)) {
+        if (now > phase_deadline_) abortFor(StopReason::kDeviceCheckFailed, "supervisor", "device check timed out");
+        return;
+      }
+      const Status s = connect_job_.get();
+      if (!s) return abortFor(StopReason::kDeviceCheckFailed, "supervisor", s.error().message);
+      if (auto c = devices_.robot->clearFault(); !c)
+        return abortFor(StopReason::kRobotFault, "robot", c.error().message);
+      const Status m = devices_.robot->moveTo(config_.robot.home, 1.0);
+      if (!m) return abortFor(StopReason::kRobotFault, "robot", m.error().message);
+      phase_ = 2;
+      phase_deadline_ = now + fromMs(config_.robot.move_timeout_ms);
+      break;
+    }
+    case 2:
+      if (robot_status_.moving) {
+        if (now > phase_deadline_) abortFor(StopReason::kRobotTimeout, "robot", "homing timed out");
+        return;
+      }
+      if (gripper_status_.state == GripperState::kHolding) {
+        warning_ = Warning::kPartHeldAtReset;  // never dropped: the operator decides
+        log::warn(kLog, text(warning_));
+        phase_ = 4;
+        return;
+      }
+      if (const Status g = devices_.gripper->open(); !g)
+        return abortFor(StopReason::kGripperFault, "gripper", g.error().message);
+      phase_ = 3;
+      phase_deadline_ = now + fromMs(config_.gripper.command_timeout_ms);
+      break;
+    case 3:
+      if (gripper_status_.state == GripperState::kOpen) {
+        phase_ = 4;
+      } else if (now > phase_deadline_) {
+        abortFor(StopReason::kGripperTimeout, "gripper", "open timed out at reset");
+      }
+      break;
+    case 4:
+      complete();
+      break;
+  }
+}
+
+bool Supervisor::scanRunning() const { return scan_job_.valid() && !ready(scan_job_); }
+
+void Supervisor::startScan() {
+  if (scan_job_.valid()) return;  // one at a time
+  const Pose base_T_camera = config_.camera.base_T_camera;
+  const int part = part_id_;
+  scan_job_ = std::async(std::launch::async, [this, base_T_camera, part]() {
+    ScanOutcome out;
+    const auto t0 = std::chrono::steady_clock::now();
+    auto frame = devices_.camera->capture();
+    if (!frame) {
+      out.capture_error = frame.error().message;
+      return out;
+    }
+    out.frame = std::move(frame.value());
+    out.result = devices_.perception->perceive(out.frame, base_T_camera, part);
+    out.wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    return out;
+  });
+  scan_deadline_ = clock_.now() + fromMs(config_.perception.timeout_ms + config_.camera.capture_timeout_ms);
+}
+
+void Supervisor::startMove(const Pose& target, double speed, Step next) {
+  pending_move_ = target;
+  pending_speed_ = speed;
+  step_ = next;
+  move_issued_ = false;
+}
+
+bool Supervisor::moveDone(StopReason timeout_reason) {
+  const TimePoint now = clock_.now();
+  if (!move_issued_) {
+    if (robot_status_.moving) return false;
+    const Status s = devices_.robot->moveTo(*pending_move_, pending_speed_);
+    if (!s) {
+      abortFor(StopReason::kRobotFault, "robot", s.error().message);
+      return false;
+    }
+    move_issued_ = true;
+    step_deadline_ = now + fromMs(config_.robot.move_timeout_ms);
+    // The status read this tick predates the move.
+    robot_status_.moving = true;
+    return false;
+  }
+  if (robot_status_.moving) {
+    if (now > step_deadline_) abortFor(timeout_reason, "robot", "move timed out");
+    return false;
+  }
+  return true;
+}
+
+Pose Supervisor::withOffsetAlongApproach(const Pose& grasp, double mm) const {
+  Pose p = grasp;
+  p.translation() -= grasp.linear().col(2) * mm;  // back along the approach (grasp z)
+  return p;
+}
+
+void Supervisor::saveScan(const std::string& reason) {
+  if (!devices_.archive || !scan_) return;
+  const PerceptionResult* r = scan_->result ? &scan_->result.value() : nullptr;
+  auto folder = devices_.archive->save(reason, scan_->frame, r);
+  if (folder)
+    log::warn(kLog, reason + ": scan saved in " + folder.value());
+  else
+    log::warn(kLog, reason + ": scan not saved: " + folder.error().message);
+}
+
+void Supervisor::failedAttempt(const std::string& why) {
+  ++counters_.parts_failed;
+  warning_ = Warning::kGraspFailed;
+  log::warn(kLog, "grasp failed (" + why + ") at " + poseText(current_grasp_.base_T_grasp));
+  saveScan("grasp failed: " + why);
+}
+
+void Supervisor::finishCycle(bool placed) {
+  const TimePoint now = clock_.now();
+  ++counters_.cycles;
+  counters_.last_cycle_ms = toMs(now - cycle_start_);
+  if (placed) {
+    ++counters_.parts_placed;
+    ++placed_this_run_;
+  }
+  std::ostringstream s;
+  s.precision(2);
+  s << std::fixed << "cycle " << counters_.cycles << ": " << (placed ? "placed" : "gave up") << " in "
+    << counters_.last_cycle_ms / 1000.0 << " s, perception " << counters_.last_perception_ms
+    << " ms, placed " << counters_.parts_placed << ", failed " << counters_.parts_failed;
+  log::info(kLog, s.str());
+  cycle_active_ = false;
+  step_ = Step::kChoose;
+  if (placed && target_count_ > 0 && placed_this_run_ >= target_count_) complete();
+}
+
+void Supervisor::runExecute() {
+  // Several steps may finish in one tick when nothing has to wait.
+  for (int guard = 0; guard < 8 && state_ == State::kExecute; ++guard)
+    if (!runCycleStep()) break;
+}
+
+bool Supervisor::runCycleStep() {
+  const TimePoint now = clock_.now();
+  switch (step_) {
+    case Step::kNone:
+    case Step::kScan:
+      startScan();
+      step_ = Step::kWaitScan;
+      return true;
+    case Step::kWaitScan:
+    case Step::kChoose: {
+      if (!scan_) {
+        if (!scan_job_.valid()) {
+          startScan();
+          return false;
+        }
+        if (!ready(scan_job_)) {
+          if (now > scan_deadline_) abortFor(StopReason::kPerceptionTimeout, "perception", "scan timed out");
+          return false;
+        }
+        scan_ = scan_job_.get();
+        candidate_ = 0;
+        attempts_this_cycle_ = 0;
+        if (!scan_->capture_error.empty()) {
+          const bool lost = !devices_.camera->connected();
+          abortFor(lost ? StopReason::kCameraLost : StopReason::kCameraTimeout, "camera", scan_->capture_error);
+          return false;
+        }
+        counters_.last_perception_ms = scan_->wall_ms;
+        if (!scan_->result) {
+          saveScan("perception failed");
+          abortFor(StopReason::kPerceptionFailed, "perception", scan_->result.error().message);
+          return false;
+        }
+        counters_.parts_seen = static_cast<int>(scan_->result->objects.size());
+      }
+      const auto& grasps = scan_->result->grasps;
+      if (candidate_ >= grasps.size() ||
+          attempts_this_cycle_ > config_.cycle.max_retries) {
+        if (cycle_active_) {
+          finishCycle(false);  // every candidate of this scan failed
+          scan_.reset();
+          return true;
+        }
+        const bool nothing = scan_->result->objects.empty();
+        ++empty_scans_;
+        warning_ = Warning::kNothingFound;
+        saveScan(nothing ? "no parts found" : "no graspable part");
+        log::info(kLog, std::string(nothing ? "scan found no parts" : "scan found parts but no graspable one") +
+                            (scan_->result->reason.empty() ? "" : ": " + scan_->result->reason));
+        scan_.reset();
+        if (empty_scans_ >= config_.cycle.empty_scans_before_suspend) {
+          empty_scans_ = 0;
+          stop_reason_ = nothing ? StopReason::kBinEmpty : StopReason::kNoGraspablePart;
+          log::info(kLog, std::string("suspending: ") + text(stop_reason_));
+          enter(State::kSuspending);
+          return false;
+        }
+        startScan();
+        step_ = Step::kWaitScan;
+        return false;
+      }
+      empty_scans_ = 0;
+      if (!cycle_active_) {
+        cycle_active_ = true;
+        cycle_start_ = now;
+      }
+      current_grasp_ = grasps[candidate_];
+      startMove(withOffsetAlongApproach(current_grasp_.base_T_grasp, config_.cycle.approach_mm), 1.0,
+                Step::kApproach);
+      return true;
+    }
+    case Step::kApproach:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      startMove(current_grasp_.base_T_grasp, 0.3, Step::kDescend);
+      return true;
+    case Step::kDescend:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      if (const Status s = devices_.gripper->close(); !s) {
+        abortFor(StopReason::kGripperFault, "gripper", s.error().message);
+        return false;
+      }
+      gripper_status_.state = GripperState::kMoving;
+      step_ = Step::kClose;
+      step_deadline_ = now + fromMs(config_.gripper.command_timeout_ms);
+      return false;
+    case Step::kClose:
+      if (gripper_status_.state == GripperState::kMoving || gripper_status_.state == GripperState::kUnknown) {
+        if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "close timed out");
+        return false;
+      }
+      step_ = Step::kVerify;
+      return true;
+    case Step::kVerify:
+      if (gripper_status_.state == GripperState::kHolding) {
+        counters_.last_grasp = current_grasp_.base_T_grasp;
+        counters_.last_score = current_grasp_.score;
+        startMove(liftedBy(current_grasp_.base_T_grasp, config_.cycle.lift_mm), 1.0, Step::kLift);
+        return true;
+      }
+      failedAttempt("no part between the fingers");
+      if (const Status s = devices_.gripper->open(); !s) {
+        abortFor(StopReason::kGripperFault, "gripper", s.error().message);
+        return false;
+      }
+      gripper_status_.state = GripperState::kMoving;
+      step_ = Step::kMissOpen;
+      step_deadline_ = now + fromMs(config_.gripper.command_timeout_ms);
+      return false;
+    case Step::kMissOpen:
+      if (gripper_status_.state != GripperState::kOpen) {
+        if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "open timed out");
+        return false;
+      }
+      startMove(withOffsetAlongApproach(current_grasp_.base_T_grasp, config_.cycle.approach_mm), 1.0,
+                Step::kMissRetreat);
+      return true;
+    case Step::kMissRetreat:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      ++candidate_;
+      ++attempts_this_cycle_;
+      step_ = Step::kChoose;
+      return true;
+    case Step::kLift: {
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      if (gripper_status_.state != GripperState::kHolding) {
+        abortFor(StopReason::kPartLost, "gripper", "part lost while lifting");
+        return false;
+      }
+      // The arm is out of the camera's view: scan the next part while this one is placed.
+      scan_.reset();
+      startScan();
+      const Pose& place = config_.cycle.place_poses[static_cast<size_t>(place_slot_)];
+      startMove(liftedBy(place, config_.cycle.approach_mm), 1.0, Step::kPlaceAbove);
+      return true;
+    }
+    case Step::kPlaceAbove:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      startMove(config_.cycle.place_poses[static_cast<size_t>(place_slot_)], 0.5, Step::kPlace);
+      return true;
+    case Step::kPlace:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      if (const Status s = devices_.gripper->open(); !s) {
+        abortFor(StopReason::kGripperFault, "gripper", s.error().message);
+        return false;
+      }
+      gripper_status_.state = GripperState::kMoving;
+      step_ = Step::kRelease;
+      step_deadline_ = now + fromMs(config_.gripper.command_timeout_ms);
+      return false;
+    case Step::kRelease:
+      if (gripper_status_.state != GripperState::kOpen) {
+        if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "release timed out");
+        return false;
+      }
+      startMove(liftedBy(config_.cycle.place_poses[static_cast<size_t>(place_slot_)], config_.cycle.approach_mm),
+                1.0, Step::kRetreat);
+      return true;
+    case Step::kRetreat:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      finishCycle(true);
+      return state_ == State::kExecute;
+  }
+  return false;
+}
+
+void Supervisor::publish() {
+  if (!plc_) return;
+  plc::StatusImage s;
+  auto& r = s.input;
+  const WordOrder wo = config_.plc.word_order;
+  r[plc::ir::kStateCurrent] = static_cast<uint16_t>(state_);
+  r[plc::ir::kUnitModeCurrent] = static_cast<uint16_t>(unit_mode_);
+  r[plc::ir::kCmdAck] = cmd_ack_;
+  r[plc::ir::kCmdResult] = static_cast<uint16_t>(cmd_result_);
+  r[plc::ir::kStopReason] = static_cast<uint16_t>(stop_reason_);
+  r[plc::ir::kWarning] = static_cast<uint16_t>(warning_);
+  const auto real_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                           std::chrono::steady_clock::now() - started_real_).count();
+  r[plc::ir::kHeartbeat] = static_cast<uint16_t>(real_ms / 100);
+  plc::encodeU32(counters_.parts_placed, wo, &r[plc::ir::kPartsPlaced]);
+  plc::encodeU32(counters_.parts_failed, wo, &r[plc::ir::kPartsFailed]);
+  plc::encodeU32(counters_.cycles, wo, &r[plc::ir::kCycles]);
+  r[plc::ir::kPartsSeen] = static_cast<uint16_t>(counters_.parts_seen);
+  r[plc::ir::kCycleTimeMs] = static_cast<uint16_t>(std::min(65535.0, counters_.last_cycle_ms));
+  r[plc::ir::kPerceptionTimeMs] = static_cast<uint16_t>(std::min(65535.0, counters_.last_perception_ms));
+  r[plc::ir::kGripperState] = static_cast<uint16_t>(gripper_status_.state);
+  r[plc::ir::kGripperAck] = gripper_ack_;
+  r[plc::ir::kGripperResult] = static_cast<uint16_t>(gripper_result_);
+  r[plc::ir::kPartIdCurrent] = static_cast<uint16_t>(part_id_);
+  const Eigen::Vector3d t = counters_.last_grasp.translation();
+  const Eigen::Vector3d rpy = rpyDegFromRotation(counters_.last_grasp.linear());
+  for (int i = 0; i < 3; ++i) {
+    plc::encodeF32(static_cast<float>(t[i]), wo, &r[plc::ir::kLastGraspPose + 2 * i]);
+    plc::encodeF32(static_cast<float>(rpy[i]), wo, &r[plc::ir::kLastGraspPose + 6 + 2 * i]);
+  }
+  r[plc::ir::kLastScore] = static_cast<uint16_t>(std::lround(std::clamp(counters_.last_score, 0.0, 1.0) * 1000));
+  uint32_t d = 0;
+  const auto bit = [&d](int i, bool v) { if (v) d |= 1u << i; };
+  bit(plc::di::kReady, state_ == State::kIdle);
+  bit(plc::di::kRunning, state_ == State::kExecute);
+  bit(plc::di::kHeld, state_ == State::kHeld);
+  bit(plc::di::kSuspended, state_ == State::kSuspended);
+  bit(plc::di::kComplete, state_ == State::kComplete);
+  bit(plc::di::kStopped, state_ == State::kStopped);
+  bit(plc::di::kAborted, state_ == State::kAborted);
+  bit(plc::di::kPartInGripper, gripper_status_.state == GripperState::kHolding);
+  bit(plc::di::kGripperOpen, gripper_status_.state == GripperState::kOpen);
+  bit(plc::di::kGripperClosed, gripper_status_.state == GripperState::kHolding ||
+                                   gripper_status_.state == GripperState::kClosedEmpty);
+  bit(plc::di::kHeartbeatBit, (real_ms / 500) % 2 == 1);
+  bit(plc::di::kRobotMoving, robot_status_.moving);
+  bit(plc::di::kCameraOk, camera_ok_);
+  bit(plc::di::kRobotOk, robot_status_.connected && robot_status_.fault.empty());
+  bit(plc::di::kWarningActive, warning_ != Warning::kNone);
+  s.discrete = d;
+  s.coils_handled = coils_handled_;
+  coils_handled_ = 0;
+  plc_->exchange(s);
+}
+
+}  // namespace picker

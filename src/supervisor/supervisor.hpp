@@ -1,0 +1,175 @@
+#pragma once
+// The station: PackML state machine, pick cycle, faults and counters. Owns the devices.
+// tick() never blocks on a device: captures and perception run on a worker thread, robot and
+// gripper calls return at once and are polled.
+#include <array>
+#include <atomic>
+#include <future>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "camera/camera.hpp"
+#include "core/clock.hpp"
+#include "core/config.hpp"
+#include "io/dio/digital_io.hpp"
+#include "io/gripper/gripper.hpp"
+#include "io/modbus/plc_image.hpp"
+#include "motion/robot.hpp"
+#include "perception/perception.hpp"
+#include "supervisor/faults.hpp"
+#include "supervisor/packml.hpp"
+#include "supervisor/scan_archive.hpp"
+
+namespace picker {
+
+struct Devices {
+  std::unique_ptr<Camera> camera;
+  std::unique_ptr<Robot> robot;
+  std::unique_ptr<Gripper> gripper;
+  std::unique_ptr<DigitalIo> dio;
+  std::unique_ptr<Perception> perception;
+  std::unique_ptr<ScanArchive> archive;  // may be null: no scans saved
+};
+
+struct Counters {
+  uint32_t parts_placed = 0;
+  uint32_t parts_failed = 0;  // failed grasp attempts
+  uint32_t cycles = 0;
+  std::array<double, packml::kStateCount + 1> state_time_s{};  // index = state number
+  double last_cycle_ms = 0;
+  double last_perception_ms = 0;  // wall clock: capture + pipeline
+  int parts_seen = 0;
+  Pose last_grasp = Pose::Identity();
+  double last_score = 0;
+};
+
+class Supervisor {
+ public:
+  Supervisor(const StationConfig& config, Devices devices, const Clock& clock,
+             plc::PlcImage* plc = nullptr);
+  ~Supervisor();
+  Supervisor(const Supervisor&) = delete;
+  Supervisor& operator=(const Supervisor&) = delete;
+
+  // One step: take inputs (PLC image, DIO), run the current state's work, publish status.
+  void tick();
+
+  // A command from any source; takes effect at once (the state changes in this call).
+  plc::CommandResult command(packml::Command c);
+  plc::CommandResult gripperCommand(int cmd);  // 1 open, 2 close
+  // SIGTERM: Stop (or Abort when stopping is impossible), then done() once at rest.
+  void requestShutdown();
+  bool shutdownComplete() const;
+
+  packml::State state() const { return state_; }
+  packml::UnitMode unitMode() const { return unit_mode_; }
+  StopReason stopReason() const { return stop_reason_; }
+  Warning warning() const { return warning_; }
+  const Counters& counters() const { return counters_; }
+  const FaultLog& faults() const { return fault_log_; }
+  const Devices& devices() const { return devices_; }
+  int partId() const { return part_id_; }
+
+ private:
+  enum class Step {
+    kNone, kScan, kWaitScan, kChoose, kApproach, kDescend, kClose, kVerify, kLift, kPlaceAbove,
+    kPlace, kRelease, kRetreat, kMissOpen, kMissRetreat,
+  };
+  struct ScanOutcome {
+    Expected<PerceptionResult> result = Error{"not run"};
+    DepthFrame frame;
+    std::string capture_error;
+    double wall_ms = 0;
+  };
+
+  void enter(packml::State s);
+  void complete();
+  void fault(StopReason code, const std::string& component, const std::string& text);
+  void abortFor(StopReason code, const std::string& component, const std::string& text);
+
+  void handlePlc();
+  void handleDio();
+  void checkDevices();
+  void runState();
+  void runResetting();
+  void runExecute();
+  bool runCycleStep();  // false when the cycle is stalled waiting
+  void startScan();
+  bool scanRunning() const;
+  void startMove(const Pose& target, double speed, Step next);
+  bool moveDone(StopReason timeout_reason);
+  void finishCycle(bool placed);
+  void failedAttempt(const std::string& why);
+  void saveScan(const std::string& reason);
+  void publish();
+  Pose withOffsetAlongApproach(const Pose& grasp, double mm) const;
+
+  StationConfig config_;
+  Devices devices_;
+  const Clock& clock_;
+  plc::PlcImage* plc_;
+
+  packml::State state_ = packml::State::kStopped;
+  packml::UnitMode unit_mode_ = packml::UnitMode::kProduction;
+  StopReason stop_reason_ = StopReason::kNone;
+  Warning warning_ = Warning::kNone;
+  Counters counters_;
+  FaultLog fault_log_;
+  TimePoint state_entered_;
+  TimePoint last_tick_{};
+  bool shutdown_requested_ = false;
+
+  // Acting-state progress.
+  int phase_ = 0;
+  TimePoint phase_deadline_{};
+  std::future<Status> connect_job_;
+
+  // Cycle.
+  Step step_ = Step::kNone;
+  Step resume_step_ = Step::kNone;  // step interrupted by Hold
+  std::optional<Pose> pending_move_;
+  double pending_speed_ = 1.0;
+  TimePoint step_deadline_{};
+  TimePoint scan_deadline_{};
+  bool move_issued_ = false;
+  std::future<ScanOutcome> scan_job_;
+  std::optional<ScanOutcome> scan_;  // latest finished scan, not yet used
+  size_t candidate_ = 0;
+  int attempts_this_cycle_ = 0;
+  int empty_scans_ = 0;
+  TimePoint cycle_start_{};
+  bool cycle_active_ = false;
+  GraspCandidate current_grasp_;
+  int target_count_ = 0;
+  int placed_this_run_ = 0;
+  int part_id_ = 0;
+  int place_slot_ = 0;
+
+  // PLC exchange.
+  uint16_t last_cmd_seq_ = 0;
+  uint16_t last_gripper_seq_ = 0;
+  uint16_t cmd_ack_ = 0, gripper_ack_ = 0;
+  plc::CommandResult cmd_result_ = plc::CommandResult::kAccepted;
+  plc::CommandResult gripper_result_ = plc::CommandResult::kAccepted;
+  uint32_t coils_handled_ = 0;
+  uint64_t heartbeat_changes_seen_ = 0;
+  bool heartbeat_armed_ = false;
+  std::chrono::steady_clock::time_point heartbeat_last_change_{};
+  std::chrono::steady_clock::time_point started_real_ = std::chrono::steady_clock::now();
+  bool plc_seen_ = false;
+
+  // DIO edges.
+  struct Debounced {
+    bool stable = false, raw = false;
+    std::chrono::steady_clock::time_point since{};
+  };
+  std::map<std::string, Debounced> inputs_;
+
+  RobotStatus robot_status_;
+  GripperStatus gripper_status_;
+  bool camera_ok_ = false;
+};
+
+}  // namespace picker

@@ -1,0 +1,28 @@
+include(GoogleTest)
+
+set(PICKER_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "reference recordings (shared/data)")
+
+function(picker_test name)
+  cmake_parse_arguments(A "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${A_SOURCES})
+  target_compile_options(${name} PRIVATE ${PICKER_WARNINGS})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(${name} PRIVATE ${A_DEPS} GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    PICKER_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PICKER_DATA_DIR="${PICKER_DATA_DIR}")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+picker_test(core_test SOURCES unit/core/config_test.cpp unit/core/pose_test.cpp unit/core/mesh_test.cpp
+            DEPS picker_core)
+picker_test(supervisor_test SOURCES unit/supervisor/packml_test.cpp unit/supervisor/supervisor_test.cpp
+            DEPS picker_supervisor)
+picker_test(modbus_test SOURCES unit/modbus/word_codec_test.cpp unit/modbus/frame_validator_test.cpp
+            unit/modbus/server_test.cpp DEPS picker_modbus)
+picker_test(sim_test SOURCES unit/sim/renderer_test.cpp unit/sim/sim_cell_test.cpp unit/sim/sim_robot_test.cpp
+            DEPS picker_sim)
+picker_test(perception_test SOURCES unit/perception/reference_data_test.cpp unit/perception/pipeline_test.cpp
+            DEPS picker_perception picker_sim)
+
+add_subdirectory(integration)
+add_subdirectory(bench)

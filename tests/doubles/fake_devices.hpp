@@ -1,0 +1,188 @@
+#pragma once
+// Test doubles of the device interfaces (tests only): scripted, observable, driven by a clock
+// the test advances.
+#include <deque>
+#include <mutex>
+#include <vector>
+
+#include "camera/camera.hpp"
+#include "core/clock.hpp"
+#include "io/dio/digital_io.hpp"
+#include "io/gripper/gripper.hpp"
+#include "motion/robot.hpp"
+#include "perception/perception.hpp"
+
+namespace picker::test {
+
+class FakeCamera : public Camera {
+ public:
+  Status connect() override {
+    if (refuse_connect) return Error{"camera: refused"};
+    connected_ = true;
+    return success();
+  }
+  void disconnect() override { connected_ = false; }
+  bool connected() const override { return connected_; }
+  Expected<DepthFrame> capture() override {
+    ++captures;
+    if (!connected_) return Error{"camera: not connected"};
+    DepthFrame f;
+    f.intrinsics.width = 4;
+    f.intrinsics.height = 2;
+    f.depth.assign(8, 1000);
+    return f;
+  }
+  std::atomic<bool> connected_{false};
+  std::atomic<int> captures{0};
+  bool refuse_connect = false;
+};
+
+// Moves take `move_s` of the clock; stop() halts at once.
+class FakeRobot : public Robot {
+ public:
+  explicit FakeRobot(const Clock& c) : clock_(c) {}
+  Status connect() override {
+    connected_ = true;
+    return success();
+  }
+  void disconnect() override { connected_ = false; }
+  Status moveTo(const Pose& target, double) override {
+    std::lock_guard<std::mutex> l(m_);
+    if (!connected_) return Error{"robot: not connected"};
+    targets.push_back(target);
+    pose_ = target;
+    until_ = never_finish ? TimePoint::max() : clock_.now() + fromMs(move_s * 1000);
+    return success();
+  }
+  void stop() override {
+    std::lock_guard<std::mutex> l(m_);
+    ++stops;
+    until_ = clock_.now();
+  }
+  RobotStatus status() override {
+    std::lock_guard<std::mutex> l(m_);
+    RobotStatus s;
+    s.connected = connected_;
+    s.moving = clock_.now() < until_;
+    s.base_T_tcp = pose_;
+    s.fault = fault;
+    return s;
+  }
+  Status clearFault() override {
+    fault.clear();
+    return success();
+  }
+  const Clock& clock_;
+  std::mutex m_;
+  bool connected_ = false;
+  std::vector<Pose> targets;
+  int stops = 0;
+  double move_s = 0.5;
+  bool never_finish = false;  // moves from now on never end (until stop())
+  std::string fault;
+  Pose pose_ = Pose::Identity();
+  TimePoint until_{};
+};
+
+// Closing succeeds or not from a script; takes `close_s` of the clock.
+class FakeGripper : public Gripper {
+ public:
+  explicit FakeGripper(const Clock& c) : clock_(c) {}
+  Status connect() override {
+    connected_ = true;
+    return success();
+  }
+  void disconnect() override { connected_ = false; }
+  Status open() override {
+    ++opens;
+    target_ = GripperState::kOpen;
+    until_ = clock_.now() + fromMs(close_s * 1000);
+    return success();
+  }
+  Status close() override {
+    ++closes;
+    bool ok = true;
+    if (!outcomes.empty()) {
+      ok = outcomes.front();
+      outcomes.pop_front();
+    }
+    target_ = ok ? GripperState::kHolding : GripperState::kClosedEmpty;
+    until_ = clock_.now() + fromMs(close_s * 1000);
+    return success();
+  }
+  GripperStatus status() override {
+    GripperStatus s;
+    s.connected = connected_;
+    s.state = clock_.now() < until_ ? GripperState::kMoving : target_;
+    return s;
+  }
+  const Clock& clock_;
+  bool connected_ = false;
+  int opens = 0, closes = 0;
+  double close_s = 0.2;
+  std::deque<bool> outcomes;  // front: next close
+  GripperState target_ = GripperState::kUnknown;
+  TimePoint until_{};
+};
+
+// Returns scripted results, one per scan; empty results once the script is used up.
+class FakePerception : public Perception {
+ public:
+  Expected<PerceptionResult> perceive(const DepthFrame&, const Pose&, int) override {
+    std::lock_guard<std::mutex> l(m_);
+    ++scans;
+    if (fail) return Error{"perception: scripted failure"};
+    if (script.empty()) return PerceptionResult{};
+    auto r = script.front();
+    script.pop_front();
+    return r;
+  }
+  // A scan with n parts, one grasp each.
+  static PerceptionResult parts(int n) {
+    PerceptionResult r;
+    for (int i = 0; i < n; ++i) {
+      r.objects.push_back(PerceivedPart{});
+      GraspCandidate g;
+      g.object = i;
+      g.base_T_grasp = poseFromXyzRpyDeg({400.0 + 50 * i, 0, 60}, {180, 0, 0});
+      g.score = 0.9;
+      r.grasps.push_back(g);
+    }
+    return r;
+  }
+  std::mutex m_;
+  std::deque<PerceptionResult> script;
+  std::atomic<int> scans{0};
+  bool fail = false;
+};
+
+class FakeDio : public DigitalIo {
+ public:
+  Status connect() override {
+    connected_ = true;
+    return success();
+  }
+  void disconnect() override { connected_ = false; }
+  bool connected() const override { return connected_; }
+  bool input(int ch) const override {
+    std::lock_guard<std::mutex> l(m_);
+    return ch < 16 && in[static_cast<size_t>(ch)];
+  }
+  void setOutput(int ch, bool v) override {
+    std::lock_guard<std::mutex> l(m_);
+    if (ch < 16) out[static_cast<size_t>(ch)] = v;
+  }
+  bool output(int ch) const override {
+    std::lock_guard<std::mutex> l(m_);
+    return ch < 16 && out[static_cast<size_t>(ch)];
+  }
+  void set(int ch, bool v) {
+    std::lock_guard<std::mutex> l(m_);
+    in[static_cast<size_t>(ch)] = v;
+  }
+  mutable std::mutex m_;
+  std::array<bool, 16> in{}, out{};
+  bool connected_ = false;
+};
+
+}  // namespace picker::test

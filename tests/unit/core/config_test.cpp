@@ -1,0 +1,149 @@
+// Station configuration: the shipped file loads, and each kind of bad file is refused with a
+// message naming the file, line, key path, what was found and what is allowed.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <regex>
+
+#include "core/config.hpp"
+
+namespace picker {
+namespace {
+namespace fs = std::filesystem;
+
+const std::string kStation = PICKER_SOURCE_DIR "/firmware_cfg/station.yaml";
+
+std::string readFile(const std::string& p) {
+  std::ifstream in(p);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// A variant of the shipped file in a temporary folder (models copied along).
+class ConfigVariant : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("picker-config-" + std::to_string(::getpid()) + "-" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(dir_);
+    fs::copy(PICKER_SOURCE_DIR "/firmware_cfg/models", dir_ / "models", fs::copy_options::recursive);
+    original_ = readFile(kStation);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  std::string write(const std::string& text) {
+    const std::string p = (dir_ / "station.yaml").string();
+    std::ofstream(p) << text;
+    return p;
+  }
+  // Replaces the first occurrence of `from`, which must exist.
+  std::string variant(const std::string& from, const std::string& to) {
+    std::string t = original_;
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    t.replace(at, from.size(), to);
+    return write(t);
+  }
+  fs::path dir_;
+  std::string original_;
+};
+
+TEST(Config, ShippedStationLoads) {
+  auto c = loadStationConfig(kStation);
+  ASSERT_TRUE(c) << c.error().message;
+  EXPECT_EQ(c->camera.backend, "sim");
+  EXPECT_EQ(c->camera.intrinsics.width, 512);
+  EXPECT_DOUBLE_EQ(c->camera.intrinsics.fx, 365.5);
+  EXPECT_EQ(c->plc.port, 1502);
+  EXPECT_EQ(c->plc.bind_address, "127.0.0.1");
+  ASSERT_EQ(c->parts.size(), 3u);
+  EXPECT_EQ(c->parts[0].symmetry, Symmetry::kRotationalZ);
+  EXPECT_TRUE(fs::path(c->parts[0].mesh_path).is_absolute() || c->parts[0].mesh_path.find('/') != std::string::npos);
+  EXPECT_EQ(c->cycle.place_poses.size(), 2u);
+  EXPECT_NEAR(c->camera.base_T_camera.translation().z(), 1000, 1e-9);
+  EXPECT_EQ(c->dio.inputs.at("estop"), 3);
+}
+
+TEST_F(ConfigVariant, UnknownKeyNamesPathLineAndAllowedKeys) {
+  auto c = loadStationConfig(variant("  min_range_mm: 500", "  min_range_mmm: 500"));
+  ASSERT_FALSE(c);
+  const std::string& m = c.error().message;
+  EXPECT_NE(m.find("station.yaml:"), std::string::npos) << m;
+  EXPECT_NE(m.find("camera.min_range_mmm"), std::string::npos) << m;
+  EXPECT_NE(m.find("unknown key"), std::string::npos) << m;
+  EXPECT_NE(m.find("min_range_mm"), std::string::npos) << m;  // among the allowed
+  EXPECT_TRUE(std::regex_search(m, std::regex(R"(station\.yaml:1[0-9]:)"))) << m;
+}
+
+TEST_F(ConfigVariant, WrongTypeNamesFoundValue) {
+  auto c = loadStationConfig(variant("  port: 1502", "  port: fifteen"));
+  ASSERT_FALSE(c);
+  const std::string& m = c.error().message;
+  EXPECT_NE(m.find("plc.port"), std::string::npos) << m;
+  EXPECT_NE(m.find("\"fifteen\""), std::string::npos) << m;
+  EXPECT_NE(m.find("an integer in [1, 65535]"), std::string::npos) << m;
+}
+
+TEST_F(ConfigVariant, OutOfRangeValueIsRefused) {
+  auto c = loadStationConfig(variant("  stroke_mm: 140", "  stroke_mm: -3"));
+  ASSERT_FALSE(c);
+  const std::string& m = c.error().message;
+  EXPECT_NE(m.find("gripper.stroke_mm"), std::string::npos) << m;
+  EXPECT_NE(m.find("\"-3\""), std::string::npos) << m;
+  EXPECT_NE(m.find("[1, 1000]"), std::string::npos) << m;
+}
+
+TEST_F(ConfigVariant, BadChoiceListsTheChoices) {
+  auto c = loadStationConfig(variant("  heartbeat_loss_action: hold", "  heartbeat_loss_action: panic"));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("one of hold, stop, abort"), std::string::npos) << c.error().message;
+}
+
+TEST_F(ConfigVariant, MissingFileIsNamed) {
+  auto c = loadStationConfig((dir_ / "nope.yaml").string());
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("nope.yaml"), std::string::npos);
+  EXPECT_NE(c.error().message.find("cannot open"), std::string::npos);
+}
+
+TEST_F(ConfigVariant, UnreadableMeshPathIsNamed) {
+  auto c = loadStationConfig(variant("models/tower_bobbin.ply", "models/missing.ply"));
+  ASSERT_FALSE(c);
+  const std::string& m = c.error().message;
+  EXPECT_NE(m.find("parts[1].mesh"), std::string::npos) << m;
+  EXPECT_NE(m.find("missing.ply"), std::string::npos) << m;
+  EXPECT_NE(m.find("No such file"), std::string::npos) << m;
+}
+
+TEST_F(ConfigVariant, BrokenYamlGivesLine) {
+  auto c = loadStationConfig(write("camera:\n  backend: [sim\n"));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("not valid YAML"), std::string::npos) << c.error().message;
+  EXPECT_NE(c.error().message.find("station.yaml:"), std::string::npos);
+}
+
+TEST_F(ConfigVariant, DuplicateDioChannelIsRefused) {
+  auto c = loadStationConfig(variant("estop: 3", "estop: 2"));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("already used by reset"), std::string::npos) << c.error().message;
+}
+
+TEST_F(ConfigVariant, NoPlacePosesIsRefused) {
+  std::string t = original_;
+  const auto a = t.find("  place_poses:");
+  const auto b = t.find("  approach_mm:");
+  t.erase(a, b - a);
+  auto c = loadStationConfig(write(t));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("cycle.place_poses"), std::string::npos) << c.error().message;
+}
+
+TEST_F(ConfigVariant, BadPoseListLengthIsRefused) {
+  auto c = loadStationConfig(variant("position_mm: [500, 0, 1000]", "position_mm: [500, 0]"));
+  ASSERT_FALSE(c);
+  const std::string& m = c.error().message;
+  EXPECT_NE(m.find("camera.base_T_camera.position_mm"), std::string::npos) << m;
+  EXPECT_NE(m.find("3 numbers"), std::string::npos) << m;
+}
+
+}  // namespace
+}  // namespace picker

@@ -1,0 +1,50 @@
+// The shipped part meshes: readable, closed and outward-facing (positive volume), sizes as stated.
+#include <gtest/gtest.h>
+
+#include "core/mesh.hpp"
+
+namespace picker {
+namespace {
+
+double signedVolume(const TriangleMesh& m) {
+  double v = 0;
+  for (const auto& t : m.triangles)
+    v += m.vertices[t[0]].cast<double>().dot(m.vertices[t[1]].cast<double>().cross(m.vertices[t[2]].cast<double>())) / 6.0;
+  return v;
+}
+
+TEST(Mesh, ShippedModelsAreClosedAndOutwardFacing) {
+  const std::string dir = PICKER_SOURCE_DIR "/firmware_cfg/models/";
+  auto cube = loadMesh(dir + "cube_block.ply");
+  ASSERT_TRUE(cube) << cube.error().message;
+  EXPECT_NEAR(signedVolume(cube.value()), 50.0 * 50 * 50, 1e-3);
+  auto cheese = loadMesh(dir + "cheese_bobbin.ply");
+  ASSERT_TRUE(cheese);
+  const double expected = M_PI * (60.0 * 60 - 25 * 25) * 150 + M_PI * (25.0 * 25 - 20 * 20) * 160;
+  EXPECT_NEAR(signedVolume(cheese.value()), expected, expected * 0.01);  // 48-gon vs circle
+  EXPECT_NEAR(cheese->maxCorner().z(), 80, 1e-4);
+  auto tower = loadMesh(dir + "tower_bobbin.ply");
+  ASSERT_TRUE(tower);
+  EXPECT_GT(signedVolume(tower.value()), 0);
+}
+
+TEST(Mesh, MissingFileIsAnError) {
+  auto m = loadMesh("/nonexistent/part.stl");
+  ASSERT_FALSE(m);
+  EXPECT_NE(m.error().message.find("/nonexistent/part.stl"), std::string::npos);
+}
+
+TEST(Mesh, SurfaceSampleIsEvenAndOnTheSurface) {
+  auto cube = loadMesh(PICKER_SOURCE_DIR "/firmware_cfg/models/cube_block.ply");
+  ASSERT_TRUE(cube);
+  const SurfaceSample s = sampleSurface(cube.value(), 2.0);
+  EXPECT_NEAR(static_cast<double>(s.points.size()), 6 * 50 * 50 / 4.0, 2);
+  for (size_t i = 0; i < s.points.size(); ++i) {
+    EXPECT_NEAR(s.points[i].cwiseAbs().maxCoeff(), 25.0, 1e-3);
+    EXPECT_NEAR(s.normals[i].norm(), 1.0, 1e-5);
+    EXPECT_GT(s.normals[i].dot(s.points[i]), 0);  // outward
+  }
+}
+
+}  // namespace
+}  // namespace picker

@@ -1,0 +1,225 @@
+// The server against a real libmodbus client and against raw sockets playing hostile clients.
+#include <arpa/inet.h>
+#include <gtest/gtest.h>
+#include <modbus/modbus.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <functional>
+#include <thread>
+
+#include "io/modbus/server.hpp"
+
+namespace picker::plc {
+namespace {
+
+// The reply leaves before the server thread hands the write to the image: poll briefly.
+bool eventually(const std::function<bool()>& pred) {
+  for (int i = 0; i < 100; ++i) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  return false;
+}
+
+class ServerTest : public ::testing::Test {
+ protected:
+  void start(PlcConfig c = PlcConfig{}) {
+    c.port = 0;  // ephemeral
+    c.byte_timeout_ms = 100;
+    server_ = std::make_unique<ModbusServer>(c, image_, WriteLimits{3, 2});
+    ASSERT_TRUE(server_->start());
+    StatusImage s;
+    for (int i = 0; i < ir::kCount; ++i) s.input[static_cast<size_t>(i)] = static_cast<uint16_t>(100 + i);
+    s.discrete = 0b101;
+    image_.exchange(s);
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  modbus_t* client() {
+    modbus_t* ctx = modbus_new_tcp("127.0.0.1", server_->port());
+    modbus_set_response_timeout(ctx, 1, 0);
+    modbus_set_slave(ctx, 1);
+    EXPECT_EQ(modbus_connect(ctx), 0) << modbus_strerror(errno);
+    clients_.push_back(ctx);
+    return ctx;
+  }
+  int raw() {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<uint16_t>(server_->port()));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    timeval tv{1, 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    fds_.push_back(fd);
+    return fd;
+  }
+  void TearDown() override {
+    for (auto* c : clients_) {
+      modbus_close(c);
+      modbus_free(c);
+    }
+    for (int fd : fds_) ::close(fd);
+    if (server_) server_->stop();
+  }
+  PlcImage image_;
+  std::unique_ptr<ModbusServer> server_;
+  std::vector<modbus_t*> clients_;
+  std::vector<int> fds_;
+};
+
+TEST_F(ServerTest, ServesStatusAndTakesWrites) {
+  start();
+  modbus_t* c = client();
+  uint16_t regs[ir::kCount];
+  ASSERT_EQ(modbus_read_input_registers(c, 0, ir::kCount, regs), ir::kCount);
+  EXPECT_EQ(regs[0], 100);
+  EXPECT_EQ(regs[32], 132);
+  uint8_t bits[di::kCount];
+  ASSERT_EQ(modbus_read_input_bits(c, 0, di::kCount, bits), di::kCount);
+  EXPECT_EQ(bits[0], 1);
+  EXPECT_EQ(bits[1], 0);
+  EXPECT_EQ(bits[2], 1);
+  const uint16_t cmd[3] = {1, 7, 1};
+  ASSERT_EQ(modbus_write_registers(c, 0, 3, cmd), 3);
+  EXPECT_TRUE(eventually([&] { return image_.control().holding[hr::kCmdSeq] == 7; }));
+  ASSERT_EQ(modbus_write_bit(c, coil::kStart, 1), 1);
+  EXPECT_TRUE(eventually([&] { return (image_.control().coils & (1u << coil::kStart)) != 0; }));
+}
+
+TEST_F(ServerTest, OutOfRangeWriteGetsException3AndChangesNothing) {
+  start();
+  modbus_t* c = client();
+  ASSERT_EQ(modbus_write_register(c, hr::kCntrlCmd, 42), -1);
+  EXPECT_EQ(errno, EMBXILVAL);
+  EXPECT_EQ(image_.control().holding[hr::kCntrlCmd], 0);
+  ASSERT_EQ(modbus_write_register(c, hr::kPartId, 3), -1);
+  EXPECT_EQ(errno, EMBXILVAL);
+  ASSERT_EQ(modbus_read_input_registers(c, 40, 1, nullptr), -1);  // beyond the map
+}
+
+TEST_F(ServerTest, HalfFrameDoesNotStallOthersAndIsDropped) {
+  start();
+  const int slow = raw();
+  const uint8_t half[] = {0, 1, 0, 0, 0, 6, 1, 4};  // 8 of 12 bytes
+  ASSERT_EQ(::send(slow, half, sizeof half, 0), static_cast<ssize_t>(sizeof half));
+  modbus_t* c = client();
+  const auto t0 = std::chrono::steady_clock::now();
+  uint16_t r;
+  for (int i = 0; i < 50; ++i) ASSERT_EQ(modbus_read_input_registers(c, 0, 1, &r), 1);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(100));
+  // The half frame is dropped after the byte timeout: the peer sees EOF.
+  char buf[16];
+  EXPECT_EQ(::recv(slow, buf, sizeof buf, 0), 0);
+  EXPECT_GE(server_->stats().dropped_partial.load(), 1u);
+}
+
+TEST_F(ServerTest, BrokenFramesCloseTheConnection) {
+  start();
+  const int fd = raw();
+  const uint8_t bad_protocol[] = {0, 1, 0, 9, 0, 6, 1, 4, 0, 0, 0, 1};
+  ASSERT_EQ(::send(fd, bad_protocol, sizeof bad_protocol, 0), static_cast<ssize_t>(sizeof bad_protocol));
+  char buf[16];
+  EXPECT_EQ(::recv(fd, buf, sizeof buf, 0), 0);
+  const int fd2 = raw();
+  const uint8_t bad_length[] = {0, 1, 0, 0, 0x10, 0, 1, 4};
+  ::send(fd2, bad_length, sizeof bad_length, 0);
+  EXPECT_EQ(::recv(fd2, buf, sizeof buf, 0), 0);
+  EXPECT_GE(server_->stats().dropped_broken.load(), 2u);
+  // And the server still serves.
+  uint16_t r;
+  EXPECT_EQ(modbus_read_input_registers(client(), 0, 1, &r), 1);
+}
+
+TEST_F(ServerTest, UnknownFunctionGetsException1) {
+  start();
+  const int fd = raw();
+  const uint8_t req[] = {0, 9, 0, 0, 0, 2, 1, 0x2B};
+  ::send(fd, req, sizeof req, 0);
+  uint8_t resp[16];
+  ASSERT_EQ(::recv(fd, resp, sizeof resp, 0), 9);
+  EXPECT_EQ(resp[7], 0x2B | 0x80);
+  EXPECT_EQ(resp[8], 1);
+  EXPECT_EQ(resp[1], 9);  // transaction id echoed
+}
+
+TEST_F(ServerTest, OtherUnitIdsAreIgnored) {
+  start();
+  const int fd = raw();
+  const uint8_t req[] = {0, 1, 0, 0, 0, 6, 9, 4, 0, 0, 0, 1};
+  ::send(fd, req, sizeof req, 0);
+  uint8_t resp[16];
+  EXPECT_EQ(::recv(fd, resp, sizeof resp, 0), -1);  // timeout: no reply
+  EXPECT_EQ(server_->stats().ignored.load(), 1u);
+}
+
+TEST_F(ServerTest, TenClientsAtOnceBeyondTheLimitDropTheLongestIdle) {
+  PlcConfig c;
+  c.max_clients = 4;
+  start(c);
+  std::vector<modbus_t*> cs;
+  for (int i = 0; i < 10; ++i) {
+    cs.push_back(client());
+    uint16_t r;
+    EXPECT_EQ(modbus_read_input_registers(cs.back(), 0, 1, &r), 1) << i;
+  }
+  EXPECT_LE(server_->stats().open.load(), 4);
+  // The newest four still work.
+  for (int i = 6; i < 10; ++i) {
+    uint16_t r;
+    EXPECT_EQ(modbus_read_input_registers(cs[static_cast<size_t>(i)], 0, 1, &r), 1) << i;
+  }
+}
+
+TEST_F(ServerTest, ClientVanishingMidFrameLeavesTheServerServing) {
+  start();
+  for (int i = 0; i < 20; ++i) {
+    const int fd = raw();
+    const uint8_t half[] = {0, 1, 0, 0, 0, 6, 1};
+    ::send(fd, half, sizeof half, 0);
+    ::close(fd);
+    fds_.pop_back();
+  }
+  uint16_t r;
+  EXPECT_EQ(modbus_read_input_registers(client(), 0, 1, &r), 1);
+}
+
+TEST_F(ServerTest, SingleWriterRuleRefusesOtherWriters) {
+  PlcConfig c;
+  c.writers = {"10.0.0.1"};  // not us
+  start(c);
+  modbus_t* cl = client();
+  ASSERT_EQ(modbus_write_register(cl, hr::kPlcHeartbeat, 5), -1);
+  EXPECT_EQ(errno, EMBXILFUN);
+  uint16_t r;
+  EXPECT_EQ(modbus_read_input_registers(cl, 0, 1, &r), 1);
+}
+
+TEST_F(ServerTest, AllowListRefusesConnections) {
+  PlcConfig c;
+  c.allow_clients = {"10.0.0.1"};
+  start(c);
+  const int fd = raw();
+  char buf[4];
+  EXPECT_EQ(::recv(fd, buf, sizeof buf, 0), 0);
+  EXPECT_EQ(server_->stats().refused.load(), 1u);
+}
+
+TEST_F(ServerTest, CoilsClearedByTheSupervisorReadBackAsZero) {
+  start();
+  modbus_t* c = client();
+  ASSERT_EQ(modbus_write_bit(c, coil::kReset, 1), 1);
+  StatusImage s;
+  s.coils_handled = 1u << coil::kReset;
+  image_.exchange(s);
+  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  uint8_t bit = 1;
+  ASSERT_EQ(modbus_read_bits(c, coil::kReset, 1, &bit), 1);
+  EXPECT_EQ(bit, 0);
+}
+
+}  // namespace
+}  // namespace picker::plc

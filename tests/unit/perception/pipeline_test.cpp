@@ -1,0 +1,107 @@
+// The whole pipeline on rendered bins: every part found where the simulator put it, with grasps.
+#include <gtest/gtest.h>
+
+#include "core/config.hpp"
+#include "perception/pipeline.hpp"
+#include "sim/sim_cell.hpp"
+
+namespace picker::perception {
+namespace {
+
+StationConfig station() {
+  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
+  EXPECT_TRUE(c) << c.error().message;
+  return c.value();
+}
+
+struct Match {
+  int found = 0, false_positives = 0;
+  double max_position_mm = 0, max_axis_deg = 0;
+};
+
+Match compare(const PerceptionResult& r, const std::vector<sim::SimPart>& truth, const Pose& base_T_camera) {
+  Match m;
+  std::vector<bool> used(truth.size(), false);
+  for (const auto& o : r.objects) {
+    const Pose base_T_part = base_T_camera * o.camera_T_part;
+    int best = -1;
+    double best_d = 1e9;
+    for (size_t i = 0; i < truth.size(); ++i) {
+      if (!truth[i].in_bin || used[i]) continue;
+      const double d = (truth[i].base_T_part.translation() - base_T_part.translation()).norm();
+      if (d < best_d) best_d = d, best = static_cast<int>(i);
+    }
+    if (best < 0 || best_d > 10) {
+      ++m.false_positives;
+      continue;
+    }
+    used[static_cast<size_t>(best)] = true;
+    ++m.found;
+    m.max_position_mm = std::max(m.max_position_mm, best_d);
+    // Symmetric part: the axis, either way round.
+    const Eigen::Vector3d a = truth[static_cast<size_t>(best)].base_T_part.linear().col(2);
+    const Eigen::Vector3d b = base_T_part.linear().col(2);
+    m.max_axis_deg = std::max(m.max_axis_deg, std::min(angleBetweenDeg(a, b), angleBetweenDeg(a, -b)));
+  }
+  return m;
+}
+
+TEST(Pipeline, FindsEverySeparatedBobbinAccurately) {
+  const auto c = station();
+  sim::SimCell cell(c);
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline) << pipeline.error().message;
+  for (uint64_t seed : {1, 2}) {
+    cell.generate("separated", 9, 0, seed);
+    const auto frame = cell.render(true, seed);
+    DepthFrame f;
+    f.intrinsics = c.camera.intrinsics;
+    f.depth = frame.depth;
+    auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, 0);
+    ASSERT_TRUE(r) << r.error().message;
+    const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+    EXPECT_EQ(m.found, 9) << "seed " << seed;
+    EXPECT_EQ(m.false_positives, 0);
+    EXPECT_LT(m.max_position_mm, 3.0);
+    EXPECT_LT(m.max_axis_deg, 2.0);
+    EXPECT_GE(r->grasps.size(), 5u);
+    EXPECT_GT(r->timing_ms.at("total"), 0);
+    for (const auto& g : r->grasps)  // every grasp inside the approach cone
+      EXPECT_LE(angleBetweenDeg(g.base_T_grasp.linear().col(2), -Eigen::Vector3d::UnitZ()),
+                c.perception.approach_cone_deg + 1e-6);
+  }
+}
+
+TEST(Pipeline, EmptyBinGivesAnEmptyResultWithAReason) {
+  const auto c = station();
+  sim::SimCell cell(c);
+  cell.generate("separated", 0, 0, 1);
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline);
+  const auto frame = cell.render(true, 1);
+  DepthFrame f;
+  f.intrinsics = c.camera.intrinsics;
+  f.depth = frame.depth;
+  auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, 0);
+  ASSERT_TRUE(r);
+  EXPECT_TRUE(r->objects.empty());
+  EXPECT_TRUE(r->grasps.empty());
+  EXPECT_FALSE(r->reason.empty());
+}
+
+TEST(Pipeline, BadInputIsAnError) {
+  const auto c = station();
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline);
+  DepthFrame f;
+  f.intrinsics = c.camera.intrinsics;
+  f.depth.assign(10, 0);  // wrong size
+  auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, 0);
+  ASSERT_FALSE(r);
+  EXPECT_NE(r.error().message.find("512x424"), std::string::npos) << r.error().message;
+  f.depth.assign(512 * 424, 0);
+  EXPECT_FALSE(pipeline.value()->perceive(f, c.camera.base_T_camera, 7));
+}
+
+}  // namespace
+}  // namespace picker::perception

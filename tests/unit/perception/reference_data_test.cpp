@@ -1,0 +1,147 @@
+// Stages against real recordings with published answers (../shared/data, see its MANIFEST.md).
+#include <gtest/gtest.h>
+#include <pcl/common/common.h>
+#include <pcl/io/pcd_io.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "perception/cloud_stages.hpp"
+#include "perception/recognition.hpp"
+
+namespace picker::perception {
+namespace {
+
+const std::string kData = PICKER_DATA_DIR;
+
+Cloud::Ptr load(const std::string& rel) {
+  Cloud::Ptr c(new Cloud);
+  pcl::PointCloud<pcl::PointXYZ> xyz;
+  EXPECT_EQ(pcl::io::loadPCDFile(kData + "/" + rel, xyz), 0) << rel;
+  for (const auto& p : xyz.points) {
+    Point q;
+    q.x = p.x;
+    q.y = p.y;
+    q.z = p.z;
+    c->push_back(q);
+  }
+  return c;
+}
+
+TEST(ReferenceData, MsacFindsThePublishedPlane) {
+  const auto cloud = load("pcl/sac_plane_test.pcd");
+  ASSERT_EQ(cloud->size(), 3283u);
+  for (bool ransac : {false, true}) {
+    PlaneOptions o;
+    o.threshold_mm = 0.03;  // this file is in metres
+    o.ransac = ransac;
+    const auto r = fitPlane(*cloud, o);
+    ASSERT_TRUE(r.found);
+    EXPECT_GT(r.inliers.size(), 2000u);
+    const Eigen::Vector4d c = r.coefficients;
+    EXPECT_NEAR(c[0] / c[3], -0.8964, 0.1);
+    EXPECT_NEAR(c[1] / c[3], -0.5868, 0.1);
+    EXPECT_NEAR(c[2] / c[3], -1.208, 0.1);
+  }
+}
+
+TEST(ReferenceData, IcpBunnyMatchesThePublishedMatrix) {
+  const auto bun0 = load("pcl/bun0.pcd");
+  const auto bun4 = load("pcl/bun4.pcd");
+  ASSERT_EQ(bun0->size(), 397u);
+  ASSERT_EQ(bun4->size(), 361u);
+  IcpOptions o;
+  o.max_correspondence = 0.05;
+  o.iterations = 50;
+  o.inlier = 0.005;
+  const auto r = icp(*bun0, *bun4, o);
+  ASSERT_TRUE(r.converged);
+  Eigen::Matrix4d published;
+  published << 0.8806, 0.0365, -0.4724, 0.03453, -0.02354, 0.9992, 0.03326, -0.001519, 0.4732, -0.01817, 0.8808,
+      0.04116, 0, 0, 0, 1;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) EXPECT_NEAR(r.target_T_source(i, j), published(i, j), 1e-3) << i << "," << j;
+  EXPECT_GT(r.fitness, 0.5);
+}
+
+TEST(ReferenceData, TableSceneHasOneDominantPlaneAndOneObjectOnIt) {
+  const auto cloud = load("pcl/table_scene_mug_stereo_textured.pcd");
+  CropOptions valid;
+  auto finite = cropBox(*cloud, valid);
+  auto voxel = voxelDownsample(*finite.cloud, {0.005});
+  PlaneOptions po;
+  po.threshold_mm = 0.01;
+  const auto plane = fitPlane(*voxel.cloud, po);
+  ASSERT_TRUE(plane.found);
+  EXPECT_GT(plane.inliers.size(), voxel.cloud->size() / 3);
+  // Objects on the table: above it, and over it (within the table's extent in the image).
+  auto above = abovePlane(*voxel.cloud, plane.coefficients, 0.01);
+  Eigen::Vector4f tlo, thi;
+  pcl::PointCloud<Point> table;
+  for (int i : plane.inliers) table.push_back(voxel.cloud->points[static_cast<size_t>(i)]);
+  pcl::getMinMax3D(table, tlo, thi);
+  CropOptions over;
+  over.min_mm = Eigen::Vector3d(tlo.x(), tlo.y(), -1e9);
+  over.max_mm = Eigen::Vector3d(thi.x(), thi.y(), 1e9);
+  above = cropBox(*above.cloud, over);
+  above = abovePlane(*above.cloud, plane.coefficients, 0.01);
+  {
+    auto near = cropBox(*above.cloud, CropOptions{});
+    Cloud keep;
+    for (const auto& p : near.cloud->points)
+      if (plane.coefficients.head<3>().cast<float>().dot(p.getVector3fMap()) + plane.coefficients[3] < 0.3) keep.push_back(p);
+    *above.cloud = keep;
+  }
+  ClusterOptions co;
+  co.tolerance_mm = 0.02;
+  co.min_points = 100;
+  const auto clusters = euclideanClusters(*above.cloud, co);
+  ASSERT_GE(clusters.clusters.size(), 1u);
+  // A mug-sized object (5 to 25 cm across) stands on the table.
+  int mugs = 0;
+  for (const auto& c : clusters.clusters) {
+    Eigen::Vector4f lo, hi;
+    pcl::getMinMax3D(*c, lo, hi);
+    const float extent = (hi - lo).head<3>().norm();
+    mugs += extent > 0.05f && extent < 0.25f;
+  }
+  EXPECT_EQ(mugs, 1);
+}
+
+TEST(ReferenceData, GrabberDepthFramesBackProjectToTheRecordedClouds) {
+  // PrimeSense frames: 16-bit depth TIFF in mm, intrinsics.xml: fx = fy = 525, cx = 320, cy = 240.
+  for (const std::string stamp : {"frame_20121214T142255.814212", "frame_20121214T142256.332395"}) {
+    const cv::Mat tiff = cv::imread(kData + "/pcl/grabber_sequences/tiff/" + stamp + "_depth.tiff", cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(tiff.type(), CV_16UC1);
+    DepthFrame f;
+    f.intrinsics.width = tiff.cols;
+    f.intrinsics.height = tiff.rows;
+    f.intrinsics.fx = f.intrinsics.fy = 525;
+    f.intrinsics.cx = 320;
+    f.intrinsics.cy = 240;
+    f.depth.assign(tiff.begin<uint16_t>(), tiff.end<uint16_t>());
+    CloudFromDepthOptions o;
+    o.normals = false;
+    o.min_depth_mm = 1;
+    o.max_depth_mm = 65535;
+    auto ours = cloudFromDepth(f, o);
+    ASSERT_TRUE(ours) << ours.error().message;
+    pcl::PointCloud<pcl::PointXYZRGBA> recorded;
+    ASSERT_EQ(pcl::io::loadPCDFile(kData + "/pcl/grabber_sequences/pcd/" + stamp + ".pcd", recorded), 0);
+    ASSERT_EQ(recorded.size(), ours->cloud->size());
+    size_t both = 0;
+    for (size_t i = 0; i < recorded.size(); ++i) {
+      const auto& r = recorded[i];
+      const auto& p = ours->cloud->points[i];
+      ASSERT_EQ(std::isfinite(r.z), std::isfinite(p.z)) << i;
+      if (!std::isfinite(r.z)) continue;
+      ASSERT_NEAR(p.x / 1000.0, r.x, 1e-5) << i;
+      ASSERT_NEAR(p.y / 1000.0, r.y, 1e-5) << i;
+      ASSERT_NEAR(p.z / 1000.0, r.z, 1e-5) << i;
+      ++both;
+    }
+    EXPECT_GT(both, 100000u);
+  }
+}
+
+}  // namespace
+}  // namespace picker::perception

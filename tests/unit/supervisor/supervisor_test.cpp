@@ -1,0 +1,432 @@
+// Supervisor behaviour against scripted devices: the acting states do their work and finish by
+// themselves, faults lead to the documented states, the PLC image latches as the map says.
+#include <gtest/gtest.h>
+
+#include <thread>
+
+#include "doubles/fake_devices.hpp"
+#include "io/modbus/word_codec.hpp"
+#include "supervisor/supervisor.hpp"
+
+namespace picker {
+namespace {
+using packml::Command;
+using packml::State;
+using plc::CommandResult;
+
+StationConfig testConfig() {
+  StationConfig c;
+  c.parts.push_back(PartConfig{"part", "", Symmetry::kNone, 1.0, {GraspConfig{}}});
+  c.cycle.place_poses.push_back(poseFromXyzRpyDeg({0, -400, 200}, {180, 0, 0}));
+  c.cycle.max_retries = 2;
+  c.cycle.empty_scans_before_suspend = 2;
+  c.plc.heartbeat_timeout_ms = 80;
+  c.dio.debounce_ms = 0;
+  c.dio.inputs = {{"start", 0}, {"stop", 1}, {"reset", 2}, {"estop", 3}};
+  c.dio.outputs = {{"ready", 0}, {"running", 1}, {"fault", 2}};
+  c.diagnostics.fault_log_size = 4;
+  return c;
+}
+
+class SupervisorTest : public ::testing::Test {
+ protected:
+  void build(const StationConfig& c = testConfig()) {
+    config_ = c;
+    Devices d;
+    auto cam = std::make_unique<test::FakeCamera>();
+    auto robot = std::make_unique<test::FakeRobot>(clock_);
+    auto gripper = std::make_unique<test::FakeGripper>(clock_);
+    auto perception = std::make_unique<test::FakePerception>();
+    auto dio = std::make_unique<test::FakeDio>();
+    dio->set(3, true);  // E-stop closed
+    camera = cam.get();
+    this->robot = robot.get();
+    this->gripper = gripper.get();
+    this->perception = perception.get();
+    this->dio = dio.get();
+    d.camera = std::move(cam);
+    d.robot = std::move(robot);
+    d.gripper = std::move(gripper);
+    d.perception = std::move(perception);
+    d.dio = std::move(dio);
+    sup = std::make_unique<Supervisor>(config_, std::move(d), clock_, &image);
+  }
+  // Ticks (10 ms of station time each) until the predicate holds; false after max ticks.
+  bool tickUntil(const std::function<bool()>& pred, int max_ticks = 5000) {
+    for (int i = 0; i < max_ticks; ++i) {
+      sup->tick();
+      if (pred()) return true;
+      clock_.advance(std::chrono::milliseconds(10));
+      if (i % 10 == 0) std::this_thread::sleep_for(std::chrono::microseconds(200));  // async workers
+    }
+    return false;
+  }
+  bool reach(State s, int max_ticks = 5000) {
+    return tickUntil([&] { return sup->state() == s; }, max_ticks);
+  }
+  void toIdle() {
+    ASSERT_EQ(sup->command(Command::kReset), CommandResult::kAccepted);
+    ASSERT_TRUE(reach(State::kIdle)) << packml::name(sup->state());
+  }
+  // The PLC's way: CntrlCmd, CmdSeq (and UnitMode) in one write.
+  void plcCommand(int cmd, int mode = 1) {
+    image.setHolding(plc::hr::kCntrlCmd, static_cast<uint16_t>(cmd));
+    image.setHolding(plc::hr::kUnitMode, static_cast<uint16_t>(mode));
+    image.setHolding(plc::hr::kCmdSeq, ++seq_);
+  }
+  plc::StatusImage status() { return image.takeStatus(); }
+
+  ManualClock clock_;
+  plc::PlcImage image;
+  StationConfig config_;
+  std::unique_ptr<Supervisor> sup;
+  test::FakeCamera* camera = nullptr;
+  test::FakeRobot* robot = nullptr;
+  test::FakeGripper* gripper = nullptr;
+  test::FakePerception* perception = nullptr;
+  test::FakeDio* dio = nullptr;
+  uint16_t seq_ = 0;
+};
+
+TEST_F(SupervisorTest, BootsStoppedWithoutFault) {
+  build();
+  sup->tick();
+  EXPECT_EQ(sup->state(), State::kStopped);
+  EXPECT_EQ(sup->stopReason(), StopReason::kNone);
+  EXPECT_TRUE(sup->faults().entries().empty());
+  EXPECT_EQ(status().input[plc::ir::kStateCurrent], 2);
+}
+
+TEST_F(SupervisorTest, ResettingConnectsHomesAndOpensTheGripper) {
+  build();
+  toIdle();
+  EXPECT_TRUE(camera->connected());
+  ASSERT_FALSE(robot->targets.empty());
+  EXPECT_TRUE(robot->targets.back().isApprox(config_.robot.home));
+  EXPECT_EQ(gripper->opens, 1);
+}
+
+TEST_F(SupervisorTest, ResetFailsSafeWhenADeviceRefuses) {
+  build();
+  camera->refuse_connect = true;
+  sup->command(Command::kReset);
+  ASSERT_TRUE(reach(State::kAborted));
+  EXPECT_EQ(sup->stopReason(), StopReason::kDeviceCheckFailed);
+  ASSERT_FALSE(sup->faults().entries().empty());
+  EXPECT_NE(sup->faults().entries().back().text.find("camera"), std::string::npos);
+}
+
+TEST_F(SupervisorTest, PicksUntilTheBinIsEmptyThenSuspends) {
+  build();
+  perception->script = {test::FakePerception::parts(3), test::FakePerception::parts(2), test::FakePerception::parts(1)};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kSuspended, 20000)) << packml::name(sup->state());
+  EXPECT_EQ(sup->stopReason(), StopReason::kBinEmpty);
+  EXPECT_EQ(sup->counters().parts_placed, 3u);
+  EXPECT_EQ(sup->counters().parts_failed, 0u);
+  EXPECT_EQ(sup->counters().cycles, 3u);
+  EXPECT_GT(sup->counters().last_cycle_ms, 0);
+  EXPECT_EQ(gripper->closes, 3);
+  const auto s = status();
+  EXPECT_EQ(plc::decodeU32(&s.input[plc::ir::kPartsPlaced], WordOrder::kAbcd), 3u);
+  EXPECT_EQ(s.input[plc::ir::kStopReason], static_cast<uint16_t>(StopReason::kBinEmpty));
+  EXPECT_TRUE(s.discrete & (1u << plc::di::kSuspended));
+  // Back home, out of the camera's way.
+  EXPECT_TRUE(robot->targets.back().isApprox(config_.robot.home));
+}
+
+TEST_F(SupervisorTest, TargetCountCompletes) {
+  StationConfig c = testConfig();
+  c.cycle.target_count = 2;
+  build(c);
+  perception->script = {test::FakePerception::parts(5), test::FakePerception::parts(4), test::FakePerception::parts(3)};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kComplete, 20000));
+  EXPECT_EQ(sup->counters().parts_placed, 2u);
+  EXPECT_EQ(sup->stopReason(), StopReason::kTargetReached);
+  EXPECT_EQ(sup->command(Command::kReset), CommandResult::kAccepted);
+}
+
+TEST_F(SupervisorTest, FailedGraspRetriesTheNextCandidateAndCounts) {
+  build();
+  perception->script = {test::FakePerception::parts(3)};
+  gripper->outcomes = {false, true};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kSuspended, 20000));
+  EXPECT_EQ(sup->counters().parts_failed, 1u);
+  EXPECT_EQ(sup->counters().parts_placed, 1u);
+  EXPECT_EQ(sup->warning(), Warning::kNothingFound);
+}
+
+TEST_F(SupervisorTest, RetriesStopAtTheLimit) {
+  build();
+  perception->script = {test::FakePerception::parts(6)};
+  gripper->outcomes = {false, false, false, false, false, false};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(tickUntil([&] { return sup->counters().cycles >= 1; }, 20000));
+  EXPECT_EQ(sup->counters().parts_failed, 3u);  // first try + max_retries (2)
+  EXPECT_EQ(sup->counters().parts_placed, 0u);
+}
+
+TEST_F(SupervisorTest, AbortStopsMotionAtOnceAndKeepsTheGripper) {
+  build();
+  perception->script = {test::FakePerception::parts(2)};
+  robot->move_s = 5.0;
+  toIdle();
+  sup->command(Command::kStart);
+  // Wait until the part is held and the robot is carrying it.
+  ASSERT_TRUE(tickUntil([&] { return gripper->closes == 1 && gripper->status().state == GripperState::kHolding &&
+                                     robot->status().moving; }, 20000));
+  const int opens = gripper->opens, closes = gripper->closes;
+  EXPECT_EQ(sup->command(Command::kAbort), CommandResult::kAccepted);
+  EXPECT_EQ(sup->state(), State::kAborting);  // in the same call: no tick needed
+  EXPECT_EQ(robot->stops, 1);
+  ASSERT_TRUE(reach(State::kAborted, 5));
+  for (int i = 0; i < 50; ++i) sup->tick();
+  EXPECT_EQ(gripper->opens, opens);
+  EXPECT_EQ(gripper->closes, closes);
+  EXPECT_EQ(gripper->status().state, GripperState::kHolding);
+  EXPECT_EQ(sup->stopReason(), StopReason::kAbortCommand);
+}
+
+TEST_F(SupervisorTest, StopFinishesTheCurrentMotion) {
+  build();
+  perception->script = {test::FakePerception::parts(2)};
+  robot->move_s = 1.0;
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(tickUntil([&] { return robot->status().moving && robot->targets.size() >= 2; }));
+  sup->command(Command::kStop);
+  EXPECT_EQ(sup->state(), State::kStopping);
+  EXPECT_EQ(robot->stops, 0);
+  sup->tick();
+  EXPECT_EQ(sup->state(), State::kStopping);  // still moving
+  ASSERT_TRUE(reach(State::kStopped, 200));
+  EXPECT_FALSE(robot->status().moving);
+}
+
+TEST_F(SupervisorTest, HoldWaitsForTheWaypointAndUnholdResumes) {
+  build();
+  perception->script = {test::FakePerception::parts(1)};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(tickUntil([&] { return robot->status().moving && robot->targets.size() >= 2; }));
+  sup->command(Command::kHold);
+  ASSERT_TRUE(reach(State::kHeld));
+  EXPECT_FALSE(robot->status().moving);
+  const size_t moves = robot->targets.size();
+  for (int i = 0; i < 100; ++i) sup->tick(), clock_.advance(std::chrono::milliseconds(10));
+  EXPECT_EQ(robot->targets.size(), moves);  // nothing moves while held
+  sup->command(Command::kUnhold);
+  ASSERT_TRUE(reach(State::kSuspended, 20000));
+  EXPECT_EQ(sup->counters().parts_placed, 1u);
+}
+
+TEST_F(SupervisorTest, CameraLostAborts) {
+  build();
+  perception->script = {test::FakePerception::parts(3)};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kExecute));
+  camera->disconnect();
+  ASSERT_TRUE(reach(State::kAborted, 10));
+  EXPECT_EQ(sup->stopReason(), StopReason::kCameraLost);
+  EXPECT_EQ(sup->faults().entries().back().component, "camera");
+}
+
+TEST_F(SupervisorTest, RobotFaultAborts) {
+  build();
+  toIdle();
+  robot->fault = "protective stop";
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kAborted, 10));
+  EXPECT_EQ(sup->stopReason(), StopReason::kRobotFault);
+  EXPECT_EQ(sup->faults().entries().back().text, "protective stop");
+}
+
+TEST_F(SupervisorTest, RobotTimeoutAbortsNamingTheDevice) {
+  StationConfig c = testConfig();
+  c.robot.move_timeout_ms = 500;
+  build(c);
+  perception->script = {test::FakePerception::parts(1)};
+  toIdle();
+  robot->never_finish = true;
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kAborted));
+  EXPECT_EQ(sup->stopReason(), StopReason::kRobotTimeout);
+  EXPECT_EQ(sup->faults().entries().back().component, "robot");
+}
+
+TEST_F(SupervisorTest, PerceptionErrorAborts) {
+  build();
+  perception->fail = true;
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kAborted));
+  EXPECT_EQ(sup->stopReason(), StopReason::kPerceptionFailed);
+}
+
+TEST_F(SupervisorTest, EstopOpeningAbortsAndClearWaitsForIt) {
+  build();
+  toIdle();
+  dio->set(3, false);
+  ASSERT_TRUE(reach(State::kAborted, 10));
+  EXPECT_EQ(sup->stopReason(), StopReason::kEstop);
+  sup->command(Command::kClear);
+  for (int i = 0; i < 20; ++i) sup->tick();
+  EXPECT_EQ(sup->state(), State::kClearing);
+  EXPECT_EQ(sup->warning(), Warning::kEstopActive);
+  dio->set(3, true);
+  ASSERT_TRUE(reach(State::kStopped, 10));
+  EXPECT_EQ(sup->stopReason(), StopReason::kNone);
+}
+
+TEST_F(SupervisorTest, DioStartInputStartsAndOutputsFollowTheState) {
+  build();
+  perception->script = {};
+  toIdle();
+  sup->tick();
+  EXPECT_TRUE(dio->output(0));  // ready
+  dio->set(0, true);             // Start pressed
+  ASSERT_TRUE(reach(State::kExecute, 10));
+  sup->tick();
+  EXPECT_TRUE(dio->output(1));  // running
+  EXPECT_FALSE(dio->output(0));
+}
+
+TEST_F(SupervisorTest, FaultLogIsBounded) {
+  build();
+  for (int i = 0; i < 10; ++i) {
+    sup->command(Command::kAbort);
+    reach(State::kAborted);
+    sup->command(Command::kClear);
+    reach(State::kStopped);
+  }
+  EXPECT_EQ(sup->faults().entries().size(), 4u);
+}
+
+TEST_F(SupervisorTest, PlcCommandLatchesOnCmdSeqChangeOnly) {
+  build();
+  sup->tick();
+  plcCommand(1);  // Reset
+  sup->tick();
+  EXPECT_EQ(sup->state(), State::kResetting);
+  auto s = status();
+  EXPECT_EQ(s.input[plc::ir::kCmdAck], seq_);
+  EXPECT_EQ(s.input[plc::ir::kCmdResult], 0);
+  ASSERT_TRUE(reach(State::kIdle));
+  // CntrlCmd changes without CmdSeq: nothing happens.
+  image.setHolding(plc::hr::kCntrlCmd, 2);
+  for (int i = 0; i < 5; ++i) sup->tick();
+  EXPECT_EQ(sup->state(), State::kIdle);
+}
+
+TEST_F(SupervisorTest, PlcCommandRejectedInStateAndInvalidValueAreReported) {
+  build();
+  sup->tick();
+  plcCommand(2);  // Start in Stopped
+  sup->tick();
+  auto s = status();
+  EXPECT_EQ(s.input[plc::ir::kCmdResult], static_cast<uint16_t>(CommandResult::kRejectedInState));
+  EXPECT_EQ(sup->state(), State::kStopped);
+  plcCommand(0, 7);  // unit mode 7 does not exist
+  sup->tick();
+  s = status();
+  EXPECT_EQ(s.input[plc::ir::kCmdResult], static_cast<uint16_t>(CommandResult::kInvalidValue));
+  EXPECT_EQ(s.input[plc::ir::kCmdAck], seq_);
+  plcCommand(0, 2);  // Maintenance while still: accepted
+  sup->tick();
+  EXPECT_EQ(sup->unitMode(), packml::UnitMode::kMaintenance);
+}
+
+TEST_F(SupervisorTest, CoilTriggersAreClearedWhenHandled) {
+  build();
+  sup->tick();
+  image.setCoil(plc::coil::kReset, true);
+  sup->tick();
+  EXPECT_EQ(sup->state(), State::kResetting);
+  EXPECT_EQ(image.control().coils & (1u << plc::coil::kReset), 0u);
+  EXPECT_TRUE(image.takeStatus().coils_handled & (1u << plc::coil::kReset));
+}
+
+TEST_F(SupervisorTest, HeartbeatLossHoldsAndNamesTheReason) {
+  build();
+  perception->script = {test::FakePerception::parts(5)};
+  robot->move_s = 600.0;  // station time runs far ahead of the wall clock here
+  toIdle();
+  sup->command(Command::kStart);
+  image.setHolding(plc::hr::kPlcHeartbeat, 1);  // arms the watchdog
+  ASSERT_TRUE(reach(State::kExecute));
+  // Then silence, for longer than 80 ms of wall time.
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_TRUE(tickUntil([&] { return sup->state() == State::kHolding || sup->state() == State::kHeld; }, 100000));
+  EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(80));
+  ASSERT_TRUE(reach(State::kHeld));
+  EXPECT_EQ(sup->stopReason(), StopReason::kPlcHeartbeatLost);
+  EXPECT_EQ(sup->warning(), Warning::kPlcHeartbeatLost);
+}
+
+TEST_F(SupervisorTest, HeartbeatDisabledByZeroTimeout) {
+  StationConfig c = testConfig();
+  c.plc.heartbeat_timeout_ms = 0;
+  build(c);
+  perception->script = {test::FakePerception::parts(5)};
+  robot->move_s = 2.0;
+  toIdle();
+  sup->command(Command::kStart);
+  image.setHolding(plc::hr::kPlcHeartbeat, 1);
+  ASSERT_TRUE(reach(State::kExecute));
+  const auto t0 = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(200)) {
+    sup->tick();
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_EQ(sup->state(), State::kExecute);
+}
+
+TEST_F(SupervisorTest, GripperCommandsOnlyWhileTheRobotIsStill) {
+  build();
+  perception->script = {test::FakePerception::parts(5)};
+  robot->move_s = 2.0;
+  toIdle();
+  const int opens = gripper->opens;
+  EXPECT_EQ(sup->gripperCommand(2), CommandResult::kAccepted);
+  EXPECT_EQ(sup->gripperCommand(1), CommandResult::kAccepted);
+  EXPECT_EQ(gripper->opens, opens + 1);
+  EXPECT_EQ(sup->gripperCommand(3), CommandResult::kInvalidValue);
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kExecute));
+  EXPECT_EQ(sup->gripperCommand(1), CommandResult::kRejectedInState);
+  EXPECT_EQ(sup->warning(), Warning::kGripperCommandRefused);
+}
+
+TEST_F(SupervisorTest, ShutdownStopsThenCompletes) {
+  build();
+  perception->script = {test::FakePerception::parts(5)};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kExecute));
+  sup->requestShutdown();
+  EXPECT_EQ(sup->state(), State::kStopping);
+  EXPECT_EQ(sup->command(Command::kReset), CommandResult::kRejectedInState);
+  ASSERT_TRUE(tickUntil([&] { return sup->shutdownComplete(); }));
+  EXPECT_EQ(sup->state(), State::kStopped);
+  EXPECT_EQ(sup->stopReason(), StopReason::kShutdown);
+}
+
+TEST_F(SupervisorTest, TimeInStateIsCounted) {
+  build();
+  toIdle();
+  for (int i = 0; i < 100; ++i) sup->tick(), clock_.advance(std::chrono::milliseconds(10));
+  sup->command(Command::kStop);
+  reach(State::kStopped);
+  EXPECT_NEAR(sup->counters().state_time_s[static_cast<int>(State::kIdle)], 1.0, 0.05);
+  EXPECT_GT(sup->counters().state_time_s[static_cast<int>(State::kResetting)], 0.0);
+}
+
+}  // namespace
+}  // namespace picker
