@@ -69,6 +69,7 @@ int perceive(const Args& args) {
   const double scale = unit == "m" ? 1000.0 : 1.0;
   perception::PipelineOptions options;
   Pose base_T_camera = Pose::Identity();
+  std::vector<PartConfig> configured_parts;
   if (a.has("--config")) {
     auto config = loadStationConfig(a.get("--config"));
     if (!config) {
@@ -77,6 +78,7 @@ int perceive(const Args& args) {
     }
     options = perception::pipelineOptionsFrom(config.value());
     base_T_camera = config->camera.base_T_camera;
+    configured_parts = config->parts;
   } else {
     // No station: look straight down the optical axis, find the bin in the image.
     base_T_camera = poseFromXyzRpyDeg({0, 0, 0}, {180, 0, 0});
@@ -98,6 +100,10 @@ int perceive(const Args& args) {
     pc.name = std::filesystem::path(part_path).stem().string();
     pc.mesh_path = part_path;
     pc.symmetry = symmetry;
+    // A part the station configures brings its symmetry and grasps.
+    std::error_code ec;
+    for (const auto& configured : configured_parts)
+      if (std::filesystem::equivalent(configured.mesh_path, part_path, ec)) pc = configured, pc.mesh_path = part_path;
     auto m = perception::buildPartModel(pc, options.model_spacing_mm);
     if (!m) {
       std::fprintf(stderr, "picker perceive: %s\n", m.error().message.c_str());

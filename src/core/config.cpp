@@ -86,6 +86,7 @@ void readPerception(MapReader m, PerceptionConfig& p) {
   p.icp_max_correspondence_mm = m.number("icp_max_correspondence_mm", 8, 0.5, 200, "mm", "ICP pairing distance");
   p.icp_iterations = m.integer("icp_iterations", 40, 1, 1000, "", "ICP iterations");
   p.min_fitness = m.number("min_fitness", 0.6, 0, 1, "", "share of cluster points the model explains");
+  p.min_coverage = m.number("min_coverage", 0.5, 0, 1, "", "share of the model's visible side the scene supports");
   p.max_rmse_mm = m.number("max_rmse_mm", 3, 0.01, 100, "mm", "ICP inlier RMSE limit");
   p.grasp_order = m.choice("grasp_order", "topmost", {"topmost", "most_visible"}, "grasp priority");
   p.approach_cone_deg = m.number("approach_cone_deg", 35, 0, 90, "deg", "allowed approach tilt from vertical");

@@ -65,6 +65,7 @@ struct PerceptionConfig {
   double icp_max_correspondence_mm = 8.0;
   int icp_iterations = 40;
   double min_fitness = 0.6;
+  double min_coverage = 0.5;
   double max_rmse_mm = 3.0;
   std::string grasp_order = "topmost";  // topmost | most_visible
   double approach_cone_deg = 35.0;

@@ -4,10 +4,16 @@
 #include <cstdio>
 #include <cstdlib>
 #include <mutex>
+#include <string>
 
 namespace picker::log {
 namespace {
-std::atomic<int> g_min_level{static_cast<int>(Level::kInfo)};
+// PICKER_LOG=debug turns on debug lines in every program.
+int initialLevel() {
+  const char* v = std::getenv("PICKER_LOG");
+  return static_cast<int>(v && std::string(v) == "debug" ? Level::kDebug : Level::kInfo);
+}
+std::atomic<int> g_min_level{initialLevel()};
 std::mutex g_mutex;
 
 bool stderrIsJournal() {

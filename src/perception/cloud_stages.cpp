@@ -161,21 +161,18 @@ PlaneResult fitPlane(const Cloud& in, const PlaneOptions& o) {
   seg.setMethodType(o.ransac ? pcl::SAC_RANSAC : pcl::SAC_MSAC);
   seg.setDistanceThreshold(o.threshold_mm);
   seg.setMaxIterations(o.max_iterations);
-  if (o.axis) {
-    seg.setModelType(pcl::SACMODEL_PERPENDICULAR_PLANE);
-    seg.setAxis(o.axis->cast<float>());
-    seg.setEpsAngle(o.max_angle_deg * M_PI / 180.0);
-  } else {
-    seg.setModelType(pcl::SACMODEL_PLANE);
-  }
+  seg.setModelType(pcl::SACMODEL_PLANE);
   seg.setInputCloud(xyz);
   pcl::PointIndices inliers;
   pcl::ModelCoefficients coeff;
   seg.segment(inliers, coeff);
   if (coeff.values.size() == 4 && !inliers.indices.empty()) {
-    r.found = true;
     Eigen::Vector4d c(coeff.values[0], coeff.values[1], coeff.values[2], coeff.values[3]);
     if (c[3] < 0) c = -c;  // the camera (origin) on the positive side
+    // An expected orientation (the bin floor) is checked after the fit.
+    const bool oriented = !o.axis || angleBetweenDeg(c.head<3>(), *o.axis) <= o.max_angle_deg ||
+                          angleBetweenDeg(c.head<3>(), -*o.axis) <= o.max_angle_deg;
+    r.found = oriented;
     r.coefficients = c;
     r.inliers = inliers.indices;
   }

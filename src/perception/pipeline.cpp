@@ -1,6 +1,9 @@
 #include "perception/pipeline.hpp"
 
 #include <chrono>
+#include <future>
+
+#include "core/log.hpp"
 
 namespace picker::perception {
 namespace {
@@ -82,6 +85,10 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     return result;
   }
 
+  auto voxel = voxelDownsample(*roi, {po.voxel_mm});
+  result.timing_ms["voxel"] = voxel.elapsed_ms;
+  roi = voxel.cloud;
+
   // Floor: the dominant plane, facing the camera.
   PlaneOptions plo;
   plo.threshold_mm = po.plane_threshold_mm;
@@ -113,9 +120,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     }
   }
 
-  auto voxel = voxelDownsample(*above.cloud, {po.voxel_mm});
-  result.timing_ms["voxel"] = voxel.elapsed_ms;
-  auto clean = removeOutliers(*voxel.cloud, {});
+  auto clean = removeOutliers(*above.cloud, {});
   result.timing_ms["outliers"] = clean.elapsed_ms;
   ClusterOptions cl;
   cl.tolerance_mm = po.cluster_tolerance_mm;
@@ -128,10 +133,27 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   ro.iterations = po.icp_iterations;
   ro.inlier_mm = std::max(2.0, po.voxel_mm);
   const auto tr = Clock::now();
-  for (const auto& c : clusters.clusters) {
-    // A cluster much larger than the part cannot be one part (merged parts, bin rim).
-    const auto reg = registerCluster(*c, model, ro);
-    if (!reg.converged || reg.fitness < po.min_fitness || reg.rmse_mm > po.max_rmse_mm) continue;
+  // Clusters are independent: register them on two threads (the model's trees are read-only).
+  std::vector<RegistrationResult> regs(clusters.clusters.size());
+  const auto work = [&](size_t first, size_t stride) {
+    for (size_t i = first; i < clusters.clusters.size(); i += stride)
+      regs[i] = registerCluster(*clusters.clusters[i], model, ro);
+  };
+  {
+    auto other = std::async(std::launch::async, work, 1, 2);
+    work(0, 2);
+    other.get();
+  }
+  for (size_t i = 0; i < regs.size(); ++i) {
+    const auto& reg = regs[i];
+    const auto& c = clusters.clusters[i];
+    log::debug("perception", "cluster of " + std::to_string(c->size()) + " points: fitness " +
+                                 std::to_string(reg.fitness) + ", coverage " + std::to_string(reg.coverage) +
+                                 ", rmse " + std::to_string(reg.rmse_mm) + " mm, converged " +
+                                 std::to_string(reg.converged) + ", " + std::to_string(reg.hypotheses) +
+                                 " hypotheses, " + std::to_string(static_cast<int>(reg.elapsed_ms)) + " ms");
+    if (!reg.converged || reg.fitness < po.min_fitness || reg.coverage < po.min_coverage || reg.rmse_mm > po.max_rmse_mm)
+      continue;
     PerceivedPart p;
     p.camera_T_part = reg.camera_T_part;
     p.fitness = reg.fitness;

@@ -9,6 +9,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 
 namespace picker::perception {
 namespace {
@@ -56,36 +58,45 @@ struct Score {
   double fitness = 0, rmse = 1e9, coverage = 0;
 };
 
-Score scorePose(const XYZ& cluster, const PartModel& model, const Pose& camera_T_part, double inlier_mm) {
+// A cluster subsample and its search tree, built once per cluster.
+struct ClusterData {
+  Cloud::Ptr points;
+  XYZ::Ptr xyz;
+  pcl::search::KdTree<pcl::PointXYZ> tree;
+  explicit ClusterData(Cloud::Ptr p) : points(std::move(p)), xyz(new XYZ) {
+    pcl::copyPointCloud(*points, *xyz);
+    tree.setInputCloud(xyz);
+  }
+};
+
+Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera_T_part, double inlier_mm) {
   Score s;
-  Cloud::Ptr vis = visibleSide(model, camera_T_part);
-  if (vis->empty() || cluster.empty()) return s;
-  XYZ::Ptr target(new XYZ);
-  pcl::copyPointCloud(*vis, *target);
-  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-  tree.setInputCloud(target);
+  if (c.xyz->empty()) return s;
+  // Fitness: cluster points near the model surface (model tree, part frame).
+  const Eigen::Isometry3f part_T_camera = camera_T_part.inverse().cast<float>();
   std::vector<int> idx(1);
   std::vector<float> d2(1);
   size_t in = 0;
   double sum = 0;
-  for (const auto& p : cluster.points) {
-    if (tree.nearestKSearch(p, 1, idx, d2) == 1 && d2[0] <= inlier_mm * inlier_mm) {
+  for (const auto& p : c.xyz->points) {
+    const Eigen::Vector3f q = part_T_camera * p.getVector3fMap();
+    if (model.tree->nearestKSearch(pcl::PointXYZ(q.x(), q.y(), q.z()), 1, idx, d2) == 1 &&
+        d2[0] <= inlier_mm * inlier_mm) {
       ++in;
       sum += d2[0];
     }
   }
-  s.fitness = static_cast<double>(in) / static_cast<double>(cluster.size());
+  s.fitness = static_cast<double>(in) / static_cast<double>(c.xyz->size());
   s.rmse = in ? std::sqrt(sum / static_cast<double>(in)) : 1e9;
   // Coverage: visible model points with a scene point nearby (guards against a model that
   // explains a small cluster while most of it would be seen where nothing is).
-  pcl::KdTreeFLANN<pcl::PointXYZ> scene_tree;
-  XYZ::Ptr c(new XYZ(cluster));
-  scene_tree.setInputCloud(c);
+  Cloud::Ptr vis = visibleSide(model, camera_T_part);
+  if (vis->empty()) return s;
   size_t supported = 0;
   const double r = std::max(2.0 * inlier_mm, 6.0);
-  for (const auto& p : target->points)
-    if (scene_tree.nearestKSearch(p, 1, idx, d2) == 1 && d2[0] <= r * r) ++supported;
-  s.coverage = static_cast<double>(supported) / static_cast<double>(target->size());
+  for (const auto& p : vis->points)
+    if (c.tree.nearestKSearch(pcl::PointXYZ(p.x, p.y, p.z), 1, idx, d2) == 1 && d2[0] <= r * r) ++supported;
+  s.coverage = static_cast<double>(supported) / static_cast<double>(vis->size());
   return s;
 }
 
@@ -95,26 +106,49 @@ bool better(const Score& a, const Score& b) {
   return a.rmse < b.rmse;
 }
 
-// ICP stages with a shrinking correspondence distance; the model's visible side is recomputed
-// before each stage.
-Pose refine(const Cloud& source, const PartModel& model, Pose camera_T_part, const std::vector<double>& schedule,
+// ICP of the observed points onto the model, with a shrinking correspondence distance. The
+// observed points go to the model (never the model to the scene), so unseen model surface never
+// pulls the pose: each observed point pairs with the surface it lies on.
+Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, const std::vector<double>& schedule,
             int iterations, bool point_to_plane, bool* converged) {
   *converged = false;
   for (double corr : schedule) {
-    Cloud::Ptr vis = visibleSide(model, camera_T_part);
-    if (vis->size() < 10) break;
-    IcpOptions io;
-    io.max_correspondence = corr;
-    io.iterations = iterations;
-    io.point_to_plane = point_to_plane;
-    io.inlier = corr;
-    const IcpResult r = icp(source, *vis, io);
-    *converged = r.converged;
-    if (!r.converged) break;
-    // r maps scene points onto the model placed at camera_T_part.
-    Pose c = Pose::Identity();
-    c.matrix() = r.target_T_source;
-    camera_T_part = c.inverse() * camera_T_part;
+    const Eigen::Matrix4f part_T_camera = camera_T_part.inverse().matrix().cast<float>();
+    Eigen::Matrix4f T;
+    if (point_to_plane) {
+      Cloud::Ptr src(new Cloud);
+      pcl::transformPointCloudWithNormals(*c.points, *src, part_T_camera);
+      pcl::IterativeClosestPointWithNormals<Point, Point> reg;
+      reg.setInputSource(src);
+      reg.setInputTarget(model.points);
+      reg.setSearchMethodTarget(model.tree_normals, true);
+      reg.setMaxCorrespondenceDistance(corr);
+      reg.setMaximumIterations(iterations);
+      reg.setTransformationEpsilon(1e-8);
+      Cloud aligned;
+      reg.align(aligned);
+      *converged = reg.hasConverged();
+      T = reg.getFinalTransformation();
+    } else {
+      XYZ::Ptr src(new XYZ);
+      pcl::transformPointCloud(*c.xyz, *src, part_T_camera);
+      pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> reg;
+      reg.setInputSource(src);
+      reg.setInputTarget(model.xyz);
+      reg.setSearchMethodTarget(model.tree, true);
+      reg.setMaxCorrespondenceDistance(corr);
+      reg.setMaximumIterations(iterations);
+      reg.setTransformationEpsilon(1e-8);
+      XYZ aligned;
+      reg.align(aligned);
+      *converged = reg.hasConverged();
+      T = reg.getFinalTransformation();
+    }
+    if (!*converged) break;
+    // T maps observed points (part frame) onto the model: camera_T_part becomes P * T^-1.
+    Pose t = Pose::Identity();
+    t.matrix() = T.cast<double>();
+    camera_T_part = camera_T_part * t.inverse();
     camera_T_part.linear() = orthonormalized(camera_T_part.linear());
   }
   return camera_T_part;
@@ -130,6 +164,12 @@ PartModel modelFromCloud(const std::string& name, Cloud::Ptr points, Symmetry sy
   for (const auto& p : m.points->points) pts.push_back(p.getVector3fMap().cast<double>());
   m.principal_axes = principalAxes(pts, &m.centroid);
   for (const auto& p : pts) m.radius_mm = std::max(m.radius_mm, (p - m.centroid).norm());
+  m.xyz.reset(new pcl::PointCloud<pcl::PointXYZ>);
+  pcl::copyPointCloud(*m.points, *m.xyz);
+  m.tree = std::make_shared<pcl::search::KdTree<pcl::PointXYZ>>();
+  m.tree->setInputCloud(m.xyz);
+  m.tree_normals = std::make_shared<pcl::search::KdTree<Point>>();
+  m.tree_normals->setInputCloud(m.points);
   return m;
 }
 
@@ -209,21 +249,52 @@ IcpResult icp(const Cloud& source, const Cloud& target, const IcpOptions& o) {
 }
 
 Cloud::Ptr visibleSide(const PartModel& model, const Pose& camera_T_part) {
-  Cloud::Ptr out(new Cloud);
+  // Back-face culling, then a coarse z-buffer over viewing directions: a concave part (a bobbin's
+  // bore) hides some of its camera-facing surface behind itself.
+  constexpr float kCellMm = 3.0f, kDepthToleranceMm = 5.0f, kMinIncidenceCos = 0.26f;  // 75 degrees
   const Eigen::Isometry3f T = camera_T_part.cast<float>();
   const Eigen::Matrix3f R = T.linear();
-  out->reserve(model.points->size() / 2);
+  std::vector<Point> facing;
+  facing.reserve(model.points->size() / 2);
   for (const auto& p : model.points->points) {
     const Eigen::Vector3f q = T * p.getVector3fMap();
     const Eigen::Vector3f n = R * Eigen::Vector3f(p.normal_x, p.normal_y, p.normal_z);
-    if (n.dot(q) < -0.05f * q.norm()) {  // faces the camera, not at grazing incidence
+    // Faces the camera, and not so obliquely that a time-of-flight sensor returns no data there.
+    if (q.z() > 1.0f && n.dot(q) < -kMinIncidenceCos * q.norm()) {
       Point o;
       o.getVector3fMap() = q;
       o.normal_x = n.x();
       o.normal_y = n.y();
       o.normal_z = n.z();
-      out->push_back(o);
+      facing.push_back(o);
     }
+  }
+  Cloud::Ptr out(new Cloud);
+  if (facing.empty()) return out;
+  const float depth = std::max(1.0f, static_cast<float>(camera_T_part.translation().z()));
+  const float cell = kCellMm / depth;  // angular cell at the part's distance
+  int u0 = INT32_MAX, v0 = INT32_MAX, u1 = INT32_MIN, v1 = INT32_MIN;
+  std::vector<std::pair<int, int>> cells(facing.size());
+  for (size_t i = 0; i < facing.size(); ++i) {
+    const auto& q = facing[i];
+    const int u = static_cast<int>(std::floor(q.x / q.z / cell)), v = static_cast<int>(std::floor(q.y / q.z / cell));
+    cells[i] = {u, v};
+    u0 = std::min(u0, u), v0 = std::min(v0, v), u1 = std::max(u1, u), v1 = std::max(v1, v);
+  }
+  const int w = u1 - u0 + 1, h = v1 - v0 + 1;
+  std::vector<float> zbuf(static_cast<size_t>(w) * static_cast<size_t>(h), INFINITY);
+  for (size_t i = 0; i < facing.size(); ++i) {
+    float& z = zbuf[static_cast<size_t>(cells[i].second - v0) * static_cast<size_t>(w) + static_cast<size_t>(cells[i].first - u0)];
+    z = std::min(z, facing[i].z);
+  }
+  out->reserve(facing.size());
+  for (size_t i = 0; i < facing.size(); ++i) {
+    const float z = zbuf[static_cast<size_t>(cells[i].second - v0) * static_cast<size_t>(w) + static_cast<size_t>(cells[i].first - u0)];
+    // A surface seen obliquely spans more depth within one cell than a face-on one.
+    const Eigen::Vector3f q = facing[i].getVector3fMap();
+    const float c = std::clamp(-Eigen::Vector3f(facing[i].normal_x, facing[i].normal_y, facing[i].normal_z).dot(q.normalized()), 0.05f, 1.0f);
+    const float tolerance = std::min(60.0f, std::max(kDepthToleranceMm, kCellMm * std::sqrt(1 - c * c) / c * 1.5f));
+    if (facing[i].z <= z + tolerance) out->push_back(facing[i]);
   }
   return out;
 }
@@ -232,15 +303,12 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   const auto t0 = Clock::now();
   RegistrationResult r;
   // A subsample of the cluster drives ICP; every point scores.
-  XYZ::Ptr all(new XYZ);
-  pcl::copyPointCloud(cluster, *all);
-  Cloud source, quick;
+  Cloud::Ptr src(new Cloud), quick_pts(new Cloud);
   const size_t step = std::max<size_t>(1, cluster.size() / static_cast<size_t>(o.max_source_points));
-  for (size_t i = 0; i < cluster.size(); i += step) source.push_back(cluster.points[i]);
-  const size_t qstep = std::max<size_t>(1, cluster.size() / 200);
-  for (size_t i = 0; i < cluster.size(); i += qstep) quick.push_back(cluster.points[i]);
-  XYZ::Ptr quick_xyz(new XYZ);
-  pcl::copyPointCloud(quick, *quick_xyz);
+  for (size_t i = 0; i < cluster.size(); i += step) src->push_back(cluster.points[i]);
+  const size_t qstep = std::max<size_t>(1, cluster.size() / 150);
+  for (size_t i = 0; i < cluster.size(); i += qstep) quick_pts->push_back(cluster.points[i]);
+  const ClusterData source(src), quick(quick_pts);
 
   std::vector<Eigen::Vector3d> pts, normals;
   for (const auto& p : cluster.points) {
@@ -299,17 +367,28 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     }
     bool conv = false;
     p = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, false, &conv);
-    hyps.push_back({p, scorePose(*quick_xyz, model, p, o.inlier_mm * 2)});
+    hyps.push_back({p, scorePose(quick, model, p, o.inlier_mm * 2)});
+    if (std::getenv("PICKER_DEBUG_REG")) {
+      const Eigen::Vector3d ax = R.col(2), t = p.translation();
+      std::fprintf(stderr, "  hyp axis (%.2f %.2f %.2f) -> pos (%.1f %.1f %.1f) axis (%.2f %.2f %.2f) fit %.2f cov %.2f\n",
+                   ax.x(), ax.y(), ax.z(), t.x(), t.y(), t.z(), p.linear()(0, 2), p.linear()(1, 2), p.linear()(2, 2),
+                   hyps.back().score.fitness, hyps.back().score.coverage);
+    }
   }
   r.hypotheses = static_cast<int>(hyps.size());
   std::sort(hyps.begin(), hyps.end(), [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); });
   Score best_score;
-  for (size_t i = 0; i < std::min<size_t>(2, hyps.size()); ++i) {
+  // The best coarse hypothesis is refined; the runner-up too when the two are close.
+  const size_t refine_count =
+      hyps.size() > 1 && !better(hyps[0].score, Score{hyps[1].score.fitness + 0.1, 0, hyps[1].score.coverage + 0.1})
+          ? 2
+          : 1;
+  for (size_t i = 0; i < std::min(refine_count, hyps.size()); ++i) {
     bool conv = false;
     const Pose p = refine(source, model, hyps[i].pose,
                           {std::max(o.max_correspondence_mm * 2, 12.0), o.max_correspondence_mm, o.max_correspondence_mm / 2},
                           o.iterations, o.point_to_plane, &conv);
-    const Score s = scorePose(*all, model, p, o.inlier_mm);
+    const Score s = scorePose(source, model, p, o.inlier_mm);
     if (i == 0 || better(s, best_score)) {
       best_score = s;
       r.camera_T_part = p;

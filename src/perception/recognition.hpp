@@ -4,6 +4,8 @@
 // model the camera can see (ICP against the whole model pulls the pose towards the camera).
 // Grasp selection: configured grasps, spun about a symmetric part's axis, checked against the
 // scene cloud with a finger model and against the approach cone.
+#include <pcl/search/kdtree.h>
+
 #include <memory>
 #include <vector>
 
@@ -23,6 +25,10 @@ struct PartModel {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   double radius_mm = 0;  // farthest point from the centroid
   std::vector<GraspConfig> grasps;
+  // Search trees over the model in the part frame, built once (ICP target, scoring).
+  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz;
+  std::shared_ptr<pcl::search::KdTree<pcl::PointXYZ>> tree;
+  std::shared_ptr<pcl::search::KdTree<Point>> tree_normals;
 };
 
 Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm);
@@ -34,7 +40,7 @@ struct RegistrationOptions {
   int iterations = 40;
   double inlier_mm = 3.0;  // fitness and RMSE are computed at this distance
   bool point_to_plane = false;
-  int max_source_points = 700;
+  int max_source_points = 400;
 };
 
 struct RegistrationResult : StageTime {

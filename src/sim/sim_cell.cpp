@@ -136,7 +136,7 @@ SceneReport SimCell::generate(const std::string& scenario, int count, int type, 
     constexpr double kGap = 45.0, kWallGap = 30.0;
     std::vector<Rect2> rects;
     for (int i = 0; i < count; ++i) {
-      for (int attempt = 0; attempt < 2000; ++attempt) {
+      for (int attempt = 0; attempt < 20000; ++attempt) {
         Eigen::Matrix3d R;
         const double yaw = uni(rng) * 2 * M_PI;
         if (uni(rng) < 0.7)  // lying: part z horizontal

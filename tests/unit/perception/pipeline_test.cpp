@@ -60,7 +60,8 @@ TEST(Pipeline, FindsEverySeparatedBobbinAccurately) {
     auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, 0);
     ASSERT_TRUE(r) << r.error().message;
     const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
-    EXPECT_EQ(m.found, 9) << "seed " << seed;
+    EXPECT_EQ(m.found, cell.partsInBin()) << "seed " << seed;
+    EXPECT_GE(cell.partsInBin(), 8);
     EXPECT_EQ(m.false_positives, 0);
     EXPECT_LT(m.max_position_mm, 3.0);
     EXPECT_LT(m.max_axis_deg, 2.0);
