@@ -40,7 +40,7 @@ int docs(const Args& args) {
     return 0;
   }
   if (what == "config") {
-    const std::string file = args.size() > 1 ? args[1] : "firmware_cfg/station.yaml";
+    const std::string file = args.size() > 1 ? args[1] : PICKER_DEFAULT_CONFIG;
     std::vector<config::KeyDoc> keys;
     auto c = parseStationConfig(file, &keys);
     if (!c) {
@@ -54,7 +54,7 @@ int docs(const Args& args) {
         "a value out of range or an unreadable file stops pickerd with a message naming the file, line,\n"
         "key path, what was found and what is allowed. Paths are relative to the file's folder.\n"
         "Poses are `{position_mm: [x, y, z], rpy_deg: [rx, ry, rz]}`, fixed-axis XYZ (R = Rz*Ry*Rx).\n"
-        "`parts[i]`, `parts[i].grasps[j]` and `cycle.place_poses[i]` are lists.\n\n"
+        "`parts[i]`, `parts[i].grasps[i]` and `cycle.place_poses[i]` are lists.\n\n"
         "| key | type | unit | default | allowed | meaning |\n|---|---|---|---|---|---|\n");
     std::set<std::string> seen;
     for (const auto& k : keys) {

@@ -27,10 +27,6 @@ Expected<Station> buildStation(const StationConfig& config) {
                          config.sim.scenario + ", seed " + std::to_string(config.sim.seed) + ", settled in " +
                          std::to_string(static_cast<int>(report.settle_wall_ms)) + " ms");
   }
-  if (config.camera.backend != "sim") return Error{"camera backend '" + config.camera.backend + "' is not available in this build yet"};
-  if (config.robot.backend != "sim") return Error{"robot backend '" + config.robot.backend + "' is not available in this build yet"};
-  if (config.gripper.backend != "sim") return Error{"gripper backend '" + config.gripper.backend + "' is not available in this build yet"};
-  if (config.dio.backend != "sim") return Error{"dio backend '" + config.dio.backend + "' is not available in this build yet"};
 
   s.devices.camera = std::make_unique<sim::SimCamera>(config.camera, *s.clock, s.cell);
   auto robot = std::make_unique<sim::SimRobot>(config.robot, *s.clock);

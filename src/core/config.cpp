@@ -28,7 +28,7 @@ const std::vector<std::string> kDioOutputs = {"ready", "running", "fault", "part
                                               "valve_close"};
 
 void readCamera(MapReader m, CameraConfig& c) {
-  c.backend = m.choice("backend", "sim", {"sim", "openni2", "file"}, "camera backend");
+  c.backend = m.choice("backend", "sim", {"sim"}, "camera backend (openni2 and file: issue 8)");
   {
     auto i = m.map("intrinsics");
     auto& k = c.intrinsics;
@@ -95,7 +95,7 @@ void readPerception(MapReader m, PerceptionConfig& p) {
 }
 
 void readRobot(MapReader m, RobotConfig& r) {
-  r.backend = m.choice("backend", "sim", {"sim", "dds"}, "robot backend");
+  r.backend = m.choice("backend", "sim", {"sim"}, "robot backend (dds: issue 8)");
   r.max_speed_mm_s = m.number("max_speed_mm_s", 1000, 1, 5000, "mm/s", "Cartesian speed limit");
   r.max_accel_mm_s2 = m.number("max_accel_mm_s2", 2000, 1, 50000, "mm/s^2", "Cartesian acceleration limit");
   r.home = m.pose("home", poseFromXyzRpyDeg({300, 0, 500}, {180, 0, 0}), "home TCP pose, base frame");
@@ -105,7 +105,7 @@ void readRobot(MapReader m, RobotConfig& r) {
 }
 
 void readGripper(MapReader m, GripperConfig& g) {
-  g.backend = m.choice("backend", "sim", {"sim", "can", "dio"}, "gripper backend");
+  g.backend = m.choice("backend", "sim", {"sim"}, "gripper backend (can, dio: issue 8)");
   g.stroke_mm = m.number("stroke_mm", 140, 1, 1000, "mm", "finger gap when open");
   g.finger_length_mm = m.number("finger_length_mm", 70, 1, 500, "mm", "finger length below the TCP");
   g.finger_width_mm = m.number("finger_width_mm", 20, 1, 200, "mm", "finger width across the closing axis");
@@ -118,7 +118,7 @@ void readGripper(MapReader m, GripperConfig& g) {
 }
 
 void readDio(MapReader m, DioConfig& d) {
-  d.backend = m.choice("backend", "sim", {"sim", "modbus-remote-io"}, "digital I/O backend");
+  d.backend = m.choice("backend", "sim", {"sim"}, "digital I/O backend (modbus-remote-io: later)");
   d.debounce_ms = m.number("debounce_ms", 10, 0, 1000, "ms", "input debounce time");
   d.inputs = m.channelMap("inputs", kDioInputs, 255, "24 V inputs to channels");
   d.outputs = m.channelMap("outputs", kDioOutputs, 255, "24 V outputs to channels");

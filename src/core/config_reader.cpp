@@ -118,7 +118,7 @@ bool MapReader::flag(const std::string& key, bool def, const char* meaning) {
 
 std::string MapReader::choice(const std::string& key, const std::string& def,
                               const std::vector<std::string>& allowed, const char* meaning) {
-  record(key, "choice", "", def, joinWords(allowed, " | "), meaning);
+  record(key, "choice", "", def, joinWords(allowed), meaning);
   YAML::Node n = lookup(key);
   if (!n.IsDefined()) return def;
   if (!n.IsScalar()) fail(n, key, describe(n), "one of " + joinWords(allowed));
@@ -233,7 +233,7 @@ std::vector<MapReader> MapReader::mapList(const std::string& key, const char* me
 std::map<std::string, int> MapReader::channelMap(const std::string& key,
                                                  const std::vector<std::string>& allowed, int hi,
                                                  const char* meaning) {
-  record(key, "map name -> channel", "", "none", joinWords(allowed, " | ") + " -> [0, " + std::to_string(hi) + "]",
+  record(key, "map name -> channel", "", "none", "signals " + joinWords(allowed) + "; channels [0, " + std::to_string(hi) + "]",
          meaning);
   YAML::Node n = lookup(key);
   std::map<std::string, int> out;

@@ -1,1 +1,9 @@
-
+set(PICKER_IT_ENV "PICKER_SOURCE_DIR=${PROJECT_SOURCE_DIR}" "PICKER_BUILD_DIR=${PROJECT_BINARY_DIR}")
+add_test(NAME integration.config_errors COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/config_errors_test.sh)
+add_test(NAME integration.docs_current COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/docs_current_test.sh)
+add_test(NAME integration.mbpoll COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/mbpoll_test.sh)
+add_test(NAME integration.pymodbus COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pymodbus_test.py)
+set_tests_properties(integration.config_errors integration.docs_current integration.mbpoll integration.pymodbus
+                     PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300)
+# Both start pickerd, each on its own port; serialised to keep the two cores for the station.
+set_tests_properties(integration.mbpoll integration.pymodbus PROPERTIES RESOURCE_LOCK pickerd)

@@ -26,9 +26,9 @@ bool eventually(const std::function<bool()>& pred) {
 
 class ServerTest : public ::testing::Test {
  protected:
-  void start(PlcConfig c = PlcConfig{}) {
+  void start(PlcConfig c = PlcConfig{}, double byte_timeout_ms = 100) {
     c.port = 0;  // ephemeral
-    c.byte_timeout_ms = 100;
+    c.byte_timeout_ms = byte_timeout_ms;
     server_ = std::make_unique<ModbusServer>(c, image_, WriteLimits{3, 2});
     ASSERT_TRUE(server_->start());
     StatusImage s;
@@ -102,19 +102,21 @@ TEST_F(ServerTest, OutOfRangeWriteGetsException3AndChangesNothing) {
 }
 
 TEST_F(ServerTest, HalfFrameDoesNotStallOthersAndIsDropped) {
-  start();
+  start(PlcConfig{}, 2000);
   const int slow = raw();
   const uint8_t half[] = {0, 1, 0, 0, 0, 6, 1, 4};  // 8 of 12 bytes
   ASSERT_EQ(::send(slow, half, sizeof half, 0), static_cast<ssize_t>(sizeof half));
   modbus_t* c = client();
-  const auto t0 = std::chrono::steady_clock::now();
   uint16_t r;
+  // Others are served while the half frame waits for its bytes.
   for (int i = 0; i < 50; ++i) ASSERT_EQ(modbus_read_input_registers(c, 0, 1, &r), 1);
-  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(100));
+  EXPECT_EQ(server_->stats().dropped_partial.load(), 0u);
   // The half frame is dropped after the byte timeout: the peer sees EOF.
+  timeval tv{5, 0};
+  ::setsockopt(slow, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
   char buf[16];
   EXPECT_EQ(::recv(slow, buf, sizeof buf, 0), 0);
-  EXPECT_GE(server_->stats().dropped_partial.load(), 1u);
+  EXPECT_EQ(server_->stats().dropped_partial.load(), 1u);
 }
 
 TEST_F(ServerTest, BrokenFramesCloseTheConnection) {

@@ -356,8 +356,8 @@ TEST_F(SupervisorTest, CoilTriggersAreClearedWhenHandled) {
 TEST_F(SupervisorTest, HeartbeatLossHoldsAndNamesTheReason) {
   build();
   perception->script = {test::FakePerception::parts(5)};
-  robot->move_s = 600.0;  // station time runs far ahead of the wall clock here
   toIdle();
+  robot->move_s = 600.0;  // station time runs far ahead of the wall clock here
   sup->command(Command::kStart);
   image.setHolding(plc::hr::kPlcHeartbeat, 1);  // arms the watchdog
   ASSERT_TRUE(reach(State::kExecute));
