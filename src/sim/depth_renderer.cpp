@@ -13,7 +13,7 @@ namespace picker::sim {
 double kinectAxialSigmaMm(double z_m, double theta) {
   const double t = std::min(theta, M_PI / 2 - 1e-3);
   return 1.5 - 0.5 * z_m + 0.3 * z_m * z_m +
-         0.1 * std::pow(z_m, 1.5) * t * t / ((M_PI / 2 - t) * (M_PI / 2 - t));
+         0.1 * z_m * std::sqrt(z_m) * t * t / ((M_PI / 2 - t) * (M_PI / 2 - t));
 }
 
 double kinectLateralSigmaPx(double theta) {
@@ -26,6 +26,10 @@ struct DepthRenderer::Impl {
   RTCScene scene = nullptr;
   std::vector<int> prim_label;  // per triangle
   std::vector<float> prim_albedo;
+  // Unit ray per pixel for the last intrinsics seen (undistortion is iterative: done once).
+  std::vector<Eigen::Vector3d> rays;
+  CameraIntrinsics rays_for{};
+  bool rays_valid = false;
 
   Impl() {
     device = rtcNewDevice("threads=1");
@@ -88,6 +92,46 @@ void DepthRenderer::setScene(const std::vector<RenderInstance>& instances, const
 }
 
 namespace {
+// Seeded, fast and good enough for sensor noise: xoshiro128+ with Box-Muller pairs.
+class FastRandom {
+ public:
+  explicit FastRandom(uint64_t seed) {
+    for (auto& w : s_) {  // splitmix64 to fill the state
+      seed += 0x9E3779B97F4A7C15ULL;
+      uint64_t z = seed;
+      z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+      z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+      w = static_cast<uint32_t>(z ^ (z >> 31));
+    }
+  }
+  float uniform() {  // [0, 1)
+    const uint32_t r = s_[0] + s_[3], t = s_[1] << 9;
+    s_[2] ^= s_[0];
+    s_[3] ^= s_[1];
+    s_[1] ^= s_[2];
+    s_[0] ^= s_[3];
+    s_[2] ^= t;
+    s_[3] = (s_[3] << 11) | (s_[3] >> 21);
+    return static_cast<float>(r >> 8) * (1.0f / 16777216.0f);
+  }
+  float gaussian() {
+    if (has_spare_) {
+      has_spare_ = false;
+      return spare_;
+    }
+    const float u1 = std::max(uniform(), 1e-7f), u2 = uniform();
+    const float r = std::sqrt(-2.0f * std::log(u1)), a = 2.0f * static_cast<float>(M_PI) * u2;
+    spare_ = r * std::sin(a);
+    has_spare_ = true;
+    return r * std::cos(a);
+  }
+
+ private:
+  uint32_t s_[4];
+  float spare_ = 0;
+  bool has_spare_ = false;
+};
+
 // Normalised camera ray for pixel (u, v): inverts the Brown-Conrady model by fixed-point iteration.
 Eigen::Vector2d pixelToNormalized(const CameraIntrinsics& k, double u, double v) {
   const double xd = (u - k.cx) / k.fx, yd = (v - k.cy) / k.fy;
@@ -118,59 +162,87 @@ RenderOutput DepthRenderer::render(const CameraIntrinsics& k, double min_range_m
   RTCScene scene = impl_->scene;
   const double grazing = noise.grazing_angle_deg * M_PI / 180.0;
 
-  auto renderRows = [&](int row_begin, int row_end) {
+  {
+    const auto& c = impl_->rays_for;
+    const bool same = impl_->rays_valid && c.width == k.width && c.height == k.height && c.fx == k.fx &&
+                      c.fy == k.fy && c.cx == k.cx && c.cy == k.cy && c.k1 == k.k1 && c.k2 == k.k2 &&
+                      c.p1 == k.p1 && c.p2 == k.p2 && c.k3 == k.k3;
+    if (!same) {
+      impl_->rays.resize(n);
+      for (int v = 0; v < k.height; ++v)
+        for (int u = 0; u < k.width; ++u) {
+          const Eigen::Vector2d xy = pixelToNormalized(k, u, v);
+          impl_->rays[static_cast<size_t>(v) * k.width + u] = Eigen::Vector3d(xy.x(), xy.y(), 1.0).normalized();
+        }
+      impl_->rays_for = k;
+      impl_->rays_valid = true;
+    }
+  }
+  const std::vector<Eigen::Vector3d>& rays = impl_->rays;
+  // Pass 1: one noiseless ray per pixel (packets of 8 along a row).
+  std::vector<float> clean(n, 0.f);
+  auto castRows = [&](int row_begin, int row_end) {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
+    alignas(32) int valid[8];
+    RTCRayHit8 rh;
     for (int v = row_begin; v < row_end; ++v) {
-      std::mt19937_64 rng(frame_seed * 1000003ULL + static_cast<uint64_t>(v) * 7919ULL + noise.seed);
-      std::normal_distribution<double> gauss(0.0, 1.0);
-      std::uniform_real_distribution<double> uni(0.0, 1.0);
-      for (int u = 0; u < k.width; ++u) {
-        const size_t idx = static_cast<size_t>(v) * k.width + u;
-        double pu = u, pv = v;
-        // Two passes when lateral noise is on: the first finds the incidence angle.
-        for (int pass = 0; pass < 2; ++pass) {
-          const Eigen::Vector2d xy = pixelToNormalized(k, pu, pv);
-          const Eigen::Vector3d dir = Eigen::Vector3d(xy.x(), xy.y(), 1.0).normalized();
-          RTCRayHit rh;
-          rh.ray.org_x = rh.ray.org_y = rh.ray.org_z = 0.f;
-          rh.ray.dir_x = static_cast<float>(dir.x());
-          rh.ray.dir_y = static_cast<float>(dir.y());
-          rh.ray.dir_z = static_cast<float>(dir.z());
-          rh.ray.tnear = 0.f;
-          rh.ray.tfar = std::numeric_limits<float>::infinity();
-          rh.ray.mask = 0xFFFFFFFF;
-          rh.ray.flags = 0;
-          rh.ray.time = 0.f;
-          rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-          rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-          if (scene) rtcIntersect1(scene, &ctx, &rh);
-          if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) {
-            out.depth_mm[idx] = 0.f;
-            break;
-          }
-          const Eigen::Vector3d ng = Eigen::Vector3d(rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z).normalized();
-          const double cos_t = std::min(1.0, std::abs(ng.dot(dir)));
-          const double theta = std::acos(cos_t);
-          if (pass == 0 && noisy && noise.lateral) {
-            const double s = kinectLateralSigmaPx(theta);
-            pu = u + s * gauss(rng);
-            pv = v + s * gauss(rng);
-            continue;
-          }
-          const double z = rh.ray.tfar * dir.z();
-          out.depth_mm[idx] = static_cast<float>(z);
-          out.label[idx] = static_cast<int16_t>(impl_->prim_label[rh.hit.primID]);
-          theta_img[idx] = static_cast<float>(theta);
-          const double albedo = impl_->prim_albedo[rh.hit.primID];
+      for (int u0 = 0; u0 < k.width; u0 += 8) {
+        Eigen::Vector3d dirs[8];
+        for (int j = 0; j < 8; ++j) {
+          const int u = u0 + j;
+          valid[j] = u < k.width ? -1 : 0;
+          dirs[j] = rays[static_cast<size_t>(v) * k.width + std::min(u, k.width - 1)];
+          rh.ray.org_x[j] = rh.ray.org_y[j] = rh.ray.org_z[j] = 0.f;
+          rh.ray.dir_x[j] = static_cast<float>(dirs[j].x());
+          rh.ray.dir_y[j] = static_cast<float>(dirs[j].y());
+          rh.ray.dir_z[j] = static_cast<float>(dirs[j].z());
+          rh.ray.tnear[j] = 0.f;
+          rh.ray.tfar[j] = std::numeric_limits<float>::infinity();
+          rh.ray.mask[j] = 0xFFFFFFFF;
+          rh.ray.flags[j] = 0;
+          rh.ray.time[j] = 0.f;
+          rh.hit.geomID[j] = RTC_INVALID_GEOMETRY_ID;
+          rh.hit.instID[0][j] = RTC_INVALID_GEOMETRY_ID;
+        }
+        if (scene) rtcIntersect8(valid, scene, &ctx, &rh);
+        for (int j = 0; j < 8 && u0 + j < k.width; ++j) {
+          const size_t idx = static_cast<size_t>(v) * k.width + u0 + j;
+          if (rh.hit.geomID[j] == RTC_INVALID_GEOMETRY_ID) continue;
+          const Eigen::Vector3d ng = Eigen::Vector3d(rh.hit.Ng_x[j], rh.hit.Ng_y[j], rh.hit.Ng_z[j]).normalized();
+          const double cos_t = std::min(1.0, std::abs(ng.dot(dirs[j])));
+          const double z = rh.ray.tfar[j] * dirs[j].z();
+          clean[idx] = static_cast<float>(z);
+          theta_img[idx] = std::acos(static_cast<float>(cos_t));
+          out.label[idx] = static_cast<int16_t>(impl_->prim_label[rh.hit.primID[j]]);
+          const double albedo = impl_->prim_albedo[rh.hit.primID[j]];
           out.intensity[idx] = static_cast<uint16_t>(
               std::min(65535.0, 30000.0 * albedo * cos_t * (1.0e6 / std::max(1.0, z * z))));
-          break;
         }
-        double z = out.depth_mm[idx];
-        if (z <= 0) continue;
-        if (noisy) {
-          const double theta = theta_img[idx];
+      }
+    }
+  };
+  // Pass 2: the sensor. Lateral noise samples the clean image at a jittered pixel; then axial
+  // noise, grazing and range limits, dropouts.
+  std::vector<int16_t> clean_label;
+  auto noiseRows = [&](int row_begin, int row_end) {
+    for (int v = row_begin; v < row_end; ++v) {
+      FastRandom rng(frame_seed * 1000003ULL + static_cast<uint64_t>(v) * 7919ULL + noise.seed);
+      const auto gauss = [](FastRandom& r) { return r.gaussian(); };
+      const auto uni = [](FastRandom& r) { return r.uniform(); };
+      for (int u = 0; u < k.width; ++u) {
+        const size_t idx = static_cast<size_t>(v) * k.width + u;
+        size_t src = idx;
+        if (noisy && noise.lateral && clean[idx] > 0) {
+          const float s = static_cast<float>(kinectLateralSigmaPx(theta_img[idx]));
+          const int su = std::clamp(static_cast<int>(std::lround(u + s * gauss(rng))), 0, k.width - 1);
+          const int sv = std::clamp(static_cast<int>(std::lround(v + s * gauss(rng))), 0, k.height - 1);
+          src = static_cast<size_t>(sv) * k.width + su;
+        }
+        double z = clean[src];
+        out.label[idx] = clean_label[src];
+        if (z > 0 && noisy) {
+          const double theta = theta_img[src];
           if (noise.grazing_dropout && theta > grazing) z = 0;
           if (z > 0 && noise.axial) z += kinectAxialSigmaMm(z / 1000.0, theta) * gauss(rng);
           if (z > 0 && noise.random_dropouts && uni(rng) < noise.dropout_fraction) z = 0;
@@ -182,14 +254,22 @@ RenderOutput DepthRenderer::render(const CameraIntrinsics& k, double min_range_m
     }
   };
   const int half = k.height / 2;
-  std::thread second(renderRows, half, k.height);
-  renderRows(0, half);
-  second.join();
+  {
+    std::thread second(castRows, half, k.height);
+    castRows(0, half);
+    second.join();
+  }
+  clean_label = out.label;
+  {
+    std::thread second(noiseRows, half, k.height);
+    noiseRows(0, half);
+    second.join();
+  }
 
   if (noisy && noise.flying_pixels) {
     // Mixed-pixel depths where the surface jumps, as a time-of-flight sensor reports them.
-    std::mt19937_64 rng(frame_seed * 31 + noise.seed + 17);
-    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    FastRandom rng(frame_seed * 31 + noise.seed + 17);
+    const auto uni = [](FastRandom& r) { return r.uniform(); };
     const std::vector<float> src = out.depth_mm;
     for (int v = 1; v + 1 < k.height; ++v) {
       for (int u = 1; u + 1 < k.width; ++u) {

@@ -218,6 +218,7 @@ SceneReport SimCell::generate(const std::string& scenario, int count, int type, 
     if (std::abs(in_bin.x()) > lx / 2 || std::abs(in_bin.y()) > ly / 2 || in_bin.z() < -5) p.in_bin = false;
   }
   report.placed = static_cast<int>(parts_.size());
+  ++version_;
   report.settle_wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   dirty_ = false;
   return report;
@@ -231,13 +232,17 @@ SettleReport SimCell::settleIfNeeded() {
   for (size_t i = 0; i < parts_.size(); ++i)
     if (body_[i] >= 0) parts_[i].base_T_part = physics_->pose(body_[i]);
   dirty_ = false;
+  ++version_;
   return r;
 }
 
 RenderOutput SimCell::render(bool noisy, uint64_t frame_seed) {
   settleIfNeeded();
   std::lock_guard<std::mutex> lock(mutex_);
-  renderer_.setScene(instances(), config_.camera.base_T_camera);
+  if (rendered_version_ != version_) {
+    renderer_.setScene(instances(), config_.camera.base_T_camera);
+    rendered_version_ = version_;
+  }
   return renderer_.render(config_.camera.intrinsics, config_.camera.min_range_mm, config_.camera.max_range_mm,
                           config_.camera.noise, noisy, frame_seed);
 }
@@ -262,6 +267,7 @@ void SimCell::computeVisibility() {
     }
     parts_[i].visible_fraction = total ? static_cast<double>(seen) / static_cast<double>(total) : 0.0;
   }
+  rendered_version_ = 0;  // the renderer holds a single-part scene now
 }
 
 GraspReport SimCell::close(const Pose& base_T_tcp, double approach_mm) {
@@ -337,6 +343,7 @@ GraspReport SimCell::close(const Pose& base_T_tcp, double approach_mm) {
   body_[static_cast<size_t>(best)] = -1;
   held_ = best;
   dirty_ = true;
+  ++version_;
   return r;
 }
 
@@ -366,6 +373,7 @@ void SimCell::setParts(const std::vector<SimPart>& parts) {
   for (size_t i = 0; i < parts_.size(); ++i)
     if (body_[i] >= 0) parts_[i].base_T_part = physics_->pose(body_[i]);
   dirty_ = false;
+  ++version_;
 }
 
 int SimCell::partsInBin() const {

@@ -84,6 +84,7 @@ class SimCell {
   std::vector<int> body_;  // physics id per part, -1 when not in the bin
   std::unique_ptr<Physics> physics_;
   bool dirty_ = false;
+  uint64_t version_ = 1, rendered_version_ = 0;  // the renderer's geometry is rebuilt on change
   int held_ = -1;
   DepthRenderer renderer_;
 };

@@ -1,1 +1,11 @@
-
+# Benchmarks print figures; they are built with the project and run by hand (docs/benchmarks.md).
+function(picker_bench name)
+  add_executable(${name} ${ARGN})
+  target_compile_options(${name} PRIVATE ${PICKER_WARNINGS})
+  target_compile_definitions(${name} PRIVATE PICKER_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+                                             PICKER_BUILD_DIR="${PROJECT_BINARY_DIR}")
+  target_link_libraries(${name} PRIVATE picker_services)
+endfunction()
+picker_bench(bench_command_latency command_latency.cpp)
+picker_bench(bench_sim sim_bench.cpp)
+picker_bench(bench_perception perception_bench.cpp)

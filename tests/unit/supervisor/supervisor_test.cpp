@@ -354,10 +354,12 @@ TEST_F(SupervisorTest, CoilTriggersAreClearedWhenHandled) {
 }
 
 TEST_F(SupervisorTest, HeartbeatLossHoldsAndNamesTheReason) {
-  build();
+  StationConfig c = testConfig();
+  c.robot.move_timeout_ms = 600000;  // station time runs far ahead of the wall clock here
+  build(c);
   perception->script = {test::FakePerception::parts(5)};
   toIdle();
-  robot->move_s = 600.0;  // station time runs far ahead of the wall clock here
+  robot->move_s = 30.0;
   sup->command(Command::kStart);
   image.setHolding(plc::hr::kPlcHeartbeat, 1);  // arms the watchdog
   ASSERT_TRUE(reach(State::kExecute));
@@ -365,7 +367,7 @@ TEST_F(SupervisorTest, HeartbeatLossHoldsAndNamesTheReason) {
   const auto t0 = std::chrono::steady_clock::now();
   ASSERT_TRUE(tickUntil([&] { return sup->state() == State::kHolding || sup->state() == State::kHeld; }, 100000));
   EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(80));
-  ASSERT_TRUE(reach(State::kHeld));
+  ASSERT_TRUE(reach(State::kHeld, 20000));
   EXPECT_EQ(sup->stopReason(), StopReason::kPlcHeartbeatLost);
   EXPECT_EQ(sup->warning(), Warning::kPlcHeartbeatLost);
 }

@@ -1,0 +1,119 @@
+// Perception accuracy and speed over generated bins: for each shipped part, N separated and N
+// stacked scenes of 9 parts. Prints recall (parts at least 50% visible), false positives, mean and
+// maximum position error, symmetry-aware axis error, and median time per stage.
+#include <chrono>
+#include <cstdio>
+#include <map>
+
+#include "bench_util.hpp"
+#include "core/config.hpp"
+#include "perception/pipeline.hpp"
+#include "sim/sim_cell.hpp"
+
+namespace {
+using namespace picker;
+
+// Rotation error under the part's symmetry: cylinders compare axes (either way round when the
+// part is symmetric end to end), the cube the closest of its 24 orientations.
+double rotationErrorDeg(const std::string& name, const Eigen::Matrix3d& truth, const Eigen::Matrix3d& found) {
+  if (name == "cheese_bobbin" || name == "tower_bobbin") {
+    const double a = angleBetweenDeg(truth.col(2), found.col(2));
+    return name == "cheese_bobbin" ? std::min(a, 180 - a) : a;
+  }
+  double best = 180;
+  const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+  for (const auto& p : perms)
+    for (int s = 0; s < 8; ++s) {
+      Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+      for (int c = 0; c < 3; ++c) S(p[c], c) = (s >> c) & 1 ? -1 : 1;
+      if (S.determinant() < 0) continue;
+      best = std::min(best, Eigen::AngleAxisd(truth.transpose() * found * S).angle() * 180 / M_PI);
+    }
+  return best;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  const int scenes = argc > 1 ? std::atoi(argv[1]) : 20;
+  auto config = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
+  if (!config) return std::fprintf(stderr, "%s\n", config.error().message.c_str()), 1;
+  auto pipeline = perception::Pipeline::create(perception::pipelineOptionsFrom(config.value()), config->parts);
+  if (!pipeline) return std::fprintf(stderr, "%s\n", pipeline.error().message.c_str()), 1;
+  const Pose base_T_camera = config->camera.base_T_camera;
+  std::printf("%d scenes of 9 parts per part and scenario\n", scenes);
+  for (int part = 0; part < static_cast<int>(config->parts.size()); ++part) {
+    const std::string name = config->parts[static_cast<size_t>(part)].name;
+    for (const char* scenario : {"separated", "stacked"}) {
+      int visible = 0, found = 0, false_pos = 0, objects = 0;
+      std::vector<double> pos, rot, total;
+      std::map<std::string, std::vector<double>> stages;
+      for (int s = 0; s < scenes; ++s) {
+        sim::SimCell cell(config.value());
+        cell.generate(scenario, 9, part, static_cast<uint64_t>(1000 + s));
+        cell.computeVisibility();
+        const auto frame = cell.render(true, static_cast<uint64_t>(s + 1));
+        DepthFrame f;
+        f.intrinsics = config->camera.intrinsics;
+        f.depth = frame.depth;
+        auto r = pipeline.value()->perceive(f, base_T_camera, part);
+        if (!r) return std::fprintf(stderr, "%s\n", r.error().message.c_str()), 1;
+        for (const auto& [k, v] : r->timing_ms) stages[k].push_back(v);
+        total.push_back(r->timing_ms.at("total"));
+        const auto truth = cell.parts();
+        std::vector<bool> matched(truth.size(), false);
+        for (const auto& o : r->objects) {
+          ++objects;
+          const Pose base_T_part = base_T_camera * o.camera_T_part;
+          int best = -1;
+          double best_d = 1e9;
+          for (size_t i = 0; i < truth.size(); ++i) {
+            if (!truth[i].in_bin || matched[i]) continue;
+            const double d = (truth[i].base_T_part.translation() - base_T_part.translation()).norm();
+            if (d < best_d) best_d = d, best = static_cast<int>(i);
+          }
+          const double rerr = best >= 0 ? rotationErrorDeg(name, truth[static_cast<size_t>(best)].base_T_part.linear(),
+                                                            base_T_part.linear())
+                                        : 180;
+          // A match is within 10 mm and 10 degrees: a part slid along its axis or upside down is not.
+          if (best < 0 || best_d > 10 || rerr > 10) {
+            ++false_pos;
+            continue;
+          }
+          matched[static_cast<size_t>(best)] = true;
+          if (truth[static_cast<size_t>(best)].visible_fraction >= 0.5) {
+            pos.push_back(best_d);
+            rot.push_back(rerr);
+          }
+        }
+        for (size_t i = 0; i < truth.size(); ++i) {
+          if (!truth[i].in_bin || truth[i].visible_fraction < 0.5) continue;
+          ++visible;
+          found += matched[i];
+        }
+      }
+      double mp = 0, mr = 0;
+      for (double v : pos) mp += v;
+      for (double v : rot) mr += v;
+      mp /= std::max<size_t>(1, pos.size());
+      mr /= std::max<size_t>(1, rot.size());
+      std::string slowest;
+      double slowest_ms = 0;
+      for (const auto& [k, v] : stages) {
+        if (k == "total") continue;
+        const double m = bench::percentile(v, 50);
+        if (m > slowest_ms) slowest_ms = m, slowest = k;
+      }
+      std::printf("%-14s %-9s recall %5.1f %% (%d/%d), false positives %d (%.2f per 10 scenes), position mean %.2f max %.2f mm, "
+                  "axis mean %.2f max %.2f deg, total p50 %.0f ms p95 %.0f ms, slowest stage %s %.0f ms\n",
+                  name.c_str(), scenario, visible ? 100.0 * found / visible : 0.0, found, visible, false_pos,
+                  10.0 * false_pos / scenes, mp, pos.empty() ? 0 : bench::percentile(pos, 100), mr,
+                  rot.empty() ? 0 : bench::percentile(rot, 100), bench::percentile(total, 50),
+                  bench::percentile(total, 95), slowest.c_str(), slowest_ms);
+      std::printf("    stages p50:");
+      for (const auto& [k, v] : stages) std::printf(" %s %.0f", k.c_str(), bench::percentile(v, 50));
+      std::printf(" ms\n");
+      std::fflush(stdout);
+    }
+  }
+  return 0;
+}
