@@ -5,6 +5,7 @@
 #include <Eigen/Eigenvalues>
 #include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/registration/icp.h>
+#include <pcl/registration/transformation_estimation_point_to_plane.h>
 
 #include <algorithm>
 #include <chrono>
@@ -92,11 +93,15 @@ Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera
   // explains a small cluster while most of it would be seen where nothing is).
   Cloud::Ptr vis = visibleSide(model, camera_T_part);
   if (vis->empty()) return s;
-  size_t supported = 0;
+  // A subsample of the visible side is enough for a ratio.
+  size_t supported = 0, tested = 0;
   const double r = std::max(2.0 * inlier_mm, 6.0);
-  for (const auto& p : vis->points)
+  const size_t step = std::max<size_t>(1, vis->size() / 400);
+  for (size_t i = 0; i < vis->size(); i += step, ++tested) {
+    const auto& p = vis->points[i];
     if (c.tree.nearestKSearch(pcl::PointXYZ(p.x, p.y, p.z), 1, idx, d2) == 1 && d2[0] <= r * r) ++supported;
-  s.coverage = static_cast<double>(supported) / static_cast<double>(vis->size());
+  }
+  s.coverage = static_cast<double>(supported) / static_cast<double>(tested);
   return s;
 }
 
@@ -118,13 +123,21 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
     if (point_to_plane) {
       Cloud::Ptr src(new Cloud);
       pcl::transformPointCloudWithNormals(*c.points, *src, part_T_camera);
-      pcl::IterativeClosestPointWithNormals<Point, Point> reg;
+      for (auto& q : src->points)  // only the target's normals are used; NaNs trip the search
+        if (!std::isfinite(q.normal_x) || !std::isfinite(q.normal_y) || !std::isfinite(q.normal_z))
+          q.normal_x = q.normal_y = 0, q.normal_z = 1;
+      // Levenberg-Marquardt point-to-plane: a symmetric part leaves a rotation unconstrained,
+      // which makes the linearised least-squares system singular; LM damps it.
+      pcl::IterativeClosestPoint<Point, Point> reg;
+      reg.setTransformationEstimation(
+          std::make_shared<pcl::registration::TransformationEstimationPointToPlane<Point, Point>>());
       reg.setInputSource(src);
       reg.setInputTarget(model.points);
       reg.setSearchMethodTarget(model.tree_normals, true);
       reg.setMaxCorrespondenceDistance(corr);
       reg.setMaximumIterations(iterations);
-      reg.setTransformationEpsilon(1e-8);
+      reg.setTransformationEpsilon(1e-6);
+      reg.setEuclideanFitnessEpsilon(1e-6);
       Cloud aligned;
       reg.align(aligned);
       *converged = reg.hasConverged();
@@ -138,7 +151,8 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
       reg.setSearchMethodTarget(model.tree, true);
       reg.setMaxCorrespondenceDistance(corr);
       reg.setMaximumIterations(iterations);
-      reg.setTransformationEpsilon(1e-8);
+      reg.setTransformationEpsilon(1e-6);
+      reg.setEuclideanFitnessEpsilon(1e-6);
       XYZ aligned;
       reg.align(aligned);
       *converged = reg.hasConverged();
@@ -385,9 +399,11 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
           : 1;
   for (size_t i = 0; i < std::min(refine_count, hyps.size()); ++i) {
     bool conv = false;
-    const Pose p = refine(source, model, hyps[i].pose,
-                          {std::max(o.max_correspondence_mm * 2, 12.0), o.max_correspondence_mm, o.max_correspondence_mm / 2},
-                          o.iterations, o.point_to_plane, &conv);
+    // Point-to-point with a shrinking pairing distance; optionally a point-to-plane last stage.
+    Pose p = refine(source, model, hyps[i].pose,
+                    {std::max(o.max_correspondence_mm * 2, 12.0), o.max_correspondence_mm, o.max_correspondence_mm / 2},
+                    o.iterations, false, &conv);
+    if (conv && o.point_to_plane) p = refine(source, model, p, {o.max_correspondence_mm / 2}, o.iterations, true, &conv);
     const Score s = scorePose(source, model, p, o.inlier_mm);
     if (i == 0 || better(s, best_score)) {
       best_score = s;

@@ -39,7 +39,7 @@ struct RegistrationOptions {
   double max_correspondence_mm = 8.0;
   int iterations = 40;
   double inlier_mm = 3.0;  // fitness and RMSE are computed at this distance
-  bool point_to_plane = false;
+  bool point_to_plane = false;  // the final stage: point-to-plane (Levenberg-Marquardt)
   int max_source_points = 400;
 };
 

@@ -35,6 +35,7 @@ double rotationErrorDeg(const std::string& name, const Eigen::Matrix3d& truth, c
 
 int main(int argc, char** argv) {
   const int scenes = argc > 1 ? std::atoi(argv[1]) : 20;
+  const std::string only = argc > 2 ? argv[2] : "";  // one part by name
   auto config = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
   if (!config) return std::fprintf(stderr, "%s\n", config.error().message.c_str()), 1;
   auto pipeline = perception::Pipeline::create(perception::pipelineOptionsFrom(config.value()), config->parts);
@@ -43,6 +44,7 @@ int main(int argc, char** argv) {
   std::printf("%d scenes of 9 parts per part and scenario\n", scenes);
   for (int part = 0; part < static_cast<int>(config->parts.size()); ++part) {
     const std::string name = config->parts[static_cast<size_t>(part)].name;
+    if (!only.empty() && name != only) continue;
     for (const char* scenario : {"separated", "stacked"}) {
       int visible = 0, found = 0, false_pos = 0, objects = 0;
       std::vector<double> pos, rot, total;
