@@ -20,8 +20,9 @@ picker_test(supervisor_test SOURCES unit/supervisor/packml_test.cpp unit/supervi
 picker_test(modbus_test SOURCES unit/modbus/word_codec_test.cpp unit/modbus/frame_validator_test.cpp
             unit/modbus/server_test.cpp DEPS picker_modbus)
 picker_test(sim_test SOURCES unit/sim/renderer_test.cpp unit/sim/sim_cell_test.cpp unit/sim/sim_robot_test.cpp
-            DEPS picker_sim)
+            DEPS picker_sim opencv_calib3d)
 picker_test(perception_test SOURCES unit/perception/reference_data_test.cpp unit/perception/pipeline_test.cpp
+            unit/perception/scan_archive_test.cpp
             DEPS picker_perception picker_sim)
 
 add_subdirectory(integration)

@@ -26,6 +26,13 @@ struct DepthRenderer::Impl {
   RTCScene scene = nullptr;
   std::vector<int> prim_label;  // per triangle
   std::vector<float> prim_albedo;
+  std::vector<int> prim_instance;
+  struct Pattern {
+    Eigen::Isometry3f mesh_T_camera;
+    float square_mm;
+    int cols, rows;
+  };
+  std::vector<Pattern> patterns;  // per instance
   // Unit ray per pixel for the last intrinsics seen (undistortion is iterative: done once).
   std::vector<Eigen::Vector3d> rays;
   CameraIntrinsics rays_for{};
@@ -55,6 +62,8 @@ void DepthRenderer::setScene(const std::vector<RenderInstance>& instances, const
   }
   impl_->prim_label.assign(nt, -1);
   impl_->prim_albedo.assign(nt, 0.8f);
+  impl_->prim_instance.assign(nt, 0);
+  impl_->patterns.clear();
   if (nt == 0) {
     rtcCommitScene(impl_->scene);
     return;
@@ -68,6 +77,8 @@ void DepthRenderer::setScene(const std::vector<RenderInstance>& instances, const
   size_t v0 = 0, t0 = 0;
   for (const auto& in : instances) {
     const Eigen::Isometry3f camera_T_mesh = (camera_T_base * in.base_T_mesh).cast<float>();
+    const int instance = static_cast<int>(impl_->patterns.size());
+    impl_->patterns.push_back({camera_T_mesh.inverse(), static_cast<float>(in.checker_mm), in.checker_cols, in.checker_rows});
     for (const auto& v : in.mesh->vertices) {
       const Eigen::Vector3f p = camera_T_mesh * v;
       vb[3 * v0 + 0] = p.x();
@@ -82,6 +93,7 @@ void DepthRenderer::setScene(const std::vector<RenderInstance>& instances, const
       ib[3 * t0 + 2] = base + t[2];
       impl_->prim_label[t0] = in.label;
       impl_->prim_albedo[t0] = in.albedo;
+      impl_->prim_instance[t0] = instance;
       ++t0;
     }
   }
@@ -215,7 +227,16 @@ RenderOutput DepthRenderer::render(const CameraIntrinsics& k, double min_range_m
           clean[idx] = static_cast<float>(z);
           theta_img[idx] = std::acos(static_cast<float>(cos_t));
           out.label[idx] = static_cast<int16_t>(impl_->prim_label[rh.hit.primID[j]]);
-          const double albedo = impl_->prim_albedo[rh.hit.primID[j]];
+          double albedo = impl_->prim_albedo[rh.hit.primID[j]];
+          const auto& pat = impl_->patterns[static_cast<size_t>(impl_->prim_instance[rh.hit.primID[j]])];
+          if (pat.square_mm > 0) {
+            const Eigen::Vector3f m = pat.mesh_T_camera * (dirs[j] * rh.ray.tfar[j]).cast<float>();
+            const float fx = m.x() / pat.square_mm + pat.cols / 2.0f, fy = m.y() / pat.square_mm + pat.rows / 2.0f;
+            if (fx >= 0 && fy >= 0 && fx < pat.cols && fy < pat.rows)
+              albedo = ((static_cast<int>(fx) + static_cast<int>(fy)) % 2) ? 0.95 : 0.05;
+            else
+              albedo = 0.95;
+          }
           out.intensity[idx] = static_cast<uint16_t>(
               std::min(65535.0, 30000.0 * albedo * cos_t * (1.0e6 / std::max(1.0, z * z))));
         }

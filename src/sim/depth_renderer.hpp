@@ -17,6 +17,10 @@ struct RenderInstance {
   Pose base_T_mesh = Pose::Identity();
   int label = -1;       // written into the label image (part index; -1 for the bin and table)
   float albedo = 0.8f;  // for the intensity image
+  // A printed chessboard on the mesh's z = max face: squares of this size (mm) in the mesh x-y
+  // plane, `checker_cols` x `checker_rows` squares centred on the origin, white around them.
+  double checker_mm = 0;
+  int checker_cols = 0, checker_rows = 0;
 };
 
 struct RenderOutput {

@@ -93,9 +93,27 @@ void SimCell::buildBin() {
   for (const auto& p : sampleSurface(bin_mesh_, 5.0).points) bin_points_.push_back(p);
 }
 
+void SimCell::setBoard(const std::optional<Pose>& base_T_board, const BoardSpec& board) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  base_T_board_ = base_T_board;
+  board_ = board;
+  board_mesh_ = TriangleMesh{};
+  // A 4 mm plate one square larger than the pattern on every side; its top face is z = 0.
+  const double hx = (board.inner_cols + 3) * board.square_mm / 2, hy = (board.inner_rows + 3) * board.square_mm / 2;
+  addBox(board_mesh_, poseFromXyzRpyDeg({0, 0, -2}, {0, 0, 0}), {hx, hy, 2});
+  ++version_;
+}
+
 std::vector<RenderInstance> SimCell::instances(int only) const {
   std::vector<RenderInstance> out;
   out.push_back({&bin_mesh_, Pose::Identity(), -1, 0.5f});
+  if (base_T_board_ && only < 0) {
+    RenderInstance b{&board_mesh_, *base_T_board_, -1, 0.95f};
+    b.checker_mm = board_.square_mm;
+    b.checker_cols = board_.inner_cols + 1;
+    b.checker_rows = board_.inner_rows + 1;
+    out.push_back(b);
+  }
   for (size_t i = 0; i < parts_.size(); ++i) {
     if (!parts_[i].in_bin) continue;
     if (only >= 0 && static_cast<int>(i) != only) continue;

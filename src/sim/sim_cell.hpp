@@ -5,6 +5,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -33,6 +34,11 @@ struct GraspReport {
   std::string detail;
 };
 
+struct BoardSpec {
+  int inner_cols = 9, inner_rows = 6;
+  double square_mm = 25;
+};
+
 struct SceneReport {
   int placed = 0;
   SettleReport settle;
@@ -59,6 +65,11 @@ class SimCell {
   void release();  // the held part is placed (leaves the cell)
   bool holding() const;
 
+  // A chessboard target in the scene (for calibration): inner corners cols x rows, square size,
+  // at base_T_board (board frame: origin at the pattern centre, z towards the viewer). Seen in
+  // the intensity image; absent when base_T_board is empty.
+  void setBoard(const std::optional<Pose>& base_T_board, const BoardSpec& board = BoardSpec{});
+
   std::vector<SimPart> parts() const;  // ground truth: tests, truth files, benchmarks only
   void setParts(const std::vector<SimPart>& parts);  // a loaded scene (no settling)
   int partsInBin() const;
@@ -78,6 +89,9 @@ class SimCell {
   TriangleMesh bin_mesh_;                  // base frame
   std::vector<Eigen::Vector3f> bin_points_;
   std::vector<BoxShape> bin_boxes_;
+  TriangleMesh board_mesh_;
+  std::optional<Pose> base_T_board_;
+  BoardSpec board_;
 
   mutable std::mutex mutex_;
   std::vector<SimPart> parts_;

@@ -11,6 +11,7 @@
 #include "io/gripper/gripper.hpp"
 #include "motion/robot.hpp"
 #include "perception/perception.hpp"
+#include "supervisor/scan_archive.hpp"
 
 namespace picker::test {
 
@@ -154,6 +155,15 @@ class FakePerception : public Perception {
   std::deque<PerceptionResult> script;
   std::atomic<int> scans{0};
   bool fail = false;
+};
+
+class FakeArchive : public ScanArchive {
+ public:
+  Expected<std::string> save(const std::string& reason, const DepthFrame&, const PerceptionResult*) override {
+    reasons.push_back(reason);
+    return std::string("/tmp/scan-") + std::to_string(reasons.size());
+  }
+  std::vector<std::string> reasons;
 };
 
 class FakeDio : public DigitalIo {

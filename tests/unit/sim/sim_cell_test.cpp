@@ -6,6 +6,10 @@
 #include "sim/physics.hpp"
 #include "sim/sim_cell.hpp"
 
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
 namespace picker::sim {
 namespace {
 
@@ -150,6 +154,134 @@ TEST(Physics, PartOnTopPinsThePartBelow) {
   ph.removePart(upper);
   ph.settle(0.5);
   EXPECT_TRUE(ph.partsOnTopOf(lower).empty());
+}
+
+}  // namespace
+}  // namespace picker::sim
+
+namespace picker::sim {
+namespace {
+
+// The intensity image shows a chessboard well enough for OpenCV to find every corner where the
+// geometry puts it.
+TEST(SimCell, ChessboardIsVisibleInTheIntensityImage) {
+  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
+  ASSERT_TRUE(c);
+  SimCell cell(c.value());
+  cell.generate("separated", 0, 0, 1);
+  // Board 400 mm above the bin floor, facing the camera, slightly turned.
+  const Pose base_T_board = poseFromXyzRpyDeg({520, 10, 400}, {0, 0, 12});
+  cell.setBoard(base_T_board, {9, 6, 25});
+  const auto frame = cell.render(false, 1);
+  cv::Mat ir(frame.height, frame.width, CV_16UC1, const_cast<uint16_t*>(frame.intensity.data()));
+  cv::Mat ir8;
+  cv::normalize(ir, ir8, 0, 255, cv::NORM_MINMAX, CV_8U);
+  std::vector<cv::Point2f> corners;
+  ASSERT_TRUE(cv::findChessboardCorners(ir8, cv::Size(9, 6), corners));
+  cv::cornerSubPix(ir8, corners, cv::Size(3, 3), cv::Size(-1, -1),
+                   cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.01));
+  // Each detected corner lies near the projection of some true corner.
+  const auto& k = c->camera.intrinsics;
+  const Pose camera_T_board = c->camera.base_T_camera.inverse() * base_T_board;
+  double worst = 0;
+  for (const auto& p : corners) {
+    double best = 1e9;
+    for (int r = 0; r < 6; ++r)
+      for (int q = 0; q < 9; ++q) {
+        const Eigen::Vector3d b((q - 4) * 25.0, (r - 2.5) * 25.0, 0);
+        const Eigen::Vector3d x = camera_T_board * b;
+        const double u = k.fx * x.x() / x.z() + k.cx, v = k.fy * x.y() / x.z() + k.cy;
+        best = std::min(best, std::hypot(u - p.x, v - p.y));
+      }
+    worst = std::max(worst, best);
+  }
+  EXPECT_LT(worst, 0.6);
+}
+
+}  // namespace
+}  // namespace picker::sim
+
+#include <filesystem>
+
+#include "sim/scene_io.hpp"
+#include "sim/sim_devices.hpp"
+
+namespace picker::sim {
+namespace {
+
+TEST(SimCamera, DisconnectInjectionVanishesMidCapture) {
+  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
+  ASSERT_TRUE(c);
+  CameraConfig cc = c->camera;
+  cc.fault.disconnect_after_ops = 2;
+  ManualClock clock;
+  auto cell = std::make_shared<SimCell>(c.value());
+  cell->generate("separated", 2, 0, 1);
+  SimCamera cam(cc, clock, cell);
+  ASSERT_TRUE(cam.connect());
+  auto f = cam.capture();
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_EQ(f->depth.size(), 512u * 424u);
+  auto g = cam.capture();
+  ASSERT_FALSE(g);
+  EXPECT_NE(g.error().message.find("disconnect_after_ops"), std::string::npos);
+  EXPECT_FALSE(cam.connected());
+  cc.fault = {};
+  cc.fault.fail_on_connect = true;
+  SimCamera refuses(cc, clock, cell);
+  EXPECT_FALSE(refuses.connect());
+}
+
+TEST(SimGripper, ClosesOnThePartUnderTheRobot) {
+  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
+  ASSERT_TRUE(c);
+  ManualClock clock;
+  auto cell = std::make_shared<SimCell>(c.value());
+  cell->generate("separated", 1, 0, 4);
+  SimRobot robot(c->robot, clock);
+  SimGripper gripper(c->gripper, c->cycle, clock, cell, &robot);
+  ASSERT_TRUE(robot.connect());
+  ASSERT_TRUE(gripper.connect());
+  EXPECT_EQ(gripper.status().state, GripperState::kOpen);
+  // Over the part, along its first configured grasp (spun to approach from above), then close.
+  const SimPart part = cell->parts()[0];
+  Pose best = Pose::Identity();
+  double tilt = 1e9;
+  for (const auto& g : c->parts[0].grasps)
+    for (int s = 0; s < 36; ++s) {
+      const Pose p = part.base_T_part * Pose(Eigen::AngleAxisd(s * M_PI / 18, Eigen::Vector3d::UnitZ())) * g.part_T_grasp;
+      const double t = angleBetweenDeg(p.linear().col(2), -Eigen::Vector3d::UnitZ());
+      if (t < tilt) tilt = t, best = p;
+    }
+  ASSERT_TRUE(robot.moveTo(best, 1.0));
+  clock.advance(std::chrono::seconds(5));
+  ASSERT_TRUE(gripper.close());
+  EXPECT_EQ(gripper.status().state, GripperState::kMoving);
+  clock.advance(std::chrono::milliseconds(static_cast<int>(c->gripper.close_time_ms) + 1));
+  EXPECT_EQ(gripper.status().state, GripperState::kHolding) << gripper.lastGrasp().detail;
+  EXPECT_EQ(cell->partsInBin(), 0);
+  ASSERT_TRUE(gripper.open());
+  clock.advance(std::chrono::seconds(1));
+  EXPECT_EQ(gripper.status().state, GripperState::kOpen);
+  EXPECT_FALSE(cell->holding());
+}
+
+TEST(SceneIo, SavedSceneReloadsToTheSamePoses) {
+  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
+  ASSERT_TRUE(c);
+  SimCell a(c.value());
+  a.generate("stacked", 5, 0, 8);
+  const auto frame = a.render(true, 1);
+  const std::string dir = (std::filesystem::temp_directory_path() / ("picker-scene-" + std::to_string(::getpid()))).string();
+  ASSERT_TRUE(saveScene(dir, a, frame, 8, "stacked"));
+  for (const char* f : {"depth.png", "intensity.png", "camera.yaml", "truth.json"})
+    EXPECT_TRUE(std::filesystem::exists(dir + "/" + f)) << f;
+  SimCell b(c.value());
+  ASSERT_TRUE(loadSceneTruth(dir, b));
+  ASSERT_EQ(b.parts().size(), a.parts().size());
+  for (size_t i = 0; i < a.parts().size(); ++i)
+    EXPECT_LT((a.parts()[i].base_T_part.translation() - b.parts()[i].base_T_part.translation()).norm(), 2.0);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

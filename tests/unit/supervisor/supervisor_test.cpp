@@ -38,6 +38,9 @@ class SupervisorTest : public ::testing::Test {
     auto gripper = std::make_unique<test::FakeGripper>(clock_);
     auto perception = std::make_unique<test::FakePerception>();
     auto dio = std::make_unique<test::FakeDio>();
+    auto archive = std::make_unique<test::FakeArchive>();
+    this->archive = archive.get();
+    d.archive = std::move(archive);
     dio->set(3, true);  // E-stop closed
     camera = cam.get();
     this->robot = robot.get();
@@ -85,6 +88,7 @@ class SupervisorTest : public ::testing::Test {
   test::FakeGripper* gripper = nullptr;
   test::FakePerception* perception = nullptr;
   test::FakeDio* dio = nullptr;
+  test::FakeArchive* archive = nullptr;
   uint16_t seq_ = 0;
 };
 
@@ -159,6 +163,10 @@ TEST_F(SupervisorTest, FailedGraspRetriesTheNextCandidateAndCounts) {
   EXPECT_EQ(sup->counters().parts_failed, 1u);
   EXPECT_EQ(sup->counters().parts_placed, 1u);
   EXPECT_EQ(sup->warning(), Warning::kNothingFound);
+  // The failed grasp and the empty scans were saved for diagnosis.
+  ASSERT_GE(archive->reasons.size(), 2u);
+  EXPECT_EQ(archive->reasons[0], "grasp failed: no part between the fingers");
+  EXPECT_EQ(archive->reasons.back(), "no parts found");
 }
 
 TEST_F(SupervisorTest, RetriesStopAtTheLimit) {

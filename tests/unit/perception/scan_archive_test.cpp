@@ -1,0 +1,97 @@
+// Saved scans: one folder per scan with the depth, camera file, result and picture; bounded,
+// oldest removed first.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/camera_yaml.hpp"
+#include "perception/result_io.hpp"
+#include "perception/scan_archive.hpp"
+
+namespace picker::perception {
+namespace {
+namespace fs = std::filesystem;
+
+DepthFrame frame() {
+  DepthFrame f;
+  f.intrinsics.width = 64;
+  f.intrinsics.height = 48;
+  f.depth.assign(64 * 48, 1000);
+  f.depth[5] = 0;
+  return f;
+}
+
+TEST(ScanArchive, WritesAFolderPerScanAndKeepsTheNewest) {
+  const fs::path dir = fs::temp_directory_path() / ("picker-scans-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  FolderScanArchive archive(dir.string(), 3, nullptr, 140);
+  PerceptionResult r;
+  r.reason = "no cluster matched the part model";
+  std::vector<std::string> folders;
+  for (int i = 0; i < 5; ++i) {
+    auto f = archive.save("grasp failed: test " + std::to_string(i), frame(), &r);
+    ASSERT_TRUE(f) << f.error().message;
+    folders.push_back(f.value());
+  }
+  size_t count = 0;
+  for (const auto& e : fs::directory_iterator(dir)) count += e.is_directory();
+  EXPECT_EQ(count, 3u);
+  EXPECT_FALSE(fs::exists(folders[0]));
+  EXPECT_FALSE(fs::exists(folders[1]));
+  const fs::path last = folders.back();
+  for (const char* name : {"depth.png", "camera.yaml", "result.json", "annotated.png", "reason.txt"})
+    EXPECT_TRUE(fs::exists(last / name)) << name;
+  // The saved depth reads back exactly, with its camera.
+  auto k = readCameraYaml((last / "camera.yaml").string());
+  ASSERT_TRUE(k) << k.error().message;
+  auto back = readDepthPng((last / "depth.png").string(), k.value());
+  ASSERT_TRUE(back) << back.error().message;
+  EXPECT_EQ(back->depth, frame().depth);
+  std::ifstream reason(last / "reason.txt");
+  std::string line;
+  std::getline(reason, line);
+  EXPECT_EQ(line, "grasp failed: test 4");
+  fs::remove_all(dir);
+}
+
+TEST(ScanArchive, ZeroScansMeansDisabled) {
+  FolderScanArchive archive("/nonexistent/never", 0, nullptr, 140);
+  EXPECT_FALSE(archive.save("x", frame(), nullptr));
+}
+
+TEST(ResultIo, DepthPngMustBeSixteenBitSingleChannel) {
+  const fs::path p = fs::temp_directory_path() / ("picker-8bit-" + std::to_string(::getpid()) + ".png");
+  cv::imwrite(p.string(), cv::Mat(48, 64, CV_8UC3, cv::Scalar(1, 2, 3)));
+  CameraIntrinsics k;
+  k.width = 64;
+  k.height = 48;
+  auto f = readDepthPng(p.string(), k);
+  ASSERT_FALSE(f);
+  EXPECT_NE(f.error().message.find("16-bit"), std::string::npos) << f.error().message;
+  k.width = 65;
+  cv::imwrite(p.string(), cv::Mat(48, 64, CV_16UC1, cv::Scalar(7)));
+  f = readDepthPng(p.string(), k);
+  ASSERT_FALSE(f);
+  EXPECT_NE(f.error().message.find("64x48"), std::string::npos) << f.error().message;
+  fs::remove(p);
+}
+
+TEST(ResultIo, JsonCarriesTheContract) {
+  PerceptionResult r;
+  PerceivedPart o;
+  o.camera_T_part = poseFromXyzRpyDeg({1, 2, 900}, {0, 0, 90});
+  o.score = 0.75;
+  r.objects.push_back(o);
+  r.timing_ms["total"] = 12;
+  const auto j = resultToJson(r);
+  EXPECT_DOUBLE_EQ(j["objects"][0]["position_mm"][2].get<double>(), 900);
+  EXPECT_NEAR(j["objects"][0]["rotation"][1][0].get<double>(), 1.0, 1e-12);  // Rz(90): x -> y
+  EXPECT_DOUBLE_EQ(j["objects"][0]["score"].get<double>(), 0.75);
+  EXPECT_TRUE(j["grasps"].is_array());
+  EXPECT_DOUBLE_EQ(j["timing_ms"]["total"].get<double>(), 12);
+}
+
+}  // namespace
+}  // namespace picker::perception
