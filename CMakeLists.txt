@@ -63,7 +63,7 @@ target_compile_definitions(picker_perception PUBLIC ${PCL_DEFINITIONS})
 target_compile_options(picker_perception PRIVATE -Wno-array-bounds)
 
 picker_library(picker_modbus
-  SOURCES io/modbus/server.cpp io/modbus/frame_validator.cpp
+  SOURCES io/modbus/server.cpp io/modbus/frame_validator.cpp io/dio/modbus_remote_io.cpp
   DEPS picker_supervisor PkgConfig::MODBUS)
 
 picker_library(picker_services

@@ -1,6 +1,7 @@
 #include "services/device_factory.hpp"
 
 #include "core/log.hpp"
+#include "io/dio/modbus_remote_io.hpp"
 #include "perception/scan_archive.hpp"
 #include "sim/sim_devices.hpp"
 
@@ -32,7 +33,10 @@ Expected<Station> buildStation(const StationConfig& config) {
   auto robot = std::make_unique<sim::SimRobot>(config.robot, *s.clock);
   s.devices.gripper = std::make_unique<sim::SimGripper>(config.gripper, config.cycle, *s.clock, s.cell, robot.get());
   s.devices.robot = std::move(robot);
-  s.devices.dio = std::make_unique<sim::SimDigitalIo>(config.dio);
+  if (config.dio.backend == "modbus-remote-io")
+    s.devices.dio = std::make_unique<ModbusRemoteIo>(config.dio);
+  else
+    s.devices.dio = std::make_unique<sim::SimDigitalIo>(config.dio);
 
   auto pipeline = perception::Pipeline::create(perception::pipelineOptionsFrom(config), config.parts);
   if (!pipeline) return Error{"perception: " + pipeline.error().message};

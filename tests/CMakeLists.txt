@@ -18,7 +18,7 @@ picker_test(core_test SOURCES unit/core/config_test.cpp unit/core/pose_test.cpp 
 picker_test(supervisor_test SOURCES unit/supervisor/packml_test.cpp unit/supervisor/supervisor_test.cpp
             DEPS picker_supervisor)
 picker_test(modbus_test SOURCES unit/modbus/word_codec_test.cpp unit/modbus/frame_validator_test.cpp
-            unit/modbus/server_test.cpp DEPS picker_modbus)
+            unit/modbus/server_test.cpp unit/dio/modbus_remote_io_test.cpp DEPS picker_modbus)
 picker_test(sim_test SOURCES unit/sim/renderer_test.cpp unit/sim/sim_cell_test.cpp unit/sim/sim_robot_test.cpp
             DEPS picker_sim opencv_calib3d)
 picker_test(perception_test SOURCES unit/perception/reference_data_test.cpp unit/perception/pipeline_test.cpp
@@ -27,3 +27,7 @@ picker_test(perception_test SOURCES unit/perception/reference_data_test.cpp unit
 
 add_subdirectory(integration)
 add_subdirectory(bench)
+
+# The Modbus request fuzzer, bounded: 60 s in CI.
+add_test(NAME fuzz.modbus_request COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh 60)
+set_tests_properties(fuzz.modbus_request PROPERTIES ENVIRONMENT "PICKER_SOURCE_DIR=${PROJECT_SOURCE_DIR}" TIMEOUT 300)

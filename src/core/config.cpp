@@ -118,7 +118,7 @@ void readGripper(MapReader m, GripperConfig& g) {
 }
 
 void readDio(MapReader m, DioConfig& d) {
-  d.backend = m.choice("backend", "sim", {"sim"}, "digital I/O backend (modbus-remote-io: later)");
+  d.backend = m.choice("backend", "sim", {"sim", "modbus-remote-io"}, "digital I/O backend");
   d.debounce_ms = m.number("debounce_ms", 10, 0, 1000, "ms", "input debounce time");
   d.inputs = m.channelMap("inputs", kDioInputs, 255, "24 V inputs to channels");
   d.outputs = m.channelMap("outputs", kDioOutputs, 255, "24 V outputs to channels");

@@ -1,0 +1,106 @@
+#include "io/dio/modbus_remote_io.hpp"
+
+#include <modbus/modbus.h>
+
+#include <cerrno>
+#include <chrono>
+
+#include "core/log.hpp"
+
+namespace picker {
+
+ModbusRemoteIo::ModbusRemoteIo(const DioConfig& config) : config_(config) {
+  for (const auto& [name, ch] : config.inputs) inputs_count_ = std::max(inputs_count_, ch + 1);
+  for (const auto& [name, ch] : config.outputs) outputs_count_ = std::max(outputs_count_, ch + 1);
+  inputs_.assign(static_cast<size_t>(inputs_count_), 0);
+  outputs_.assign(static_cast<size_t>(outputs_count_), 0);
+}
+
+ModbusRemoteIo::~ModbusRemoteIo() { disconnect(); }
+
+Status ModbusRemoteIo::connect() {
+  if (!thread_.joinable()) {
+    quit_ = false;
+    thread_ = std::thread([this] { run(); });
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(1);
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (connected_) return success();
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return Error{"dio: remote I/O coupler " + config_.remote_address + ":" + std::to_string(config_.remote_port) +
+               " does not answer"};
+}
+
+void ModbusRemoteIo::disconnect() {
+  quit_ = true;
+  if (thread_.joinable()) thread_.join();
+  connected_ = false;
+}
+
+bool ModbusRemoteIo::input(int channel) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return channel >= 0 && channel < inputs_count_ && inputs_[static_cast<size_t>(channel)];
+}
+
+void ModbusRemoteIo::setOutput(int channel, bool value) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (channel >= 0 && channel < outputs_count_) outputs_[static_cast<size_t>(channel)] = value ? 1 : 0;
+}
+
+bool ModbusRemoteIo::output(int channel) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return channel >= 0 && channel < outputs_count_ && outputs_[static_cast<size_t>(channel)];
+}
+
+void ModbusRemoteIo::run() {
+  modbus_t* ctx = nullptr;
+  const auto period = std::chrono::duration<double, std::milli>(config_.poll_ms);
+  std::vector<uint8_t> in(static_cast<size_t>(inputs_count_)), out;
+  auto next_try = std::chrono::steady_clock::now();
+  while (!quit_) {
+    if (!ctx) {
+      if (std::chrono::steady_clock::now() < next_try) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        continue;
+      }
+      ctx = modbus_new_tcp(config_.remote_address.c_str(), config_.remote_port);
+      modbus_set_slave(ctx, config_.remote_unit_id);
+      modbus_set_response_timeout(ctx, 0, 200000);
+      if (modbus_connect(ctx) != 0) {
+        modbus_free(ctx);
+        ctx = nullptr;
+        next_try = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
+        continue;
+      }
+      log::info("dio", "remote I/O coupler " + config_.remote_address + " connected");
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      out = outputs_;
+    }
+    const bool ok = modbus_read_input_bits(ctx, 0, inputs_count_, in.data()) == inputs_count_ &&
+                    modbus_write_bits(ctx, 0, outputs_count_, out.data()) == outputs_count_;
+    if (!ok) {
+      log::error("dio", std::string("remote I/O coupler lost: ") + modbus_strerror(errno));
+      connected_ = false;
+      modbus_close(ctx);
+      modbus_free(ctx);
+      ctx = nullptr;
+      next_try = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
+      continue;
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      inputs_ = in;
+    }
+    connected_ = true;
+    std::this_thread::sleep_for(period);
+  }
+  if (ctx) {
+    modbus_close(ctx);
+    modbus_free(ctx);
+  }
+}
+
+}  // namespace picker
