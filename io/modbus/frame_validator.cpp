@@ -44,7 +44,9 @@ FrameCheck checkFrame(const uint8_t* buf, size_t len) {
 RequestCheck checkRequest(const uint8_t* f, size_t len, const ValidatorConfig& config, bool may_write) {
   RequestCheck ok;
   if (len < 8) return exception(3);
-  if (f[6] != config.unit_id) {
+  // 0xFF is the Modbus TCP "non-significant" unit: a client addressing this server directly
+  // (Modbus Messaging on TCP/IP Implementation Guide, 4.4.2). Every other unit is not us.
+  if (f[6] != config.unit_id && f[6] != 0xFF) {
     ok.verdict = Verdict::kIgnore;
     return ok;
   }

@@ -58,7 +58,11 @@ TEST(Request, ReadsWithinTheMapPass) {
   EXPECT_EQ(check(frame(1, {0x02, 0, 0, 0, 15})).verdict, Verdict::kReply);
 }
 
-TEST(Request, OtherUnitsAreIgnored) { EXPECT_EQ(check(frame(7, {0x04, 0, 0, 0, 1})).verdict, Verdict::kIgnore); }
+TEST(Request, OtherUnitsAreIgnored) {
+  EXPECT_EQ(check(frame(7, {0x04, 0, 0, 0, 1})).verdict, Verdict::kIgnore);
+  EXPECT_EQ(check(frame(0, {0x04, 0, 0, 0, 1})).verdict, Verdict::kIgnore);
+  EXPECT_EQ(check(frame(0xFF, {0x04, 0, 0, 0, 1})).verdict, Verdict::kReply);  // "non-significant" unit
+}
 
 TEST(Request, UnknownFunctionCodesGetException1) {
   for (uint8_t fc : {0x07, 0x08, 0x11, 0x14, 0x2B, 0x41, 0x80}) {
