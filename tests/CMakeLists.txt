@@ -31,3 +31,12 @@ add_subdirectory(bench)
 # The Modbus request fuzzer, bounded: 60 s in CI.
 add_test(NAME fuzz.modbus_request COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh 60)
 set_tests_properties(fuzz.modbus_request PROPERTIES ENVIRONMENT "PICKER_SOURCE_DIR=${PROJECT_SOURCE_DIR}" TIMEOUT 300)
+
+# The PLC server's hostile-client tests under valgrind: no leak, no invalid access.
+find_program(VALGRIND valgrind)
+if(VALGRIND)
+  add_test(NAME valgrind.modbus_server
+           COMMAND ${VALGRIND} --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,indirect
+                   $<TARGET_FILE:modbus_test> --gtest_filter=ServerTest.*:ModbusRemoteIo.*)
+  set_tests_properties(valgrind.modbus_server PROPERTIES TIMEOUT 600)
+endif()

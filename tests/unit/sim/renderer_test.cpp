@@ -6,6 +6,8 @@
 
 #include "sim/depth_renderer.hpp"
 
+#include <opencv2/calib3d.hpp>
+
 namespace picker::sim {
 namespace {
 
@@ -149,6 +151,50 @@ TEST(Renderer, SameSeedSameFrame) {
   const auto c = r.render(kinect(), 500, 4500, DepthNoiseConfig{}, true, 10);
   EXPECT_EQ(a.depth, b.depth);
   EXPECT_NE(a.depth, c.depth);
+}
+
+}  // namespace
+}  // namespace picker::sim
+
+namespace picker::sim {
+namespace {
+
+// With radial and tangential distortion, each pixel's ray is the undistorted one: a fronto-
+// parallel plane then back-projects (with OpenCV's undistortion) to the same depth everywhere,
+// and the pixel where a known point appears is where OpenCV's projection puts it.
+TEST(Renderer, DistortedCameraMatchesOpenCvProjection) {
+  CameraIntrinsics k;
+  k.k1 = -0.12;
+  k.k2 = 0.03;
+  k.p1 = 0.001;
+  k.p2 = -0.0005;
+  const TriangleMesh p = plane(5000);
+  const TriangleMesh s = sphere(20, 64, 32);
+  DepthRenderer r;
+  // A small sphere off-axis in front of a wall: find its nearest pixel.
+  const Eigen::Vector3d centre(180, -120, 900);
+  r.setScene({{&p, poseFromXyzRpyDeg({0, 0, 1500}, {0, 0, 0}), 0}, {&s, poseFromXyzRpyDeg(centre, {0, 0, 0}), 1}},
+             Pose::Identity());
+  const auto out = r.render(k, 500, 4500, DepthNoiseConfig{}, false, 0);
+  for (int v = 0; v < k.height; v += 11)
+    for (int u = 0; u < k.width; u += 11) {
+      const size_t i = static_cast<size_t>(v) * k.width + u;
+      if (out.label[i] == 0) {
+        ASSERT_NEAR(out.depth_mm[i], 1500, 1e-2);
+      }
+    }
+  double su = 0, sv = 0;
+  int n = 0;
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u)
+      if (out.label[static_cast<size_t>(v) * k.width + u] == 1) su += u, sv += v, ++n;
+  ASSERT_GT(n, 20);
+  std::vector<cv::Point2d> projected;
+  cv::projectPoints(std::vector<cv::Point3d>{{centre.x(), centre.y(), centre.z()}}, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0),
+                    cv::Matx33d(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1), std::vector<double>{k.k1, k.k2, k.p1, k.p2, 0},
+                    projected);
+  EXPECT_NEAR(su / n, projected[0].x, 0.6);
+  EXPECT_NEAR(sv / n, projected[0].y, 0.6);
 }
 
 }  // namespace
