@@ -114,6 +114,25 @@ bool better(const Score& a, const Score& b) {
 // ICP of the observed points onto the model, with a shrinking correspondence distance. The
 // observed points go to the model (never the model to the scene), so unseen model surface never
 // pulls the pose: each observed point pairs with the surface it lies on.
+// One ICP run against a prebuilt target tree; returns whether it converged.
+template <typename PointT>
+bool alignOnto(pcl::IterativeClosestPoint<PointT, PointT>& reg, const typename pcl::PointCloud<PointT>::Ptr& source,
+               const typename pcl::PointCloud<PointT>::Ptr& target,
+               const std::shared_ptr<pcl::search::KdTree<PointT>>& tree, double corr, int iterations,
+               Eigen::Matrix4f* T) {
+  reg.setInputSource(source);
+  reg.setInputTarget(target);
+  reg.setSearchMethodTarget(tree, true);
+  reg.setMaxCorrespondenceDistance(corr);
+  reg.setMaximumIterations(iterations);
+  reg.setTransformationEpsilon(1e-6);
+  reg.setEuclideanFitnessEpsilon(1e-6);
+  pcl::PointCloud<PointT> aligned;
+  reg.align(aligned);
+  *T = reg.getFinalTransformation();
+  return reg.hasConverged();
+}
+
 Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, const std::vector<double>& schedule,
             int iterations, bool point_to_plane, bool* converged) {
   *converged = false;
@@ -131,32 +150,12 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
       pcl::IterativeClosestPoint<Point, Point> reg;
       reg.setTransformationEstimation(
           std::make_shared<pcl::registration::TransformationEstimationPointToPlane<Point, Point>>());
-      reg.setInputSource(src);
-      reg.setInputTarget(model.points);
-      reg.setSearchMethodTarget(model.tree_normals, true);
-      reg.setMaxCorrespondenceDistance(corr);
-      reg.setMaximumIterations(iterations);
-      reg.setTransformationEpsilon(1e-6);
-      reg.setEuclideanFitnessEpsilon(1e-6);
-      Cloud aligned;
-      reg.align(aligned);
-      *converged = reg.hasConverged();
-      T = reg.getFinalTransformation();
+      *converged = alignOnto(reg, src, model.points, model.tree_normals, corr, iterations, &T);
     } else {
       XYZ::Ptr src(new XYZ);
       pcl::transformPointCloud(*c.xyz, *src, part_T_camera);
       pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> reg;
-      reg.setInputSource(src);
-      reg.setInputTarget(model.xyz);
-      reg.setSearchMethodTarget(model.tree, true);
-      reg.setMaxCorrespondenceDistance(corr);
-      reg.setMaximumIterations(iterations);
-      reg.setTransformationEpsilon(1e-6);
-      reg.setEuclideanFitnessEpsilon(1e-6);
-      XYZ aligned;
-      reg.align(aligned);
-      *converged = reg.hasConverged();
-      T = reg.getFinalTransformation();
+      *converged = alignOnto(reg, src, model.xyz, model.tree, corr, iterations, &T);
     }
     if (!*converged) break;
     // T maps observed points (part frame) onto the model: camera_T_part becomes P * T^-1.

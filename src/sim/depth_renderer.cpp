@@ -287,31 +287,39 @@ RenderOutput DepthRenderer::render(const CameraIntrinsics& k, double min_range_m
     second.join();
   }
 
-  if (noisy && noise.flying_pixels) {
-    // Mixed-pixel depths where the surface jumps, as a time-of-flight sensor reports them.
-    FastRandom rng(frame_seed * 31 + noise.seed + 17);
-    const auto uni = [](FastRandom& r) { return r.uniform(); };
-    const std::vector<float> src = out.depth_mm;
-    for (int v = 1; v + 1 < k.height; ++v) {
-      for (int u = 1; u + 1 < k.width; ++u) {
-        const size_t idx = static_cast<size_t>(v) * k.width + u;
-        const float z = src[idx];
-        if (z <= 0) continue;
-        const size_t nb[4] = {idx - 1, idx + 1, idx - k.width, idx + k.width};
-        for (size_t j : nb) {
-          if (src[j] > z + 20.f && uni(rng) < noise.flying_pixel_fraction) {
-            const double a = uni(rng);
-            out.depth_mm[idx] = static_cast<float>(z + a * (src[j] - z));
-            out.label[idx] = -1;
-            break;
+  // Pass 3: mixed-pixel depths where the surface jumps, as a time-of-flight sensor reports them;
+  // then quantisation to depth counts.
+  out.depth.resize(n);
+  const std::vector<float> src = noisy && noise.flying_pixels ? out.depth_mm : std::vector<float>{};
+  auto finishRows = [&](int row_begin, int row_end) {
+    for (int v = row_begin; v < row_end; ++v) {
+      if (!src.empty() && v > 0 && v + 1 < k.height) {
+        FastRandom rng(frame_seed * 31 + noise.seed + 17 + static_cast<uint64_t>(v) * 104729ULL);
+        for (int u = 1; u + 1 < k.width; ++u) {
+          const size_t idx = static_cast<size_t>(v) * k.width + u;
+          const float z = src[idx];
+          if (z <= 0) continue;
+          const size_t nb[4] = {idx - 1, idx + 1, idx - k.width, idx + k.width};
+          for (size_t j : nb) {
+            if (src[j] > z + 20.f && rng.uniform() < noise.flying_pixel_fraction) {
+              out.depth_mm[idx] = z + rng.uniform() * (src[j] - z);
+              out.label[idx] = -1;
+              break;
+            }
           }
         }
       }
+      for (int u = 0; u < k.width; ++u) {
+        const size_t idx = static_cast<size_t>(v) * k.width + u;
+        out.depth[idx] = static_cast<uint16_t>(std::clamp(std::lround(out.depth_mm[idx] / k.depth_unit_mm), 0L, 65535L));
+      }
     }
+  };
+  {
+    std::thread second(finishRows, half, k.height);
+    finishRows(0, half);
+    second.join();
   }
-  out.depth.resize(n);
-  for (size_t i = 0; i < n; ++i)
-    out.depth[i] = static_cast<uint16_t>(std::clamp(std::lround(out.depth_mm[i] / k.depth_unit_mm), 0L, 65535L));
   return out;
 }
 
