@@ -6,8 +6,8 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <cassert>
 #include <cstdint>
-#include <cstdlib>
 #include <vector>
 
 #include "io/modbus/frame_validator.hpp"
@@ -51,8 +51,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       modbus_reply(s.ctx, frame, static_cast<int>(fc.length), s.map);
     }
     s.drain();
-    for (int a = 0; a < hr::kCount; ++a)
-      if (!holdingValueAllowed(a, s.map->tab_registers[a], s.config.limits)) std::abort();
+    for (int a = 0; a < hr::kCount; ++a) assert(holdingValueAllowed(a, s.map->tab_registers[a], s.config.limits));
     at += fc.length;
   }
   return 0;
