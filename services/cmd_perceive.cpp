@@ -113,11 +113,12 @@ int perceive(const Args& args) {
     if (scale != 1.0)
       for (auto& p : model.points->points) p.getVector3fMap() *= static_cast<float>(scale);
   }
-  if (model.grasps.empty()) {  // a top-down grasp through the part origin
-    GraspConfig g;
-    g.name = "top";
-    g.part_T_grasp = poseFromXyzRpyDeg({0, 0, 0}, {180, 0, 0});
-    model.grasps.push_back(g);
+  if (model.grasps.empty()) {
+    // No configured grasps: approach through the part origin along each of its six axes.
+    const std::pair<const char*, Eigen::Vector3d> approaches[] = {
+        {"from_pz", {180, 0, 0}}, {"from_nz", {0, 0, 0}},   {"from_py", {90, 0, 0}},
+        {"from_ny", {-90, 0, 0}}, {"from_nx", {0, 90, 0}}, {"from_px", {0, -90, 0}}};
+    for (const auto& [name, rpy] : approaches) model.grasps.push_back({name, poseFromXyzRpyDeg({0, 0, 0}, rpy)});
   }
   perception::Pipeline pipeline(options, {model});
   Expected<PerceptionResult> result = Error{"not run"};
