@@ -10,8 +10,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 
 namespace picker::perception {
 namespace {
@@ -381,12 +379,6 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     bool conv = false;
     p = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, false, &conv);
     hyps.push_back({p, scorePose(quick, model, p, o.inlier_mm * 2)});
-    if (std::getenv("PICKER_DEBUG_REG")) {
-      const Eigen::Vector3d ax = R.col(2), t = p.translation();
-      std::fprintf(stderr, "  hyp axis (%.2f %.2f %.2f) -> pos (%.1f %.1f %.1f) axis (%.2f %.2f %.2f) fit %.2f cov %.2f\n",
-                   ax.x(), ax.y(), ax.z(), t.x(), t.y(), t.z(), p.linear()(0, 2), p.linear()(1, 2), p.linear()(2, 2),
-                   hyps.back().score.fitness, hyps.back().score.coverage);
-    }
   }
   r.hypotheses = static_cast<int>(hyps.size());
   std::sort(hyps.begin(), hyps.end(), [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); });

@@ -162,18 +162,16 @@ SceneReport SimCell::generate(const std::string& scenario, int count, int type, 
         else
           R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
               Eigen::AngleAxisd(uni(rng) < 0.5 ? 0.0 : M_PI, Eigen::Vector3d::UnitX());
-        Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = -lo;
-        const Eigen::Matrix3d bin_R = bin.base_T_bin.linear();
-        for (const auto& v : mesh.vertices) {
-          const Eigen::Vector3d p = R * v.cast<double>();
-          lo = lo.cwiseMin(p);
-          hi = hi.cwiseMax(p);
-        }
+        double lowest = 1e9;  // rests on the floor: lift by the lowest vertex
+        for (const auto& v : mesh.vertices) lowest = std::min(lowest, (R * v.cast<double>()).z());
         // Footprint in the bin frame, axes from the part's horizontal extent.
         Rect2 r;
         Eigen::Vector3d axis_x = R.col(2);
         axis_x.z() = 0;
-        if (axis_x.norm() < 0.5) axis_x = R.col(0), axis_x.z() = 0;
+        if (axis_x.norm() < 0.5) {  // standing: any horizontal axis
+          axis_x = R.col(0);
+          axis_x.z() = 0;
+        }
         axis_x.normalize();
         r.ax = axis_x.head<2>();
         r.ay = Eigen::Vector2d(-r.ax.y(), r.ax.x());
@@ -196,9 +194,8 @@ SceneReport SimCell::generate(const std::string& scenario, int count, int type, 
         p.type = type;
         Pose bin_T_part = Pose::Identity();
         bin_T_part.linear() = R;
-        bin_T_part.translation() = Eigen::Vector3d(r.c.x(), r.c.y(), -lo.z() + 0.6);
+        bin_T_part.translation() = Eigen::Vector3d(r.c.x(), r.c.y(), -lowest + 0.6);
         p.base_T_part = bin.base_T_bin * bin_T_part;
-        (void)bin_R;
         parts_.push_back(p);
         body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
         break;

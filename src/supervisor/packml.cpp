@@ -16,8 +16,6 @@ std::optional<State> onComplete(State acting) {
   return std::nullopt;
 }
 
-bool isActing(State s) { return s != State::kExecute && onComplete(s).has_value(); }
-
 bool robotStill(State s) {
   switch (s) {
     case State::kStopped:

@@ -92,7 +92,6 @@ inline constexpr std::array kCompletions = {
 
 std::optional<State> next(State from, Command command);
 std::optional<State> onComplete(State acting);
-bool isActing(State s);
 // The robot is still: gripper commands from the PLC are allowed.
 bool robotStill(State s);
 

@@ -165,9 +165,8 @@ namespace {
 // The intensity image shows a chessboard well enough for OpenCV to find every corner where the
 // geometry puts it.
 TEST(SimCell, ChessboardIsVisibleInTheIntensityImage) {
-  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
-  ASSERT_TRUE(c);
-  SimCell cell(c.value());
+  const StationConfig c = station();
+  SimCell cell(c);
   cell.generate("separated", 0, 0, 1);
   // Board 400 mm above the bin floor, facing the camera, slightly turned.
   const Pose base_T_board = poseFromXyzRpyDeg({520, 10, 400}, {0, 0, 12});
@@ -181,8 +180,8 @@ TEST(SimCell, ChessboardIsVisibleInTheIntensityImage) {
   cv::cornerSubPix(ir8, corners, cv::Size(3, 3), cv::Size(-1, -1),
                    cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.01));
   // Each detected corner lies near the projection of some true corner.
-  const auto& k = c->camera.intrinsics;
-  const Pose camera_T_board = c->camera.base_T_camera.inverse() * base_T_board;
+  const auto& k = c.camera.intrinsics;
+  const Pose camera_T_board = c.camera.base_T_camera.inverse() * base_T_board;
   double worst = 0;
   for (const auto& p : corners) {
     double best = 1e9;
@@ -210,12 +209,11 @@ namespace picker::sim {
 namespace {
 
 TEST(SimCamera, DisconnectInjectionVanishesMidCapture) {
-  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
-  ASSERT_TRUE(c);
-  CameraConfig cc = c->camera;
+  const StationConfig c = station();
+  CameraConfig cc = c.camera;
   cc.fault.disconnect_after_ops = 2;
   ManualClock clock;
-  auto cell = std::make_shared<SimCell>(c.value());
+  auto cell = std::make_shared<SimCell>(c);
   cell->generate("separated", 2, 0, 1);
   SimCamera cam(cc, clock, cell);
   ASSERT_TRUE(cam.connect());
@@ -233,13 +231,12 @@ TEST(SimCamera, DisconnectInjectionVanishesMidCapture) {
 }
 
 TEST(SimGripper, ClosesOnThePartUnderTheRobot) {
-  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
-  ASSERT_TRUE(c);
+  const StationConfig c = station();
   ManualClock clock;
-  auto cell = std::make_shared<SimCell>(c.value());
+  auto cell = std::make_shared<SimCell>(c);
   cell->generate("separated", 1, 0, 4);
-  SimRobot robot(c->robot, clock);
-  SimGripper gripper(c->gripper, c->cycle, clock, cell, &robot);
+  SimRobot robot(c.robot, clock);
+  SimGripper gripper(c.gripper, c.cycle, clock, cell, &robot);
   ASSERT_TRUE(robot.connect());
   ASSERT_TRUE(gripper.connect());
   EXPECT_EQ(gripper.status().state, GripperState::kOpen);
@@ -247,7 +244,7 @@ TEST(SimGripper, ClosesOnThePartUnderTheRobot) {
   const SimPart part = cell->parts()[0];
   Pose best = Pose::Identity();
   double tilt = 1e9;
-  for (const auto& g : c->parts[0].grasps)
+  for (const auto& g : c.parts[0].grasps)
     for (int s = 0; s < 36; ++s) {
       const Pose p = part.base_T_part * Pose(Eigen::AngleAxisd(s * M_PI / 18, Eigen::Vector3d::UnitZ())) * g.part_T_grasp;
       const double t = angleBetweenDeg(p.linear().col(2), -Eigen::Vector3d::UnitZ());
@@ -257,7 +254,7 @@ TEST(SimGripper, ClosesOnThePartUnderTheRobot) {
   clock.advance(std::chrono::seconds(5));
   ASSERT_TRUE(gripper.close());
   EXPECT_EQ(gripper.status().state, GripperState::kMoving);
-  clock.advance(std::chrono::milliseconds(static_cast<int>(c->gripper.close_time_ms) + 1));
+  clock.advance(std::chrono::milliseconds(static_cast<int>(c.gripper.close_time_ms) + 1));
   EXPECT_EQ(gripper.status().state, GripperState::kHolding) << gripper.lastGrasp().detail;
   EXPECT_EQ(cell->partsInBin(), 0);
   ASSERT_TRUE(gripper.open());
@@ -267,16 +264,15 @@ TEST(SimGripper, ClosesOnThePartUnderTheRobot) {
 }
 
 TEST(SceneIo, SavedSceneReloadsToTheSamePoses) {
-  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
-  ASSERT_TRUE(c);
-  SimCell a(c.value());
+  const StationConfig c = station();
+  SimCell a(c);
   a.generate("stacked", 5, 0, 8);
   const auto frame = a.render(true, 1);
   const std::string dir = (std::filesystem::temp_directory_path() / ("picker-scene-" + std::to_string(::getpid()))).string();
   ASSERT_TRUE(saveScene(dir, a, frame, 8, "stacked"));
   for (const char* f : {"depth.png", "intensity.png", "camera.yaml", "truth.json"})
     EXPECT_TRUE(std::filesystem::exists(dir + "/" + f)) << f;
-  SimCell b(c.value());
+  SimCell b(c);
   ASSERT_TRUE(loadSceneTruth(dir, b));
   ASSERT_EQ(b.parts().size(), a.parts().size());
   for (size_t i = 0; i < a.parts().size(); ++i)
