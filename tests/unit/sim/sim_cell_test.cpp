@@ -2,9 +2,13 @@
 // the geometry (centred, offset beyond tolerance, colliding with a wall, blocked by a neighbour).
 #include <gtest/gtest.h>
 
+#include <filesystem>
+
 #include "core/config.hpp"
 #include "sim/physics.hpp"
+#include "sim/scene_io.hpp"
 #include "sim/sim_cell.hpp"
+#include "sim/sim_devices.hpp"
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
@@ -156,11 +160,6 @@ TEST(Physics, PartOnTopPinsThePartBelow) {
   EXPECT_TRUE(ph.partsOnTopOf(lower).empty());
 }
 
-}  // namespace
-}  // namespace picker::sim
-
-namespace picker::sim {
-namespace {
 
 // The intensity image shows a chessboard well enough for OpenCV to find every corner where the
 // geometry puts it.
@@ -197,16 +196,6 @@ TEST(SimCell, ChessboardIsVisibleInTheIntensityImage) {
   EXPECT_LT(worst, 0.6);
 }
 
-}  // namespace
-}  // namespace picker::sim
-
-#include <filesystem>
-
-#include "sim/scene_io.hpp"
-#include "sim/sim_devices.hpp"
-
-namespace picker::sim {
-namespace {
 
 TEST(SimCamera, DisconnectInjectionVanishesMidCapture) {
   const StationConfig c = station();
