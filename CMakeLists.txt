@@ -28,6 +28,9 @@ pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 
 # Project code is warning-clean; third-party headers are included as system headers.
 set(PICKER_WARNINGS -Wall -Wextra -Werror)
+# Hardening as Debian builds its packages (PIE is GCC's default here).
+add_compile_options(-fstack-protector-strong $<$<NOT:$<CONFIG:Debug>>:-D_FORTIFY_SOURCE=2>)
+add_link_options(-Wl,-z,relro -Wl,-z,now)
 
 function(picker_library name)
   cmake_parse_arguments(A "" "" "SOURCES;DEPS" ${ARGN})
@@ -81,6 +84,8 @@ endfunction()
 picker_executable(pickerd services/pickerd.cpp)
 picker_executable(picker services/picker_cli.cpp services/cmd_sim.cpp services/cmd_perceive.cpp
                   services/cmd_plc.cpp services/cmd_docs.cpp)
+
+add_subdirectory(packaging)
 
 enable_testing()
 add_subdirectory(tests)

@@ -45,7 +45,7 @@ class Pickerd {
                       log = (dir_ / "pickerd.log").string();
     pid_ = ::fork();
     if (pid_ == 0) {
-      std::freopen(log.c_str(), "w", stderr);
+      if (!std::freopen(log.c_str(), "w", stderr)) ::_exit(126);
       ::execl(pickerd.c_str(), pickerd.c_str(), "--config", config.c_str(), static_cast<char*>(nullptr));
       ::_exit(127);
     }

@@ -7,3 +7,7 @@ set_tests_properties(integration.config_errors integration.docs_current integrat
                      PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300)
 # Both start pickerd, each on its own port; serialised to keep the two cores for the station.
 set_tests_properties(integration.mbpoll integration.pymodbus PROPERTIES RESOURCE_LOCK pickerd)
+# Installs the .deb on this host with apt (root); skipped with the reason elsewhere.
+add_test(NAME integration.package COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh)
+set_tests_properties(integration.package PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 600
+                     SKIP_RETURN_CODE 77 RESOURCE_LOCK pickerd)
