@@ -19,7 +19,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(assimp REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d aruco)
 find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search filters sample_consensus segmentation features registration)
 find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
@@ -65,13 +65,19 @@ target_compile_definitions(picker_perception PUBLIC ${PCL_DEFINITIONS})
 # GCC 12 reports a false array-bounds error inside Eigen's SSE loads of Vector3f (GCC PR 106247).
 target_compile_options(picker_perception PRIVATE -Wno-array-bounds)
 
+picker_library(picker_calibration
+  SOURCES src/calibration/intrinsics.cpp src/calibration/hand_eye.cpp src/calibration/pixel_to_world.cpp
+          src/calibration/calibration_file.cpp src/calibration/pose_io.cpp src/calibration/report.cpp
+  DEPS picker_core opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d opencv_aruco)
+target_include_directories(picker_calibration SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
+
 picker_library(picker_modbus
   SOURCES io/modbus/server.cpp io/modbus/frame_validator.cpp io/dio/modbus_remote_io.cpp
   DEPS picker_supervisor PkgConfig::MODBUS)
 
 picker_library(picker_services
   SOURCES services/device_factory.cpp services/sd_notify.cpp
-  DEPS picker_sim picker_supervisor picker_perception picker_modbus)
+  DEPS picker_sim picker_supervisor picker_perception picker_modbus picker_calibration)
 
 function(picker_executable name)
   add_executable(${name} ${ARGN})
@@ -83,7 +89,7 @@ endfunction()
 
 picker_executable(pickerd services/pickerd.cpp)
 picker_executable(picker services/picker_cli.cpp services/cmd_sim.cpp services/cmd_perceive.cpp
-                  services/cmd_plc.cpp services/cmd_docs.cpp)
+                  services/cmd_plc.cpp services/cmd_docs.cpp services/cmd_calib.cpp)
 
 add_subdirectory(packaging)
 

@@ -35,7 +35,7 @@ install(FILES ${PROJECT_SOURCE_DIR}/services/pickerd.service DESTINATION /lib/sy
 set(PICKER_DOC_DIR ${CMAKE_INSTALL_DATADIR}/doc/picker)
 install(FILES ${PROJECT_SOURCE_DIR}/README.md ${PROJECT_SOURCE_DIR}/docs/plc-interface.md
               ${PROJECT_SOURCE_DIR}/docs/packml.md ${PROJECT_SOURCE_DIR}/docs/configuration.md
-              ${PROJECT_SOURCE_DIR}/docs/packaging.md
+              ${PROJECT_SOURCE_DIR}/docs/packaging.md ${PROJECT_SOURCE_DIR}/docs/calibration.md
               ${CMAKE_CURRENT_SOURCE_DIR}/debian/copyright
         DESTINATION ${PICKER_DOC_DIR} PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
 

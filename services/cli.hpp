@@ -12,6 +12,7 @@ int sim(const Args& args);
 int perceive(const Args& args);
 int plc(const Args& args);
 int docs(const Args& args);
+int calib(const Args& args);
 
 // Small argument helper: --key value pairs and bare flags.
 class ArgParser {

@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/camera_yaml.hpp"
+#include "calibration/calibration_file.hpp"
 #include "core/config.hpp"
 #include "perception/pipeline.hpp"
 #include "perception/result_io.hpp"
@@ -74,6 +75,10 @@ int perceive(const Args& args) {
     auto config = loadStationConfig(a.get("--config"));
     if (!config) {
       std::fprintf(stderr, "picker perceive: %s\n", config.error().message.c_str());
+      return 2;
+    }
+    if (auto s = calibration::applyCalibrationFile(config.value()); !s) {
+      std::fprintf(stderr, "picker perceive: %s\n", s.error().message.c_str());
       return 2;
     }
     options = perception::pipelineOptionsFrom(config.value());

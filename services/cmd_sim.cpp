@@ -60,7 +60,7 @@ int sim(const Args& args) {
   cv::Mat img = perception::colorizeDepth(f);
   auto model = perception::buildPartModel(config->parts[static_cast<size_t>(part)], 6.0);
   if (model) {
-    const Pose camera_T_base = config->camera.base_T_camera.inverse();
+    const Pose camera_T_base = config->camera.mount_base_T_camera.inverse();
     int i = 0;
     for (const auto& p : cell.parts()) {
       if (p.in_bin)

@@ -46,6 +46,7 @@ int main(int argc, char** argv) {
       "  perceive   find parts and grasps in a depth image or point cloud (JSON on stdout)\n"
       "  sim        simulated cell: sim scene --seed N --scenario separated|stacked --out DIR\n"
       "  plc        PLC side over Modbus TCP: plc demo | plc status\n"
+      "  calib      calibration: calib intrinsics | handeye | twopoint | homography | sim-capture\n"
       "  docs       print generated docs: docs plc | packml | config\n";
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
     std::fputs(usage, argc < 2 ? stderr : stdout);
@@ -57,6 +58,7 @@ int main(int argc, char** argv) {
   if (cmd == "sim") return sim(args);
   if (cmd == "plc") return plc(args);
   if (cmd == "docs") return docs(args);
+  if (cmd == "calib") return calib(args);
   if (cmd == "--version") {
     std::puts("picker " PICKER_VERSION);
     return 0;

@@ -6,6 +6,7 @@
 #include <string>
 #include <thread>
 
+#include "calibration/calibration_file.hpp"
 #include "core/config.hpp"
 #include "core/log.hpp"
 #include "io/modbus/server.hpp"
@@ -59,6 +60,12 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "pickerd: configuration error: %s\n", config.error().message.c_str());
     return 2;
   }
+  // The hand-eye result, where one is configured: grasp poses then go to the robot in the base
+  // frame through the calibrated camera pose.
+  if (auto s = calibration::applyCalibrationFile(config.value()); !s) {
+    std::fprintf(stderr, "pickerd: configuration error: %s\n", s.error().message.c_str());
+    return 2;
+  }
   if (check_only) {
     std::printf("%s: valid\n", config_path.c_str());
     return 0;
@@ -80,6 +87,8 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, onSignal);
   std::signal(SIGPIPE, SIG_IGN);
   sdNotify("READY=1\nSTATUS=Stopped, ready for Reset");
+  if (!config->camera.calibration_file.empty())
+    log::info("pickerd", "base_T_camera from " + config->camera.calibration_file);
   log::info("pickerd", "station " + config->name + " ready");
 
   const long long watchdog_usec = sdWatchdogUsec();

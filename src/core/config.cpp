@@ -53,6 +53,7 @@ void readCamera(MapReader m, CameraConfig& c) {
            "a value above min_range_mm");
   c.base_T_camera = m.pose("base_T_camera", c.base_T_camera,
                            "camera pose in the robot base frame (eye-to-hand)");
+  c.mount_base_T_camera = c.base_T_camera;
   c.calibration_file = m.filePath("calibration_file", "", false,
                                   "hand-eye result (picker calib handeye); overrides base_T_camera");
   {

@@ -47,8 +47,12 @@ struct CameraConfig {
   CameraIntrinsics intrinsics;
   double min_range_mm = 500.0;
   double max_range_mm = 4500.0;
+  // What the station uses: the calibration file's hand-eye result when one is given, else the
+  // nominal mount below.
   Pose base_T_camera = Pose::Identity();
-  std::string calibration_file;  // optional; overrides base_T_camera when set
+  // base_T_camera as written in station.yaml: the nominal mount. The simulator renders from it.
+  Pose mount_base_T_camera = Pose::Identity();
+  std::string calibration_file;  // optional; overrides base_T_camera (applyCalibrationFile)
   DepthNoiseConfig noise;
   double capture_timeout_ms = 2000.0;
   FaultInjection fault;

@@ -48,9 +48,9 @@ Status saveScene(const std::string& folder, SimCell& cell, const RenderOutput& f
   json truth;
   truth["seed"] = seed;
   truth["scenario"] = scenario;
-  truth["base_T_camera"] = poseJson(config.camera.base_T_camera);
+  truth["base_T_camera"] = poseJson(config.camera.mount_base_T_camera);
   truth["parts"] = json::array();
-  const Pose camera_T_base = config.camera.base_T_camera.inverse();
+  const Pose camera_T_base = config.camera.mount_base_T_camera.inverse();
   for (const auto& p : cell.parts()) {
     json j;
     j["type"] = p.type;

@@ -255,7 +255,7 @@ RenderOutput SimCell::render(bool noisy, uint64_t frame_seed) {
   settleIfNeeded();
   std::lock_guard<std::mutex> lock(mutex_);
   if (rendered_version_ != version_) {
-    renderer_.setScene(instances(), config_.camera.base_T_camera);
+    renderer_.setScene(instances(), config_.camera.mount_base_T_camera);
     rendered_version_ = version_;
   }
   return renderer_.render(config_.camera.intrinsics, config_.camera.min_range_mm, config_.camera.max_range_mm,
@@ -265,7 +265,7 @@ RenderOutput SimCell::render(bool noisy, uint64_t frame_seed) {
 void SimCell::computeVisibility() {
   std::lock_guard<std::mutex> lock(mutex_);
   DepthNoiseConfig none;
-  renderer_.setScene(instances(), config_.camera.base_T_camera);
+  renderer_.setScene(instances(), config_.camera.mount_base_T_camera);
   const auto& k = config_.camera.intrinsics;
   const RenderOutput all = renderer_.render(k, config_.camera.min_range_mm, config_.camera.max_range_mm, none, false, 0);
   for (size_t i = 0; i < parts_.size(); ++i) {
@@ -273,7 +273,7 @@ void SimCell::computeVisibility() {
       parts_[i].visible_fraction = 0;
       continue;
     }
-    renderer_.setScene(instances(static_cast<int>(i)), config_.camera.base_T_camera);
+    renderer_.setScene(instances(static_cast<int>(i)), config_.camera.mount_base_T_camera);
     const RenderOutput alone = renderer_.render(k, config_.camera.min_range_mm, config_.camera.max_range_mm, none, false, 0);
     size_t seen = 0, total = 0;
     for (size_t p = 0; p < all.label.size(); ++p) {

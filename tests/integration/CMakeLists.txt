@@ -1,4 +1,5 @@
-set(PICKER_IT_ENV "PICKER_SOURCE_DIR=${PROJECT_SOURCE_DIR}" "PICKER_BUILD_DIR=${PROJECT_BINARY_DIR}")
+set(PICKER_IT_ENV "PICKER_SOURCE_DIR=${PROJECT_SOURCE_DIR}" "PICKER_BUILD_DIR=${PROJECT_BINARY_DIR}"
+                   "PICKER_DATA_DIR=${PICKER_DATA_DIR}")
 add_test(NAME integration.config_errors COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/config_errors_test.sh)
 add_test(NAME integration.docs_current COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/docs_current_test.sh)
 add_test(NAME integration.mbpoll COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/mbpoll_test.sh)
@@ -11,3 +12,5 @@ set_tests_properties(integration.mbpoll integration.pymodbus PROPERTIES RESOURCE
 add_test(NAME integration.package COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh)
 set_tests_properties(integration.package PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 600
                      SKIP_RETURN_CODE 77 RESOURCE_LOCK pickerd)
+add_test(NAME integration.calib COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calib_test.sh)
+set_tests_properties(integration.calib PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300)
