@@ -105,9 +105,9 @@ void ModbusServer::run() {
 
   const auto drop = [&](size_t i, std::atomic<uint64_t>& counter, const std::string& why) {
     log::debug(kLog, "dropping " + conns[i].peer + ": " + why);
+    ++counter;  // before the close: a peer that sees EOF also sees the count
     ::close(conns[i].fd);
     conns.erase(conns.begin() + static_cast<std::ptrdiff_t>(i));
-    ++counter;
     stats_.open = static_cast<int>(conns.size());
   };
 
