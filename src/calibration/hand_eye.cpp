@@ -9,6 +9,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "calibration/stats.hpp"
+
 namespace picker::calibration {
 namespace {
 
@@ -170,10 +172,6 @@ HandEyeSolution evaluate(std::string method, const Pose& camera, const Pose& boa
 namespace {
 Expected<HandEyeResult> solve(const std::vector<Pose>& base_T_flange, const std::vector<Pose>& camera_T_board,
                               const HandEyeOptions& o, const std::vector<int>* index);
-double median(std::vector<double> v) {
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-  return v[v.size() / 2];
-}
 }  // namespace
 
 Expected<HandEyeResult> calibrateHandEye(const std::vector<Pose>& base_T_flange, const std::vector<Pose>& camera_T_board,
@@ -219,7 +217,7 @@ Expected<HandEyeResult> calibrateHandEye(const std::vector<Pose>& base_T_flange,
   result.used_poses = 0;
   for (bool out : result.outlier) result.used_poses += out ? 0 : 1;
   result.residuals = evaluate(result.best.method, result.best.camera, result.best.board, base_T_flange, camera_T_board, o).residuals;
-  result.elapsed_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  result.elapsed_ms = millisSince(t0);
   if (result.best.rms_rotation_deg > o.max_rms_rotation_deg || result.best.rms_translation_mm > o.max_rms_translation_mm) {
     char msg[256];
     std::snprintf(msg, sizeof msg,
@@ -323,7 +321,7 @@ Expected<HandEyeResult> solve(const std::vector<Pose>& base_T_flange, const std:
     if (Rx.empty() || !cv::checkRange(Rx) || !cv::checkRange(tx) || !cv::checkRange(Rz) || !cv::checkRange(tz)) continue;
     const Pose X = fromCv(Rx, tx), Z = fromCv(Rz, tz);
     const Pose camera = Z.inverse();  // base_T_camera or flange_T_camera
-    const Pose board = to_hand ? X.inverse() : X.inverse();  // flange_T_board or base_T_board
+    const Pose board = X.inverse();      // flange_T_board or base_T_board
     result.methods.push_back(evaluate(label, camera, board, base_T_flange, camera_T_board, o));
   }
   if (result.methods.empty()) return Error{"hand-eye: every method failed on these poses"};

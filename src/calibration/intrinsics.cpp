@@ -10,18 +10,10 @@
 #include <cmath>
 #include <map>
 
+#include "calibration/stats.hpp"
+
 namespace picker::calibration {
 namespace {
-
-double millisSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-  return v[v.size() / 2];
-}
 
 cv::Ptr<cv::aruco::CharucoBoard> charucoBoard(const BoardOptions& b) {
   static const std::map<std::string, cv::aruco::PREDEFINED_DICTIONARY_NAME> kDictionaries = {

@@ -6,8 +6,6 @@
 #include <opencv2/core.hpp>
 #include <sstream>
 
-#include "calibration/calibration_file.hpp"
-
 namespace picker::calibration {
 namespace {
 

@@ -5,18 +5,10 @@
 #include <fstream>
 
 #include "calibration/calibration_file.hpp"
+#include "unit/calibration/temp_dir.hpp"
 
 namespace picker::calibration {
 namespace {
-
-struct TempDir {
-  std::filesystem::path path;
-  TempDir() {
-    char tmpl[] = "/tmp/picker_calfile_XXXXXX";
-    path = ::mkdtemp(tmpl);
-  }
-  ~TempDir() { std::filesystem::remove_all(path); }
-};
 
 CalibrationFile sample() {
   CalibrationFile c;

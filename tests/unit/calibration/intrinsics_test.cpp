@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calibration/intrinsics.hpp"
+#include "unit/calibration/temp_dir.hpp"
 
 namespace picker::calibration {
 namespace {
@@ -21,15 +22,6 @@ std::vector<std::string> leftImages() {
   std::sort(files.begin(), files.end());
   return files;
 }
-
-struct TempDir {
-  std::filesystem::path path;
-  TempDir() {
-    char tmpl[] = "/tmp/picker_calib_XXXXXX";
-    path = ::mkdtemp(tmpl);
-  }
-  ~TempDir() { std::filesystem::remove_all(path); }
-};
 
 // OpenCV's published result (left_intrinsics.yml, fixed aspect ratio): fx = fy = 535.916,
 // cx = 342.283, cy = 235.571, RMS 0.3926 px.

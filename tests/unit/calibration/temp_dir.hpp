@@ -1,0 +1,20 @@
+#pragma once
+// A fresh folder under /tmp for one test, removed with everything in it afterwards.
+#include <stdlib.h>
+
+#include <filesystem>
+
+namespace picker::calibration {
+
+struct TempDir {
+  std::filesystem::path path;
+  TempDir() {
+    char tmpl[] = "/tmp/picker_calib_XXXXXX";
+    path = ::mkdtemp(tmpl);
+  }
+  ~TempDir() { std::filesystem::remove_all(path); }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+};
+
+}  // namespace picker::calibration
