@@ -161,8 +161,11 @@ Expected<IntrinsicsResult> calibrateIntrinsics(const std::vector<std::string>& i
       return Error{"too few views left after dropping " + std::to_string(outliers) + " outliers: " +
                    std::to_string(r.views_found - outliers) + ", at least " + std::to_string(o.min_views) + " needed"};
     run(true);
+    // A dropped view's error under the new intrinsics, with its pose found again under them.
     for (auto& v : r.views)
-      if (v.outlier && !v.rvec.empty()) v.error_px = viewRms(v, r.camera_matrix, r.distortion_coefficients);
+      if (v.outlier && cv::solvePnP(v.object_points, v.image_points, r.camera_matrix, r.distortion_coefficients, v.rvec,
+                                    v.tvec, true))
+        v.error_px = viewRms(v, r.camera_matrix, r.distortion_coefficients);
   }
   if (!r.distortion_coefficients.empty()) r.distortion_coefficients = r.distortion_coefficients.reshape(1, 1);
   r.elapsed_ms = millisSince(t0);
