@@ -8,11 +8,11 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/camera_yaml.hpp"
-#include "calibration/calibration_file.hpp"
 #include "core/config.hpp"
 #include "perception/pipeline.hpp"
 #include "perception/result_io.hpp"
 #include "services/cli.hpp"
+#include "services/device_factory.hpp"
 
 namespace picker::cli {
 namespace {
@@ -72,13 +72,9 @@ int perceive(const Args& args) {
   Pose base_T_camera = Pose::Identity();
   std::vector<PartConfig> configured_parts;
   if (a.has("--config")) {
-    auto config = loadStationConfig(a.get("--config"));
+    auto config = loadStation(a.get("--config"));
     if (!config) {
       std::fprintf(stderr, "picker perceive: %s\n", config.error().message.c_str());
-      return 2;
-    }
-    if (auto s = calibration::applyCalibrationFile(config.value()); !s) {
-      std::fprintf(stderr, "picker perceive: %s\n", s.error().message.c_str());
       return 2;
     }
     options = perception::pipelineOptionsFrom(config.value());

@@ -1,11 +1,19 @@
 #include "services/device_factory.hpp"
 
+#include "calibration/calibration_file.hpp"
 #include "core/log.hpp"
 #include "io/dio/modbus_remote_io.hpp"
 #include "perception/scan_archive.hpp"
 #include "sim/sim_devices.hpp"
 
 namespace picker {
+
+Expected<StationConfig> loadStation(const std::string& path) {
+  auto config = loadStationConfig(path);
+  if (!config) return config;
+  if (auto s = calibration::applyCalibrationFile(config.value()); !s) return s.error();
+  return config;
+}
 
 Expected<Station> buildStation(const StationConfig& config) {
   Station s;

@@ -2,6 +2,7 @@
 // The one place that turns the station configuration into backends. The supervisor sees only
 // interfaces.
 #include <memory>
+#include <string>
 
 #include "core/clock.hpp"
 #include "core/config.hpp"
@@ -17,6 +18,10 @@ struct Station {
   Devices devices;
   perception::Pipeline* pipeline = nullptr;  // owned by devices.perception
 };
+
+// station.yaml as the station runs it: validated, with camera.calibration_file's hand-eye result
+// (and intrinsics) applied where one is configured.
+Expected<StationConfig> loadStation(const std::string& path);
 
 // Builds every backend. Errors name the device and the reason.
 Expected<Station> buildStation(const StationConfig& config);

@@ -6,7 +6,6 @@
 #include <string>
 #include <thread>
 
-#include "calibration/calibration_file.hpp"
 #include "core/config.hpp"
 #include "core/log.hpp"
 #include "io/modbus/server.hpp"
@@ -55,15 +54,11 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "pickerd: --config FILE is required\n");
     return 2;
   }
-  auto config = loadStationConfig(config_path);
+  // With the hand-eye result, where one is configured: grasp poses then go to the robot in the
+  // base frame through the calibrated camera pose.
+  auto config = loadStation(config_path);
   if (!config) {
     std::fprintf(stderr, "pickerd: configuration error: %s\n", config.error().message.c_str());
-    return 2;
-  }
-  // The hand-eye result, where one is configured: grasp poses then go to the robot in the base
-  // frame through the calibrated camera pose.
-  if (auto s = calibration::applyCalibrationFile(config.value()); !s) {
-    std::fprintf(stderr, "pickerd: configuration error: %s\n", s.error().message.c_str());
     return 2;
   }
   if (check_only) {
