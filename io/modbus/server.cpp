@@ -216,8 +216,8 @@ void ModbusServer::run() {
         const std::string who = ip;
         if (!config_.allow_clients.empty() && !listed(config_.allow_clients, who)) {
           log::warn(kLog, "refused connection from " + who + ": not in plc.allow_clients");
+          ++stats_.refused;  // before the close: a peer that sees EOF may read the count at once
           ::close(fd);
-          ++stats_.refused;
           continue;
         }
         if (static_cast<int>(conns.size()) >= config_.max_clients) {
