@@ -25,6 +25,8 @@ find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
 pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
+pkg_check_modules(OPENNI2 REQUIRED IMPORTED_TARGET libopenni2)
+find_package(CycloneDDS REQUIRED)
 
 # Project code is warning-clean; third-party headers are included as system headers.
 set(PICKER_WARNINGS -Wall -Wextra -Werror)
@@ -44,10 +46,21 @@ picker_library(picker_core
   SOURCES src/core/log.cpp src/core/config_reader.cpp src/core/config.cpp src/core/mesh.cpp src/core/camera_yaml.cpp
   DEPS Eigen3::Eigen yaml-cpp assimp::assimp Threads::Threads)
 
+# Field-bus device backends: CAN transport, the CANopen and pneumatic grippers.
+picker_library(picker_devices
+  SOURCES io/can/can_bus.cpp io/gripper/canopen_gripper.cpp io/gripper/dio_gripper.cpp
+  DEPS picker_core)
+
+# The DDS robot link: IDL types compiled by idlc at build time, the RAII layer, both ends.
+idlc_generate(TARGET picker_msgs FILES io/dds/picker_msgs.idl DEFAULT_EXTENSIBILITY final)
+picker_library(picker_dds
+  SOURCES io/dds/dds_link.cpp src/motion/dds_robot.cpp src/motion/robot_link_server.cpp
+  DEPS picker_core picker_msgs CycloneDDS::ddsc)
+
 picker_library(picker_sim
   SOURCES src/sim/physics.cpp src/sim/depth_renderer.cpp src/sim/sim_cell.cpp src/sim/sim_devices.cpp
-          src/sim/scene_io.cpp
-  DEPS picker_core embree PkgConfig::BULLET opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+          src/sim/scene_io.cpp src/sim/can_gripper_sim.cpp
+  DEPS picker_core picker_devices embree PkgConfig::BULLET opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
 target_include_directories(picker_sim SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 picker_library(picker_supervisor
@@ -65,6 +78,13 @@ target_compile_definitions(picker_perception PUBLIC ${PCL_DEFINITIONS})
 # GCC 12 reports a false array-bounds error inside Eigen's SSE loads of Vector3f (GCC PR 106247).
 target_compile_options(picker_perception PRIVATE -Wno-array-bounds)
 
+# Camera backends over real devices and recordings (the simulated camera lives in picker_sim).
+picker_library(picker_camera
+  SOURCES src/camera/file_camera.cpp src/camera/openni2_camera.cpp
+  DEPS picker_core pcl_io pcl_common opencv_core opencv_imgcodecs PkgConfig::OPENNI2)
+target_include_directories(picker_camera SYSTEM PRIVATE ${PCL_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
+target_compile_definitions(picker_camera PRIVATE ${PCL_DEFINITIONS})
+
 picker_library(picker_calibration
   SOURCES src/calibration/intrinsics.cpp src/calibration/hand_eye.cpp src/calibration/pixel_to_world.cpp
           src/calibration/calibration_file.cpp src/calibration/pose_io.cpp src/calibration/report.cpp
@@ -76,8 +96,9 @@ picker_library(picker_modbus
   DEPS picker_supervisor PkgConfig::MODBUS)
 
 picker_library(picker_services
-  SOURCES services/device_factory.cpp services/sd_notify.cpp
-  DEPS picker_sim picker_supervisor picker_perception picker_modbus picker_calibration)
+  SOURCES services/device_factory.cpp services/sd_notify.cpp services/telemetry.cpp
+  DEPS picker_sim picker_supervisor picker_perception picker_modbus picker_calibration picker_camera picker_devices
+       picker_dds)
 
 function(picker_executable name)
   add_executable(${name} ${ARGN})
@@ -88,6 +109,7 @@ function(picker_executable name)
 endfunction()
 
 picker_executable(pickerd services/pickerd.cpp)
+picker_executable(picker-robot-sim services/picker_robot_sim.cpp)
 picker_executable(picker services/picker_cli.cpp services/cmd_sim.cpp services/cmd_perceive.cpp
                   services/cmd_plc.cpp services/cmd_docs.cpp services/cmd_calib.cpp)
 

@@ -2,7 +2,12 @@
 
 #include "calibration/calibration_file.hpp"
 #include "core/log.hpp"
+#include "camera/file_camera.hpp"
+#include "camera/openni2_camera.hpp"
 #include "io/dio/modbus_remote_io.hpp"
+#include "io/gripper/canopen_gripper.hpp"
+#include "io/gripper/dio_gripper.hpp"
+#include "motion/dds_robot.hpp"
 #include "perception/scan_archive.hpp"
 #include "sim/sim_devices.hpp"
 
@@ -37,14 +42,57 @@ Expected<Station> buildStation(const StationConfig& config) {
                          std::to_string(static_cast<int>(report.settle_wall_ms)) + " ms");
   }
 
-  s.devices.camera = std::make_unique<sim::SimCamera>(config.camera, *s.clock, s.cell);
-  auto robot = std::make_unique<sim::SimRobot>(config.robot, *s.clock);
-  s.devices.gripper = std::make_unique<sim::SimGripper>(config.gripper, config.cycle, *s.clock, s.cell, robot.get());
-  s.devices.robot = std::move(robot);
   if (config.dio.backend == "modbus-remote-io")
     s.devices.dio = std::make_unique<ModbusRemoteIo>(config.dio);
   else
     s.devices.dio = std::make_unique<sim::SimDigitalIo>(config.dio);
+
+  const auto& cam = config.camera;
+  if (cam.backend == "file") {
+    s.devices.camera = std::make_unique<FileCamera>(cam.file, *s.clock);
+  } else if (cam.backend == "openni2") {
+    // Intrinsics from the calibration file when it gave some (they are then in camera.intrinsics).
+    const CameraIntrinsics* calibrated = cam.calibration_file.empty() ? nullptr : &cam.intrinsics;
+    s.devices.camera = std::make_unique<OpenNi2Camera>(cam.openni2, cam.capture_timeout_ms, *s.clock, calibrated);
+  } else {
+    s.devices.camera = std::make_unique<sim::SimCamera>(cam, *s.clock, s.cell);
+  }
+
+  sim::SimRobot* sim_robot = nullptr;
+  if (config.robot.backend == "dds") {
+    s.devices.robot = std::make_unique<DdsRobot>(config.robot);
+  } else {
+    auto robot = std::make_unique<sim::SimRobot>(config.robot, *s.clock);
+    sim_robot = robot.get();
+    s.devices.robot = std::move(robot);
+  }
+
+  const auto& g = config.gripper;
+  if (g.backend == "can") {
+    std::unique_ptr<CanBus> bus;
+    if (g.can.interface == "sim") {
+      auto pipe = makeCanPipe("in-process CAN");
+      if (!pipe) return Error{"gripper (can): " + pipe.error().message};
+      sim::CanGripperSimOptions o;
+      o.node_id = g.can.node_id;
+      o.stroke_mm = g.stroke_mm;
+      o.full_stroke_time_ms = g.close_time_ms;
+      o.part_width_mm = g.can.sim_part_width_mm;
+      s.can_gripper_sim = std::make_unique<sim::CanGripperSim>(o, std::move(pipe->second));
+      s.can_gripper_sim->start();
+      bus = std::move(pipe->first);
+    } else {
+      auto b = openSocketCan(g.can.interface);
+      if (!b) return Error{"gripper (can): " + b.error().message};
+      bus = std::move(b.value());
+    }
+    s.devices.gripper = std::make_unique<CanopenGripper>(g, std::move(bus));
+  } else if (g.backend == "dio") {
+    s.devices.gripper = std::make_unique<DioGripper>(g, config.dio, *s.devices.dio, *s.clock);
+  } else {
+    if (!sim_robot) return Error{"gripper backend sim needs robot backend sim (it moves simulated parts with the TCP)"};
+    s.devices.gripper = std::make_unique<sim::SimGripper>(g, config.cycle, *s.clock, s.cell, sim_robot);
+  }
 
   auto pipeline = perception::Pipeline::create(perception::pipelineOptionsFrom(config), config.parts);
   if (!pipeline) return Error{"perception: " + pipeline.error().message};

@@ -7,6 +7,7 @@
 #include "core/clock.hpp"
 #include "core/config.hpp"
 #include "perception/pipeline.hpp"
+#include "sim/can_gripper_sim.hpp"
 #include "sim/sim_cell.hpp"
 #include "supervisor/supervisor.hpp"
 
@@ -15,6 +16,9 @@ namespace picker {
 struct Station {
   std::unique_ptr<Clock> clock;
   std::shared_ptr<sim::SimCell> cell;  // set when any backend is simulated
+  // gripper can on interface sim: the simulated node on the far end of the in-process bus. It
+  // must outlive the devices (declared before them, destroyed after).
+  std::unique_ptr<sim::CanGripperSim> can_gripper_sim;
   Devices devices;
   perception::Pipeline* pipeline = nullptr;  // owned by devices.perception
 };

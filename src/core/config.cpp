@@ -28,7 +28,28 @@ const std::vector<std::string> kDioOutputs = {"ready", "running", "fault", "part
                                               "valve_close"};
 
 void readCamera(MapReader m, CameraConfig& c) {
-  c.backend = m.choice("backend", "sim", {"sim"}, "camera backend (openni2 and file: issue 8)");
+  c.backend = m.choice("backend", "sim", {"sim", "file", "openni2"}, "camera backend");
+  {
+    auto f = m.map("file");
+    c.file.path = f.text("path", "", "file: folder or glob of depth PNG/TIFF or PCD frames");
+    c.file.camera_file = f.filePath("camera_file", "", false, "file: camera.yaml of the depth images");
+    c.file.loop = f.flag("loop", true, "file: start again after the last frame");
+    c.file.period_ms = f.number("period_ms", 0, 0, 60000, "ms", "file: least time between frames");
+    f.finish();
+    if (c.backend == "file" && c.file.path.empty())
+      f.fail(YAML::Node(), "path", "no value", "a folder or glob of recorded frames (camera backend file)");
+  }
+  {
+    auto o = m.map("openni2");
+    c.openni2.uri = o.text("uri", "", "openni2: device URI or .oni file; empty: first device");
+    c.openni2.width = o.integer("width", 0, 0, 8192, "px", "openni2: depth mode width; 0 device default");
+    c.openni2.height = o.integer("height", 0, 0, 8192, "px", "openni2: depth mode height; 0 device default");
+    c.openni2.fps = o.integer("fps", 30, 1, 300, "Hz", "openni2: depth mode frame rate");
+    c.openni2.ir = o.flag("ir", false, "openni2: also stream IR as the intensity image");
+    c.openni2.reconnect_poll_ms =
+        o.number("reconnect_poll_ms", 200, 10, 10000, "ms", "openni2: device presence check period");
+    o.finish();
+  }
   {
     auto i = m.map("intrinsics");
     auto& k = c.intrinsics;
@@ -96,7 +117,16 @@ void readPerception(MapReader m, PerceptionConfig& p) {
 }
 
 void readRobot(MapReader m, RobotConfig& r) {
-  r.backend = m.choice("backend", "sim", {"sim"}, "robot backend (dds: issue 8)");
+  r.backend = m.choice("backend", "sim", {"sim", "dds"}, "robot backend");
+  {
+    auto d = m.map("dds");
+    r.dds.domain_id = d.integer("domain_id", 0, 0, 232, "", "dds: DDS domain (ROS_DOMAIN_ID)");
+    r.dds.ns = d.text("namespace", "picker", "dds: topics rt/<namespace>/motion_request, robot_state");
+    r.dds.deadline_ms = d.number("deadline_ms", 500, 10, 60000, "ms", "dds: robot state deadline; missed = RobotLost");
+    r.dds.connect_timeout_ms =
+        d.number("connect_timeout_ms", 3000, 10, 600000, "ms", "dds: wait for the first robot state");
+    d.finish();
+  }
   r.max_speed_mm_s = m.number("max_speed_mm_s", 1000, 1, 5000, "mm/s", "Cartesian speed limit");
   r.max_accel_mm_s2 = m.number("max_accel_mm_s2", 2000, 1, 50000, "mm/s^2", "Cartesian acceleration limit");
   r.home = m.pose("home", poseFromXyzRpyDeg({300, 0, 500}, {180, 0, 0}), "home TCP pose, base frame");
@@ -106,7 +136,19 @@ void readRobot(MapReader m, RobotConfig& r) {
 }
 
 void readGripper(MapReader m, GripperConfig& g) {
-  g.backend = m.choice("backend", "sim", {"sim"}, "gripper backend (can, dio: issue 8)");
+  g.backend = m.choice("backend", "sim", {"sim", "can", "dio"}, "gripper backend (dio: valve_open/valve_close outputs, part_present input)");
+  {
+    auto c = m.map("can");
+    g.can.interface = c.text("interface", "sim", "can: SocketCAN interface; sim: in-process simulated gripper");
+    g.can.node_id = c.integer("node_id", 12, 1, 127, "", "can: CANopen node id");
+    g.can.force_n = c.number("force_n", 40, 1, 1000, "N", "can: gripping force");
+    g.can.sdo_timeout_ms = c.number("sdo_timeout_ms", 100, 1, 10000, "ms", "can: SDO answer timeout");
+    g.can.heartbeat_timeout_ms =
+        c.number("heartbeat_timeout_ms", 500, 10, 60000, "ms", "can: no heartbeat this long = gripper lost");
+    g.can.sim_part_width_mm =
+        c.number("sim_part_width_mm", 60, 0, 1000, "mm", "can sim: part width every close meets; 0 none");
+    c.finish();
+  }
   g.stroke_mm = m.number("stroke_mm", 140, 1, 1000, "mm", "finger gap when open");
   g.finger_length_mm = m.number("finger_length_mm", 70, 1, 500, "mm", "finger length below the TCP");
   g.finger_width_mm = m.number("finger_width_mm", 20, 1, 200, "mm", "finger width across the closing axis");
@@ -263,6 +305,23 @@ Expected<StationConfig> parseStationConfig(const std::string& path,
     if (c.cycle.place_poses.empty())
       root.fail(YAML::Node(), "cycle.place_poses", "no place poses", "at least one pose");
     readDiagnostics(root.map("diagnostics"), c.diagnostics);
+    {
+      auto t = root.map("telemetry");
+      c.telemetry.dds = t.flag("dds", false, "publish station telemetry on DDS");
+      c.telemetry.domain_id = t.integer("domain_id", 0, 0, 232, "", "telemetry DDS domain");
+      c.telemetry.period_ms = t.number("period_ms", 500, 10, 60000, "ms", "telemetry period");
+      t.finish();
+    }
+    if (c.gripper.backend == "sim" && c.robot.backend != "sim")
+      root.fail(YAML::Node(), "gripper.backend", "sim with robot backend " + c.robot.backend,
+                "can or dio (the simulated gripper moves simulated parts with the simulated robot)");
+    if (c.gripper.backend == "dio") {
+      for (const char* o : {"valve_close"})
+        if (!c.dio.outputs.count(o))
+          root.fail(YAML::Node(), std::string("dio.outputs.") + o, "no channel", "a channel (gripper backend dio)");
+      if (!c.dio.inputs.count("part_present"))
+        root.fail(YAML::Node(), "dio.inputs.part_present", "no channel", "a channel (gripper backend dio)");
+    }
     root.finish();
     return c;
   } catch (const config::ConfigError& e) {

@@ -42,8 +42,28 @@ struct DepthNoiseConfig {
   uint64_t seed = 1;
 };
 
+// camera backend file: recorded frames replayed as a camera.
+struct FileCameraConfig {
+  std::string path;         // a folder, or a glob such as frames/*_depth.tiff
+  std::string camera_file;  // camera.yaml for depth images; optional for PCD files
+  bool loop = true;         // start again after the last frame, else CameraLost
+  double period_ms = 0.0;   // least time between frames; 0 = at once
+};
+
+// camera backend openni2: a live device or an .oni recording.
+struct OpenNi2CameraConfig {
+  std::string uri;     // empty: the first device found; a path ending .oni: playback
+  int width = 0;       // 0: the device's default depth mode
+  int height = 0;
+  int fps = 30;
+  bool ir = false;     // also stream IR into DepthFrame::intensity
+  double reconnect_poll_ms = 200.0;
+};
+
 struct CameraConfig {
   std::string backend = "sim";
+  FileCameraConfig file;
+  OpenNi2CameraConfig openni2;
   CameraIntrinsics intrinsics;
   double min_range_mm = 500.0;
   double max_range_mm = 4500.0;
@@ -76,8 +96,17 @@ struct PerceptionConfig {
   double timeout_ms = 10000.0;
 };
 
+// robot backend dds: Cyclone DDS topics a robot driver (or picker-robot-sim, or ROS 2) serves.
+struct DdsRobotConfig {
+  int domain_id = 0;
+  std::string ns = "picker";      // topics rt/<ns>/motion_request and rt/<ns>/robot_state
+  double deadline_ms = 500.0;      // robot state must arrive at least this often, else RobotLost
+  double connect_timeout_ms = 3000.0;
+};
+
 struct RobotConfig {
   std::string backend = "sim";
+  DdsRobotConfig dds;
   double max_speed_mm_s = 1000.0;
   double max_accel_mm_s2 = 2000.0;
   Pose home = Pose::Identity();
@@ -85,8 +114,19 @@ struct RobotConfig {
   FaultInjection fault;
 };
 
+// gripper backend can: a CANopen-style electric gripper.
+struct CanGripperConfig {
+  std::string interface = "sim";  // SocketCAN interface (can0); sim: in-process simulated gripper
+  int node_id = 12;
+  double force_n = 40.0;
+  double sdo_timeout_ms = 100.0;
+  double heartbeat_timeout_ms = 500.0;  // no heartbeat this long: gripper lost
+  double sim_part_width_mm = 60.0;      // sim: width of the part every close meets; 0: none
+};
+
 struct GripperConfig {
   std::string backend = "sim";
+  CanGripperConfig can;
   double stroke_mm = 140.0;  // fully open finger gap
   double finger_length_mm = 70.0;
   double finger_width_mm = 20.0;
@@ -167,6 +207,13 @@ struct CycleConfig {
   double empty_scans_before_suspend = 2;
 };
 
+// Station telemetry on DDS, for a line controller watching many stations.
+struct TelemetryConfig {
+  bool dds = false;
+  int domain_id = 0;
+  double period_ms = 500.0;
+};
+
 struct DiagnosticsConfig {
   std::string scan_folder = "/var/lib/picker/scans";
   int max_scans = 50;
@@ -188,6 +235,7 @@ struct StationConfig {
   SimCellConfig sim;
   CycleConfig cycle;
   DiagnosticsConfig diagnostics;
+  TelemetryConfig telemetry;
 };
 
 // Reads and validates the whole file. The error names the file, the key path and line, what was

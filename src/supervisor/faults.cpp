@@ -26,6 +26,7 @@ const std::vector<StopReasonInfo>& allStopReasons() {
       {StopReason::kDioLost, "digital I/O lost"},
       {StopReason::kPartLost, "part lost from the gripper"},
       {StopReason::kNoGraspablePart, "parts seen but none graspable"},
+      {StopReason::kRobotLost, "robot lost (no state from the robot)"},
   };
   return v;
 }

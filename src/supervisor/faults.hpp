@@ -32,6 +32,7 @@ enum class StopReason : uint16_t {
   kDioLost = 19,
   kPartLost = 20,
   kNoGraspablePart = 21,
+  kRobotLost = 22,
 };
 
 enum class Warning : uint16_t {

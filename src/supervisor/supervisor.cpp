@@ -316,7 +316,8 @@ void Supervisor::checkDevices() {
   if (in_safety_state) return;
   // Every state past Resetting needs all devices.
   if (!camera_ok_) abortFor(StopReason::kCameraLost, "camera", "camera disconnected");
-  else if (!robot_status_.connected) abortFor(StopReason::kRobotFault, "robot", "robot disconnected");
+  else if (!robot_status_.connected) abortFor(StopReason::kRobotLost, "robot",
+                                                   robot_status_.fault.empty() ? "robot disconnected" : robot_status_.fault);
   else if (!robot_status_.fault.empty()) abortFor(StopReason::kRobotFault, "robot", robot_status_.fault);
   else if (!gripper_status_.connected) abortFor(StopReason::kGripperFault, "gripper", "gripper disconnected");
   else if (!gripper_status_.fault.empty()) abortFor(StopReason::kGripperFault, "gripper", gripper_status_.fault);

@@ -5,7 +5,7 @@
 #include <fstream>
 
 #include "calibration/calibration_file.hpp"
-#include "unit/calibration/temp_dir.hpp"
+#include "unit/temp_dir.hpp"
 
 namespace picker::calibration {
 namespace {

@@ -10,7 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "calibration/intrinsics.hpp"
-#include "unit/calibration/temp_dir.hpp"
+#include "unit/temp_dir.hpp"
 
 namespace picker::calibration {
 namespace {

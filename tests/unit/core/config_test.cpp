@@ -145,5 +145,39 @@ TEST_F(ConfigVariant, BadPoseListLengthIsRefused) {
   EXPECT_NE(m.find("3 numbers"), std::string::npos) << m;
 }
 
+TEST_F(ConfigVariant, FileCameraNeedsAPath) {
+  auto c = loadStationConfig(variant("camera:\n  backend: sim", "camera:\n  backend: file"));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("camera.file.path"), std::string::npos) << c.error().message;
+  EXPECT_NE(c.error().message.find("a folder or glob of recorded frames"), std::string::npos) << c.error().message;
+}
+
+TEST_F(ConfigVariant, RealBackendsAreChosenByName) {
+  auto c = loadStationConfig(variant("camera:\n  backend: sim",
+                                     "camera:\n  backend: openni2\n  openni2: {uri: Dummy, width: 320, height: 240}"));
+  ASSERT_TRUE(c) << c.error().message;
+  EXPECT_EQ(c->camera.backend, "openni2");
+  EXPECT_EQ(c->camera.openni2.uri, "Dummy");
+  EXPECT_EQ(c->camera.openni2.width, 320);
+  auto d = loadStationConfig(variant("robot:\n  backend: sim", "robot:\n  backend: dds\n  dds: {domain_id: 7, namespace: cell2}"));
+  ASSERT_FALSE(d) << "the simulated gripper cannot follow a DDS robot";
+  EXPECT_NE(d.error().message.find("gripper.backend"), std::string::npos) << d.error().message;
+  std::string t = original_;
+  t.replace(t.find("robot:\n  backend: sim"), 21, "robot:\n  backend: dds\n  dds: {domain_id: 7, namespace: cell2}");
+  t.replace(t.find("gripper:\n  backend: sim"), 23, "gripper:\n  backend: can\n  can: {node_id: 5, force_n: 25}");
+  auto e = loadStationConfig(write(t));
+  ASSERT_TRUE(e) << e.error().message;
+  EXPECT_EQ(e->robot.dds.domain_id, 7);
+  EXPECT_EQ(e->robot.dds.ns, "cell2");
+  EXPECT_EQ(e->gripper.can.node_id, 5);
+  EXPECT_EQ(e->gripper.can.interface, "sim");
+}
+
+TEST_F(ConfigVariant, PneumaticGripperNeedsItsValveAndSensor) {
+  auto c = loadStationConfig(variant("gripper:\n  backend: sim", "gripper:\n  backend: dio"));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("dio.outputs.valve_close"), std::string::npos) << c.error().message;
+}
+
 }  // namespace
 }  // namespace picker

@@ -256,6 +256,17 @@ TEST_F(SupervisorTest, RobotFaultAborts) {
   EXPECT_EQ(sup->faults().entries().back().text, "protective stop");
 }
 
+TEST_F(SupervisorTest, RobotLostAbortsWithItsOwnReason) {
+  build();
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kExecute));
+  robot->disconnect();
+  ASSERT_TRUE(reach(State::kAborted, 10));
+  EXPECT_EQ(sup->stopReason(), StopReason::kRobotLost);
+  EXPECT_EQ(sup->faults().entries().back().component, "robot");
+}
+
 TEST_F(SupervisorTest, RobotTimeoutAbortsNamingTheDevice) {
   StationConfig c = testConfig();
   c.robot.move_timeout_ms = 500;

@@ -4,12 +4,12 @@
 
 #include <filesystem>
 
-namespace picker::calibration {
+namespace picker {
 
 struct TempDir {
   std::filesystem::path path;
   TempDir() {
-    char tmpl[] = "/tmp/picker_calib_XXXXXX";
+    char tmpl[] = "/tmp/picker_test_XXXXXX";
     path = ::mkdtemp(tmpl);
   }
   ~TempDir() { std::filesystem::remove_all(path); }
@@ -17,4 +17,4 @@ struct TempDir {
   TempDir& operator=(const TempDir&) = delete;
 };
 
-}  // namespace picker::calibration
+}  // namespace picker

@@ -1,0 +1,229 @@
+#include "motion/dds_robot.hpp"
+
+#include <thread>
+
+#include "core/log.hpp"
+#include "io/dds/dds_link.hpp"
+
+namespace picker {
+
+RobotLinkTopics robotLinkTopics(const std::string& ns) {
+  return {"rt/" + ns + "/motion_request", "rt/" + ns + "/robot_state"};
+}
+
+struct DdsRobot::Impl {
+  RobotConfig config;
+  RobotLinkTopics topics;
+  SteadyClock clock;
+  std::mutex mutex;
+  dds::Entity participant, writer, reader;
+  bool connected = false;
+  std::string lost;  // why the robot is lost, when it is
+  uint32_t next_id = 0, pending_id = 0;
+  bool have_state = false;
+  TimePoint last_state{};
+  Pose tcp = Pose::Identity();
+  uint32_t last_request_id = 0;
+  uint8_t motion_status = 0;
+  bool tool_closed = false;
+  std::string fault;
+
+  // Drains the reader into the cached state; notes a loss.
+  void poll() {
+    if (!reader) return;
+    auto n = dds::takeEach<picker_msgs_msg_dds__RobotState_>(reader, [&](const picker_msgs_msg_dds__RobotState_& s) {
+      tcp = dds::fromMsg(s.tcp.pose);
+      last_request_id = s.last_request_id;
+      motion_status = s.motion_status;
+      tool_closed = s.tool_closed;
+      fault = s.fault ? s.fault : "";
+      have_state = true;
+      last_state = clock.now();
+    });
+    if (!n) {
+      markLost("robot (dds): " + n.error().message);
+      return;
+    }
+    if (!connected) return;
+    const int misses = dds::deadlineMissesSinceLastCall(reader);
+    const double age_ms = toS(clock.now() - last_state) * 1000.0;
+    if (misses > 0)
+      markLost("robot (dds): no robot state on " + topics.robot_state + " within its " +
+               std::to_string(static_cast<int>(config.dds.deadline_ms)) + " ms deadline");
+    else if (dds::matchedWriters(reader) == 0)
+      markLost("robot (dds): the robot's state writer on " + topics.robot_state + " is gone");
+    else if (age_ms > 2 * config.dds.deadline_ms)
+      markLost("robot (dds): last robot state on " + topics.robot_state + " is " + std::to_string(static_cast<int>(age_ms)) +
+               " ms old");
+  }
+
+  void markLost(const std::string& why) {
+    if (!connected) return;
+    connected = false;
+    lost = why;
+    log::error("robot", why);
+  }
+
+  Status send(uint8_t kind, const std::vector<Pose>& waypoints, double speed, uint32_t* id_out) {
+    std::vector<geometry_msgs_msg_dds__Pose_> poses;
+    for (const auto& p : waypoints) poses.push_back(dds::toMsg(p));
+    picker_msgs_msg_dds__MotionRequest_ m{};
+    m.header.stamp = dds::nowStamp();
+    m.header.frame_id = const_cast<char*>("base");
+    m.id = ++next_id;
+    m.kind = kind;
+    m.waypoints._buffer = poses.data();
+    m.waypoints._length = m.waypoints._maximum = static_cast<uint32_t>(poses.size());
+    m.waypoints._release = false;
+    m.speed_fraction = speed;
+    if (id_out) *id_out = m.id;
+    return dds::write(writer, &m, topics.motion_request);
+  }
+};
+
+DdsRobot::DdsRobot(const RobotConfig& config) : impl_(std::make_unique<Impl>()) {
+  impl_->config = config;
+  impl_->topics = robotLinkTopics(config.dds.ns);
+}
+
+DdsRobot::~DdsRobot() = default;
+
+Status DdsRobot::connect() {
+  std::unique_lock<std::mutex> lock(impl_->mutex);
+  auto& d = *impl_;
+  d.connected = false;
+  d.lost.clear();
+  if (!d.participant) {
+    auto p = dds::createParticipant(d.config.dds.domain_id, "robot (dds)");
+    if (!p) return p.error();
+    d.participant = std::move(p.value());
+    auto w = dds::createWriter(d.participant, &picker_msgs_msg_dds__MotionRequest__desc, d.topics.motion_request,
+                               {.reliable = true, .depth = 16});
+    if (!w) return Error{"robot (dds): " + w.error().message};
+    d.writer = std::move(w.value());
+  }
+  // A fresh reader each time: its deadline counts start again.
+  d.reader.reset();
+  auto r = dds::createReader(d.participant, &picker_msgs_msg_dds__RobotState__desc, d.topics.robot_state,
+                             {.reliable = true, .depth = 1, .deadline_ms = d.config.dds.deadline_ms});
+  if (!r) return Error{"robot (dds): " + r.error().message};
+  d.reader = std::move(r.value());
+  d.have_state = false;
+  const TimePoint until = d.clock.now() + fromMs(d.config.dds.connect_timeout_ms);
+  while (d.clock.now() < until) {
+    d.poll();
+    if (d.have_state) break;
+    lock.unlock();
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    lock.lock();
+  }
+  if (!d.have_state) {
+    const int policy = dds::incompatibleQosPolicy(d.reader);
+    if (policy != 0)
+      return Error{"robot (dds): the writer on " + d.topics.robot_state + " offers QoS this station cannot accept (policy " +
+                   std::to_string(policy) + (policy == DDS_DEADLINE_QOS_POLICY_ID
+                                                 ? ": deadline; it must offer at most " +
+                                                       std::to_string(static_cast<int>(d.config.dds.deadline_ms)) + " ms"
+                                                 : std::string()) +
+                   ")"};
+    return Error{"robot (dds): no robot state on " + d.topics.robot_state + " (domain " +
+                 std::to_string(d.config.dds.domain_id) + ") within " +
+                 std::to_string(static_cast<int>(d.config.dds.connect_timeout_ms)) + " ms"};
+  }
+  d.pending_id = d.last_request_id;
+  d.next_id = std::max(d.next_id, d.last_request_id);
+  d.connected = true;
+  log::info("robot", "dds: robot state on " + d.topics.robot_state + ", requests on " + d.topics.motion_request);
+  return success();
+}
+
+void DdsRobot::disconnect() {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  impl_->connected = false;
+  impl_->reader.reset();
+}
+
+Status DdsRobot::moveThrough(const std::vector<Pose>& waypoints, double speed_fraction) {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  auto& d = *impl_;
+  d.poll();
+  if (!d.connected) return Error{d.lost.empty() ? "robot (dds): not connected" : d.lost};
+  if (!d.fault.empty()) return Error{"robot (dds): in fault: " + d.fault};
+  if (waypoints.empty()) return Error{"robot (dds): a move needs at least one waypoint"};
+  uint32_t id = 0;
+  if (auto s = d.send(0, waypoints, std::clamp(speed_fraction, 0.01, 1.0), &id); !s) return s;
+  d.pending_id = id;
+  return success();
+}
+
+Status DdsRobot::moveTo(const Pose& base_T_tcp, double speed_fraction) {
+  return moveThrough({base_T_tcp}, speed_fraction);
+}
+
+void DdsRobot::stop() {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  auto& d = *impl_;
+  if (!d.writer) return;
+  uint32_t id = 0;
+  if (d.send(1, {}, 1.0, &id)) d.pending_id = id;
+}
+
+RobotStatus DdsRobot::status() {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  auto& d = *impl_;
+  d.poll();
+  RobotStatus s;
+  s.connected = d.connected;
+  s.base_T_tcp = d.tcp;
+  if (!d.connected) {
+    s.fault = d.lost;
+    return s;
+  }
+  s.fault = d.fault;
+  if (s.fault.empty() && d.motion_status == 3) s.fault = "robot (dds): the robot reports a fault";
+  s.moving = d.last_request_id != d.pending_id || d.motion_status == 1;
+  return s;
+}
+
+Status DdsRobot::clearFault() {
+  auto& d = *impl_;
+  {
+    std::lock_guard<std::mutex> lock(d.mutex);
+    d.poll();
+    if (!d.connected) return Error{d.lost.empty() ? "robot (dds): not connected" : d.lost};
+    uint32_t id = 0;
+    if (auto s = d.send(2, {}, 1.0, &id); !s) return s;
+    d.pending_id = id;
+  }
+  const TimePoint until = d.clock.now() + fromMs(1000);
+  while (d.clock.now() < until) {
+    {
+      std::lock_guard<std::mutex> lock(d.mutex);
+      d.poll();
+      if (d.last_request_id == d.pending_id) {
+        if (d.fault.empty() && d.motion_status != 3) return success();
+        return Error{"robot (dds): fault not cleared: " + d.fault};
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return Error{"robot (dds): no answer to clear-fault within 1000 ms"};
+}
+
+Status DdsRobot::setTool(bool closed) {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  auto& d = *impl_;
+  if (!d.connected) return Error{"robot (dds): not connected"};
+  uint32_t id = 0;
+  if (auto s = d.send(closed ? 4 : 3, {}, 1.0, &id); !s) return s;
+  d.pending_id = id;
+  return success();
+}
+
+bool DdsRobot::toolClosed() {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  impl_->poll();
+  return impl_->tool_closed;
+}
+
+}  // namespace picker

@@ -1,0 +1,153 @@
+#include "motion/robot_link_server.hpp"
+
+#include <deque>
+#include <mutex>
+
+#include "core/log.hpp"
+#include "io/dds/dds_link.hpp"
+#include "motion/dds_robot.hpp"
+
+namespace picker {
+namespace {
+enum Kind : uint8_t { kMove = 0, kStop = 1, kClearFault = 2, kToolOpen = 3, kToolClose = 4 };
+enum MotionStatus : uint8_t { kIdle = 0, kMoving = 1, kDone = 2, kFault = 3, kStopped = 4 };
+}  // namespace
+
+struct RobotLinkServer::Impl {
+  RobotLinkServerOptions options;
+  Robot& robot;
+  RobotLinkTopics topics;
+  dds::Entity participant, reader, writer;
+  std::thread thread;
+  std::atomic<bool> running{false}, silent{false};
+  std::atomic<uint64_t> handled{0};
+  // Executor state (the server thread only).
+  std::deque<Pose> queue;
+  double speed = 1.0;
+  uint32_t active_id = 0, last_id = 0;
+  uint8_t motion = kIdle;
+  bool tool_closed = false;
+  std::string fault;
+
+  Impl(const RobotLinkServerOptions& o, Robot& r) : options(o), robot(r), topics(robotLinkTopics(o.ns)) {}
+
+  void handle(const picker_msgs_msg_dds__MotionRequest_& m) {
+    ++handled;
+    switch (m.kind) {
+      case kMove:
+        queue.clear();
+        for (uint32_t i = 0; i < m.waypoints._length; ++i) queue.push_back(dds::fromMsg(m.waypoints._buffer[i]));
+        speed = m.speed_fraction;
+        active_id = m.id;
+        if (auto s = robot.moveTo(queue.front(), speed); !s) return failed(m.id, s.error().message);
+        queue.pop_front();
+        motion = kMoving;
+        break;
+      case kStop:
+        robot.stop();
+        queue.clear();
+        active_id = 0;
+        last_id = m.id;
+        motion = kStopped;
+        break;
+      case kClearFault:
+        if (auto s = robot.clearFault(); !s) return failed(m.id, s.error().message);
+        fault.clear();
+        last_id = m.id;
+        motion = kIdle;
+        break;
+      case kToolOpen:
+      case kToolClose:
+        tool_closed = m.kind == kToolClose;
+        last_id = m.id;
+        break;
+      default: failed(m.id, "unknown request kind " + std::to_string(m.kind)); break;
+    }
+  }
+
+  void failed(uint32_t id, const std::string& why) {
+    queue.clear();
+    active_id = 0;
+    last_id = id;
+    motion = kFault;
+    fault = why;
+    log::error("robot-link", why);
+  }
+
+  void advance(const RobotStatus& st) {
+    if (!st.fault.empty()) {
+      if (motion != kFault) failed(active_id ? active_id : last_id, st.fault);
+      return;
+    }
+    if (motion != kMoving || st.moving) return;
+    if (!queue.empty()) {
+      if (auto s = robot.moveTo(queue.front(), speed); !s) return failed(active_id, s.error().message);
+      queue.pop_front();
+      return;
+    }
+    last_id = active_id;
+    active_id = 0;
+    motion = kDone;
+  }
+
+  void publish(const RobotStatus& st) {
+    picker_msgs_msg_dds__RobotState_ s{};
+    s.header.stamp = dds::nowStamp();
+    s.header.frame_id = const_cast<char*>("base");
+    s.tcp.header = s.header;
+    s.tcp.pose = dds::toMsg(st.base_T_tcp);
+    s.last_request_id = last_id;
+    s.motion_status = motion;
+    s.tool_closed = tool_closed;
+    s.fault = const_cast<char*>(fault.c_str());
+    dds::write(writer, &s, topics.robot_state);
+  }
+
+  void loop() {
+    auto next = std::chrono::steady_clock::now();
+    while (running) {
+      auto n = dds::takeEach<picker_msgs_msg_dds__MotionRequest_>(
+          reader, [&](const picker_msgs_msg_dds__MotionRequest_& m) { handle(m); });
+      if (!n) log::error("robot-link", n.error().message);
+      const RobotStatus st = robot.status();
+      advance(st);
+      if (!silent) publish(st);
+      next += std::chrono::microseconds(static_cast<int64_t>(options.period_ms * 1000));
+      std::this_thread::sleep_until(next);
+    }
+  }
+};
+
+RobotLinkServer::RobotLinkServer(const RobotLinkServerOptions& options, Robot& robot)
+    : impl_(std::make_unique<Impl>(options, robot)) {}
+
+RobotLinkServer::~RobotLinkServer() { stop(); }
+
+Status RobotLinkServer::start() {
+  auto& d = *impl_;
+  if (auto s = d.robot.connect(); !s) return s;
+  auto p = dds::createParticipant(d.options.domain_id, "robot link");
+  if (!p) return p.error();
+  d.participant = std::move(p.value());
+  auto r = dds::createReader(d.participant, &picker_msgs_msg_dds__MotionRequest__desc, d.topics.motion_request,
+                             {.reliable = true, .depth = 16});
+  if (!r) return r.error();
+  d.reader = std::move(r.value());
+  auto w = dds::createWriter(d.participant, &picker_msgs_msg_dds__RobotState__desc, d.topics.robot_state,
+                             {.reliable = true, .depth = 1, .deadline_ms = d.options.deadline_ms});
+  if (!w) return w.error();
+  d.writer = std::move(w.value());
+  d.running = true;
+  d.thread = std::thread([&d] { d.loop(); });
+  return success();
+}
+
+void RobotLinkServer::stop() {
+  impl_->running = false;
+  if (impl_->thread.joinable()) impl_->thread.join();
+}
+
+void RobotLinkServer::setSilent(bool silent) { impl_->silent = silent; }
+uint64_t RobotLinkServer::requestsHandled() const { return impl_->handled; }
+
+}  // namespace picker
