@@ -111,7 +111,7 @@ endfunction()
 picker_executable(pickerd services/pickerd.cpp)
 picker_executable(picker-robot-sim services/picker_robot_sim.cpp)
 picker_executable(picker services/picker_cli.cpp services/cmd_sim.cpp services/cmd_perceive.cpp
-                  services/cmd_plc.cpp services/cmd_docs.cpp services/cmd_calib.cpp)
+                  services/cmd_plc.cpp services/cmd_docs.cpp services/cmd_calib.cpp services/cmd_devices.cpp)
 
 add_subdirectory(packaging)
 

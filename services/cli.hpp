@@ -13,6 +13,8 @@ int perceive(const Args& args);
 int plc(const Args& args);
 int docs(const Args& args);
 int calib(const Args& args);
+int record(const Args& args);
+int telemetry(const Args& args);
 
 // Small argument helper: --key value pairs and bare flags.
 class ArgParser {

@@ -1,4 +1,4 @@
-// picker: the station's command-line tool (perceive, sim, plc, docs).
+// picker: the station's command-line tool (perceive, sim, plc, calib, record, telemetry, docs).
 #include <cstdio>
 #include <string>
 
@@ -47,6 +47,8 @@ int main(int argc, char** argv) {
       "  sim        simulated cell: sim scene --seed N --scenario separated|stacked --out DIR\n"
       "  plc        PLC side over Modbus TCP: plc demo | plc status\n"
       "  calib      calibration: calib intrinsics | handeye | twopoint | homography | sim-capture\n"
+      "  record     record an .oni file from an OpenNI2 depth camera\n"
+      "  telemetry  print the stations' DDS telemetry as JSON lines\n"
       "  docs       print generated docs: docs plc | packml | config\n";
   if (argc < 2 || std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h") {
     std::fputs(usage, argc < 2 ? stderr : stdout);
@@ -59,6 +61,8 @@ int main(int argc, char** argv) {
   if (cmd == "plc") return plc(args);
   if (cmd == "docs") return docs(args);
   if (cmd == "calib") return calib(args);
+  if (cmd == "record") return record(args);
+  if (cmd == "telemetry") return telemetry(args);
   if (cmd == "--version") {
     std::puts("picker " PICKER_VERSION);
     return 0;

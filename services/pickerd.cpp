@@ -11,6 +11,7 @@
 #include "io/modbus/server.hpp"
 #include "services/device_factory.hpp"
 #include "services/sd_notify.hpp"
+#include "services/telemetry.hpp"
 #include "supervisor/supervisor.hpp"
 
 namespace {
@@ -78,6 +79,17 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "pickerd: PLC server: %s\n", s.error().message.c_str());
     return 1;
   }
+  std::unique_ptr<TelemetryPublisher> telemetry;
+  if (config->telemetry.dds) {
+    auto t = TelemetryPublisher::create(config.value());
+    if (!t) {
+      std::fprintf(stderr, "pickerd: %s\n", t.error().message.c_str());
+      return 1;
+    }
+    telemetry = std::move(t.value());
+    log::info("pickerd", std::string("telemetry on DDS ") + kTelemetryTopic + ", domain " +
+                             std::to_string(config->telemetry.domain_id));
+  }
   std::signal(SIGTERM, onSignal);
   std::signal(SIGINT, onSignal);
   std::signal(SIGPIPE, SIG_IGN);
@@ -99,6 +111,7 @@ int main(int argc, char** argv) {
       shutdown_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
     }
     supervisor.tick();
+    if (telemetry) telemetry->maybePublish(supervisor);
     if (supervisor.shutdownComplete()) break;
     const auto now = std::chrono::steady_clock::now();
     if (now > shutdown_deadline) {

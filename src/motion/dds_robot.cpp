@@ -187,10 +187,17 @@ RobotStatus DdsRobot::status() {
 
 Status DdsRobot::clearFault() {
   auto& d = *impl_;
+  bool lost = false;
   {
     std::lock_guard<std::mutex> lock(d.mutex);
     d.poll();
-    if (!d.connected) return Error{d.lost.empty() ? "robot (dds): not connected" : d.lost};
+    lost = !d.connected;
+  }
+  // Clearing a lost robot means finding it again first.
+  if (lost)
+    if (auto s = connect(); !s) return s;
+  {
+    std::lock_guard<std::mutex> lock(d.mutex);
     uint32_t id = 0;
     if (auto s = d.send(2, {}, 1.0, &id); !s) return s;
     d.pending_id = id;

@@ -31,6 +31,7 @@ class DdsRobot final : public Robot {
   Status moveThrough(const std::vector<Pose>& waypoints, double speed_fraction);
   void stop() override;
   RobotStatus status() override;
+  // Reconnects first when the robot was lost, then asks the robot to clear its fault.
   Status clearFault() override;
   // Tool output of a robot that drives the gripper itself (kind 3/4).
   Status setTool(bool closed);

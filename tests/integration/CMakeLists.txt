@@ -12,5 +12,8 @@ set_tests_properties(integration.mbpoll integration.pymodbus PROPERTIES RESOURCE
 add_test(NAME integration.package COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/package_test.sh)
 set_tests_properties(integration.package PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 600
                      SKIP_RETURN_CODE 77 RESOURCE_LOCK pickerd)
+add_test(NAME integration.real_backends COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/real_backends_test.py)
+set_tests_properties(integration.real_backends PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300
+                     RESOURCE_LOCK pickerd)
 add_test(NAME integration.calib COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calib_test.sh)
 set_tests_properties(integration.calib PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300)

@@ -170,8 +170,9 @@ TEST(DdsRobot, ASilentRobotIsLostWithinItsDeadline) {
   EXPECT_LT(ms, 200 + 150) << "deadline 200 ms";
   EXPECT_NE(s.fault.find("within its 200 ms deadline"), std::string::npos) << s.fault;
   EXPECT_FALSE(robot.moveTo(link.config.home, 1.0));
+  EXPECT_FALSE(robot.clearFault()) << "Clear while the robot is still silent";
   link.server->setSilent(false);
-  ASSERT_TRUE(robot.connect()) << "Reset reconnects once the robot is back";
+  ASSERT_TRUE(robot.clearFault()) << "Clear finds the robot again once it is back";
   EXPECT_TRUE(robot.status().connected);
 }
 
