@@ -3,7 +3,7 @@
 include(GNUInstallDirs)
 
 install(TARGETS pickerd RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
-install(TARGETS picker RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS picker picker-robot-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # The installed station.yaml is the shipped simulated cell with installed paths: models from
 # /usr/share/picker, scans in the service's state folder, Modbus on port 502 on every interface.
@@ -36,6 +36,7 @@ set(PICKER_DOC_DIR ${CMAKE_INSTALL_DATADIR}/doc/picker)
 install(FILES ${PROJECT_SOURCE_DIR}/README.md ${PROJECT_SOURCE_DIR}/docs/plc-interface.md
               ${PROJECT_SOURCE_DIR}/docs/packml.md ${PROJECT_SOURCE_DIR}/docs/configuration.md
               ${PROJECT_SOURCE_DIR}/docs/packaging.md ${PROJECT_SOURCE_DIR}/docs/calibration.md
+              ${PROJECT_SOURCE_DIR}/docs/robot-link.md ${PROJECT_SOURCE_DIR}/docs/devices.md
               ${CMAKE_CURRENT_SOURCE_DIR}/debian/copyright
         DESTINATION ${PICKER_DOC_DIR} PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
 
@@ -57,13 +58,19 @@ add_custom_command(OUTPUT ${PICKER_PKG_DIR}/picker.1.gz
           --include ${CMAKE_CURRENT_SOURCE_DIR}/man/picker.h2m -o ${PICKER_PKG_DIR}/picker.1 $<TARGET_FILE:picker>
   COMMAND ${GZIP} -9nf ${PICKER_PKG_DIR}/picker.1
   DEPENDS picker ${CMAKE_CURRENT_SOURCE_DIR}/man/picker.h2m VERBATIM)
+add_custom_command(OUTPUT ${PICKER_PKG_DIR}/picker-robot-sim.1.gz
+  COMMAND ${HELP2MAN} --no-info --section=1 --name "simulated robot serving the station's DDS robot link"
+          --include ${CMAKE_CURRENT_SOURCE_DIR}/man/picker-robot-sim.h2m -o ${PICKER_PKG_DIR}/picker-robot-sim.1
+          $<TARGET_FILE:picker-robot-sim>
+  COMMAND ${GZIP} -9nf ${PICKER_PKG_DIR}/picker-robot-sim.1
+  DEPENDS picker-robot-sim ${CMAKE_CURRENT_SOURCE_DIR}/man/picker-robot-sim.h2m VERBATIM)
 add_custom_target(picker_package_files ALL DEPENDS ${PICKER_PKG_DIR}/changelog.Debian.gz
-                  ${PICKER_PKG_DIR}/pickerd.8.gz ${PICKER_PKG_DIR}/picker.1.gz)
+                  ${PICKER_PKG_DIR}/pickerd.8.gz ${PICKER_PKG_DIR}/picker.1.gz ${PICKER_PKG_DIR}/picker-robot-sim.1.gz)
 install(FILES ${PICKER_PKG_DIR}/changelog.Debian.gz DESTINATION ${PICKER_DOC_DIR}
         PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
 install(FILES ${PICKER_PKG_DIR}/pickerd.8.gz DESTINATION ${CMAKE_INSTALL_MANDIR}/man8
         PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
-install(FILES ${PICKER_PKG_DIR}/picker.1.gz DESTINATION ${CMAKE_INSTALL_MANDIR}/man1
+install(FILES ${PICKER_PKG_DIR}/picker.1.gz ${PICKER_PKG_DIR}/picker-robot-sim.1.gz DESTINATION ${CMAKE_INSTALL_MANDIR}/man1
         PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
 install(FILES ${CMAKE_CURRENT_SOURCE_DIR}/debian/lintian-overrides DESTINATION ${CMAKE_INSTALL_DATADIR}/lintian/overrides
         RENAME picker PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
@@ -79,8 +86,10 @@ set(CPACK_PACKAGE_DESCRIPTION_SUMMARY "vision-guided bin-picking station")
 set(CPACK_DEBIAN_PACKAGE_DESCRIPTION "picker runs a bin-picking cell as a black-box station for a PLC: Modbus
 TCP and digital I/O in, status registers out. A PackML supervisor drives
 depth-camera capture, 3D perception (plane removal, clustering, PCA and ICP
-registration) and robot motion. Every device has a simulated backend, so a
-cell can be commissioned before the hardware arrives.")
+registration) and robot motion. Devices: OpenNI2 depth cameras and recorded
+frames, a robot over Cyclone DDS (ROS 2 compatible topics), CANopen grippers
+over SocketCAN and pneumatic grippers on digital I/O. Every device has a
+simulated backend, so a cell can be commissioned before the hardware arrives.")
 set(CPACK_DEBIAN_PACKAGE_RELEASE 1)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SECTION misc)

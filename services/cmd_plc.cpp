@@ -95,7 +95,7 @@ double mean(const std::vector<double>& v) {
   return v.empty() ? 0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
 }
 
-// The demo: Reset, Start, poll until the bin is empty, Stop; a live line and a summary.
+// The demo: Reset, Start, poll until the bin is empty (or --count parts), Stop; a live line and a summary.
 int demo(const ArgParser& a) {
   const std::string host = a.get("--host", "127.0.0.1");
   const int port = std::stoi(a.get("--port", "1502"));
@@ -172,8 +172,13 @@ int demo(const ArgParser& a) {
       return 1;
     }
   }
-  // Recipe: part 0, until the bin is empty, slot 0.
-  if (!c.writeRegisters(plc::hr::kPartId, {0, 0, 0})) return fail("writing the recipe");
+  // Recipe: part 0, --count parts (0: until the bin is empty), slot 0.
+  const int count = std::stoi(a.get("--count", "0"));
+  if (count < 0 || count > 65535) {
+    std::fprintf(stderr, "picker plc demo: --count must be 0..65535\n");
+    return 2;
+  }
+  if (!c.writeRegisters(plc::hr::kPartId, {0, static_cast<uint16_t>(count), 0})) return fail("writing the recipe");
   if (!command(packml::Command::kStart)) return 1;
 
   std::vector<double> cycle_s, perception_ms;
@@ -292,7 +297,7 @@ int plc(const Args& args) {
     return 2;
   }
   std::fprintf(stderr,
-               "usage: picker plc demo [--host H] [--port P] [--unit U] [--timeout S]\n"
+               "usage: picker plc demo [--host H] [--port P] [--unit U] [--timeout S] [--count N]\n"
                "       picker plc status [--host H] [--port P] [--unit U]\n");
   return 2;
 }

@@ -35,7 +35,8 @@ echo "Depends: $depends"
 echo "$depends" | grep -q "libpcl-" || fail "Depends not computed from the shared libraries (no libpcl): $depends"
 echo "$depends" | grep -q "libmodbus5" || fail "Depends lacks libmodbus5: $depends"
 dpkg-deb -c "$deb" > "$work/contents"
-for f in ./usr/sbin/pickerd ./usr/bin/picker ./etc/picker/station.yaml ./lib/systemd/system/pickerd.service \
+for f in ./usr/sbin/pickerd ./usr/bin/picker ./usr/bin/picker-robot-sim ./usr/share/man/man1/picker-robot-sim.1.gz \
+         ./usr/share/doc/picker/robot-link.md ./etc/picker/station.yaml ./lib/systemd/system/pickerd.service \
          ./usr/share/picker/models/cheese_bobbin.ply ./usr/share/man/man8/pickerd.8.gz ./usr/share/man/man1/picker.1.gz \
          ./usr/share/doc/picker/copyright ./usr/share/doc/picker/changelog.Debian.gz ./usr/share/doc/picker/plc-interface.md; do
   grep -q " $f\$" "$work/contents" || fail "package lacks $f"
