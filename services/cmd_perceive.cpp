@@ -7,6 +7,7 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
+#include "camera/file_camera.hpp"
 #include "core/camera_yaml.hpp"
 #include "core/config.hpp"
 #include "perception/pipeline.hpp"
@@ -134,7 +135,7 @@ int perceive(const Args& args) {
       std::fprintf(stderr, "picker perceive: %s\n", k.error().message.c_str());
       return 1;
     }
-    auto f = perception::readDepthPng(a.get("--depth"), k.value());
+    auto f = readDepthImageFrame(a.get("--depth"), k.value());
     if (!f) {
       std::fprintf(stderr, "picker perceive: %s\n", f.error().message.c_str());
       return 1;

@@ -54,7 +54,12 @@ Expected<std::vector<std::string>> listFrameFiles(const std::string& path) {
 }
 
 Expected<DepthFrame> readDepthImageFrame(const std::string& path, const CameraIntrinsics& k) {
-  const cv::Mat img = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
+  cv::Mat img;
+  try {
+    img = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
+  } catch (const cv::Exception& e) {
+    return Error{path + ": " + e.what()};
+  }
   if (img.empty()) return Error{path + ": cannot read the depth image"};
   if (img.type() != CV_16UC1)
     return Error{path + ": not a 16-bit single-channel depth image (" + std::to_string(img.channels()) +

@@ -125,27 +125,5 @@ Status writeDepthPng(const std::string& path, const DepthFrame& frame) {
   return success();
 }
 
-Expected<DepthFrame> readDepthPng(const std::string& path, const CameraIntrinsics& k) {
-  cv::Mat img;
-  try {
-    img = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
-  } catch (const cv::Exception& e) {
-    return Error{path + ": " + e.what()};
-  }
-  if (img.empty()) return Error{path + ": cannot read the depth image"};
-  if (img.type() != CV_16UC1) {
-    cv::Mat probe = cv::imread(path, cv::IMREAD_UNCHANGED);
-    return Error{path + ": depth image must be single-channel 16-bit (uint16); found " +
-                 std::to_string(probe.channels()) + " channel(s) of " +
-                 (probe.depth() == CV_8U ? "8-bit" : probe.depth() == CV_16U ? "16-bit" : "another type")};
-  }
-  if (img.cols != k.width || img.rows != k.height)
-    return Error{path + ": image is " + std::to_string(img.cols) + "x" + std::to_string(img.rows) +
-                 " but the camera file says " + std::to_string(k.width) + "x" + std::to_string(k.height)};
-  DepthFrame f;
-  f.intrinsics = k;
-  f.depth.assign(img.begin<uint16_t>(), img.end<uint16_t>());
-  return f;
-}
 
 }  // namespace picker::perception

@@ -19,8 +19,7 @@ void drawPart(cv::Mat& image, const CameraIntrinsics& k, const Cloud& model_poin
 void drawGrasp(cv::Mat& image, const CameraIntrinsics& k, const Pose& camera_T_grasp, double stroke_mm);
 cv::Mat renderResult(const DepthFrame& frame, const PerceptionResult& r, const PartModel* model, double stroke_mm);
 
-// 16-bit PNG of the raw depth counts; reading checks the type.
+// 16-bit PNG of the raw depth counts (read back by readDepthImageFrame, camera/file_camera.hpp).
 Status writeDepthPng(const std::string& path, const DepthFrame& frame);
-Expected<DepthFrame> readDepthPng(const std::string& path, const CameraIntrinsics& k);
 
 }  // namespace picker::perception

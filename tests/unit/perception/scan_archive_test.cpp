@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/camera_yaml.hpp"
+#include "camera/file_camera.hpp"
 #include "perception/result_io.hpp"
 #include "perception/scan_archive.hpp"
 
@@ -46,7 +47,7 @@ TEST(ScanArchive, WritesAFolderPerScanAndKeepsTheNewest) {
   // The saved depth reads back exactly, with its camera.
   auto k = readCameraYaml((last / "camera.yaml").string());
   ASSERT_TRUE(k) << k.error().message;
-  auto back = readDepthPng((last / "depth.png").string(), k.value());
+  auto back = readDepthImageFrame((last / "depth.png").string(), k.value());
   ASSERT_TRUE(back) << back.error().message;
   EXPECT_EQ(back->depth, frame().depth);
   std::ifstream reason(last / "reason.txt");
@@ -59,23 +60,6 @@ TEST(ScanArchive, WritesAFolderPerScanAndKeepsTheNewest) {
 TEST(ScanArchive, ZeroScansMeansDisabled) {
   FolderScanArchive archive("/nonexistent/never", 0, nullptr, 140);
   EXPECT_FALSE(archive.save("x", frame(), nullptr));
-}
-
-TEST(ResultIo, DepthPngMustBeSixteenBitSingleChannel) {
-  const fs::path p = fs::temp_directory_path() / ("picker-8bit-" + std::to_string(::getpid()) + ".png");
-  cv::imwrite(p.string(), cv::Mat(48, 64, CV_8UC3, cv::Scalar(1, 2, 3)));
-  CameraIntrinsics k;
-  k.width = 64;
-  k.height = 48;
-  auto f = readDepthPng(p.string(), k);
-  ASSERT_FALSE(f);
-  EXPECT_NE(f.error().message.find("16-bit"), std::string::npos) << f.error().message;
-  k.width = 65;
-  cv::imwrite(p.string(), cv::Mat(48, 64, CV_16UC1, cv::Scalar(7)));
-  f = readDepthPng(p.string(), k);
-  ASSERT_FALSE(f);
-  EXPECT_NE(f.error().message.find("64x48"), std::string::npos) << f.error().message;
-  fs::remove(p);
 }
 
 TEST(ResultIo, JsonCarriesTheContract) {
