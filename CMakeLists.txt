@@ -20,7 +20,7 @@ find_package(assimp REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d aruco)
-find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search filters sample_consensus segmentation features registration)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search filters sample_consensus segmentation features registration keypoints recognition)
 find_package(GTest REQUIRED)
 find_package(Threads REQUIRED)
 pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet)
@@ -71,6 +71,7 @@ picker_library(picker_supervisor
 # PCL templates are slow to build on two cores: all PCL code lives in few translation units.
 picker_library(picker_perception
   SOURCES src/perception/cloud_stages.cpp src/perception/recognition.cpp src/perception/pipeline.cpp
+          src/perception/feature_recognition.cpp
           src/perception/result_io.cpp src/perception/scan_archive.cpp
   DEPS picker_core picker_camera ${PCL_LIBRARIES} opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d nlohmann_json::nlohmann_json)
 target_include_directories(picker_perception SYSTEM PUBLIC ${PCL_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})

@@ -98,7 +98,13 @@ void readCamera(MapReader m, CameraConfig& c) {
 }
 
 void readPerception(MapReader m, PerceptionConfig& p) {
-  p.method = m.choice("method", "pca_icp", {"pca_icp"}, "recognition pipeline");
+  p.method = m.choice("method", "pca_icp", {"pca_icp", "features"},
+                      "recognition: pca_icp (yarn-bobbin cell) or features (sorting cell: ISS3D, descriptors, grouping)");
+  p.descriptor = m.choice("descriptor", "shot", {"shot", "fpfh"}, "features: keypoint descriptor");
+  p.grouping = m.choice("grouping", "gc", {"gc", "hough"}, "features: correspondence grouping");
+  p.descriptor_radius_mm = m.number("descriptor_radius_mm", 25, 2, 500, "mm", "features: descriptor support radius");
+  p.group_size_mm = m.number("group_size_mm", 10, 0.5, 200, "mm", "features: consensus size (gc) or bin size (hough)");
+  p.group_threshold = m.integer("group_threshold", 5, 3, 1000, "correspondences", "features: smallest group");
   p.voxel_mm = m.number("voxel_mm", 2.5, 0.5, 50, "mm", "voxel grid leaf size");
   p.plane_threshold_mm = m.number("plane_threshold_mm", 3, 0.5, 50, "mm", "MSAC inlier distance");
   p.above_plane_mm = m.number("above_plane_mm", 4, 0.5, 100, "mm", "points closer to the floor are floor");

@@ -79,7 +79,13 @@ struct CameraConfig {
 };
 
 struct PerceptionConfig {
-  std::string method = "pca_icp";  // pca_icp (yarn-bobbin cell)
+  std::string method = "pca_icp";  // pca_icp (yarn-bobbin cell) | features (sorting cell)
+  // method features: ISS3D keypoints, descriptors, correspondence grouping, ICP, verification.
+  std::string descriptor = "shot";  // shot | fpfh
+  std::string grouping = "gc";      // gc (geometric consistency) | hough
+  double descriptor_radius_mm = 25.0;
+  double group_size_mm = 10.0;
+  int group_threshold = 5;
   double voxel_mm = 2.5;
   double plane_threshold_mm = 3.0;
   double above_plane_mm = 4.0;

@@ -20,8 +20,25 @@ PipelineOptions pipelineOptionsFrom(const StationConfig& c) {
   return o;
 }
 
-Pipeline::Pipeline(PipelineOptions options, std::vector<PartModel> models)
-    : options_(std::move(options)), models_(std::move(models)) {}
+FeatureOptions featureOptionsFrom(const PerceptionConfig& p) {
+  FeatureOptions o;
+  o.descriptor = p.descriptor;
+  o.grouping = p.grouping;
+  o.descriptor_radius_mm = p.descriptor_radius_mm;
+  o.lrf_radius_mm = p.descriptor_radius_mm;
+  o.group_size_mm = p.group_size_mm;
+  o.group_threshold = p.group_threshold;
+  o.max_descriptor_distance = p.descriptor == "shot" ? 0.25 : 200.0;
+  o.icp.max_correspondence = p.icp_max_correspondence_mm;
+  o.icp.iterations = p.icp_iterations;
+  o.inlier_mm = std::max(2.0, p.voxel_mm);
+  o.min_support = p.min_coverage;
+  o.visible_side_only = true;
+  return o;
+}
+
+Pipeline::Pipeline(PipelineOptions options, std::vector<PartModel> models, std::vector<FeatureModel> features)
+    : options_(std::move(options)), models_(std::move(models)), features_(std::move(features)) {}
 
 Expected<std::unique_ptr<Pipeline>> Pipeline::create(const PipelineOptions& options,
                                                      const std::vector<PartConfig>& parts) {
@@ -31,7 +48,16 @@ Expected<std::unique_ptr<Pipeline>> Pipeline::create(const PipelineOptions& opti
     if (!m) return Error{"part " + p.name + ": " + m.error().message};
     models.push_back(std::move(m.value()));
   }
-  return std::make_unique<Pipeline>(options, std::move(models));
+  std::vector<FeatureModel> features;
+  if (options.perception.method == "features") {
+    const FeatureOptions fo = featureOptionsFrom(options.perception);
+    for (const auto& m : models) {
+      auto f = buildFeatureModel(m, fo);
+      if (!f) return Error{"part " + m.name + ": " + f.error().message};
+      features.push_back(std::move(f.value()));
+    }
+  }
+  return std::make_unique<Pipeline>(options, std::move(models), std::move(features));
 }
 
 Expected<PerceptionResult> Pipeline::perceive(const DepthFrame& frame, const Pose& base_T_camera, int part_index) {
@@ -122,6 +148,38 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
 
   auto clean = removeOutliers(*above.cloud, {});
   result.timing_ms["outliers"] = clean.elapsed_ms;
+  if (po.method == "features") {
+    // The sorting cell's method on everything above the floor: no clustering needed.
+    if (!organized) estimateNormals(*clean.cloud, 12);
+    const auto fr = recognizeByFeatures(*clean.cloud, model, features_[static_cast<size_t>(part_index)],
+                                        featureOptionsFrom(po));
+    log::debug("perception", "features: " + std::to_string(fr.scene_keypoints) + " scene keypoints, " +
+                                 std::to_string(fr.correspondences) + " correspondences, " +
+                                 std::to_string(fr.hypotheses) + " hypotheses, " + std::to_string(fr.instances.size()) +
+                                 " verified, " + std::to_string(fr.rejected) + " rejected");
+    result.timing_ms["keypoints"] = fr.keypoints_ms;
+    result.timing_ms["descriptors"] = fr.descriptors_ms;
+    result.timing_ms["matching"] = fr.matching_ms;
+    result.timing_ms["grouping"] = fr.grouping_ms;
+    result.timing_ms["refinement"] = fr.refine_ms;
+    result.timing_ms["verification"] = fr.verify_ms;
+    for (const auto& inst : fr.instances) {
+      if (inst.rmse_mm > po.max_rmse_mm) continue;
+      PerceivedPart p;
+      p.symmetric = model.symmetry == Symmetry::kRotationalZ;
+      p.camera_T_part = p.symmetric ? canonicalSpin(inst.camera_T_part) : inst.camera_T_part;
+      p.fitness = inst.support;
+      p.rmse_mm = inst.rmse_mm;
+      p.points = inst.correspondences;
+      p.converged = inst.converged;
+      p.score = std::clamp(inst.support, 0.0, 1.0);
+      result.objects.push_back(p);
+    }
+    finishWithGrasps(result, model, *clean.cloud, base_T_camera, camera_T_bin, bin_inner,
+                     fr.scene_keypoints == 0 ? "nothing above the floor" : "no hypothesis passed verification");
+    result.timing_ms["total"] = msSince(t0);
+    return result;
+  }
   ClusterOptions cl;
   cl.tolerance_mm = po.cluster_tolerance_mm;
   cl.min_points = po.min_cluster_points;
@@ -166,6 +224,16 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   }
   result.timing_ms["registration"] = msSince(tr);
 
+  finishWithGrasps(result, model, *clean.cloud, base_T_camera, camera_T_bin, bin_inner,
+                   clusters.clusters.empty() ? "nothing above the floor" : "no cluster matched the part model");
+  result.timing_ms["total"] = msSince(t0);
+  return result;
+}
+
+void Pipeline::finishWithGrasps(PerceptionResult& result, const PartModel& model, const Cloud& scene,
+                                const Pose& base_T_camera, const std::optional<Pose>& camera_T_bin,
+                                const Eigen::Vector2d& bin_inner, const std::string& none_reason) const {
+  const auto& po = options_.perception;
   GraspOptions go;
   go.approach_cone_deg = po.approach_cone_deg;
   go.approach_mm = options_.approach_mm;
@@ -176,7 +244,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   go.order = po.grasp_order;
   go.camera_T_bin = camera_T_bin;
   go.bin_inner_mm = bin_inner;
-  auto grasps = selectGrasps(result.objects, model, *clean.cloud, base_T_camera, go);
+  auto grasps = selectGrasps(result.objects, model, scene, base_T_camera, go);
   result.timing_ms["grasps"] = grasps.elapsed_ms;
   result.grasps = std::move(grasps.grasps);
 
@@ -196,11 +264,9 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   result.objects = std::move(ordered);
 
   if (result.objects.empty())
-    result.reason = clusters.clusters.empty() ? "nothing above the floor" : "no cluster matched the part model";
+    result.reason = none_reason;
   else if (result.grasps.empty())
     result.reason = "parts found but every grasp collides or leaves the approach cone";
-  result.timing_ms["total"] = msSince(t0);
-  return result;
 }
 
 }  // namespace picker::perception

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "perception/cloud_stages.hpp"
+#include "perception/feature_recognition.hpp"
 #include "perception/perception.hpp"
 #include "perception/recognition.hpp"
 
@@ -19,10 +20,11 @@ struct PipelineOptions {
 };
 
 PipelineOptions pipelineOptionsFrom(const StationConfig& config);
+FeatureOptions featureOptionsFrom(const PerceptionConfig& p);
 
 class Pipeline final : public Perception {
  public:
-  Pipeline(PipelineOptions options, std::vector<PartModel> models);
+  Pipeline(PipelineOptions options, std::vector<PartModel> models, std::vector<FeatureModel> features = {});
   static Expected<std::unique_ptr<Pipeline>> create(const PipelineOptions& options,
                                                     const std::vector<PartConfig>& parts);
 
@@ -34,8 +36,13 @@ class Pipeline final : public Perception {
   const std::vector<PartModel>& models() const { return models_; }
 
  private:
+  // Grasps for the found objects, the objects put in grasp priority, the reason when none.
+  void finishWithGrasps(PerceptionResult& result, const PartModel& model, const Cloud& scene, const Pose& base_T_camera,
+                        const std::optional<Pose>& camera_T_bin, const Eigen::Vector2d& bin_inner,
+                        const std::string& none_reason) const;
   PipelineOptions options_;
   std::vector<PartModel> models_;
+  std::vector<FeatureModel> features_;  // method features: one per model
 };
 
 }  // namespace picker::perception

@@ -310,6 +310,20 @@ Cloud::Ptr visibleSide(const PartModel& model, const Pose& camera_T_part) {
   return out;
 }
 
+Pose canonicalSpin(const Pose& camera_T_part) {
+  Pose out = camera_T_part;
+  Eigen::Matrix3d R = camera_T_part.linear();
+  const Eigen::Vector3d z = R.col(2);
+  Eigen::Vector3d x = Eigen::Vector3d::UnitX() - z * z.x();
+  if (x.norm() < 1e-3) x = Eigen::Vector3d::UnitY() - z * z.y();
+  x.normalize();
+  R.col(0) = x;
+  R.col(1) = z.cross(x);
+  out.linear() = R;
+  out.translation() = camera_T_part * Eigen::Vector3d::Zero();
+  return out;
+}
+
 RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model, const RegistrationOptions& o) {
   const auto t0 = Clock::now();
   RegistrationResult r;
@@ -405,19 +419,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   r.fitness = best_score.fitness;
   r.rmse_mm = best_score.rmse;
   r.coverage = best_score.coverage;
-  if (model.symmetry == Symmetry::kRotationalZ) {
-    // Canonical spin: the part x axis as close as possible to the camera's x (deterministic).
-    Eigen::Matrix3d R = r.camera_T_part.linear();
-    const Eigen::Vector3d z = R.col(2);
-    Eigen::Vector3d x = Eigen::Vector3d::UnitX() - z * z.x();
-    if (x.norm() < 1e-3) x = Eigen::Vector3d::UnitY() - z * z.y();
-    x.normalize();
-    const Eigen::Vector3d center = r.camera_T_part * Eigen::Vector3d::Zero();
-    R.col(0) = x;
-    R.col(1) = z.cross(x);
-    r.camera_T_part.linear() = R;
-    r.camera_T_part.translation() = center;
-  }
+  if (model.symmetry == Symmetry::kRotationalZ) r.camera_T_part = canonicalSpin(r.camera_T_part);
   r.elapsed_ms = msSince(t0);
   return r;
 }

@@ -70,6 +70,10 @@ IcpResult icp(const Cloud& source, const Cloud& target, const IcpOptions& o);
 // Model points whose normals face a camera at the origin.
 Cloud::Ptr visibleSide(const PartModel& model, const Pose& camera_T_part);
 
+// A rotationally symmetric part's pose with the spin about its axis fixed: the part x axis as
+// close as possible to the camera's x (deterministic; the spin itself is unobservable).
+Pose canonicalSpin(const Pose& camera_T_part);
+
 RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model, const RegistrationOptions& o);
 
 struct GraspOptions {

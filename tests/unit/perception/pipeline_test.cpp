@@ -73,6 +73,43 @@ TEST(Pipeline, FindsEverySeparatedBobbinAccurately) {
   }
 }
 
+// The sorting cell's method through the station's configuration. On these smooth, rotationally
+// symmetric bobbins SHOT correspondences rarely agree (with the defaults it finds none of the 9;
+// the milk carton test in feature_recognition_test.cpp is where it works), so this asserts the
+// wiring and the verification: every stage timed, nothing reported that is not there, a reason
+// when empty.
+TEST(Pipeline, SortingCellMethodRunsFromTheConfigurationWithoutFalsePositives) {
+  auto c = station();
+  c.perception.method = "features";
+  sim::SimCell cell(c);
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline) << pipeline.error().message;
+  for (uint64_t seed : {1, 2}) {
+    cell.generate("separated", 9, 0, seed);
+    const auto frame = cell.render(true, seed);
+    DepthFrame f;
+    f.intrinsics = c.camera.intrinsics;
+    f.depth = frame.depth;
+    auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, 0);
+    ASSERT_TRUE(r) << r.error().message;
+    const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+    std::printf("seed %lu: %d of %d found, %d false, max %.2f mm / %.2f deg, %.0f ms (keypoints %.0f, descriptors %.0f, "
+                "grouping %.0f, refinement %.0f)\n",
+                static_cast<unsigned long>(seed), m.found, cell.partsInBin(), m.false_positives, m.max_position_mm,
+                m.max_axis_deg, r->timing_ms.at("total"), r->timing_ms.at("keypoints"), r->timing_ms.at("descriptors"),
+                r->timing_ms.at("grouping"), r->timing_ms.at("refinement"));
+    EXPECT_EQ(m.false_positives, 0) << "seed " << seed;
+    if (m.found) {
+      EXPECT_LT(m.max_position_mm, 3.0);
+      EXPECT_LT(m.max_axis_deg, 2.0);
+    } else {
+      EXPECT_FALSE(r->reason.empty());
+    }
+    for (const char* stage : {"keypoints", "descriptors", "matching", "grouping", "refinement", "verification"})
+      EXPECT_TRUE(r->timing_ms.count(stage)) << stage;
+  }
+}
+
 TEST(Pipeline, EmptyBinGivesAnEmptyResultWithAReason) {
   const auto c = station();
   sim::SimCell cell(c);
