@@ -9,6 +9,7 @@
 #include <pcl/sample_consensus/model_types.h>
 #include <pcl/search/kdtree.h>
 #include <pcl/segmentation/extract_clusters.h>
+#include <pcl/segmentation/region_growing.h>
 #include <pcl/segmentation/sac_segmentation.h>
 
 #include <chrono>
@@ -209,6 +210,36 @@ ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& o) {
   ec.setInputCloud(cloud);
   std::vector<pcl::PointIndices> idx;
   ec.extract(idx);
+  for (const auto& c : idx) {
+    Cloud::Ptr part(new Cloud);
+    for (int i : c.indices) part->push_back(cloud->points[static_cast<size_t>(i)]);
+    r.clusters.push_back(part);
+  }
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+ClusterResult regionGrowingClusters(const Cloud& in, const RegionGrowingOptions& o) {
+  const auto t0 = Clock::now();
+  ClusterResult r;
+  Cloud::Ptr cloud(new Cloud);
+  for (const auto& p : in.points)
+    if (std::isfinite(p.x) && std::isfinite(p.normal_x)) cloud->push_back(p);
+  if (cloud->empty()) return r;
+  pcl::PointCloud<pcl::Normal>::Ptr normals(new pcl::PointCloud<pcl::Normal>);
+  pcl::copyPointCloud(*cloud, *normals);
+  pcl::search::KdTree<Point>::Ptr tree(new pcl::search::KdTree<Point>);
+  pcl::RegionGrowing<Point, pcl::Normal> rg;
+  rg.setMinClusterSize(o.min_points);
+  rg.setMaxClusterSize(o.max_points);
+  rg.setSearchMethod(tree);
+  rg.setNumberOfNeighbours(o.neighbours);
+  rg.setInputCloud(cloud);
+  rg.setInputNormals(normals);
+  rg.setSmoothnessThreshold(static_cast<float>(o.smoothness_deg * M_PI / 180.0));
+  rg.setCurvatureThreshold(static_cast<float>(o.max_curvature));
+  std::vector<pcl::PointIndices> idx;
+  rg.extract(idx);
   for (const auto& c : idx) {
     Cloud::Ptr part(new Cloud);
     for (int i : c.indices) part->push_back(cloud->points[static_cast<size_t>(i)]);

@@ -87,6 +87,18 @@ struct ClusterResult : StageTime {
 };
 ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& options);
 
+// Region growing on normals and curvature (the cloud's own normals): neighbours join a region
+// while their normals turn less than smoothness_deg; points flatter than max_curvature seed
+// further growth. Touching and stacked parts split where their surfaces meet at an edge.
+struct RegionGrowingOptions {
+  double smoothness_deg = 10.0;
+  double max_curvature = 0.05;
+  int neighbours = 20;
+  int min_points = 60;
+  int max_points = 200000;
+};
+ClusterResult regionGrowingClusters(const Cloud& in, const RegionGrowingOptions& options);
+
 // The bin found without configuration: its rim is the cluster that encloses the others.
 struct BinDetection : StageTime {
   bool found = false;

@@ -180,10 +180,20 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     result.timing_ms["total"] = msSince(t0);
     return result;
   }
-  ClusterOptions cl;
-  cl.tolerance_mm = po.cluster_tolerance_mm;
-  cl.min_points = po.min_cluster_points;
-  auto clusters = euclideanClusters(*clean.cloud, cl);
+  ClusterResult clusters;
+  if (po.segmentation == "region_growing") {
+    if (!organized) estimateNormals(*clean.cloud, 12);
+    RegionGrowingOptions rg;
+    rg.smoothness_deg = po.smoothness_deg;
+    rg.max_curvature = po.max_curvature;
+    rg.min_points = po.min_cluster_points;
+    clusters = regionGrowingClusters(*clean.cloud, rg);
+  } else {
+    ClusterOptions cl;
+    cl.tolerance_mm = po.cluster_tolerance_mm;
+    cl.min_points = po.min_cluster_points;
+    clusters = euclideanClusters(*clean.cloud, cl);
+  }
   result.timing_ms["clustering"] = clusters.elapsed_ms;
 
   RegistrationOptions ro;

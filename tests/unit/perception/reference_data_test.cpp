@@ -2,6 +2,9 @@
 #include <gtest/gtest.h>
 #include <pcl/common/common.h>
 #include <pcl/io/pcd_io.h>
+#include <pcl/search/kdtree.h>
+
+#include <map>
 
 #include <opencv2/imgcodecs.hpp>
 
@@ -141,6 +144,87 @@ TEST(ReferenceData, GrabberDepthFramesBackProjectToTheRecordedClouds) {
     }
     EXPECT_GT(both, 100000u);
   }
+}
+
+}  // namespace
+}  // namespace picker::perception
+
+namespace picker::perception {
+namespace {
+
+// Purity of a segmentation against the MOSD labels: for each segment, the share of its points
+// that belong to its most common object (label / 10; labels below 20 are table or no data).
+struct Purity {
+  int segments = 0, mixed = 0;  // mixed: below 90 % one object
+  double worst = 1.0;
+};
+
+Purity purity(const std::vector<Cloud::Ptr>& segments, const pcl::PointCloud<pcl::PointXYZRGBL>& labelled,
+              const pcl::search::KdTree<pcl::PointXYZ>& tree) {
+  Purity p;
+  std::vector<int> idx(1);
+  std::vector<float> d2(1);
+  for (const auto& s : segments) {
+    std::map<int, int> objects;
+    int total = 0;
+    for (const auto& q : s->points) {
+      if (tree.nearestKSearch(pcl::PointXYZ(q.x / 1000.0f, q.y / 1000.0f, q.z / 1000.0f), 1, idx, d2) != 1) continue;
+      const int label = static_cast<int>(labelled[static_cast<size_t>(idx[0])].label);
+      if (label < 20) continue;  // table
+      ++objects[label / 10];
+      ++total;
+    }
+    if (total < 50) continue;
+    int top = 0;
+    for (const auto& [o, n] : objects) top = std::max(top, n);
+    const double share = static_cast<double>(top) / total;
+    ++p.segments;
+    p.mixed += share < 0.9;
+    p.worst = std::min(p.worst, share);
+  }
+  return p;
+}
+
+TEST(ReferenceData, RegionGrowingSplitsStackedBoxesThatEuclideanClusteringMerges) {
+  // MOSD test16: real Kinect scene of stacked boxes with a per-point object label.
+  pcl::PointCloud<pcl::PointXYZRGBL> labelled;
+  ASSERT_EQ(pcl::io::loadPCDFile(kData + "/mosd/test/test16.pcd", labelled), 0);
+  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz(new pcl::PointCloud<pcl::PointXYZ>);
+  pcl::PointCloud<pcl::PointXYZRGBL> valid;
+  Cloud::Ptr cloud(new Cloud);
+  for (const auto& p : labelled.points) {
+    if (!std::isfinite(p.z)) continue;
+    valid.push_back(p);
+    xyz->push_back(pcl::PointXYZ(p.x, p.y, p.z));
+    Point q;
+    q.getVector3fMap() = p.getVector3fMap() * 1000.0f;
+    cloud->push_back(q);
+  }
+  pcl::search::KdTree<pcl::PointXYZ> tree;
+  tree.setInputCloud(xyz);
+  auto voxel = voxelDownsample(*cloud, {4.0});
+  estimateNormals(*voxel.cloud, 15);
+  PlaneOptions po;
+  po.threshold_mm = 10.0;
+  const auto table = fitPlane(*voxel.cloud, po);
+  ASSERT_TRUE(table.found);
+  const auto above = abovePlane(*voxel.cloud, table.coefficients, 15.0);
+
+  ClusterOptions eo;
+  eo.tolerance_mm = 8.0;
+  eo.min_points = 50;
+  const auto euclid = euclideanClusters(*above.cloud, eo);
+  RegionGrowingOptions ro;
+  ro.min_points = 50;
+  const auto grown = regionGrowingClusters(*above.cloud, ro);
+  const Purity pe = purity(euclid.clusters, valid, tree), pr = purity(grown.clusters, valid, tree);
+  std::printf("Euclidean: %d segments, %d mixing objects (worst %.0f %%), %.0f ms; region growing: %d segments, "
+              "%d mixing (worst %.0f %%), %.0f ms\n",
+              pe.segments, pe.mixed, 100 * pe.worst, euclid.elapsed_ms, pr.segments, pr.mixed, 100 * pr.worst,
+              grown.elapsed_ms);
+  EXPECT_GE(pe.mixed, 1) << "stacked boxes touch: distance alone merges them";
+  EXPECT_EQ(pr.mixed, 0) << "every region lies on one box";
+  EXPECT_GE(pr.segments, pe.segments);
 }
 
 }  // namespace
