@@ -8,6 +8,7 @@
 #include <pcl/registration/transformation_estimation_point_to_plane.h>
 
 #include <algorithm>
+#include <opencv2/imgproc.hpp>
 #include <chrono>
 #include <cmath>
 
@@ -341,8 +342,8 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     const Eigen::Vector3d n(p.normal_x, p.normal_y, p.normal_z);
     if (n.allFinite() && n.norm() > 0.5) normals.push_back(n.normalized());
   }
-  Eigen::Vector3d centroid;
-  const Eigen::Matrix3d axes = principalAxes(pts, &centroid);
+  Eigen::Vector3d centroid, spread;
+  const Eigen::Matrix3d axes = principalAxes(pts, &centroid, &spread);
 
   // Rotation hypotheses.
   std::vector<Eigen::Matrix3d> rotations;
@@ -369,6 +370,25 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     for (const auto& a : distinct) rotations.push_back(rotationTaking(Eigen::Vector3d::UnitZ(), a));
   } else {
     rotations = frameAmbiguities(axes, model.principal_axes);
+    if (spread[1] > 0.6 * spread[0]) {
+      // The two largest spreads are alike (a square face seen alone): PCA leaves the in-plane
+      // axes to chance. The outline's minimum-area rectangle fixes them, as the bit placer's
+      // Canny + minimum-area rectangle does in 2D; the model's own axes are its faces' normals.
+      const Eigen::Vector3d n = axes.col(2), u = axes.col(0), v = n.cross(u);
+      std::vector<cv::Point2f> flat;
+      flat.reserve(pts.size());
+      for (const auto& p : pts) {
+        const Eigen::Vector3d d = p - centroid;
+        flat.emplace_back(static_cast<float>(d.dot(u)), static_cast<float>(d.dot(v)));
+      }
+      const double a = cv::minAreaRect(flat).angle * M_PI / 180.0;
+      Eigen::Matrix3d F;
+      F.col(0) = std::cos(a) * u + std::sin(a) * v;
+      F.col(2) = n;
+      F.col(1) = n.cross(F.col(0));
+      const auto more = frameAmbiguities(F, Eigen::Matrix3d::Identity());
+      rotations.insert(rotations.end(), more.begin(), more.end());
+    }
   }
 
   // Coarse: each hypothesis placed so its visible side's centroid meets the cluster's, a short
