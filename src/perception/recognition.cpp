@@ -386,8 +386,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
       F.col(0) = std::cos(a) * u + std::sin(a) * v;
       F.col(2) = n;
       F.col(1) = n.cross(F.col(0));
-      const auto more = frameAmbiguities(F, Eigen::Matrix3d::Identity());
-      rotations.insert(rotations.end(), more.begin(), more.end());
+      rotations = frameAmbiguities(F, Eigen::Matrix3d::Identity());  // instead of PCA's chance axes
     }
   }
 
