@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "camera/file_camera.hpp"
+#include "core/log.hpp"
 #include "core/camera_yaml.hpp"
 #include "core/config.hpp"
 #include "perception/pipeline.hpp"
@@ -21,7 +22,8 @@ namespace {
 const char* kUsage =
     "usage: picker perceive (--depth FILE.png --camera CAMERA.yaml | --cloud FILE.pcd|ply)\n"
     "                       --part FILE.ply|stl|obj|pcd [--unit mm|m] [--config station.yaml]\n"
-    "                       [--json FILE] [--image FILE.png] [--symmetric]\n";
+    "                       [--json FILE] [--image FILE.png] [--symmetric] [--verbose]\n"
+    "  --verbose: each cluster's registration figures on stderr\n";
 
 std::string extension(const std::string& path) {
   std::string e = std::filesystem::path(path).extension().string();
@@ -58,7 +60,8 @@ Expected<perception::Cloud::Ptr> loadCloud(const std::string& path, double scale
 }  // namespace
 
 int perceive(const Args& args) {
-  ArgParser a(args, {"--symmetric"});
+  ArgParser a(args, {"--symmetric", "--verbose"});
+  if (a.has("--verbose")) log::setMinimumLevel(log::Level::kDebug);
   if (!a.error().empty() || (!a.has("--depth") && !a.has("--cloud")) || !a.has("--part")) {
     std::fprintf(stderr, "picker perceive: %s\n%s", a.error().empty() ? "missing arguments" : a.error().c_str(), kUsage);
     return 2;

@@ -1,5 +1,7 @@
 #include "perception/pipeline.hpp"
 
+#include <pcl/common/centroid.h>
+
 #include <chrono>
 #include <future>
 
@@ -200,6 +202,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   ro.max_correspondence_mm = po.icp_max_correspondence_mm;
   ro.iterations = po.icp_iterations;
   ro.inlier_mm = std::max(2.0, po.voxel_mm);
+  ro.up = plane.coefficients.head<3>().normalized();
   const auto tr = Clock::now();
   // Clusters are independent: register them on two threads (the model's trees are read-only).
   std::vector<RegistrationResult> regs(clusters.clusters.size());
@@ -215,7 +218,11 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   for (size_t i = 0; i < regs.size(); ++i) {
     const auto& reg = regs[i];
     const auto& c = clusters.clusters[i];
-    log::debug("perception", "cluster of " + std::to_string(c->size()) + " points: fitness " +
+    Eigen::Vector4f cc;
+    pcl::compute3DCentroid(*c, cc);
+    log::debug("perception", "cluster of " + std::to_string(c->size()) + " points at (" + std::to_string(static_cast<int>(cc.x())) +
+                                 ", " + std::to_string(static_cast<int>(cc.y())) + ", " + std::to_string(static_cast<int>(cc.z())) +
+                                 ") mm: fitness " +
                                  std::to_string(reg.fitness) + ", coverage " + std::to_string(reg.coverage) +
                                  ", rmse " + std::to_string(reg.rmse_mm) + " mm, converged " +
                                  std::to_string(reg.converged) + ", " + std::to_string(reg.hypotheses) +

@@ -351,6 +351,12 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     // Only the axis matters: PCA axes of the points, and the extremes of the normals' scatter
     // (a cylinder's side normals are perpendicular to its axis; an end face's are parallel).
     std::vector<Eigen::Vector3d> candidates = {axes.col(0), axes.col(1), axes.col(2)};
+    if (o.up) {
+      const Eigen::Vector3d up = o.up->normalized();
+      candidates.push_back(up);
+      const Eigen::Vector3d flat = axes.col(0) - up * up.dot(axes.col(0));
+      if (flat.norm() > 1e-3) candidates.push_back(flat.normalized());
+    }
     if (normals.size() > 10) {
       Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
       for (const auto& n : normals) S += n * n.transpose();

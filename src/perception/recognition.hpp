@@ -7,6 +7,7 @@
 #include <pcl/search/kdtree.h>
 
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "core/config.hpp"
@@ -41,6 +42,9 @@ struct RegistrationOptions {
   double inlier_mm = 3.0;  // fitness and RMSE are computed at this distance
   bool point_to_plane = false;  // the final stage: point-to-plane (Levenberg-Marquardt)
   int max_source_points = 400;
+  // The floor's normal towards the camera, when known: a symmetric part in a bin mostly stands on
+  // an end (axis along it) or lies on its side (axis in the floor plane); both join the guesses.
+  std::optional<Eigen::Vector3d> up;
 };
 
 struct RegistrationResult : StageTime {
