@@ -202,13 +202,24 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   ro.max_correspondence_mm = po.icp_max_correspondence_mm;
   ro.iterations = po.icp_iterations;
   ro.inlier_mm = std::max(2.0, po.voxel_mm);
-  ro.up = plane.coefficients.head<3>().normalized();
+  // A cluster the first pass cannot explain gets a second, with the floor's axis guesses added
+  // (they help a standing or lying part that PCA misreads, and cost the others nothing).
+  RegistrationOptions retry = ro;
+  retry.up = plane.coefficients.head<3>().normalized();
+  const auto acceptable = [&](const RegistrationResult& g) {
+    return g.converged && g.fitness >= po.min_fitness && g.coverage >= po.min_coverage && g.rmse_mm <= po.max_rmse_mm;
+  };
   const auto tr = Clock::now();
   // Clusters are independent: register them on two threads (the model's trees are read-only).
   std::vector<RegistrationResult> regs(clusters.clusters.size());
   const auto work = [&](size_t first, size_t stride) {
-    for (size_t i = first; i < clusters.clusters.size(); i += stride)
+    for (size_t i = first; i < clusters.clusters.size(); i += stride) {
       regs[i] = registerCluster(*clusters.clusters[i], model, ro);
+      if (!acceptable(regs[i]) && model.symmetry == Symmetry::kRotationalZ) {
+        auto second = registerCluster(*clusters.clusters[i], model, retry);
+        if (acceptable(second)) regs[i] = second;
+      }
+    }
   };
   {
     auto other = std::async(std::launch::async, work, 1, 2);
@@ -227,8 +238,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
                                  ", rmse " + std::to_string(reg.rmse_mm) + " mm, converged " +
                                  std::to_string(reg.converged) + ", " + std::to_string(reg.hypotheses) +
                                  " hypotheses, " + std::to_string(static_cast<int>(reg.elapsed_ms)) + " ms");
-    if (!reg.converged || reg.fitness < po.min_fitness || reg.coverage < po.min_coverage || reg.rmse_mm > po.max_rmse_mm)
-      continue;
+    if (!acceptable(reg)) continue;
     PerceivedPart p;
     p.camera_T_part = reg.camera_T_part;
     p.fitness = reg.fitness;

@@ -42,8 +42,9 @@ struct RegistrationOptions {
   double inlier_mm = 3.0;  // fitness and RMSE are computed at this distance
   bool point_to_plane = false;  // the final stage: point-to-plane (Levenberg-Marquardt)
   int max_source_points = 400;
-  // The floor's normal towards the camera, when known: a symmetric part in a bin mostly stands on
+  // The floor's normal towards the camera, when given: a symmetric part in a bin mostly stands on
   // an end (axis along it) or lies on its side (axis in the floor plane); both join the guesses.
+  // The pipeline gives it only on a second try, for clusters the first could not explain.
   std::optional<Eigen::Vector3d> up;
 };
 
