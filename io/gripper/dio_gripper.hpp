@@ -3,12 +3,12 @@
 // closes it; valve_open (when wired: a double solenoid) opens it, else the spring does when
 // valve_close drops. Input part_present says a part is between the fingers. A move is done after
 // close_time_ms; closed with part_present is Holding, closed without it ClosedEmpty.
+#include <mutex>
+
 #include "core/clock.hpp"
 #include "core/config.hpp"
 #include "io/dio/digital_io.hpp"
 #include "io/gripper/gripper.hpp"
-
-#include <mutex>
 
 namespace picker {
 

@@ -2,6 +2,7 @@
 
 #include <OpenNI.h>
 
+#include <atomic>
 #include <cmath>
 #include <limits>
 
@@ -157,9 +158,13 @@ struct OpenNi2Camera::Impl : openni::OpenNI::DeviceDisconnectedListener {
   CameraIntrinsics calibrated;
   mutable std::mutex mutex;
   std::unique_ptr<OpenDevice> dev;
-  bool connected = false;
+  // Read by the supervisor's tick and cleared by OpenNI2's event thread without the mutex, which
+  // capture() holds while it waits for a frame (up to the capture timeout).
+  std::atomic<bool> connected{false};
   bool listening = false;
   std::string uri;
+  std::mutex uri_mutex;  // uri, for the event thread
+
   uint64_t sequence = 0;
 };
 
@@ -193,7 +198,10 @@ Status OpenNi2Camera::connect() {
     openni::OpenNI::addDeviceDisconnectedListener(impl_.get());
     impl_->listening = true;
   }
-  impl_->uri = dev->device.getDeviceInfo().getUri();
+  {
+    std::lock_guard<std::mutex> uri_lock(impl_->uri_mutex);
+    impl_->uri = dev->device.getDeviceInfo().getUri();
+  }
   const auto mode = dev->depth.getVideoMode();
   log::info("camera", "openni2: " + impl_->uri + " depth " + std::to_string(mode.getResolutionX()) + "x" +
                           std::to_string(mode.getResolutionY()) + "@" + std::to_string(mode.getFps()) +
@@ -210,18 +218,15 @@ void OpenNi2Camera::disconnect() {
   impl_->connected = false;
 }
 
-bool OpenNi2Camera::connected() const {
-  std::lock_guard<std::mutex> lock(impl_->mutex);
-  return impl_->connected;
-}
+bool OpenNi2Camera::connected() const { return impl_->connected; }
 
 std::string OpenNi2Camera::uri() const {
-  std::lock_guard<std::mutex> lock(impl_->mutex);
+  std::lock_guard<std::mutex> lock(impl_->uri_mutex);
   return impl_->uri;
 }
 
 void OpenNi2Camera::onDeviceDisconnected(const std::string& uri) {
-  std::lock_guard<std::mutex> lock(impl_->mutex);
+  std::lock_guard<std::mutex> lock(impl_->uri_mutex);
   if (!impl_->connected || (!uri.empty() && uri != impl_->uri)) return;
   impl_->connected = false;
   log::error("camera", "openni2: device " + impl_->uri + " disconnected");

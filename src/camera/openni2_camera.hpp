@@ -4,8 +4,8 @@
 // Intrinsics: fx, fy from the stream's field of view and cx, cy at the image centre, unless the
 // station's calibration file gave intrinsics for this image size (then those).
 // A device unplugged during a run is reported by OpenNI2's disconnect event: connected() turns
-// false at once and the supervisor aborts with CameraLost; connect() (Reset) opens it again and
-// re-applies the configured mode.
+// false at once (it never waits for a capture in progress) and the supervisor aborts with
+// CameraLost; connect() (Reset) opens it again and re-applies the configured mode.
 #include <memory>
 #include <mutex>
 #include <string>
