@@ -195,6 +195,18 @@ CropResult abovePlane(const Cloud& in, const Eigen::Vector4d& plane, double min_
   return r;
 }
 
+namespace {
+std::vector<Cloud::Ptr> clustersFromIndices(const Cloud& cloud, const std::vector<pcl::PointIndices>& idx) {
+  std::vector<Cloud::Ptr> out;
+  for (const auto& c : idx) {
+    Cloud::Ptr part(new Cloud);
+    for (int i : c.indices) part->push_back(cloud.points[static_cast<size_t>(i)]);
+    out.push_back(part);
+  }
+  return out;
+}
+}  // namespace
+
 ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& o) {
   const auto t0 = Clock::now();
   ClusterResult r;
@@ -210,11 +222,7 @@ ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& o) {
   ec.setInputCloud(cloud);
   std::vector<pcl::PointIndices> idx;
   ec.extract(idx);
-  for (const auto& c : idx) {
-    Cloud::Ptr part(new Cloud);
-    for (int i : c.indices) part->push_back(cloud->points[static_cast<size_t>(i)]);
-    r.clusters.push_back(part);
-  }
+  r.clusters = clustersFromIndices(*cloud, idx);
   r.elapsed_ms = msSince(t0);
   return r;
 }
@@ -240,11 +248,7 @@ ClusterResult regionGrowingClusters(const Cloud& in, const RegionGrowingOptions&
   rg.setCurvatureThreshold(static_cast<float>(o.max_curvature));
   std::vector<pcl::PointIndices> idx;
   rg.extract(idx);
-  for (const auto& c : idx) {
-    Cloud::Ptr part(new Cloud);
-    for (int i : c.indices) part->push_back(cloud->points[static_cast<size_t>(i)]);
-    r.clusters.push_back(part);
-  }
+  r.clusters = clustersFromIndices(*cloud, idx);
   r.elapsed_ms = msSince(t0);
   return r;
 }

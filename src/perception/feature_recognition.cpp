@@ -23,21 +23,17 @@ template <typename Descriptor>
 typename pcl::PointCloud<Descriptor>::Ptr describe(const Cloud::Ptr& keypoints, const Cloud::Ptr& surface,
                                                   const FeatureOptions& o) {
   typename pcl::PointCloud<Descriptor>::Ptr out(new pcl::PointCloud<Descriptor>);
-  if constexpr (std::is_same_v<Descriptor, pcl::SHOT352>) {
-    pcl::SHOTEstimationOMP<Point, Point, pcl::SHOT352> est(2);
+  auto run = [&](auto&& est) {
     est.setRadiusSearch(o.descriptor_radius_mm);
     est.setInputCloud(keypoints);
     est.setInputNormals(surface);
     est.setSearchSurface(surface);
     est.compute(*out);
-  } else {
-    pcl::FPFHEstimationOMP<Point, Point, pcl::FPFHSignature33> est(2);
-    est.setRadiusSearch(o.descriptor_radius_mm);
-    est.setInputCloud(keypoints);
-    est.setInputNormals(surface);
-    est.setSearchSurface(surface);
-    est.compute(*out);
-  }
+  };
+  if constexpr (std::is_same_v<Descriptor, pcl::SHOT352>)
+    run(pcl::SHOTEstimationOMP<Point, Point, pcl::SHOT352>(2));
+  else
+    run(pcl::FPFHEstimationOMP<Point, Point, pcl::FPFHSignature33>(2));
   return out;
 }
 

@@ -46,18 +46,24 @@ Match compare(const PerceptionResult& r, const std::vector<sim::SimPart>& truth,
   return m;
 }
 
+// A separated bin of 9 bobbins rendered with noise, perceived.
+Expected<PerceptionResult> perceiveSeparated(sim::SimCell& cell, Pipeline& pipeline, const StationConfig& c,
+                                             uint64_t seed) {
+  cell.generate("separated", 9, 0, seed);
+  const auto frame = cell.render(true, seed);
+  DepthFrame f;
+  f.intrinsics = c.camera.intrinsics;
+  f.depth = frame.depth;
+  return pipeline.perceive(f, c.camera.base_T_camera, 0);
+}
+
 TEST(Pipeline, FindsEverySeparatedBobbinAccurately) {
   const auto c = station();
   sim::SimCell cell(c);
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
   ASSERT_TRUE(pipeline) << pipeline.error().message;
   for (uint64_t seed : {1, 2}) {
-    cell.generate("separated", 9, 0, seed);
-    const auto frame = cell.render(true, seed);
-    DepthFrame f;
-    f.intrinsics = c.camera.intrinsics;
-    f.depth = frame.depth;
-    auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, 0);
+    auto r = perceiveSeparated(cell, *pipeline.value(), c, seed);
     ASSERT_TRUE(r) << r.error().message;
     const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
     EXPECT_EQ(m.found, cell.partsInBin()) << "seed " << seed;
@@ -85,12 +91,7 @@ TEST(Pipeline, SortingCellMethodRunsFromTheConfigurationWithoutFalsePositives) {
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
   ASSERT_TRUE(pipeline) << pipeline.error().message;
   for (uint64_t seed : {1, 2}) {
-    cell.generate("separated", 9, 0, seed);
-    const auto frame = cell.render(true, seed);
-    DepthFrame f;
-    f.intrinsics = c.camera.intrinsics;
-    f.depth = frame.depth;
-    auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, 0);
+    auto r = perceiveSeparated(cell, *pipeline.value(), c, seed);
     ASSERT_TRUE(r) << r.error().message;
     const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
     std::printf("seed %lu: %d of %d found, %d false, max %.2f mm / %.2f deg, %.0f ms (keypoints %.0f, descriptors %.0f, "
