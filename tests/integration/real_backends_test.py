@@ -15,6 +15,14 @@ import unittest
 import station
 from plc_client import Plc, u32, IDLE, EXECUTE, RESET, START
 
+# DDS pinned to loopback with unicast discovery, so the test needs no multicast from the host's
+# network (a CI machine may have none); a developer may set their own CYCLONEDDS_URI.
+os.environ.setdefault(
+    "CYCLONEDDS_URI",
+    "<CycloneDDS><Domain><General><Interfaces><NetworkInterface name=\"lo\"/></Interfaces>"
+    "<AllowMulticast>false</AllowMulticast></General><Discovery><ParticipantIndex>auto</ParticipantIndex>"
+    "<Peers><Peer address=\"127.0.0.1\"/></Peers></Discovery></Domain></CycloneDDS>")
+
 ABORTED, COMPLETE, STOPPED = 9, 17, 2
 CLEAR = 9
 ROBOT_LOST = 22
