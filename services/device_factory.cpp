@@ -73,12 +73,7 @@ Expected<Station> buildStation(const StationConfig& config) {
     if (g.can.interface == "sim") {
       auto pipe = makeCanPipe("in-process CAN");
       if (!pipe) return Error{"gripper (can): " + pipe.error().message};
-      sim::CanGripperSimOptions o;
-      o.node_id = g.can.node_id;
-      o.stroke_mm = g.stroke_mm;
-      o.full_stroke_time_ms = g.close_time_ms;
-      o.part_width_mm = g.can.sim_part_width_mm;
-      s.can_gripper_sim = std::make_unique<sim::CanGripperSim>(o, std::move(pipe->second));
+      s.can_gripper_sim = std::make_unique<sim::CanGripperSim>(sim::canGripperSimOptions(g), std::move(pipe->second));
       s.can_gripper_sim->start();
       bus = std::move(pipe->first);
     } else {

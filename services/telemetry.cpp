@@ -53,7 +53,7 @@ void TelemetryPublisher::maybePublish(const Supervisor& sup) {
   m.last_cycle_s = c.last_cycle_ms / 1000.0;
   m.last_perception_s = c.last_perception_ms / 1000.0;
   m.last_grasp = dds::toMsg(c.last_grasp);
-  m.tcp = dds::toMsg(sup.devices().robot ? sup.devices().robot->status().base_T_tcp : Pose::Identity());
+  m.tcp = dds::toMsg(sup.robotStatus().base_T_tcp);
   m.last_fault = const_cast<char*>(last_fault.c_str());
   dds::write(d.writer, &m, kTelemetryTopic);
 }

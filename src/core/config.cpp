@@ -46,8 +46,6 @@ void readCamera(MapReader m, CameraConfig& c) {
     c.openni2.height = o.integer("height", 0, 0, 8192, "px", "openni2: depth mode height; 0 device default");
     c.openni2.fps = o.integer("fps", 30, 1, 300, "Hz", "openni2: depth mode frame rate");
     c.openni2.ir = o.flag("ir", false, "openni2: also stream IR as the intensity image");
-    c.openni2.reconnect_poll_ms =
-        o.number("reconnect_poll_ms", 200, 10, 10000, "ms", "openni2: device presence check period");
     o.finish();
   }
   {
@@ -326,9 +324,8 @@ Expected<StationConfig> parseStationConfig(const std::string& path,
       root.fail(YAML::Node(), "gripper.backend", "sim with robot backend " + c.robot.backend,
                 "can or dio (the simulated gripper moves simulated parts with the simulated robot)");
     if (c.gripper.backend == "dio") {
-      for (const char* o : {"valve_close"})
-        if (!c.dio.outputs.count(o))
-          root.fail(YAML::Node(), std::string("dio.outputs.") + o, "no channel", "a channel (gripper backend dio)");
+      if (!c.dio.outputs.count("valve_close"))
+        root.fail(YAML::Node(), "dio.outputs.valve_close", "no channel", "a channel (gripper backend dio)");
       if (!c.dio.inputs.count("part_present"))
         root.fail(YAML::Node(), "dio.inputs.part_present", "no channel", "a channel (gripper backend dio)");
     }

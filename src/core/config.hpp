@@ -57,7 +57,6 @@ struct OpenNi2CameraConfig {
   int height = 0;
   int fps = 30;
   bool ir = false;     // also stream IR into DepthFrame::intensity
-  double reconnect_poll_ms = 200.0;
 };
 
 struct CameraConfig {

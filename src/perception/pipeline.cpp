@@ -152,7 +152,6 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   result.timing_ms["outliers"] = clean.elapsed_ms;
   if (po.method == "features") {
     // The sorting cell's method on everything above the floor: no clustering needed.
-    if (!organized) estimateNormals(*clean.cloud, 12);
     const auto fr = recognizeByFeatures(*clean.cloud, model, features_[static_cast<size_t>(part_index)],
                                         featureOptionsFrom(po));
     log::debug("perception", "features: " + std::to_string(fr.scene_keypoints) + " scene keypoints, " +
@@ -184,7 +183,6 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   }
   ClusterResult clusters;
   if (po.segmentation == "region_growing") {
-    if (!organized) estimateNormals(*clean.cloud, 12);
     RegionGrowingOptions rg;
     rg.smoothness_deg = po.smoothness_deg;
     rg.max_curvature = po.max_curvature;

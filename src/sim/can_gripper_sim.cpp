@@ -9,6 +9,15 @@
 namespace picker::sim {
 namespace co = canopen;
 
+CanGripperSimOptions canGripperSimOptions(const GripperConfig& g) {
+  CanGripperSimOptions o;
+  o.node_id = g.can.node_id;
+  o.stroke_mm = g.stroke_mm;
+  o.full_stroke_time_ms = g.close_time_ms;
+  o.part_width_mm = g.can.sim_part_width_mm;
+  return o;
+}
+
 CanGripperSim::CanGripperSim(const CanGripperSimOptions& options, std::unique_ptr<CanBus> bus)
     : o_(options), bus_(std::move(bus)), position_mm_(options.stroke_mm), target_mm_(options.stroke_mm) {}
 

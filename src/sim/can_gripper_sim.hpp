@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "core/clock.hpp"
+#include "core/config.hpp"
 #include "io/can/can_bus.hpp"
 
 namespace picker::sim {
@@ -21,6 +22,9 @@ struct CanGripperSimOptions {
   double part_width_mm = 60.0;
   double pdo_period_ms = 50.0;
 };
+
+// The simulated node for the station's gripper configuration (gripper.can.sim_part_width_mm).
+CanGripperSimOptions canGripperSimOptions(const GripperConfig& g);
 
 class CanGripperSim {
  public:

@@ -70,6 +70,7 @@ class Supervisor {
   const Counters& counters() const { return counters_; }
   const FaultLog& faults() const { return fault_log_; }
   const Devices& devices() const { return devices_; }
+  const RobotStatus& robotStatus() const { return robot_status_; }  // as of the last tick
   int partId() const { return part_id_; }
 
  private:

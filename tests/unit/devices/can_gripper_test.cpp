@@ -38,12 +38,8 @@ struct Rig {
   explicit Rig(double part_width_mm, GripperConfig g = config()) {
     auto pipe = makeCanPipe("test bus");
     EXPECT_TRUE(pipe);
-    sim::CanGripperSimOptions o;
-    o.node_id = g.can.node_id;
-    o.stroke_mm = g.stroke_mm;
-    o.full_stroke_time_ms = g.close_time_ms;
-    o.part_width_mm = part_width_mm;
-    node = std::make_unique<sim::CanGripperSim>(o, std::move(pipe->second));
+    g.can.sim_part_width_mm = part_width_mm;
+    node = std::make_unique<sim::CanGripperSim>(sim::canGripperSimOptions(g), std::move(pipe->second));
     node->start();
     gripper = std::make_unique<CanopenGripper>(g, std::move(pipe->first));
   }
