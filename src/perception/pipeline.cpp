@@ -195,6 +195,10 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     clusters = euclideanClusters(*clean.cloud, cl);
   }
   result.timing_ms["clustering"] = clusters.elapsed_ms;
+  log::debug("perception", std::to_string(cloud->size()) + " points in the frame, " + std::to_string(roi->size()) +
+                               " in the region after the voxel grid, " + std::to_string(clean.cloud->size()) +
+                               " above the floor after outlier removal, " + std::to_string(clusters.clusters.size()) +
+                               " clusters");
 
   RegistrationOptions ro;
   ro.max_correspondence_mm = po.icp_max_correspondence_mm;

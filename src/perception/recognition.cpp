@@ -6,6 +6,8 @@
 #include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/transformation_estimation_point_to_plane.h>
+#include <pcl/registration/transformation_estimation_point_to_plane_lls.h>
+#include <pcl/registration/transformation_estimation_svd.h>
 
 #include <algorithm>
 #include <opencv2/imgproc.hpp>
@@ -18,6 +20,11 @@ using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 using XYZ = pcl::PointCloud<pcl::PointXYZ>;
+// The nearest-point grid: 2 mm cells, out to the coarse stage's correspondence distance.
+constexpr double kGridCellMm = 2.0, kGridMarginMm = 32.0;
+// Visible-side z-buffer cells: each must hold a sample of any surface facing the camera, or the
+// surface behind shows through: 3 mm for the model as sampled, coarser for its sparse copy.
+constexpr double kZBufferCellMm = 3.0, kSparseSpacingMm = 6.0, kSparseZBufferCellMm = 9.0;
 
 Eigen::Matrix3d principalAxes(const std::vector<Eigen::Vector3d>& pts, Eigen::Vector3d* mean_out,
                               Eigen::Vector3d* eigenvalues = nullptr) {
@@ -69,7 +76,10 @@ struct ClusterData {
   }
 };
 
-Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera_T_part, double inlier_mm) {
+// coarse: the visible side from the sparse model (ranking hypotheses); else from every sample
+// (the figures that accept or reject a part).
+Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera_T_part, double inlier_mm,
+                bool coarse) {
   Score s;
   if (c.xyz->empty()) return s;
   // Fitness: cluster points near the model surface (model tree, part frame).
@@ -78,19 +88,23 @@ Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera
   std::vector<float> d2(1);
   size_t in = 0;
   double sum = 0;
+  const float limit = static_cast<float>(inlier_mm * inlier_mm);
   for (const auto& p : c.xyz->points) {
     const Eigen::Vector3f q = part_T_camera * p.getVector3fMap();
-    if (model.tree->nearestKSearch(pcl::PointXYZ(q.x(), q.y(), q.z()), 1, idx, d2) == 1 &&
-        d2[0] <= inlier_mm * inlier_mm) {
+    const int i = model.grid->lookup(q, !coarse);
+    if (i < 0) continue;
+    const float e = (model.grid->points[static_cast<size_t>(i)] - q).squaredNorm();
+    if (e <= limit) {
       ++in;
-      sum += d2[0];
+      sum += e;
     }
   }
   s.fitness = static_cast<double>(in) / static_cast<double>(c.xyz->size());
   s.rmse = in ? std::sqrt(sum / static_cast<double>(in)) : 1e9;
   // Coverage: visible model points with a scene point nearby (guards against a model that
   // explains a small cluster while most of it would be seen where nothing is).
-  Cloud::Ptr vis = visibleSide(model, camera_T_part);
+  Cloud::Ptr vis = coarse ? visibleSide(*model.sparse, camera_T_part, kSparseZBufferCellMm)
+                         : visibleSide(*model.points, camera_T_part, kZBufferCellMm);
   if (vis->empty()) return s;
   // A subsample of the visible side is enough for a ratio.
   size_t supported = 0, tested = 0;
@@ -104,68 +118,200 @@ Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera
   return s;
 }
 
+double quality(const Score& s) { return s.fitness * (0.5 + 0.5 * s.coverage); }
+
 bool better(const Score& a, const Score& b) {
-  const double qa = a.fitness * (0.5 + 0.5 * a.coverage), qb = b.fitness * (0.5 + 0.5 * b.coverage);
+  const double qa = quality(a), qb = quality(b);
   if (std::abs(qa - qb) > 0.02) return qa > qb;
   return a.rmse < b.rmse;
 }
 
 // ICP of the observed points onto the model, with a shrinking correspondence distance. The
 // observed points go to the model (never the model to the scene), so unseen model surface never
-// pulls the pose: each observed point pairs with the surface it lies on.
-// One ICP run against a prebuilt target tree; returns whether it converged.
-template <typename PointT>
-bool alignOnto(pcl::IterativeClosestPoint<PointT, PointT>& reg, const typename pcl::PointCloud<PointT>::Ptr& source,
-               const typename pcl::PointCloud<PointT>::Ptr& target,
-               const std::shared_ptr<pcl::search::KdTree<PointT>>& tree, double corr, int iterations,
-               Eigen::Matrix4f* T) {
-  reg.setInputSource(source);
-  reg.setInputTarget(target);
-  reg.setSearchMethodTarget(tree, true);
-  reg.setMaxCorrespondenceDistance(corr);
-  reg.setMaximumIterations(iterations);
-  reg.setTransformationEpsilon(1e-6);
-  reg.setEuclideanFitnessEpsilon(1e-6);
-  pcl::PointCloud<PointT> aligned;
-  reg.align(aligned);
-  *T = reg.getFinalTransformation();
-  return reg.hasConverged();
-}
+// pulls the pose: each observed point pairs with the surface it lies on. Correspondences come from
+// the model's nearest-point grid; each step's rigid transform from PCL's estimators: SVD
+// (point-to-point, as in the papers), linear least squares point-to-plane, or Levenberg-Marquardt
+// point-to-plane for a rotationally symmetric part (its spin leaves the linear system singular).
+enum class Metric { kPointToPoint, kPointToPlane };
 
 Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, const std::vector<double>& schedule,
-            int iterations, bool point_to_plane, bool* converged) {
+            int iterations, Metric metric, bool* converged) {
+  using Estimator = pcl::registration::TransformationEstimation<Point, Point, float>;
+  static const std::shared_ptr<Estimator> svd =
+      std::make_shared<pcl::registration::TransformationEstimationSVD<Point, Point, float>>();
+  static const std::shared_ptr<Estimator> lls =
+      std::make_shared<pcl::registration::TransformationEstimationPointToPlaneLLS<Point, Point, float>>();
+  // LM keeps state between calls: one per call, not shared between threads.
+  std::shared_ptr<Estimator> estimator = svd;
+  if (metric == Metric::kPointToPlane)
+    estimator = model.symmetry == Symmetry::kRotationalZ
+                    ? std::make_shared<pcl::registration::TransformationEstimationPointToPlane<Point, Point, float>>()
+                    : lls;
+  const NearestPointGrid& grid = *model.grid;
+  Cloud src, tgt;
+  src.reserve(c.points->size());
+  tgt.reserve(c.points->size());
   *converged = false;
+  Eigen::Isometry3f part_T_camera = camera_T_part.inverse().cast<float>();
   for (double corr : schedule) {
-    const Eigen::Matrix4f part_T_camera = camera_T_part.inverse().matrix().cast<float>();
-    Eigen::Matrix4f T;
-    if (point_to_plane) {
-      Cloud::Ptr src(new Cloud);
-      pcl::transformPointCloudWithNormals(*c.points, *src, part_T_camera);
-      for (auto& q : src->points)  // only the target's normals are used; NaNs trip the search
-        if (!std::isfinite(q.normal_x) || !std::isfinite(q.normal_y) || !std::isfinite(q.normal_z))
-          q.normal_x = q.normal_y = 0, q.normal_z = 1;
-      // Levenberg-Marquardt point-to-plane: a symmetric part leaves a rotation unconstrained,
-      // which makes the linearised least-squares system singular; LM damps it.
-      pcl::IterativeClosestPoint<Point, Point> reg;
-      reg.setTransformationEstimation(
-          std::make_shared<pcl::registration::TransformationEstimationPointToPlane<Point, Point>>());
-      *converged = alignOnto(reg, src, model.points, model.tree_normals, corr, iterations, &T);
-    } else {
-      XYZ::Ptr src(new XYZ);
-      pcl::transformPointCloud(*c.xyz, *src, part_T_camera);
-      pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> reg;
-      *converged = alignOnto(reg, src, model.xyz, model.tree, corr, iterations, &T);
+    const float max_d2 = static_cast<float>(corr * corr);
+    const bool precise = corr <= 10.0;  // the loose stages only need to get close
+    for (int it = 0; it < iterations; ++it) {
+      src.clear();
+      tgt.clear();
+      for (const auto& p : c.points->points) {
+        const Eigen::Vector3f q = part_T_camera * p.getVector3fMap();
+        const int i = grid.lookup(q, precise);
+        if (i < 0 || (grid.points[static_cast<size_t>(i)] - q).squaredNorm() > max_d2) continue;
+        Point s;
+        s.getVector3fMap() = q;
+        src.push_back(s);
+        tgt.push_back(model.points->points[static_cast<size_t>(i)]);
+      }
+      if (src.size() < 6) {
+        *converged = false;
+        camera_T_part = part_T_camera.inverse().cast<double>();
+        return camera_T_part;
+      }
+      Eigen::Matrix4f T = Eigen::Matrix4f::Identity();
+      estimator->estimateRigidTransformation(src, tgt, T);
+      if (!T.allFinite()) {
+        *converged = false;
+        break;
+      }
+      Eigen::Isometry3f step(T);
+      step.linear() = orthonormalized(step.linear().cast<double>()).cast<float>();
+      part_T_camera = step * part_T_camera;
+      *converged = true;  // as PCL's default criteria: a step was taken; running out of iterations is not failure
+      const float angle = Eigen::AngleAxisf(step.linear()).angle();
+      if (angle < 1e-5f && step.translation().norm() < 1e-3f) break;
     }
     if (!*converged) break;
-    // T maps observed points (part frame) onto the model: camera_T_part becomes P * T^-1.
-    Pose t = Pose::Identity();
-    t.matrix() = T.cast<double>();
-    camera_T_part = camera_T_part * t.inverse();
-    camera_T_part.linear() = orthonormalized(camera_T_part.linear());
   }
+  camera_T_part = part_T_camera.inverse().cast<double>();
+  camera_T_part.linear() = orthonormalized(camera_T_part.linear());
   return camera_T_part;
 }
 }  // namespace
+
+int NearestPointGrid::lookup(const Eigen::Vector3f& q, bool precise) const {
+  const Eigen::Vector3f g = (q - origin) / cell_mm;
+  const int x = static_cast<int>(std::lround(g.x())), y = static_cast<int>(std::lround(g.y())),
+            z = static_cast<int>(std::lround(g.z()));
+  if (x < 0 || y < 0 || z < 0 || x >= size.x() || y >= size.y() || z >= size.z()) return -1;
+  const size_t sx = static_cast<size_t>(size.x()), sxy = sx * static_cast<size_t>(size.y());
+  const size_t c = static_cast<size_t>(z) * sxy + static_cast<size_t>(y) * sx + static_cast<size_t>(x);
+  int best = nearest[c];
+  if (best < 0) return -1;
+  // The cell stores the point nearest its centre; a neighbour's may be nearer to q itself.
+  float best_d2 = (points[static_cast<size_t>(best)] - q).squaredNorm();
+  for (int dz = -1; dz <= 1 && precise; ++dz) {
+    if (z + dz < 0 || z + dz >= size.z()) continue;
+    for (int dy = -1; dy <= 1; ++dy) {
+      if (y + dy < 0 || y + dy >= size.y()) continue;
+      for (int dx = -1; dx <= 1; ++dx) {
+        if (x + dx < 0 || x + dx >= size.x()) continue;
+        const int i = nearest[static_cast<size_t>(z + dz) * sxy + static_cast<size_t>(y + dy) * sx + static_cast<size_t>(x + dx)];
+        if (i < 0 || i == best) continue;
+        const float d2 = (points[static_cast<size_t>(i)] - q).squaredNorm();
+        if (d2 < best_d2) best_d2 = d2, best = i;
+      }
+    }
+  }
+  // Descent on the model's neighbour graph: the cells' candidates are each nearest to a cell
+  // centre, not to q; a step to a closer neighbouring sample fixes the rest.
+  for (bool moved = true; moved;) {
+    moved = false;
+    for (int32_t i : neighbours[static_cast<size_t>(best)]) {
+      if (i < 0) break;
+      const float d2 = (points[static_cast<size_t>(i)] - q).squaredNorm();
+      if (d2 < best_d2) best_d2 = d2, best = i, moved = true;
+    }
+  }
+  return best;
+}
+
+NearestPointGrid buildNearestPointGrid(const Cloud& cloud, double cell_mm, double margin_mm) {
+  NearestPointGrid g;
+  g.cell_mm = static_cast<float>(cell_mm);
+  g.margin_mm = static_cast<float>(margin_mm);
+  if (cloud.empty()) return g;
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(INFINITY), hi = -lo;
+  for (const auto& p : cloud.points) {
+    g.points.push_back(p.getVector3fMap());
+    lo = lo.cwiseMin(g.points.back());
+    hi = hi.cwiseMax(g.points.back());
+  }
+  const float m = std::max(g.margin_mm, 3.0f * g.cell_mm) + g.cell_mm;
+  g.origin = lo - Eigen::Vector3f::Constant(m);
+  g.size = (((hi - lo).array() + 2 * m) / g.cell_mm).ceil().cast<int>() + 1;
+  const size_t sx = static_cast<size_t>(g.size.x()), sy = static_cast<size_t>(g.size.y()),
+               sz = static_cast<size_t>(g.size.z());
+  g.nearest.assign(sx * sy * sz, -1);
+  std::vector<float> d2(g.nearest.size(), INFINITY);
+  const auto centre = [&](size_t x, size_t y, size_t z) {
+    return Eigen::Vector3f(g.origin + g.cell_mm * Eigen::Vector3f(static_cast<float>(x), static_cast<float>(y),
+                                                                  static_cast<float>(z)));
+  };
+  // Seeds: each point into the cells within three of its own, exactly (correspondences near the
+  // surface are the ones that set the final pose).
+  constexpr int kSeed = 3;
+  for (size_t i = 0; i < g.points.size(); ++i) {
+    const Eigen::Vector3i c = ((g.points[i] - g.origin) / g.cell_mm).array().round().cast<int>();
+    for (int dz = -kSeed; dz <= kSeed; ++dz)
+      for (int dy = -kSeed; dy <= kSeed; ++dy)
+        for (int dx = -kSeed; dx <= kSeed; ++dx) {
+          const size_t x = static_cast<size_t>(c.x() + dx), y = static_cast<size_t>(c.y() + dy),
+                       z = static_cast<size_t>(c.z() + dz);
+          const size_t k = (z * sy + y) * sx + x;
+          const float d = (centre(x, y, z) - g.points[i]).squaredNorm();
+          if (d < d2[k]) d2[k] = d, g.nearest[k] = static_cast<int32_t>(i);
+        }
+  }
+  // Propagation: a forward and a backward sweep pass each cell's nearest point on to its
+  // neighbours (a vector distance transform; near-exact for a sampled surface).
+  const auto relax = [&](size_t x, size_t y, size_t z, int sign) {
+    const size_t k = (z * sy + y) * sx + x;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int order = dz != 0 ? dz : dy != 0 ? dy : dx;  // visit only already swept neighbours
+          if (order != -sign) continue;
+          const long nx = static_cast<long>(x) + dx, ny = static_cast<long>(y) + dy, nz = static_cast<long>(z) + dz;
+          if (nx < 0 || ny < 0 || nz < 0 || nx >= g.size.x() || ny >= g.size.y() || nz >= g.size.z()) continue;
+          const int i = g.nearest[(static_cast<size_t>(nz) * sy + static_cast<size_t>(ny)) * sx + static_cast<size_t>(nx)];
+          if (i < 0 || i == g.nearest[k]) continue;
+          const float d = (centre(x, y, z) - g.points[static_cast<size_t>(i)]).squaredNorm();
+          if (d < d2[k]) d2[k] = d, g.nearest[k] = i;
+        }
+  };
+  for (size_t z = 0; z < sz; ++z)
+    for (size_t y = 0; y < sy; ++y)
+      for (size_t x = 0; x < sx; ++x) relax(x, y, z, 1);
+  for (size_t z = sz; z-- > 0;)
+    for (size_t y = sy; y-- > 0;)
+      for (size_t x = sx; x-- > 0;) relax(x, y, z, -1);
+  const float limit = m * m;
+  for (size_t k = 0; k < d2.size(); ++k)
+    if (d2[k] > limit) g.nearest[k] = -1;
+  // Each sample's nearest neighbours, for the lookup's final descent.
+  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz(new pcl::PointCloud<pcl::PointXYZ>);
+  pcl::copyPointCloud(cloud, *xyz);
+  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  tree.setInputCloud(xyz);
+  g.neighbours.resize(g.points.size());
+  const int k = static_cast<int>(NearestPointGrid::kNeighbours) + 1;
+  std::vector<int> idx(static_cast<size_t>(k));
+  std::vector<float> dist(static_cast<size_t>(k));
+  for (size_t i = 0; i < g.points.size(); ++i) {
+    g.neighbours[i].fill(-1);
+    const int found = tree.nearestKSearch(xyz->points[i], k, idx, dist);
+    size_t n = 0;
+    for (int j = 0; j < found && n < NearestPointGrid::kNeighbours; ++j)
+      if (static_cast<size_t>(idx[static_cast<size_t>(j)]) != i) g.neighbours[i][n++] = idx[static_cast<size_t>(j)];
+  }
+  return g;
+}
 
 PartModel modelFromCloud(const std::string& name, Cloud::Ptr points, Symmetry symmetry) {
   PartModel m;
@@ -182,6 +328,8 @@ PartModel modelFromCloud(const std::string& name, Cloud::Ptr points, Symmetry sy
   m.tree->setInputCloud(m.xyz);
   m.tree_normals = std::make_shared<pcl::search::KdTree<Point>>();
   m.tree_normals->setInputCloud(m.points);
+  m.grid = std::make_shared<const NearestPointGrid>(buildNearestPointGrid(*m.points, kGridCellMm, kGridMarginMm));
+  m.sparse = voxelDownsample(*m.points, {kSparseSpacingMm}).cloud;
   return m;
 }
 
@@ -261,14 +409,19 @@ IcpResult icp(const Cloud& source, const Cloud& target, const IcpOptions& o) {
 }
 
 Cloud::Ptr visibleSide(const PartModel& model, const Pose& camera_T_part) {
+  return visibleSide(*model.points, camera_T_part, kZBufferCellMm);
+}
+
+Cloud::Ptr visibleSide(const Cloud& model, const Pose& camera_T_part, double zbuffer_cell_mm) {
   // Back-face culling, then a coarse z-buffer over viewing directions: a concave part (a bobbin's
   // bore) hides some of its camera-facing surface behind itself.
-  constexpr float kCellMm = 3.0f, kDepthToleranceMm = 5.0f, kMinIncidenceCos = 0.26f;  // 75 degrees
+  constexpr float kDepthToleranceMm = 5.0f, kMinIncidenceCos = 0.26f;  // 75 degrees
+  const float kCellMm = static_cast<float>(zbuffer_cell_mm);
   const Eigen::Isometry3f T = camera_T_part.cast<float>();
   const Eigen::Matrix3f R = T.linear();
   std::vector<Point> facing;
-  facing.reserve(model.points->size() / 2);
-  for (const auto& p : model.points->points) {
+  facing.reserve(model.size() / 2);
+  for (const auto& p : model.points) {
     const Eigen::Vector3f q = T * p.getVector3fMap();
     const Eigen::Vector3f n = R * Eigen::Vector3f(p.normal_x, p.normal_y, p.normal_z);
     // Faces the camera, and not so obliquely that a time-of-flight sensor returns no data there.
@@ -408,7 +561,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     p.linear() = R;
     p.translation() = centroid - R * model.centroid;
     for (int k = 0; k < 2; ++k) {  // the visible side depends on the position: iterate twice
-      Cloud::Ptr vis = visibleSide(model, p);
+      Cloud::Ptr vis = visibleSide(model, p);  // the sparse copy shifts a lying cone's centroid
       if (vis->empty()) break;
       Eigen::Vector3d vc = Eigen::Vector3d::Zero();
       for (const auto& q : vis->points) vc += q.getVector3fMap().cast<double>();
@@ -416,25 +569,28 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
       p.translation() += centroid - vc;
     }
     bool conv = false;
-    p = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, false, &conv);
-    hyps.push_back({p, scorePose(quick, model, p, o.inlier_mm * 2)});
+    p = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
+    hyps.push_back({p, scorePose(quick, model, p, o.inlier_mm * 2, true)});
   }
   r.hypotheses = static_cast<int>(hyps.size());
   std::sort(hyps.begin(), hyps.end(), [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); });
   Score best_score;
-  // The best coarse hypothesis is refined; the runner-up too when the two are close.
-  const size_t refine_count =
-      hyps.size() > 1 && !better(hyps[0].score, Score{hyps[1].score.fitness + 0.1, 0, hyps[1].score.coverage + 0.1})
-          ? 2
-          : 1;
+  // The best coarse hypotheses are refined: up to kRefined of those close to the best (a lying
+  // tower and its end-for-end flip score alike until the fine stages).
+  constexpr size_t kRefined = 3;
+  size_t refine_count = 1;
+  while (refine_count < std::min(kRefined, hyps.size()) &&
+         quality(hyps[refine_count].score) >= quality(hyps[0].score) - 0.15)
+    ++refine_count;
   for (size_t i = 0; i < std::min(refine_count, hyps.size()); ++i) {
     bool conv = false;
     // Point-to-point with a shrinking pairing distance; optionally a point-to-plane last stage.
     Pose p = refine(source, model, hyps[i].pose,
                     {std::max(o.max_correspondence_mm * 2, 12.0), o.max_correspondence_mm, o.max_correspondence_mm / 2},
-                    o.iterations, false, &conv);
-    if (conv && o.point_to_plane) p = refine(source, model, p, {o.max_correspondence_mm / 2}, o.iterations, true, &conv);
-    const Score s = scorePose(source, model, p, o.inlier_mm);
+                    o.iterations, Metric::kPointToPoint, &conv);
+    if (conv && o.point_to_plane)
+      p = refine(source, model, p, {o.max_correspondence_mm / 2}, o.iterations, Metric::kPointToPlane, &conv);
+    const Score s = scorePose(source, model, p, o.inlier_mm, false);
     if (i == 0 || better(s, best_score)) {
       best_score = s;
       r.camera_T_part = p;

@@ -6,6 +6,7 @@
 // scene cloud with a finger model and against the approach cone.
 #include <pcl/search/kdtree.h>
 
+#include <array>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -16,6 +17,25 @@
 #include "perception/perception.hpp"
 
 namespace picker::perception {
+
+// The model point nearest to any position near the model, precomputed on a grid in the part
+// frame: ICP's correspondence search and scoring become lookups instead of kd-tree searches.
+struct NearestPointGrid {
+  Eigen::Vector3f origin = Eigen::Vector3f::Zero();  // centre of cell (0, 0, 0)
+  float cell_mm = 2.0f;
+  Eigen::Vector3i size = Eigen::Vector3i::Zero();
+  float margin_mm = 0;
+  std::vector<Eigen::Vector3f> points;
+  std::vector<int32_t> nearest;  // per cell: index into points, -1 beyond the margin
+  static constexpr size_t kNeighbours = 12;
+  std::vector<std::array<int32_t, kNeighbours>> neighbours;  // each point's nearest samples, -1 padded
+  // Index of the model point nearest to q (the cell's candidate, with precise also its 26
+  // neighbours', then a descent over the samples' neighbours), or -1 when q is outside the grid
+  // or farther than the margin from the model. Without precise, about one lookup in a thousand
+  // near the surface returns a sample up to a couple of millimetres farther than the nearest.
+  int lookup(const Eigen::Vector3f& q, bool precise = true) const;
+};
+NearestPointGrid buildNearestPointGrid(const Cloud& points, double cell_mm, double margin_mm);
 
 // A part model sampled once at start-up: points and outward normals in the part frame.
 struct PartModel {
@@ -30,6 +50,8 @@ struct PartModel {
   pcl::PointCloud<pcl::PointXYZ>::Ptr xyz;
   std::shared_ptr<pcl::search::KdTree<pcl::PointXYZ>> tree;
   std::shared_ptr<pcl::search::KdTree<Point>> tree_normals;
+  std::shared_ptr<const NearestPointGrid> grid;  // correspondences for registration
+  Cloud::Ptr sparse;  // the points on a 6 mm grid: visible-side estimates while hypotheses are scored
 };
 
 Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm);
@@ -74,6 +96,8 @@ IcpResult icp(const Cloud& source, const Cloud& target, const IcpOptions& o);
 
 // Model points whose normals face a camera at the origin.
 Cloud::Ptr visibleSide(const PartModel& model, const Pose& camera_T_part);
+// A z-buffer cell must hold a sample of any camera-facing surface: about 1.5 times the spacing.
+Cloud::Ptr visibleSide(const Cloud& model_points, const Pose& camera_T_part, double zbuffer_cell_mm);
 
 // A rotationally symmetric part's pose with the spin about its axis fixed: the part x axis as
 // close as possible to the camera's x (deterministic; the spin itself is unobservable).

@@ -3,6 +3,7 @@
 // maximum position error, symmetry-aware axis error, and median time per stage.
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <map>
 
 #include "bench_util.hpp"
@@ -35,13 +36,14 @@ double rotationErrorDeg(const std::string& name, const Eigen::Matrix3d& truth, c
 
 int main(int argc, char** argv) {
   const int scenes = argc > 1 ? std::atoi(argv[1]) : 20;
-  const std::string only = argc > 2 ? argv[2] : "";  // one part by name
+  const std::string only = argc > 2 && std::string(argv[2]) != "all" ? argv[2] : "";  // one part by name
+  const bool noisy = !(argc > 3 && std::string(argv[3]) == "clean");  // clean: no sensor noise (diagnosis)
   auto config = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
   if (!config) return std::fprintf(stderr, "%s\n", config.error().message.c_str()), 1;
   auto pipeline = perception::Pipeline::create(perception::pipelineOptionsFrom(config.value()), config->parts);
   if (!pipeline) return std::fprintf(stderr, "%s\n", pipeline.error().message.c_str()), 1;
   const Pose base_T_camera = config->camera.base_T_camera;
-  std::printf("%d scenes of 9 parts per part and scenario\n", scenes);
+  std::printf("%d scenes of 9 parts per part and scenario%s\n", scenes, noisy ? "" : ", no sensor noise");
   for (int part = 0; part < static_cast<int>(config->parts.size()); ++part) {
     const std::string name = config->parts[static_cast<size_t>(part)].name;
     if (!only.empty() && name != only) continue;
@@ -53,7 +55,7 @@ int main(int argc, char** argv) {
         sim::SimCell cell(config.value());
         cell.generate(scenario, 9, part, static_cast<uint64_t>(1000 + s));
         cell.computeVisibility();
-        const auto frame = cell.render(true, static_cast<uint64_t>(s + 1));
+        const auto frame = cell.render(noisy, static_cast<uint64_t>(s + 1));
         DepthFrame f;
         f.intrinsics = config->camera.intrinsics;
         f.depth = frame.depth;
@@ -78,6 +80,9 @@ int main(int argc, char** argv) {
                                         : 180;
           // A match is within 10 mm and 10 degrees: a part slid along its axis or upside down is not.
           if (best < 0 || best_d > 10 || rerr > 10) {
+            if (std::getenv("BENCH_FP"))
+              std::printf("  false positive, scene %d: %.1f mm, %.1f deg from the nearest part (%.0f %% visible), score %.2f, fitness %.2f\n", s,
+                          best_d, rerr, best >= 0 ? 100 * truth[static_cast<size_t>(best)].visible_fraction : 0.0, o.score, o.fitness);
             ++false_pos;
             continue;
           }

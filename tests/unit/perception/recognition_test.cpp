@@ -1,0 +1,101 @@
+// Registration's building blocks: the nearest-point grid against an exact kd-tree search, and ICP
+// recovering a known displacement of a part seen from one side.
+#include <gtest/gtest.h>
+#include <pcl/kdtree/kdtree_flann.h>
+
+#include <random>
+
+#include "core/config.hpp"
+#include "perception/recognition.hpp"
+
+namespace picker::perception {
+namespace {
+
+PartModel towerModel() {
+  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
+  EXPECT_TRUE(c) << c.error().message;
+  auto m = buildPartModel(c->parts.at(1), 3.0);
+  EXPECT_TRUE(m) << m.error().message;
+  return std::move(m.value());
+}
+
+TEST(NearestPointGrid, AgreesWithAnExactSearchNearTheSurface) {
+  const PartModel model = towerModel();
+  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
+  tree.setInputCloud(model.xyz);
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<size_t> pick(0, model.points->size() - 1);
+  std::normal_distribution<float> offset(0.f, 4.f);
+  int exact = 0, near_and_inexact = 0, worse_by_more_than_a_mm = 0;
+  float worst = 0, worst_near = 0;
+  constexpr int kQueries = 20000;
+  for (int k = 0; k < kQueries; ++k) {
+    const Eigen::Vector3f q = model.points->points[pick(rng)].getVector3fMap() +
+                              Eigen::Vector3f(offset(rng), offset(rng), offset(rng));
+    std::vector<int> idx(1);
+    std::vector<float> d2(1);
+    ASSERT_EQ(tree.nearestKSearch(pcl::PointXYZ(q.x(), q.y(), q.z()), 1, idx, d2), 1);
+    const int g = model.grid->lookup(q);
+    ASSERT_GE(g, 0) << "a point " << std::sqrt(d2[0]) << " mm from the model is outside the grid";
+    const float dg = (model.grid->points[static_cast<size_t>(g)] - q).norm();
+    exact += dg <= std::sqrt(d2[0]) + 1e-4f;
+    // Within 6 mm of the surface (the fine stages' pairings) the grid is all but exact; farther
+    // out, where only the coarse stage looks, it may pick a neighbour of the nearest point.
+    if (std::sqrt(d2[0]) < 6.f) worst_near = std::max(worst_near, dg - std::sqrt(d2[0]));
+    near_and_inexact += std::sqrt(d2[0]) < 6.f && dg > std::sqrt(d2[0]) + 0.05f;
+    worse_by_more_than_a_mm += dg > std::sqrt(d2[0]) + 1.f;
+    worst = std::max(worst, dg - std::sqrt(d2[0]));
+  }
+  EXPECT_GE(exact, kQueries * 95 / 100);
+  EXPECT_LE(near_and_inexact, kQueries / 1000);
+  EXPECT_LT(worst_near, 0.25f);
+  EXPECT_EQ(worse_by_more_than_a_mm, 0) << "worst by " << worst << " mm";
+}
+
+TEST(NearestPointGrid, FarPointsHaveNoNeighbour) {
+  const PartModel model = towerModel();
+  EXPECT_EQ(model.grid->lookup(Eigen::Vector3f(0, 0, 1000)), -1);
+  const Eigen::Vector3f out =
+      model.centroid.cast<float>() + Eigen::Vector3f::UnitZ() * static_cast<float>(model.radius_mm + model.grid->margin_mm + 10);
+  EXPECT_EQ(model.grid->lookup(out), -1);
+}
+
+// The visible side of the tower seen from the camera, registered from scratch: tilted near the
+// image centre, and upside down at a bin corner (only its wide end and a sliver of its side seen).
+struct Seen {
+  const char* name;
+  Eigen::Vector3d axis;
+  double angle_rad;
+  Eigen::Vector3d position_mm;
+};
+class Refinement : public ::testing::TestWithParam<std::tuple<bool, Seen>> {};
+
+TEST_P(Refinement, FindsThePoseFromTheVisibleSideAlone) {
+  const auto& [point_to_plane, seen] = GetParam();
+  const PartModel model = towerModel();
+  Pose camera_T_part = Pose::Identity();
+  camera_T_part.linear() = Eigen::AngleAxisd(seen.angle_rad, seen.axis.normalized()).toRotationMatrix();
+  camera_T_part.translation() = seen.position_mm;
+  Cloud::Ptr cluster = visibleSide(model, camera_T_part);
+  ASSERT_GT(cluster->size(), 300u);
+  RegistrationOptions o;
+  o.point_to_plane = point_to_plane;
+  const RegistrationResult r = registerCluster(*cluster, model, o);
+  ASSERT_TRUE(r.converged);
+  EXPECT_GT(r.fitness, 0.95);
+  // Symmetric part: the axis and the origin.
+  EXPECT_LT((r.camera_T_part.translation() - camera_T_part.translation()).norm(), 0.3);
+  EXPECT_LT(angleBetweenDeg(r.camera_T_part.linear().col(2), camera_T_part.linear().col(2)), 0.3);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Poses, Refinement,
+    ::testing::Combine(::testing::Bool(),
+                       ::testing::Values(Seen{"tilted", {1, 0.3, 0}, 1.2, {40, -20, 900}},
+                                         Seen{"upside_down_in_a_corner", {1, 0, 0}, 0.0, {-382, -258, 920}})),
+    [](const auto& info) {
+      return std::string(std::get<1>(info.param).name) + (std::get<0>(info.param) ? "_point_to_plane" : "_point_to_point");
+    });
+
+}  // namespace
+}  // namespace picker::perception
