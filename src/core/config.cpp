@@ -115,6 +115,8 @@ void readPerception(MapReader m, PerceptionConfig& p) {
   p.min_cluster_points = m.integer("min_cluster_points", 60, 3, 1000000, "points", "smaller clusters are noise");
   p.icp_max_correspondence_mm = m.number("icp_max_correspondence_mm", 8, 0.5, 200, "mm", "ICP pairing distance");
   p.icp_iterations = m.integer("icp_iterations", 40, 1, 1000, "", "ICP iterations");
+  p.icp_metric = m.choice("icp_metric", "point_to_point", {"point_to_point", "point_to_plane"},
+                          "ICP error: point-to-point as the papers, or a point-to-plane final stage");
   p.min_fitness = m.number("min_fitness", 0.6, 0, 1, "", "share of cluster points the model explains");
   p.min_coverage = m.number("min_coverage", 0.5, 0, 1, "", "share of the model's visible side the scene supports");
   p.max_rmse_mm = m.number("max_rmse_mm", 3, 0.01, 100, "mm", "ICP inlier RMSE limit");

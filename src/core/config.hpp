@@ -96,6 +96,7 @@ struct PerceptionConfig {
   int min_cluster_points = 60;
   double icp_max_correspondence_mm = 8.0;
   int icp_iterations = 40;
+  std::string icp_metric = "point_to_point";  // point_to_point (as the papers) | point_to_plane (final stage)
   double min_fitness = 0.6;
   double min_coverage = 0.5;
   double max_rmse_mm = 3.0;

@@ -33,6 +33,7 @@ FeatureOptions featureOptionsFrom(const PerceptionConfig& p) {
   o.max_descriptor_distance = p.descriptor == "shot" ? 0.25 : 200.0;
   o.icp.max_correspondence = p.icp_max_correspondence_mm;
   o.icp.iterations = p.icp_iterations;
+  o.icp.point_to_plane = p.icp_metric == "point_to_plane";
   o.inlier_mm = std::max(2.0, p.voxel_mm);
   o.min_support = p.min_coverage;
   o.visible_side_only = true;
@@ -203,6 +204,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   RegistrationOptions ro;
   ro.max_correspondence_mm = po.icp_max_correspondence_mm;
   ro.iterations = po.icp_iterations;
+  ro.point_to_plane = po.icp_metric == "point_to_plane";
   ro.inlier_mm = std::max(2.0, po.voxel_mm);
   // A cluster the first pass cannot explain gets a second, with the floor's axis guesses added
   // (they help a standing or lying part that PCA misreads, and cost the others nothing).

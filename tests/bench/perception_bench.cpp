@@ -38,7 +38,8 @@ int main(int argc, char** argv) {
   const int scenes = argc > 1 ? std::atoi(argv[1]) : 20;
   const std::string only = argc > 2 && std::string(argv[2]) != "all" ? argv[2] : "";  // one part by name
   const bool noisy = !(argc > 3 && std::string(argv[3]) == "clean");  // clean: no sensor noise (diagnosis)
-  auto config = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
+  // usage: bench_perception [scenes] [part|all] [noisy|clean] [station.yaml]
+  auto config = loadStationConfig(argc > 4 ? argv[4] : PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
   if (!config) return std::fprintf(stderr, "%s\n", config.error().message.c_str()), 1;
   auto pipeline = perception::Pipeline::create(perception::pipelineOptionsFrom(config.value()), config->parts);
   if (!pipeline) return std::fprintf(stderr, "%s\n", pipeline.error().message.c_str()), 1;
