@@ -107,8 +107,10 @@ void readPerception(MapReader m, PerceptionConfig& p) {
   p.plane_threshold_mm = m.number("plane_threshold_mm", 3, 0.5, 50, "mm", "MSAC inlier distance");
   p.above_plane_mm = m.number("above_plane_mm", 4, 0.5, 100, "mm", "points closer to the floor are floor");
   p.roi_margin_mm = m.number("roi_margin_mm", 6, 0, 100, "mm", "kept away from the bin walls");
-  p.segmentation = m.choice("segmentation", "euclidean", {"euclidean", "region_growing"},
-                            "part segmentation: distance only, or normals and curvature (splits touching parts)");
+  p.segmentation = m.choice("segmentation", "euclidean", {"euclidean", "organized", "region_growing"},
+                            "part segmentation: distance only (organized: between neighbouring pixels of the depth "
+                            "image, faster, splits a part where pixels drop out), or normals and curvature (splits "
+                            "touching parts)");
   p.smoothness_deg = m.number("smoothness_deg", 10, 0.5, 90, "deg", "region_growing: normal turn between neighbours");
   p.max_curvature = m.number("max_curvature", 0.05, 0.0001, 1, "", "region_growing: flatter points seed growth");
   p.cluster_tolerance_mm = m.number("cluster_tolerance_mm", 5, 0.5, 100, "mm", "Euclidean clustering distance");

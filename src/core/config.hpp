@@ -89,7 +89,7 @@ struct PerceptionConfig {
   double plane_threshold_mm = 3.0;
   double above_plane_mm = 4.0;
   double roi_margin_mm = 6.0;
-  std::string segmentation = "euclidean";  // euclidean | region_growing
+  std::string segmentation = "euclidean";  // euclidean | organized | region_growing
   double smoothness_deg = 10.0;            // region_growing: normal turn allowed between neighbours
   double max_curvature = 0.05;             // region_growing: flatter points seed growth
   double cluster_tolerance_mm = 5.0;

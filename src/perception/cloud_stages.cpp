@@ -8,7 +8,9 @@
 #include <pcl/sample_consensus/method_types.h>
 #include <pcl/sample_consensus/model_types.h>
 #include <pcl/search/kdtree.h>
+#include <pcl/segmentation/euclidean_cluster_comparator.h>
 #include <pcl/segmentation/extract_clusters.h>
+#include <pcl/segmentation/organized_connected_component_segmentation.h>
 #include <pcl/segmentation/region_growing.h>
 #include <pcl/segmentation/sac_segmentation.h>
 
@@ -106,10 +108,17 @@ CropResult cropBox(const Cloud& in, const CropOptions& o) {
   r.cloud.reset(new Cloud);
   const Eigen::Isometry3f T = o.frame_T_camera.cast<float>();
   const Eigen::Vector3f lo = o.min_mm.cast<float>(), hi = o.max_mm.cast<float>();
-  for (const auto& p : in.points) {
-    if (!std::isfinite(p.z)) continue;
-    const Eigen::Vector3f q = T * p.getVector3fMap();
-    if ((q.array() >= lo.array()).all() && (q.array() <= hi.array()).all()) r.cloud->push_back(p);
+  if (o.keep_organized) *r.cloud = in;
+  for (size_t i = 0; i < in.size(); ++i) {
+    const auto& p = in.points[i];
+    const bool inside = std::isfinite(p.z) && [&] {
+      const Eigen::Vector3f q = T * p.getVector3fMap();
+      return (q.array() >= lo.array()).all() && (q.array() <= hi.array()).all();
+    }();
+    if (o.keep_organized && !inside)
+      r.cloud->points[i].x = r.cloud->points[i].y = r.cloud->points[i].z = std::numeric_limits<float>::quiet_NaN();
+    else if (!o.keep_organized && inside)
+      r.cloud->push_back(p);
   }
   r.elapsed_ms = msSince(t0);
   return r;
@@ -164,11 +173,24 @@ PlaneResult fitPlane(const Cloud& in, const PlaneOptions& o) {
   seg.setMaxIterations(o.max_iterations);
   seg.setModelType(pcl::SACMODEL_PLANE);
   seg.setInputCloud(xyz);
+  if (xyz->size() > o.max_fit_points && o.max_fit_points > 0) {
+    pcl::IndicesPtr subset(new pcl::Indices);
+    const double stride = static_cast<double>(xyz->size()) / static_cast<double>(o.max_fit_points);
+    for (size_t k = 0; k < o.max_fit_points; ++k) subset->push_back(static_cast<int>(static_cast<double>(k) * stride));
+    seg.setIndices(subset);
+  }
   pcl::PointIndices inliers;
   pcl::ModelCoefficients coeff;
   seg.segment(inliers, coeff);
   if (coeff.values.size() == 4 && !inliers.indices.empty()) {
     Eigen::Vector4d c(coeff.values[0], coeff.values[1], coeff.values[2], coeff.values[3]);
+    inliers.indices.clear();  // every point near the plane, not only the subsample's
+    const double norm = c.head<3>().norm();
+    for (size_t i = 0; i < xyz->size(); ++i) {
+      const auto& p = xyz->points[i];
+      if (std::abs(c[0] * p.x + c[1] * p.y + c[2] * p.z + c[3]) / norm <= o.threshold_mm)
+        inliers.indices.push_back(static_cast<int>(i));
+    }
     if (c[3] < 0) c = -c;  // the camera (origin) on the positive side
     // An expected orientation (the bin floor) is checked after the fit.
     const bool oriented = !o.axis || angleBetweenDeg(c.head<3>(), *o.axis) <= o.max_angle_deg ||
@@ -181,15 +203,19 @@ PlaneResult fitPlane(const Cloud& in, const PlaneOptions& o) {
   return r;
 }
 
-CropResult abovePlane(const Cloud& in, const Eigen::Vector4d& plane, double min_height_mm) {
+CropResult abovePlane(const Cloud& in, const Eigen::Vector4d& plane, double min_height_mm, bool keep_organized) {
   const auto t0 = Clock::now();
   CropResult r;
   r.cloud.reset(new Cloud);
+  if (keep_organized) *r.cloud = in;
   const Eigen::Vector4f c = plane.cast<float>();
-  for (const auto& p : in.points) {
-    if (!std::isfinite(p.z)) continue;
-    const float h = c[0] * p.x + c[1] * p.y + c[2] * p.z + c[3];
-    if (h > min_height_mm) r.cloud->push_back(p);
+  for (size_t i = 0; i < in.size(); ++i) {
+    const auto& p = in.points[i];
+    const bool above = std::isfinite(p.z) && c[0] * p.x + c[1] * p.y + c[2] * p.z + c[3] > min_height_mm;
+    if (keep_organized && !above)
+      r.cloud->points[i].x = r.cloud->points[i].y = r.cloud->points[i].z = std::numeric_limits<float>::quiet_NaN();
+    else if (!keep_organized && above)
+      r.cloud->push_back(p);
   }
   r.elapsed_ms = msSince(t0);
   return r;
@@ -223,6 +249,30 @@ ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& o) {
   std::vector<pcl::PointIndices> idx;
   ec.extract(idx);
   r.clusters = clustersFromIndices(*cloud, idx);
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+ClusterResult organizedClusters(const Cloud& organized, const ClusterOptions& o) {
+  const auto t0 = Clock::now();
+  ClusterResult r;
+  if (organized.empty() || organized.height < 2) return r;
+  Cloud::ConstPtr cloud(new Cloud(organized));
+  auto comparator = std::make_shared<pcl::EuclideanClusterComparator<Point, pcl::Label>>();
+  comparator->setInputCloud(cloud);
+  comparator->setDistanceThreshold(static_cast<float>(o.tolerance_mm), false);
+  pcl::OrganizedConnectedComponentSegmentation<Point, pcl::Label> segmentation(comparator);
+  segmentation.setInputCloud(cloud);
+  pcl::PointCloud<pcl::Label> labels;
+  std::vector<pcl::PointIndices> components;
+  segmentation.segment(labels, components);
+  std::vector<pcl::PointIndices> kept;
+  for (auto& c : components) {
+    const auto n = static_cast<int>(c.indices.size());
+    if (n >= o.min_points && n <= o.max_points && std::isfinite(organized.points[static_cast<size_t>(c.indices[0])].z))
+      kept.push_back(std::move(c));
+  }
+  r.clusters = clustersFromIndices(*cloud, kept);
   r.elapsed_ms = msSince(t0);
   return r;
 }

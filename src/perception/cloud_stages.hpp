@@ -40,6 +40,7 @@ void estimateNormals(Cloud& cloud, int k);
 struct CropOptions {
   Pose frame_T_camera = Pose::Identity();
   Eigen::Vector3d min_mm{-1e9, -1e9, -1e9}, max_mm{1e9, 1e9, 1e9};
+  bool keep_organized = false;  // points outside become NaN instead of being dropped
 };
 struct CropResult : StageTime {
   Cloud::Ptr cloud;
@@ -65,6 +66,9 @@ struct PlaneOptions {
   // When set, only planes whose normal is within max_angle_deg of this axis are accepted.
   std::optional<Eigen::Vector3d> axis;
   double max_angle_deg = 15.0;
+  // Larger clouds: the consensus search runs on an even subsample of this many points, then every
+  // point within the threshold of the plane found is an inlier.
+  size_t max_fit_points = 20000;
 };
 struct PlaneResult : StageTime {
   bool found = false;
@@ -74,7 +78,7 @@ struct PlaneResult : StageTime {
 PlaneResult fitPlane(const Cloud& in, const PlaneOptions& options);
 
 // Points farther than min_height_mm above the plane (on the camera's side).
-CropResult abovePlane(const Cloud& in, const Eigen::Vector4d& plane, double min_height_mm);
+CropResult abovePlane(const Cloud& in, const Eigen::Vector4d& plane, double min_height_mm, bool keep_organized = false);
 
 // 4. Euclidean clustering.
 struct ClusterOptions {
@@ -86,6 +90,9 @@ struct ClusterResult : StageTime {
   std::vector<Cloud::Ptr> clusters;
 };
 ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& options);
+// The same on an organized cloud (NaN where there is nothing): neighbouring pixels closer than
+// the tolerance join (PCL's organized connected components), in one pass over the image.
+ClusterResult organizedClusters(const Cloud& organized, const ClusterOptions& options);
 
 // Region growing on normals and curvature (the cloud's own normals): neighbours join a region
 // while their normals turn less than smoothness_deg; points flatter than max_curvature seed

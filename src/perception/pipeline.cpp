@@ -11,6 +11,17 @@ namespace picker::perception {
 namespace {
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+// fn(i) for i in [0, n) on two threads (the edge PC's two cores): each takes every other i.
+template <typename Fn>
+void onTwoThreads(size_t n, const Fn& fn) {
+  const auto work = [&](size_t first) {
+    for (size_t i = first; i < n; i += 2) fn(i);
+  };
+  auto other = std::async(std::launch::async, work, 1);
+  work(0);
+  other.get();
+}
 }  // namespace
 
 PipelineOptions pipelineOptionsFrom(const StationConfig& c) {
@@ -98,25 +109,30 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     const double m = po.roi_margin_mm;
     crop.min_mm = Eigen::Vector3d(-bin_inner.x() / 2 + m, -bin_inner.y() / 2 + m, -50);
     crop.max_mm = Eigen::Vector3d(bin_inner.x() / 2 - m, bin_inner.y() / 2 - m, options_.bin->wall_height_mm + 600);
+    crop.keep_organized = organized;
     auto c = cropBox(*cloud, crop);
     result.timing_ms["roi"] = c.elapsed_ms;
     roi = c.cloud;
   } else {
     CropOptions crop;  // drop invalid points only
+    crop.keep_organized = organized;
     auto c = cropBox(*cloud, crop);
     result.timing_ms["roi"] = c.elapsed_ms;
     roi = c.cloud;
   }
   if (!organized) estimateNormals(*roi, 12);
+  // A depth image's cloud keeps its grid (NaN outside the region) for segmentation by pixel
+  // neighbourhood; the voxel grid skips the NaNs.
+  const Cloud::Ptr roi_image = organized ? roi : nullptr;
+
+  auto voxel = voxelDownsample(*roi, {po.voxel_mm});
+  result.timing_ms["voxel"] = voxel.elapsed_ms;
+  roi = voxel.cloud;
   if (roi->size() < 50) {
     result.reason = "no depth data in the region of interest";
     result.timing_ms["total"] = msSince(t0);
     return result;
   }
-
-  auto voxel = voxelDownsample(*roi, {po.voxel_mm});
-  result.timing_ms["voxel"] = voxel.elapsed_ms;
-  roi = voxel.cloud;
 
   // Floor: the dominant plane, facing the camera.
   PlaneOptions plo;
@@ -131,6 +147,13 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   }
   auto above = abovePlane(*roi, plane.coefficients, po.above_plane_mm);
   result.timing_ms["above_plane"] = above.elapsed_ms;
+  // Segmentation "organized": on the image's grid (needs a depth image's cloud).
+  Cloud::Ptr above_image;
+  if (roi_image && po.method == "pca_icp" && po.segmentation == "organized") {
+    auto a = abovePlane(*roi_image, plane.coefficients, po.above_plane_mm, true);
+    result.timing_ms["above_plane"] += a.elapsed_ms;
+    above_image = a.cloud;
+  }
 
   if (!camera_T_bin) {
     // No configured bin: find it from its rim, then crop inside its walls.
@@ -146,11 +169,20 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
       crop.min_mm = Eigen::Vector3d(-bin_inner.x() / 2 + m, -bin_inner.y() / 2 + m, -1e6);
       crop.max_mm = Eigen::Vector3d(bin_inner.x() / 2 - m, bin_inner.y() / 2 - m, 1e6);
       above = cropBox(*above.cloud, crop);
+      if (above_image) {
+        crop.keep_organized = true;
+        above_image = cropBox(*above_image, crop).cloud;
+      }
     }
   }
 
-  auto clean = removeOutliers(*above.cloud, {});
-  result.timing_ms["outliers"] = clean.elapsed_ms;
+  // Outliers: over the whole scene, or after Euclidean segmentation per cluster on both cores.
+  const bool per_cluster_outliers = po.method == "pca_icp" && po.segmentation != "region_growing";
+  CropResult clean{{}, above.cloud};
+  if (!per_cluster_outliers) {
+    clean = removeOutliers(*above.cloud, {});
+    result.timing_ms["outliers"] = clean.elapsed_ms;
+  }
   if (po.method == "features") {
     // The sorting cell's method on everything above the floor: no clustering needed.
     const auto fr = recognizeByFeatures(*clean.cloud, model, features_[static_cast<size_t>(part_index)],
@@ -193,9 +225,20 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     ClusterOptions cl;
     cl.tolerance_mm = po.cluster_tolerance_mm;
     cl.min_points = po.min_cluster_points;
-    clusters = euclideanClusters(*clean.cloud, cl);
+    clusters = above_image ? organizedClusters(*above_image, cl) : euclideanClusters(*clean.cloud, cl);
   }
   result.timing_ms["clustering"] = clusters.elapsed_ms;
+  if (per_cluster_outliers) {
+    // Each cluster (image clusters first through the voxel grid), a cluster per core.
+    const auto tf = Clock::now();
+    onTwoThreads(clusters.clusters.size(), [&](size_t i) {
+      auto& c = clusters.clusters[i];
+      if (above_image) c = voxelDownsample(*c, {po.voxel_mm}).cloud;
+      c = removeOutliers(*c, {}).cloud;
+    });
+    std::erase_if(clusters.clusters, [&](const Cloud::Ptr& c) { return static_cast<int>(c->size()) < po.min_cluster_points; });
+    result.timing_ms["outliers"] = msSince(tf);
+  }
   log::debug("perception", std::to_string(cloud->size()) + " points in the frame, " + std::to_string(roi->size()) +
                                " in the region after the voxel grid, " + std::to_string(clean.cloud->size()) +
                                " above the floor after outlier removal, " + std::to_string(clusters.clusters.size()) +
@@ -216,20 +259,13 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   const auto tr = Clock::now();
   // Clusters are independent: register them on two threads (the model's trees are read-only).
   std::vector<RegistrationResult> regs(clusters.clusters.size());
-  const auto work = [&](size_t first, size_t stride) {
-    for (size_t i = first; i < clusters.clusters.size(); i += stride) {
-      regs[i] = registerCluster(*clusters.clusters[i], model, ro);
-      if (!acceptable(regs[i]) && model.symmetry == Symmetry::kRotationalZ) {
-        auto second = registerCluster(*clusters.clusters[i], model, retry);
-        if (acceptable(second)) regs[i] = second;
-      }
+  onTwoThreads(clusters.clusters.size(), [&](size_t i) {
+    regs[i] = registerCluster(*clusters.clusters[i], model, ro);
+    if (!acceptable(regs[i]) && model.symmetry == Symmetry::kRotationalZ) {
+      auto second = registerCluster(*clusters.clusters[i], model, retry);
+      if (acceptable(second)) regs[i] = second;
     }
-  };
-  {
-    auto other = std::async(std::launch::async, work, 1, 2);
-    work(0, 2);
-    other.get();
-  }
+  });
   for (size_t i = 0; i < regs.size(); ++i) {
     const auto& reg = regs[i];
     const auto& c = clusters.clusters[i];

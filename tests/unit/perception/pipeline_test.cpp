@@ -79,6 +79,29 @@ TEST(Pipeline, FindsEverySeparatedBobbinAccurately) {
   }
 }
 
+// Segmentation on the depth image's pixel grid: the same bins, each cluster filtered on its own.
+// Faster than the kd-tree's clustering; a part splits where its pixels drop out (a cylinder's
+// grazing flank), so it finds most of the parts rather than all, and nothing that is not there.
+TEST(Pipeline, OrganizedSegmentationFindsSeparatedBobbinsWithoutFalsePositives) {
+  auto c = station();
+  c.perception.segmentation = "organized";
+  sim::SimCell cell(c);
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline) << pipeline.error().message;
+  int found = 0, in_bin = 0;
+  for (uint64_t seed : {1, 2}) {
+    auto r = perceiveSeparated(cell, *pipeline.value(), c, seed);
+    ASSERT_TRUE(r) << r.error().message;
+    const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+    found += m.found;
+    in_bin += cell.partsInBin();
+    EXPECT_EQ(m.false_positives, 0) << "seed " << seed;
+    EXPECT_LT(m.max_position_mm, 3.0);
+    EXPECT_LT(r->timing_ms.at("clustering"), r->timing_ms.at("total"));
+  }
+  EXPECT_GE(found, in_bin * 6 / 10) << found << " of " << in_bin;
+}
+
 // The sorting cell's method through the station's configuration. On these smooth, rotationally
 // symmetric bobbins SHOT correspondences rarely agree (with the defaults it finds none of the 9;
 // the milk carton test in feature_recognition_test.cpp is where it works), so this asserts the
