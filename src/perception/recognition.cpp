@@ -155,7 +155,7 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
   Eigen::Isometry3f part_T_camera = camera_T_part.inverse().cast<float>();
   for (double corr : schedule) {
     const float max_d2 = static_cast<float>(corr * corr);
-    const bool precise = corr <= 10.0;  // the loose stages only need to get close
+    const bool precise = corr < 6.0;  // the final, tight stage; the loose ones only need to get close
     for (int it = 0; it < iterations; ++it) {
       src.clear();
       tgt.clear();
@@ -184,7 +184,7 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
       part_T_camera = step * part_T_camera;
       *converged = true;  // as PCL's default criteria: a step was taken; running out of iterations is not failure
       const float angle = Eigen::AngleAxisf(step.linear()).angle();
-      if (angle < 1e-5f && step.translation().norm() < 1e-3f) break;
+      if (angle < 1e-4f && step.translation().norm() < 1e-2f) break;  // 0.006 deg, 0.01 mm
     }
     if (!*converged) break;
   }
