@@ -176,8 +176,10 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     }
   }
 
-  // Outliers: over the whole scene, or after Euclidean segmentation per cluster on both cores.
-  const bool per_cluster_outliers = po.method == "pca_icp" && po.segmentation != "region_growing";
+  // Outliers: over the whole scene, or (organized segmentation) per cluster on both cores. For the
+  // kd-tree's clusters the whole scene's statistics remove more of the flying pixels at the parts'
+  // edges (cheese bobbin, 20 scenes: 1.03 mm mean position error against 1.16 mm per cluster).
+  const bool per_cluster_outliers = above_image != nullptr;
   CropResult clean{{}, above.cloud};
   if (!per_cluster_outliers) {
     clean = removeOutliers(*above.cloud, {});
