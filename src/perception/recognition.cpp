@@ -508,7 +508,14 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
       const Eigen::Vector3d up = o.up->normalized();
       candidates.push_back(up);
       const Eigen::Vector3d flat = axes.col(0) - up * up.dot(axes.col(0));
-      if (flat.norm() > 1e-3) candidates.push_back(flat.normalized());
+      if (flat.norm() > 1e-3) {
+        candidates.push_back(flat.normalized());
+        // A tapered part lying on its side has its axis tilted from the floor by its taper:
+        // the flat axis tilted up and down joins the guesses.
+        const Eigen::Vector3d side = up.cross(flat.normalized());
+        for (double tilt : {-o.tilt_deg, o.tilt_deg})
+          candidates.push_back(Eigen::AngleAxisd(tilt * M_PI / 180, side) * flat.normalized());
+      }
     }
     if (normals.size() > 10) {
       Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
@@ -522,7 +529,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
       for (double sign : {1.0, -1.0}) {
         const Eigen::Vector3d a = sign * c.normalized();
         bool dup = false;
-        for (const auto& d : distinct) dup = dup || a.dot(d) > std::cos(15 * M_PI / 180);
+        for (const auto& d : distinct) dup = dup || a.dot(d) > std::cos((o.up ? 5 : 15) * M_PI / 180);
         if (!dup) distinct.push_back(a);
       }
     }
@@ -577,10 +584,10 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   Score best_score;
   // The best coarse hypotheses are refined: up to kRefined of those close to the best (a lying
   // tower and its end-for-end flip score alike until the fine stages).
-  constexpr size_t kRefined = 3;
+  const size_t kRefined = o.up ? 5 : 3;  // the second try has more guesses
   size_t refine_count = 1;
   while (refine_count < std::min(kRefined, hyps.size()) &&
-         quality(hyps[refine_count].score) >= quality(hyps[0].score) - 0.15)
+         quality(hyps[refine_count].score) >= quality(hyps[0].score) - (o.up ? 0.3 : 0.15))
     ++refine_count;
   for (size_t i = 0; i < std::min(refine_count, hyps.size()); ++i) {
     bool conv = false;

@@ -68,6 +68,7 @@ struct RegistrationOptions {
   // an end (axis along it) or lies on its side (axis in the floor plane); both join the guesses.
   // The pipeline gives it only on a second try, for clusters the first could not explain.
   std::optional<Eigen::Vector3d> up;
+  double tilt_deg = 9.0;  // with up: the lying axis tilted by about a tower bobbin's taper
 };
 
 struct RegistrationResult : StageTime {
