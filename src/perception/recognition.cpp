@@ -4,6 +4,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <pcl/kdtree/kdtree_flann.h>
+#include <pcl/search/kdtree.h>
 #include <pcl/registration/icp.h>
 #include <pcl/registration/transformation_estimation_point_to_plane.h>
 #include <pcl/registration/transformation_estimation_point_to_plane_lls.h>
@@ -322,12 +323,6 @@ PartModel modelFromCloud(const std::string& name, Cloud::Ptr points, Symmetry sy
   for (const auto& p : m.points->points) pts.push_back(p.getVector3fMap().cast<double>());
   m.principal_axes = principalAxes(pts, &m.centroid);
   for (const auto& p : pts) m.radius_mm = std::max(m.radius_mm, (p - m.centroid).norm());
-  m.xyz.reset(new pcl::PointCloud<pcl::PointXYZ>);
-  pcl::copyPointCloud(*m.points, *m.xyz);
-  m.tree = std::make_shared<pcl::search::KdTree<pcl::PointXYZ>>();
-  m.tree->setInputCloud(m.xyz);
-  m.tree_normals = std::make_shared<pcl::search::KdTree<Point>>();
-  m.tree_normals->setInputCloud(m.points);
   m.grid = std::make_shared<const NearestPointGrid>(buildNearestPointGrid(*m.points, kGridCellMm, kGridMarginMm));
   m.sparse = voxelDownsample(*m.points, {kSparseSpacingMm}).cloud;
   return m;

@@ -4,8 +4,6 @@
 // model the camera can see (ICP against the whole model pulls the pose towards the camera).
 // Grasp selection: configured grasps, spun about a symmetric part's axis, checked against the
 // scene cloud with a finger model and against the approach cone.
-#include <pcl/search/kdtree.h>
-
 #include <array>
 #include <memory>
 #include <optional>
@@ -46,11 +44,7 @@ struct PartModel {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   double radius_mm = 0;  // farthest point from the centroid
   std::vector<GraspConfig> grasps;
-  // Search trees over the model in the part frame, built once (ICP target, scoring).
-  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz;
-  std::shared_ptr<pcl::search::KdTree<pcl::PointXYZ>> tree;
-  std::shared_ptr<pcl::search::KdTree<Point>> tree_normals;
-  std::shared_ptr<const NearestPointGrid> grid;  // correspondences for registration
+  std::shared_ptr<const NearestPointGrid> grid;  // correspondences and scoring, built once
   Cloud::Ptr sparse;  // the points on a 6 mm grid: visible-side estimates while hypotheses are scored
 };
 

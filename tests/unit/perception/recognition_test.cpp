@@ -1,6 +1,7 @@
 // Registration's building blocks: the nearest-point grid against an exact kd-tree search, and ICP
 // recovering a known displacement of a part seen from one side.
 #include <gtest/gtest.h>
+#include <pcl/common/io.h>
 #include <pcl/kdtree/kdtree_flann.h>
 
 #include <random>
@@ -21,8 +22,10 @@ PartModel towerModel() {
 
 TEST(NearestPointGrid, AgreesWithAnExactSearchNearTheSurface) {
   const PartModel model = towerModel();
+  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz(new pcl::PointCloud<pcl::PointXYZ>);
+  pcl::copyPointCloud(*model.points, *xyz);
   pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-  tree.setInputCloud(model.xyz);
+  tree.setInputCloud(xyz);
   std::mt19937 rng(7);
   std::uniform_int_distribution<size_t> pick(0, model.points->size() - 1);
   std::normal_distribution<float> offset(0.f, 4.f);
