@@ -97,6 +97,9 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   const auto& po = options_.perception;
   PerceptionResult result;
 
+  // Segmentation "organized" works on the image's grid: the region keeps it (NaN outside) only then.
+  const bool segment_image = organized && po.method == "pca_icp" && po.segmentation == "organized";
+
   // ROI: the configured bin, in the camera frame.
   std::optional<Pose> camera_T_bin;
   Eigen::Vector2d bin_inner(0, 0);
@@ -109,21 +112,19 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     const double m = po.roi_margin_mm;
     crop.min_mm = Eigen::Vector3d(-bin_inner.x() / 2 + m, -bin_inner.y() / 2 + m, -50);
     crop.max_mm = Eigen::Vector3d(bin_inner.x() / 2 - m, bin_inner.y() / 2 - m, options_.bin->wall_height_mm + 600);
-    crop.keep_organized = organized;
+    crop.keep_organized = segment_image;
     auto c = cropBox(*cloud, crop);
     result.timing_ms["roi"] = c.elapsed_ms;
     roi = c.cloud;
   } else {
     CropOptions crop;  // drop invalid points only
-    crop.keep_organized = organized;
+    crop.keep_organized = segment_image;
     auto c = cropBox(*cloud, crop);
     result.timing_ms["roi"] = c.elapsed_ms;
     roi = c.cloud;
   }
   if (!organized) estimateNormals(*roi, 12);
-  // A depth image's cloud keeps its grid (NaN outside the region) for segmentation by pixel
-  // neighbourhood; the voxel grid skips the NaNs.
-  const Cloud::Ptr roi_image = organized ? roi : nullptr;
+  const Cloud::Ptr roi_image = segment_image ? roi : nullptr;  // the voxel grid skips its NaNs
 
   auto voxel = voxelDownsample(*roi, {po.voxel_mm});
   result.timing_ms["voxel"] = voxel.elapsed_ms;
@@ -147,9 +148,8 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   }
   auto above = abovePlane(*roi, plane.coefficients, po.above_plane_mm);
   result.timing_ms["above_plane"] = above.elapsed_ms;
-  // Segmentation "organized": on the image's grid (needs a depth image's cloud).
   Cloud::Ptr above_image;
-  if (roi_image && po.method == "pca_icp" && po.segmentation == "organized") {
+  if (roi_image) {
     auto a = abovePlane(*roi_image, plane.coefficients, po.above_plane_mm, true);
     result.timing_ms["above_plane"] += a.elapsed_ms;
     above_image = a.cloud;
