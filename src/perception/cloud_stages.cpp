@@ -102,24 +102,34 @@ void estimateNormals(Cloud& cloud, int k) {
   }
 }
 
+namespace {
+// The points that pass keep(p): the others dropped, or (keep_organized) set to NaN in place so the
+// image's grid survives.
+template <typename Keep>
+Cloud::Ptr selectPoints(const Cloud& in, bool keep_organized, const Keep& keep) {
+  Cloud::Ptr out(new Cloud);
+  if (keep_organized) *out = in;
+  for (size_t i = 0; i < in.size(); ++i) {
+    const auto& p = in.points[i];
+    const bool kept = std::isfinite(p.z) && keep(p);
+    if (keep_organized && !kept)
+      out->points[i].x = out->points[i].y = out->points[i].z = std::numeric_limits<float>::quiet_NaN();
+    else if (!keep_organized && kept)
+      out->push_back(p);
+  }
+  return out;
+}
+}  // namespace
+
 CropResult cropBox(const Cloud& in, const CropOptions& o) {
   const auto t0 = Clock::now();
   CropResult r;
-  r.cloud.reset(new Cloud);
   const Eigen::Isometry3f T = o.frame_T_camera.cast<float>();
   const Eigen::Vector3f lo = o.min_mm.cast<float>(), hi = o.max_mm.cast<float>();
-  if (o.keep_organized) *r.cloud = in;
-  for (size_t i = 0; i < in.size(); ++i) {
-    const auto& p = in.points[i];
-    const bool inside = std::isfinite(p.z) && [&] {
-      const Eigen::Vector3f q = T * p.getVector3fMap();
-      return (q.array() >= lo.array()).all() && (q.array() <= hi.array()).all();
-    }();
-    if (o.keep_organized && !inside)
-      r.cloud->points[i].x = r.cloud->points[i].y = r.cloud->points[i].z = std::numeric_limits<float>::quiet_NaN();
-    else if (!o.keep_organized && inside)
-      r.cloud->push_back(p);
-  }
+  r.cloud = selectPoints(in, o.keep_organized, [&](const Point& p) {
+    const Eigen::Vector3f q = T * p.getVector3fMap();
+    return (q.array() >= lo.array()).all() && (q.array() <= hi.array()).all();
+  });
   r.elapsed_ms = msSince(t0);
   return r;
 }
@@ -173,7 +183,8 @@ PlaneResult fitPlane(const Cloud& in, const PlaneOptions& o) {
   seg.setMaxIterations(o.max_iterations);
   seg.setModelType(pcl::SACMODEL_PLANE);
   seg.setInputCloud(xyz);
-  if (xyz->size() > o.max_fit_points && o.max_fit_points > 0) {
+  const bool subsampled = o.max_fit_points > 0 && xyz->size() > o.max_fit_points;
+  if (subsampled) {
     pcl::IndicesPtr subset(new pcl::Indices);
     const double stride = static_cast<double>(xyz->size()) / static_cast<double>(o.max_fit_points);
     for (size_t k = 0; k < o.max_fit_points; ++k) subset->push_back(static_cast<int>(static_cast<double>(k) * stride));
@@ -184,12 +195,14 @@ PlaneResult fitPlane(const Cloud& in, const PlaneOptions& o) {
   seg.segment(inliers, coeff);
   if (coeff.values.size() == 4 && !inliers.indices.empty()) {
     Eigen::Vector4d c(coeff.values[0], coeff.values[1], coeff.values[2], coeff.values[3]);
-    inliers.indices.clear();  // every point near the plane, not only the subsample's
-    const double norm = c.head<3>().norm();
-    for (size_t i = 0; i < xyz->size(); ++i) {
-      const auto& p = xyz->points[i];
-      if (std::abs(c[0] * p.x + c[1] * p.y + c[2] * p.z + c[3]) / norm <= o.threshold_mm)
-        inliers.indices.push_back(static_cast<int>(i));
+    if (subsampled) {  // every point near the plane, not only the subsample's
+      inliers.indices.clear();
+      const double norm = c.head<3>().norm();
+      for (size_t i = 0; i < xyz->size(); ++i) {
+        const auto& p = xyz->points[i];
+        if (std::abs(c[0] * p.x + c[1] * p.y + c[2] * p.z + c[3]) / norm <= o.threshold_mm)
+          inliers.indices.push_back(static_cast<int>(i));
+      }
     }
     if (c[3] < 0) c = -c;  // the camera (origin) on the positive side
     // An expected orientation (the bin floor) is checked after the fit.
@@ -206,17 +219,10 @@ PlaneResult fitPlane(const Cloud& in, const PlaneOptions& o) {
 CropResult abovePlane(const Cloud& in, const Eigen::Vector4d& plane, double min_height_mm, bool keep_organized) {
   const auto t0 = Clock::now();
   CropResult r;
-  r.cloud.reset(new Cloud);
-  if (keep_organized) *r.cloud = in;
   const Eigen::Vector4f c = plane.cast<float>();
-  for (size_t i = 0; i < in.size(); ++i) {
-    const auto& p = in.points[i];
-    const bool above = std::isfinite(p.z) && c[0] * p.x + c[1] * p.y + c[2] * p.z + c[3] > min_height_mm;
-    if (keep_organized && !above)
-      r.cloud->points[i].x = r.cloud->points[i].y = r.cloud->points[i].z = std::numeric_limits<float>::quiet_NaN();
-    else if (!keep_organized && above)
-      r.cloud->push_back(p);
-  }
+  r.cloud = selectPoints(in, keep_organized, [&](const Point& p) {
+    return c[0] * p.x + c[1] * p.y + c[2] * p.z + c[3] > min_height_mm;
+  });
   r.elapsed_ms = msSince(t0);
   return r;
 }
@@ -269,8 +275,7 @@ ClusterResult organizedClusters(const Cloud& organized, const ClusterOptions& o)
   std::vector<pcl::PointIndices> kept;
   for (auto& c : components) {
     const auto n = static_cast<int>(c.indices.size());
-    if (n >= o.min_points && n <= o.max_points && std::isfinite(organized.points[static_cast<size_t>(c.indices[0])].z))
-      kept.push_back(std::move(c));
+    if (n >= o.min_points && n <= o.max_points) kept.push_back(std::move(c));  // NaN pixels join none
   }
   r.clusters = clustersFromIndices(*cloud, kept);
   r.elapsed_ms = msSince(t0);

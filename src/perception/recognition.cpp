@@ -169,14 +169,9 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
         src.push_back(s);
         tgt.push_back(model.points->points[static_cast<size_t>(i)]);
       }
-      if (src.size() < 6) {
-        *converged = false;
-        camera_T_part = part_T_camera.inverse().cast<double>();
-        return camera_T_part;
-      }
       Eigen::Matrix4f T = Eigen::Matrix4f::Identity();
-      estimator->estimateRigidTransformation(src, tgt, T);
-      if (!T.allFinite()) {
+      if (src.size() >= 6) estimator->estimateRigidTransformation(src, tgt, T);
+      if (src.size() < 6 || !T.allFinite()) {
         *converged = false;
         break;
       }
