@@ -26,6 +26,8 @@ constexpr double kGridCellMm = 2.0, kGridMarginMm = 32.0;
 // Visible-side z-buffer cells: each must hold a sample of any surface facing the camera, or the
 // surface behind shows through: 3 mm for the model as sampled, coarser for its sparse copy.
 constexpr double kZBufferCellMm = 3.0, kSparseSpacingMm = 6.0, kSparseZBufferCellMm = 9.0;
+// A symmetric part's axis within this of the floor's normal: standing.
+constexpr double kStandingDeg = 20.0;
 
 Eigen::Matrix3d principalAxes(const std::vector<Eigen::Vector3d>& pts, Eigen::Vector3d* mean_out,
                               Eigen::Vector3d* eigenvalues = nullptr) {
@@ -570,7 +572,28 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     hyps.push_back({p, scorePose(quick, model, p, o.inlier_mm * 2, true)});
   }
   r.hypotheses = static_cast<int>(hyps.size());
-  std::sort(hyps.begin(), hyps.end(), [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); });
+  const auto by_score = [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); };
+  std::sort(hyps.begin(), hyps.end(), by_score);
+  if (model.symmetry == Symmetry::kRotationalZ && o.up) {
+    // A standing part's flank is seen at grazing incidence: along its axis only its top holds
+    // the pose, and a placement a little off slides to a false minimum (a tower bobbin's taper
+    // barely resists). Standing guesses also start slid up and down by a sixth and a third of the
+    // part's radius; the best coarse score stays.
+    const double d = model.radius_mm / 6;
+    for (auto& h : hyps) {
+      if (std::abs(h.pose.linear().col(2).dot(o.up->normalized())) < std::cos(kStandingDeg * M_PI / 180)) continue;
+      const Pose start = h.pose;
+      for (double slide : {-2 * d, -d, d, 2 * d}) {
+        Pose q = start;
+        q.translation() += slide * start.linear().col(2);
+        bool conv = false;
+        q = refine(quick, model, q, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
+        const Score sc = scorePose(quick, model, q, o.inlier_mm * 2, true);
+        if (better(sc, h.score)) h = {q, sc};
+      }
+    }
+    std::sort(hyps.begin(), hyps.end(), by_score);
+  }
   Score best_score;
   // The best coarse hypotheses are refined: up to kRefined of those close to the best (a lying
   // tower and its end-for-end flip score alike until the fine stages).

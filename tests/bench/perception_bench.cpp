@@ -97,6 +97,22 @@ int main(int argc, char** argv) {
           if (!truth[i].in_bin || truth[i].visible_fraction < 0.5) continue;
           ++visible;
           found += matched[i];
+          if (!matched[i] && std::getenv("BENCH_MISS")) {
+            // What was missed: the part's axis from vertical, and the nearest detection if any.
+            const Pose& t = truth[i].base_T_part;
+            double near_d = 1e9, near_r = 180;
+            for (const auto& o : r->objects) {
+              const Pose b = base_T_camera * o.camera_T_part;
+              const double d = (b.translation() - t.translation()).norm();
+              if (d < near_d) near_d = d, near_r = rotationErrorDeg(name, t.linear(), b.linear());
+            }
+            const Eigen::Vector3d c = base_T_camera.inverse() * t.translation();
+            std::printf("  missed, scene %d: at (%.0f, %.0f, %.0f) mm (camera frame), axis %.0f deg from vertical, %.0f %% visible; "
+                        "nearest detection %.1f mm, %.1f deg\n",
+                        s, c.x(), c.y(), c.z(),
+                        angleBetweenDeg(t.linear().col(2), Eigen::Vector3d::UnitZ()), 100 * truth[i].visible_fraction,
+                        near_d, near_r);
+          }
         }
       }
       double mp = 0, mr = 0;

@@ -79,6 +79,35 @@ TEST(Pipeline, FindsEverySeparatedBobbinAccurately) {
   }
 }
 
+// Tower bobbins standing on an end: seen from above, their grazing flank barely holds the pose
+// along the axis, and a first placement a little off used to slide to a false minimum 15-20 mm
+// away and be rejected (these two bins lost three standing towers that way).
+TEST(Pipeline, FindsStandingTowerBobbinsWhereTheyStand) {
+  const auto c = station();
+  sim::SimCell cell(c);
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline) << pipeline.error().message;
+  constexpr int kTower = 1;
+  ASSERT_EQ(c.parts[kTower].name, "tower_bobbin");
+  int standing = 0;
+  for (uint64_t scene : {0, 1}) {
+    cell.generate("separated", 9, kTower, 1000 + scene);
+    const auto frame = cell.render(true, scene + 1);
+    DepthFrame f;
+    f.intrinsics = c.camera.intrinsics;
+    f.depth = frame.depth;
+    auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, kTower);
+    ASSERT_TRUE(r) << r.error().message;
+    for (const auto& p : cell.parts())
+      standing += p.in_bin && std::abs(p.base_T_part.linear().col(2).z()) > 0.9;
+    const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+    EXPECT_EQ(m.found, cell.partsInBin()) << "scene " << scene;
+    EXPECT_EQ(m.false_positives, 0) << "scene " << scene;
+    EXPECT_LT(m.max_position_mm, 5.0);  // the worst of the 18 is 4.4 mm
+  }
+  EXPECT_GE(standing, 3);  // the case this is about
+}
+
 // Segmentation on the depth image's pixel grid: the same bins, each cluster filtered on its own.
 // Faster than the kd-tree's clustering; a part splits where its pixels drop out (a cylinder's
 // grazing flank), so it finds most of the parts rather than all, and nothing that is not there.
