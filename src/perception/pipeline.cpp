@@ -251,6 +251,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   ro.iterations = po.icp_iterations;
   ro.point_to_plane = po.icp_metric == "point_to_plane";
   ro.inlier_mm = std::max(2.0, po.voxel_mm);
+  ro.floor = plane.coefficients;
   // A cluster the first pass cannot explain gets a second, with the floor's axis guesses added
   // (they help a standing or lying part that PCA misreads, and cost the others nothing).
   RegistrationOptions retry = ro;

@@ -602,6 +602,17 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   while (refine_count < std::min(kRefined, hyps.size()) &&
          quality(hyps[refine_count].score) >= quality(hyps[0].score) - (o.up ? 0.3 : 0.15))
     ++refine_count;
+  // How far a pose sinks the part into the floor (the sparse copy is enough at millimetres).
+  const auto sinks_mm = [&](const Pose& camera_T_part) {
+    if (!o.floor) return 0.0;
+    const Eigen::Vector3d n = o.floor->head<3>();
+    const double norm = n.norm();
+    double lowest = INFINITY;
+    for (const auto& q : model.sparse->points)
+      lowest = std::min(lowest, (n.dot(camera_T_part * q.getVector3fMap().cast<double>()) + (*o.floor)[3]) / norm);
+    return -lowest;
+  };
+  bool kept = false;
   for (size_t i = 0; i < std::min(refine_count, hyps.size()); ++i) {
     bool conv = false;
     // Point-to-point with a shrinking pairing distance; optionally a point-to-plane last stage.
@@ -610,8 +621,10 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
                     o.iterations, Metric::kPointToPoint, &conv);
     if (conv && o.point_to_plane)
       p = refine(source, model, p, {o.max_correspondence_mm / 2}, o.iterations, Metric::kPointToPlane, &conv);
+    if (sinks_mm(p) > o.floor_tolerance_mm) continue;
     const Score s = scorePose(source, model, p, o.inlier_mm, false);
-    if (i == 0 || better(s, best_score)) {
+    if (!kept || better(s, best_score)) {
+      kept = true;
       best_score = s;
       r.camera_T_part = p;
       r.converged = conv;

@@ -63,6 +63,11 @@ struct RegistrationOptions {
   // The pipeline gives it only on a second try, for clusters the first could not explain.
   std::optional<Eigen::Vector3d> up;
   double tilt_deg = 9.0;  // with up: the lying axis tilted by about a tower bobbin's taper
+  // The supporting plane (camera frame, n.p + d > 0 towards the camera), when known: a pose that
+  // sinks the part more than floor_tolerance_mm into it cannot be, and is not kept (a lying tower
+  // bobbin turned end for end matches its upper side but puts its wide end through the floor).
+  std::optional<Eigen::Vector4d> floor;
+  double floor_tolerance_mm = 5.0;
 };
 
 struct RegistrationResult : StageTime {

@@ -79,10 +79,12 @@ TEST(Pipeline, FindsEverySeparatedBobbinAccurately) {
   }
 }
 
-// Tower bobbins standing on an end: seen from above, their grazing flank barely holds the pose
-// along the axis, and a first placement a little off used to slide to a false minimum 15-20 mm
-// away and be rejected (these two bins lost three standing towers that way).
-TEST(Pipeline, FindsStandingTowerBobbinsWhereTheyStand) {
+// Tower bobbins, the hardest shipped part. Standing on an end, seen from above, their grazing
+// flank barely holds the pose along the axis: a first placement a little off used to slide to a
+// false minimum 15-20 mm away and be rejected (bins 0 and 1 lost three standing towers that
+// way). Lying, a tower turned end for end matches its upper side: bin 5 reported one so, 21 mm
+// and 161 degrees off, its wide end through the floor.
+TEST(Pipeline, FindsTowerBobbinsStandingAndLyingNoneEndForEnd) {
   const auto c = station();
   sim::SimCell cell(c);
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
@@ -90,7 +92,7 @@ TEST(Pipeline, FindsStandingTowerBobbinsWhereTheyStand) {
   constexpr int kTower = 1;
   ASSERT_EQ(c.parts[kTower].name, "tower_bobbin");
   int standing = 0;
-  for (uint64_t scene : {0, 1}) {
+  for (uint64_t scene : {0, 1, 5}) {
     cell.generate("separated", 9, kTower, 1000 + scene);
     const auto frame = cell.render(true, scene + 1);
     DepthFrame f;
@@ -103,7 +105,7 @@ TEST(Pipeline, FindsStandingTowerBobbinsWhereTheyStand) {
     const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
     EXPECT_EQ(m.found, cell.partsInBin()) << "scene " << scene;
     EXPECT_EQ(m.false_positives, 0) << "scene " << scene;
-    EXPECT_LT(m.max_position_mm, 5.0);  // the worst of the 18 is 4.4 mm
+    EXPECT_LT(m.max_position_mm, 5.0);  // the worst of the 27 is 4.4 mm
   }
   EXPECT_GE(standing, 3);  // the case this is about
 }

@@ -91,6 +91,30 @@ TEST_P(Refinement, FindsThePoseFromTheVisibleSideAlone) {
   EXPECT_LT(angleBetweenDeg(r.camera_T_part.linear().col(2), camera_T_part.linear().col(2)), 0.3);
 }
 
+// A pose that puts the part through the floor is not kept: the same tilted tower registers with
+// its floor just under it, and comes back unconverged (nothing kept) with the floor 20 mm into it.
+TEST(Registration, KeepsNoPoseThatSinksThePartIntoTheFloor) {
+  const PartModel model = towerModel();
+  Pose camera_T_part = Pose::Identity();
+  camera_T_part.linear() = Eigen::AngleAxisd(1.2, Eigen::Vector3d(1, 0.3, 0).normalized()).toRotationMatrix();
+  camera_T_part.translation() = Eigen::Vector3d(40, -20, 900);
+  Cloud::Ptr cluster = visibleSide(model, camera_T_part);
+  // The floor faces the camera (n.p + d > 0 on the camera's side), just below the part's lowest point.
+  const Eigen::Vector3d n(0, 0, -1);
+  double lowest = INFINITY;
+  for (const auto& q : model.points->points)
+    lowest = std::min(lowest, n.dot(camera_T_part * q.getVector3fMap().cast<double>()));
+  RegistrationOptions o;
+  o.floor = Eigen::Vector4d(n.x(), n.y(), n.z(), -lowest + 1.0);  // 1 mm under the part
+  const RegistrationResult on = registerCluster(*cluster, model, o);
+  EXPECT_TRUE(on.converged);
+  EXPECT_LT((on.camera_T_part.translation() - camera_T_part.translation()).norm(), 0.3);
+  o.floor = Eigen::Vector4d(n.x(), n.y(), n.z(), -lowest - 20.0);  // 20 mm into it
+  const RegistrationResult through = registerCluster(*cluster, model, o);
+  EXPECT_FALSE(through.converged);
+  EXPECT_EQ(through.fitness, 0);
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Poses, Refinement,
     ::testing::Combine(::testing::Bool(),
