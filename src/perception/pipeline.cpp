@@ -3,6 +3,7 @@
 #include <pcl/common/centroid.h>
 
 #include <chrono>
+#include <functional>
 #include <future>
 
 #include "core/log.hpp"
@@ -21,6 +22,39 @@ void onTwoThreads(size_t n, const Fn& fn) {
   auto other = std::async(std::launch::async, work, 1);
   work(0);
   other.get();
+}
+
+// A cluster in two halves: 2-means seeded at its two points farthest apart.
+std::pair<Cloud::Ptr, Cloud::Ptr> splitInTwo(const Cloud& c) {
+  Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
+  for (const auto& p : c.points) centroid += p.getVector3fMap();
+  centroid /= static_cast<float>(c.size());
+  const auto farthest = [&](const Eigen::Vector3f& from) {
+    Eigen::Vector3f best = from;
+    float d = -1;
+    for (const auto& p : c.points)
+      if ((p.getVector3fMap() - from).squaredNorm() > d) d = (p.getVector3fMap() - from).squaredNorm(), best = p.getVector3fMap();
+    return best;
+  };
+  Eigen::Vector3f a = farthest(centroid);
+  Eigen::Vector3f b = farthest(a);
+  std::vector<bool> in_a(c.size());
+  for (int it = 0; it < 8; ++it) {
+    Eigen::Vector3f sa = Eigen::Vector3f::Zero(), sb = Eigen::Vector3f::Zero();
+    size_t na = 0, nb = 0;
+    for (size_t i = 0; i < c.size(); ++i) {
+      const Eigen::Vector3f p = c.points[i].getVector3fMap();
+      in_a[i] = (p - a).squaredNorm() <= (p - b).squaredNorm();
+      if (in_a[i]) sa += p, ++na;
+      else sb += p, ++nb;
+    }
+    if (na == 0 || nb == 0) break;
+    a = sa / static_cast<float>(na);
+    b = sb / static_cast<float>(nb);
+  }
+  Cloud::Ptr ha(new Cloud), hb(new Cloud);
+  for (size_t i = 0; i < c.size(); ++i) (in_a[i] ? ha : hb)->push_back(c.points[i]);
+  return {ha, hb};
 }
 }  // namespace
 
@@ -260,18 +294,48 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     return g.converged && g.fitness >= po.min_fitness && g.coverage >= po.min_coverage && g.rmse_mm <= po.max_rmse_mm;
   };
   const auto tr = Clock::now();
-  // Clusters are independent: register them on two threads (the model's trees are read-only).
-  std::vector<RegistrationResult> regs(clusters.clusters.size());
-  onTwoThreads(clusters.clusters.size(), [&](size_t i) {
-    regs[i] = registerCluster(*clusters.clusters[i], model, ro);
-    if (!acceptable(regs[i]) && model.symmetry == Symmetry::kRotationalZ) {
-      auto second = registerCluster(*clusters.clusters[i], model, retry);
-      if (acceptable(second)) regs[i] = second;
+  const auto register_one = [&](const Cloud& c) {
+    RegistrationResult reg = registerCluster(c, model, ro);
+    if (!acceptable(reg) && model.symmetry == Symmetry::kRotationalZ) {
+      auto second = registerCluster(c, model, retry);
+      if (acceptable(second)) reg = second;
     }
-  });
-  for (size_t i = 0; i < regs.size(); ++i) {
-    const auto& reg = regs[i];
-    const auto& c = clusters.clusters[i];
+    return reg;
+  };
+  // A cluster no pose explains may be parts touching (cubes side by side, towers flank to flank):
+  // it is split in two along its longest extent and each half tried, down to kSplits levels. A
+  // half holds some of its neighbour's points, and a pose between two parts can explain most of
+  // them: a half's part must explain kSplitFitness more of its points than a whole cluster's.
+  constexpr int kSplits = 2;
+  constexpr double kSplitFitness = 0.1;
+  const size_t min_half = static_cast<size_t>(3 * po.min_cluster_points);
+  struct Registered {
+    Cloud::Ptr cluster;
+    RegistrationResult reg;
+    bool accepted = false;
+  };
+  std::function<void(Cloud::Ptr, int, std::vector<Registered>&)> register_or_split =
+      [&](Cloud::Ptr c, int depth, std::vector<Registered>& out) {
+        RegistrationResult reg = register_one(*c);
+        const bool accepted = acceptable(reg) && (depth == 0 || reg.fitness >= po.min_fitness + kSplitFitness);
+        if (accepted || depth >= kSplits || c->size() < 2 * min_half) {
+          out.push_back({c, reg, accepted});
+          return;
+        }
+        auto [a, b] = splitInTwo(*c);
+        if (a->size() < min_half || b->size() < min_half) {
+          out.push_back({c, reg, false});
+          return;
+        }
+        register_or_split(a, depth + 1, out);
+        register_or_split(b, depth + 1, out);
+      };
+  // Clusters are independent: register them on two threads (the model's grid is read-only).
+  std::vector<std::vector<Registered>> per_cluster(clusters.clusters.size());
+  onTwoThreads(clusters.clusters.size(), [&](size_t i) { register_or_split(clusters.clusters[i], 0, per_cluster[i]); });
+  std::vector<Registered> registered;
+  for (auto& pc : per_cluster) registered.insert(registered.end(), pc.begin(), pc.end());
+  for (const auto& [c, reg, accepted] : registered) {
     Eigen::Vector4f cc;
     pcl::compute3DCentroid(*c, cc);
     log::debug("perception", "cluster of " + std::to_string(c->size()) + " points at (" + std::to_string(static_cast<int>(cc.x())) +
@@ -281,7 +345,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
                                  ", rmse " + std::to_string(reg.rmse_mm) + " mm, converged " +
                                  std::to_string(reg.converged) + ", " + std::to_string(reg.hypotheses) +
                                  " hypotheses, " + std::to_string(static_cast<int>(reg.elapsed_ms)) + " ms");
-    if (!acceptable(reg)) continue;
+    if (!accepted) continue;
     PerceivedPart p;
     p.camera_T_part = reg.camera_T_part;
     p.fitness = reg.fitness;
@@ -290,7 +354,14 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     p.converged = reg.converged;
     p.symmetric = model.symmetry == Symmetry::kRotationalZ;
     p.score = std::clamp(reg.fitness * (0.5 + 0.5 * reg.coverage), 0.0, 1.0);
-    result.objects.push_back(p);
+    // Two halves of one part may both find it; parts cannot overlap: the better stays.
+    const auto same = std::find_if(result.objects.begin(), result.objects.end(), [&](const PerceivedPart& o) {
+      return (o.camera_T_part.translation() - p.camera_T_part.translation()).norm() < model.radius_mm / 3;
+    });
+    if (same == result.objects.end())
+      result.objects.push_back(p);
+    else if (p.score > same->score)
+      *same = p;
   }
   result.timing_ms["registration"] = msSince(tr);
 

@@ -110,6 +110,33 @@ TEST(Pipeline, FindsTowerBobbinsStandingAndLyingNoneEndForEnd) {
   EXPECT_GE(standing, 3);  // the case this is about
 }
 
+// Cubes stacked side by side touch: their faces join into one cluster that no single pose
+// explains (bins 3 and 14 lost three and two cubes so). The cluster is split and each half
+// registered; every cube at least half visible is found, and nothing between two of them.
+TEST(Pipeline, SplitsTouchingCubesIntoOnePartEach) {
+  const auto c = station();
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline) << pipeline.error().message;
+  constexpr int kCube = 2;
+  ASSERT_EQ(c.parts[kCube].name, "cube_block");
+  for (uint64_t scene : {3, 14}) {
+    sim::SimCell cell(c);  // as the benchmark: a fresh cell per bin
+    cell.generate("stacked", 9, kCube, 1000 + scene);
+    cell.computeVisibility();
+    const auto frame = cell.render(true, scene + 1);
+    DepthFrame f;
+    f.intrinsics = c.camera.intrinsics;
+    f.depth = frame.depth;
+    auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, kCube);
+    ASSERT_TRUE(r) << r.error().message;
+    int visible = 0;
+    for (const auto& p : cell.parts()) visible += p.in_bin && p.visible_fraction >= 0.5;
+    const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+    EXPECT_GE(m.found, visible) << "scene " << scene;
+    EXPECT_EQ(m.false_positives, 0) << "scene " << scene;
+  }
+}
+
 // Segmentation on the depth image's pixel grid: the same bins, each cluster filtered on its own.
 // Faster than the kd-tree's clustering; a part splits where its pixels drop out (a cylinder's
 // grazing flank), so it finds most of the parts rather than all, and nothing that is not there.
