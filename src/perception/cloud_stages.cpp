@@ -16,6 +16,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <future>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -65,19 +66,40 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
     ++r.valid_points;
   }
   if (options.normals) {
-    pcl::IntegralImageNormalEstimation<Point, Point> ne;
-    ne.setNormalEstimationMethod(ne.AVERAGE_3D_GRADIENT);
-    ne.setMaxDepthChangeFactor(0.02f);
-    ne.setNormalSmoothingSize(6.0f);
-    ne.setInputCloud(r.cloud);
-    pcl::PointCloud<Point> with_normals;
-    ne.compute(with_normals);
-    for (size_t i = 0; i < r.cloud->size(); ++i) {
-      Point& p = r.cloud->points[i];
-      p.normal_x = with_normals.points[i].normal_x;
-      p.normal_y = with_normals.points[i].normal_y;
-      p.normal_z = with_normals.points[i].normal_z;
-      p.curvature = with_normals.points[i].curvature;
+    // Integral-image normals over rows [first, last) of the image, written back for rows [keep_first,
+    // keep_last). A pixel's normal depends on its smoothing window and the depth-change distance
+    // map, both capped at kSmoothing pixels: a band reaching kOverlap rows past the rows it keeps
+    // gives those rows exactly the whole image's normals.
+    constexpr float kSmoothing = 6.0f;
+    constexpr int kOverlap = 16;
+    const auto w = static_cast<size_t>(k.width);
+    const auto band = [&](int first, int last, int keep_first, int keep_last) {
+      Cloud::Ptr part(new Cloud(static_cast<uint32_t>(k.width), static_cast<uint32_t>(last - first)));
+      std::copy(r.cloud->points.begin() + static_cast<long>(w * static_cast<size_t>(first)),
+                r.cloud->points.begin() + static_cast<long>(w * static_cast<size_t>(last)), part->points.begin());
+      pcl::IntegralImageNormalEstimation<Point, Point> ne;
+      ne.setNormalEstimationMethod(ne.AVERAGE_3D_GRADIENT);
+      ne.setMaxDepthChangeFactor(0.02f);
+      ne.setNormalSmoothingSize(kSmoothing);
+      ne.setInputCloud(part);
+      pcl::PointCloud<Point> with_normals;
+      ne.compute(with_normals);
+      for (size_t i = w * static_cast<size_t>(keep_first); i < w * static_cast<size_t>(keep_last); ++i) {
+        Point& p = r.cloud->points[i];
+        const Point& q = with_normals.points[i - w * static_cast<size_t>(first)];
+        p.normal_x = q.normal_x;
+        p.normal_y = q.normal_y;
+        p.normal_z = q.normal_z;
+        p.curvature = q.curvature;
+      }
+    };
+    const int h = k.height, cut = h / 2;
+    if (options.two_threads && h >= 4 * kOverlap) {
+      auto top = std::async(std::launch::async, band, 0, cut + kOverlap, 0, cut);
+      band(cut - kOverlap, h, cut, h);
+      top.get();
+    } else {
+      band(0, h, 0, h);
     }
   }
   r.elapsed_ms = msSince(t0);

@@ -26,6 +26,7 @@ struct StageTime {
 struct CloudFromDepthOptions {
   double min_depth_mm = 100, max_depth_mm = 10000;
   bool normals = true;
+  bool two_threads = true;  // normals in two bands of rows, one per core (the same result)
 };
 struct CloudResult : StageTime {
   Cloud::Ptr cloud;

@@ -7,22 +7,12 @@
 #include <future>
 
 #include "core/log.hpp"
+#include "perception/two_threads.hpp"
 
 namespace picker::perception {
 namespace {
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
-
-// fn(i) for i in [0, n) on two threads (the edge PC's two cores): each takes every other i.
-template <typename Fn>
-void onTwoThreads(size_t n, const Fn& fn) {
-  const auto work = [&](size_t first) {
-    for (size_t i = first; i < n; i += 2) fn(i);
-  };
-  auto other = std::async(std::launch::async, work, 1);
-  work(0);
-  other.get();
-}
 
 // A cluster in two halves: 2-means seeded at its two points farthest apart.
 std::pair<Cloud::Ptr, Cloud::Ptr> splitInTwo(const Cloud& c) {

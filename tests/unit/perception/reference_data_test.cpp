@@ -146,6 +146,40 @@ TEST(ReferenceData, GrabberDepthFramesBackProjectToTheRecordedClouds) {
   }
 }
 
+// Normals are computed in two bands of rows on the two cores: on a real frame, every pixel's
+// normal and curvature are exactly those of the whole image in one piece.
+TEST(ReferenceData, NormalsInTwoBandsEqualTheWholeImages) {
+  const cv::Mat tiff = cv::imread(kData + "/pcl/grabber_sequences/tiff/frame_20121214T142255.814212_depth.tiff",
+                                  cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(tiff.type(), CV_16UC1);
+  DepthFrame f;
+  f.intrinsics.width = tiff.cols;
+  f.intrinsics.height = tiff.rows;
+  f.intrinsics.fx = f.intrinsics.fy = 525;
+  f.intrinsics.cx = 320;
+  f.intrinsics.cy = 240;
+  f.depth.assign(tiff.begin<uint16_t>(), tiff.end<uint16_t>());
+  CloudFromDepthOptions o;
+  o.two_threads = false;
+  auto whole = cloudFromDepth(f, o);
+  o.two_threads = true;
+  auto bands = cloudFromDepth(f, o);
+  ASSERT_TRUE(whole && bands);
+  size_t with_normal = 0;
+  for (size_t i = 0; i < whole->cloud->size(); ++i) {
+    const auto& a = whole->cloud->points[i];
+    const auto& b = bands->cloud->points[i];
+    ASSERT_EQ(std::isfinite(a.normal_x), std::isfinite(b.normal_x)) << "pixel " << i;
+    if (!std::isfinite(a.normal_x)) continue;
+    ++with_normal;
+    ASSERT_EQ(a.normal_x, b.normal_x) << "pixel " << i;
+    ASSERT_EQ(a.normal_y, b.normal_y) << "pixel " << i;
+    ASSERT_EQ(a.normal_z, b.normal_z) << "pixel " << i;
+    ASSERT_TRUE(a.curvature == b.curvature || (std::isnan(a.curvature) && std::isnan(b.curvature))) << "pixel " << i;
+  }
+  EXPECT_GT(with_normal, whole->cloud->size() / 2);
+}
+
 }  // namespace
 }  // namespace picker::perception
 
