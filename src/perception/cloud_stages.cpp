@@ -15,6 +15,7 @@
 #include <pcl/segmentation/sac_segmentation.h>
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 #include <future>
 #include <opencv2/calib3d.hpp>
@@ -180,11 +181,37 @@ CropResult removeOutliers(const Cloud& in, const OutlierOptions& o) {
   const auto t0 = Clock::now();
   CropResult r;
   r.cloud.reset(new Cloud);
-  pcl::StatisticalOutlierRemoval<Point> sor;
-  sor.setInputCloud(Cloud::ConstPtr(new Cloud(in)));
-  sor.setMeanK(o.mean_k);
-  sor.setStddevMulThresh(o.stddev_mul);
-  sor.filter(*r.cloud);
+  const Cloud::ConstPtr cloud(new Cloud(in));
+  constexpr size_t kTwoThreadsFrom = 4000;  // points; below, a second kd-tree costs more than it saves
+  if (!o.two_threads || in.size() < kTwoThreadsFrom) {
+    pcl::StatisticalOutlierRemoval<Point> sor;
+    sor.setInputCloud(cloud);
+    sor.setMeanK(o.mean_k);
+    sor.setStddevMulThresh(o.stddev_mul);
+    sor.filter(*r.cloud);
+    r.elapsed_ms = msSince(t0);
+    return r;
+  }
+  // Each half (every other point) against the whole cloud's neighbours, on its own core.
+  const auto half = [&](size_t first) {
+    pcl::IndicesPtr indices(new pcl::Indices);
+    for (size_t i = first; i < in.size(); i += 2) indices->push_back(static_cast<pcl::index_t>(i));
+    pcl::StatisticalOutlierRemoval<Point> sor;
+    sor.setInputCloud(cloud);
+    sor.setIndices(indices);
+    sor.setMeanK(o.mean_k);
+    sor.setStddevMulThresh(o.stddev_mul);
+    pcl::Indices kept;
+    sor.filter(kept);
+    return kept;
+  };
+  auto odd = std::async(std::launch::async, half, 1);
+  const pcl::Indices even_kept = half(0);
+  const pcl::Indices odd_kept = odd.get();
+  pcl::Indices kept;
+  kept.reserve(even_kept.size() + odd_kept.size());
+  std::merge(even_kept.begin(), even_kept.end(), odd_kept.begin(), odd_kept.end(), std::back_inserter(kept));
+  pcl::copyPointCloud(in, kept, *r.cloud);
   r.elapsed_ms = msSince(t0);
   return r;
 }

@@ -56,6 +56,9 @@ CropResult voxelDownsample(const Cloud& in, const VoxelOptions& options);
 struct OutlierOptions {
   int mean_k = 12;
   double stddev_mul = 2.0;
+  // Every other point's neighbours searched on the second core: each half's mean distances give its
+  // own threshold, a near-equal estimate of the whole cloud's.
+  bool two_threads = true;
 };
 CropResult removeOutliers(const Cloud& in, const OutlierOptions& options);
 

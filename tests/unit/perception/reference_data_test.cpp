@@ -5,6 +5,9 @@
 #include <pcl/search/kdtree.h>
 
 #include <map>
+#include <random>
+#include <set>
+#include <tuple>
 
 #include <opencv2/imgcodecs.hpp>
 
@@ -144,6 +147,47 @@ TEST(ReferenceData, GrabberDepthFramesBackProjectToTheRecordedClouds) {
     }
     EXPECT_GT(both, 100000u);
   }
+}
+
+// Statistical outlier removal on both cores (each half of the points with its own threshold,
+// against the whole cloud's neighbours): on PCL's real Kinect scene it keeps nearly the same
+// points as PCL's filter in one piece, and both drop scattered flying points.
+TEST(ReferenceData, OutlierRemovalOnTwoCoresKeepsWhatOneKeeps) {
+  const Cloud::Ptr recorded = load("pcl/milk_cartoon_all_small_clorox.pcd");
+  Cloud::Ptr scene(new Cloud);
+  for (const auto& p : recorded->points)
+    if (std::isfinite(p.z)) scene->push_back(p);
+  scene = voxelDownsample(*scene, {0.004}).cloud;  // metres
+  ASSERT_GT(scene->size(), 10000u);
+  const size_t real = scene->size();
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> spread(-0.5f, 0.5f);
+  for (int i = 0; i < 100; ++i) {  // flying points, far from any surface
+    Point p;
+    p.x = spread(rng);
+    p.y = spread(rng);
+    p.z = 8.5f + spread(rng);  // behind everything the Kinect saw
+    scene->push_back(p);
+  }
+  OutlierOptions o;
+  o.two_threads = false;
+  const auto one = removeOutliers(*scene, o).cloud;
+  o.two_threads = true;
+  const auto two = removeOutliers(*scene, o).cloud;
+  const auto flying_left = [&](const Cloud& c) {
+    return std::count_if(c.points.begin(), c.points.end(), [](const Point& p) { return p.z > 7.9f; });
+  };
+  EXPECT_LE(flying_left(*one), 2);
+  EXPECT_LE(flying_left(*two), 2);
+  // The same points, give or take a few near either threshold.
+  const auto key = [](const Point& p) { return std::make_tuple(p.x, p.y, p.z); };
+  std::set<std::tuple<float, float, float>> kept_one;
+  for (const auto& p : one->points) kept_one.insert(key(p));
+  size_t common = 0;
+  for (const auto& p : two->points) common += kept_one.count(key(p));
+  EXPECT_GE(common, std::min(one->size(), two->size()) * 995 / 1000);
+  EXPECT_NEAR(static_cast<double>(two->size()), static_cast<double>(one->size()), real * 0.005);
+  EXPECT_LT(one->size(), scene->size());
 }
 
 // Normals are computed in two bands of rows on the two cores: on a real frame, every pixel's
