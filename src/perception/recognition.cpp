@@ -112,7 +112,8 @@ Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera
   // A subsample of the visible side is enough for a ratio.
   size_t supported = 0, tested = 0;
   const double r = std::max(2.0 * inlier_mm, 6.0);
-  const size_t step = std::max<size_t>(1, vis->size() / 400);
+  // (ranking coarse hypotheses, 150 samples: the same detections as 400 over 60 bins, 30-50 ms less)
+  const size_t step = std::max<size_t>(1, vis->size() / (coarse ? 150 : 400));
   for (size_t i = 0; i < vis->size(); i += step, ++tested) {
     const auto& p = vis->points[i];
     if (c.tree.nearestKSearch(pcl::PointXYZ(p.x, p.y, p.z), 1, idx, d2) == 1 && d2[0] <= r * r) ++supported;
