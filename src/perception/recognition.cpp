@@ -1,4 +1,5 @@
 #include "perception/recognition.hpp"
+#include "perception/two_threads.hpp"
 
 #include <pcl/common/transforms.h>
 
@@ -679,7 +680,10 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
     return false;
   };
 
-  for (size_t i = 0; i < objects.size(); ++i) {
+  // Objects are independent: half on each core, merged in object order.
+  std::vector<GraspResult> per_object(objects.size());
+  onTwoThreads(objects.size(), [&](size_t i) {
+    GraspResult& out = per_object[i];
     const PerceivedPart& obj = objects[i];
     for (const auto& g : model.grasps) {
       std::vector<Pose> trials;
@@ -694,11 +698,11 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
       });
       for (const Pose& camera_T_grasp : trials) {
         if (angleBetweenDeg(camera_T_grasp.linear().col(2), down_in_camera) > o.approach_cone_deg) {
-          ++r.rejected_cone;
+          ++out.rejected_cone;
           break;  // sorted: the rest tilt more
         }
         if (collides(camera_T_grasp)) {
-          ++r.rejected_collision;
+          ++out.rejected_collision;
           continue;
         }
         GraspCandidate c;
@@ -707,10 +711,15 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
         c.camera_T_grasp = camera_T_grasp;
         c.base_T_grasp = base_T_camera * camera_T_grasp;
         c.score = obj.score;
-        r.grasps.push_back(c);
+        out.grasps.push_back(c);
         break;  // one grasp per configured grasp and object
       }
     }
+  });
+  for (const auto& po : per_object) {
+    r.grasps.insert(r.grasps.end(), po.grasps.begin(), po.grasps.end());
+    r.rejected_cone += po.rejected_cone;
+    r.rejected_collision += po.rejected_collision;
   }
   if (o.order == "most_visible") {
     std::stable_sort(r.grasps.begin(), r.grasps.end(), [&](const GraspCandidate& a, const GraspCandidate& b) {
