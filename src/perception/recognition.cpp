@@ -153,6 +153,13 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
                     ? std::make_shared<pcl::registration::TransformationEstimationPointToPlane<Point, Point, float>>()
                     : lls;
   const NearestPointGrid& grid = *model.grid;
+  // On a smooth surface sampled every 3 mm, pairs with the nearest samples hold the pose where the
+  // samples happen to lie (ICP's lock-in); in the final stage a symmetric part's pairs take the foot
+  // point on the sample's tangent plane instead, within kFootMm of the sample. Tower and cheese
+  // bobbins, 5 bins: position 1.41 -> 1.17 and 1.23 -> 1.11 mm, axis 0.34 -> 0.27 and 0.30 -> 0.23
+  // deg; the cube's sharp edges came out worse (axis 2.21 -> 2.42 deg), so it keeps the samples.
+  constexpr float kFootMm = 3.0f;
+  const bool to_foot = metric == Metric::kPointToPoint && model.symmetry == Symmetry::kRotationalZ;
   Cloud src, tgt;
   src.reserve(c.points->size());
   tgt.reserve(c.points->size());
@@ -171,7 +178,14 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
         Point s;
         s.getVector3fMap() = q;
         src.push_back(s);
-        tgt.push_back(model.points->points[static_cast<size_t>(i)]);
+        const Point& m = model.points->points[static_cast<size_t>(i)];
+        Point target = m;
+        if (to_foot && precise) {
+          const Eigen::Vector3f n(m.normal_x, m.normal_y, m.normal_z), d = q - m.getVector3fMap();
+          const Eigen::Vector3f along = d - n * n.dot(d);
+          if (along.norm() <= kFootMm) target.getVector3fMap() += along;
+        }
+        tgt.push_back(target);
       }
       Eigen::Matrix4f T = Eigen::Matrix4f::Identity();
       if (src.size() >= 6) estimator->estimateRigidTransformation(src, tgt, T);
