@@ -22,8 +22,10 @@ std::pair<Cloud::Ptr, Cloud::Ptr> splitInTwo(const Cloud& c) {
   const auto farthest = [&](const Eigen::Vector3f& from) {
     Eigen::Vector3f best = from;
     float d = -1;
-    for (const auto& p : c.points)
-      if ((p.getVector3fMap() - from).squaredNorm() > d) d = (p.getVector3fMap() - from).squaredNorm(), best = p.getVector3fMap();
+    for (const auto& p : c.points) {
+      const float e = (p.getVector3fMap() - from).squaredNorm();
+      if (e > d) d = e, best = p.getVector3fMap();
+    }
     return best;
   };
   Eigen::Vector3f a = farthest(centroid);

@@ -1,5 +1,4 @@
 #include "perception/recognition.hpp"
-#include "perception/two_threads.hpp"
 
 #include <pcl/common/transforms.h>
 
@@ -12,9 +11,11 @@
 #include <pcl/registration/transformation_estimation_svd.h>
 
 #include <algorithm>
-#include <opencv2/imgproc.hpp>
 #include <chrono>
 #include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "perception/two_threads.hpp"
 
 namespace picker::perception {
 namespace {

@@ -46,15 +46,23 @@ Match compare(const PerceptionResult& r, const std::vector<sim::SimPart>& truth,
   return m;
 }
 
-// A separated bin of 9 bobbins rendered with noise, perceived.
-Expected<PerceptionResult> perceiveSeparated(sim::SimCell& cell, Pipeline& pipeline, const StationConfig& c,
-                                             uint64_t seed) {
-  cell.generate("separated", 9, 0, seed);
-  const auto frame = cell.render(true, seed);
+// A bin of 9 parts (layout from layout_seed), its visibility computed, rendered with noise (frame_seed),
+// perceived. The benchmark's bin s is layout 1000 + s, frame s + 1.
+Expected<PerceptionResult> perceiveBin(sim::SimCell& cell, Pipeline& pipeline, const StationConfig& c,
+                                       const char* scenario, int part, uint64_t layout_seed, uint64_t frame_seed) {
+  cell.generate(scenario, 9, part, layout_seed);
+  cell.computeVisibility();
+  const auto frame = cell.render(true, frame_seed);
   DepthFrame f;
   f.intrinsics = c.camera.intrinsics;
   f.depth = frame.depth;
-  return pipeline.perceive(f, c.camera.base_T_camera, 0);
+  return pipeline.perceive(f, c.camera.base_T_camera, part);
+}
+
+// A separated bin of 9 cheese bobbins.
+Expected<PerceptionResult> perceiveSeparated(sim::SimCell& cell, Pipeline& pipeline, const StationConfig& c,
+                                             uint64_t seed) {
+  return perceiveBin(cell, pipeline, c, "separated", 0, seed, seed);
 }
 
 TEST(Pipeline, FindsEverySeparatedBobbinAccurately) {
@@ -93,12 +101,7 @@ TEST(Pipeline, FindsTowerBobbinsStandingAndLyingNoneEndForEnd) {
   ASSERT_EQ(c.parts[kTower].name, "tower_bobbin");
   int standing = 0;
   for (uint64_t scene : {0, 1, 5}) {
-    cell.generate("separated", 9, kTower, 1000 + scene);
-    const auto frame = cell.render(true, scene + 1);
-    DepthFrame f;
-    f.intrinsics = c.camera.intrinsics;
-    f.depth = frame.depth;
-    auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, kTower);
+    auto r = perceiveBin(cell, *pipeline.value(), c, "separated", kTower, 1000 + scene, scene + 1);
     ASSERT_TRUE(r) << r.error().message;
     for (const auto& p : cell.parts())
       standing += p.in_bin && std::abs(p.base_T_part.linear().col(2).z()) > 0.9;
@@ -121,13 +124,7 @@ TEST(Pipeline, SplitsTouchingCubesIntoOnePartEach) {
   ASSERT_EQ(c.parts[kCube].name, "cube_block");
   for (uint64_t scene : {3, 14}) {
     sim::SimCell cell(c);  // as the benchmark: a fresh cell per bin
-    cell.generate("stacked", 9, kCube, 1000 + scene);
-    cell.computeVisibility();
-    const auto frame = cell.render(true, scene + 1);
-    DepthFrame f;
-    f.intrinsics = c.camera.intrinsics;
-    f.depth = frame.depth;
-    auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, kCube);
+    auto r = perceiveBin(cell, *pipeline.value(), c, "stacked", kCube, 1000 + scene, scene + 1);
     ASSERT_TRUE(r) << r.error().message;
     int visible = 0;
     for (const auto& p : cell.parts()) visible += p.in_bin && p.visible_fraction >= 0.5;

@@ -113,18 +113,26 @@ TEST(ReferenceData, TableSceneHasOneDominantPlaneAndOneObjectOnIt) {
   EXPECT_EQ(mugs, 1);
 }
 
+// A PrimeSense frame of PCL's grabber sequence: 16-bit depth TIFF in mm, intrinsics.xml: fx = fy =
+// 525, cx = 320, cy = 240. Empty depth when the file is unreadable or not 16-bit.
+DepthFrame grabberFrame(const std::string& stamp) {
+  DepthFrame f;
+  const cv::Mat tiff = cv::imread(kData + "/pcl/grabber_sequences/tiff/" + stamp + "_depth.tiff", cv::IMREAD_UNCHANGED);
+  EXPECT_EQ(tiff.type(), CV_16UC1) << stamp;
+  if (tiff.type() != CV_16UC1) return f;
+  f.intrinsics.width = tiff.cols;
+  f.intrinsics.height = tiff.rows;
+  f.intrinsics.fx = f.intrinsics.fy = 525;
+  f.intrinsics.cx = 320;
+  f.intrinsics.cy = 240;
+  f.depth.assign(tiff.begin<uint16_t>(), tiff.end<uint16_t>());
+  return f;
+}
+
 TEST(ReferenceData, GrabberDepthFramesBackProjectToTheRecordedClouds) {
-  // PrimeSense frames: 16-bit depth TIFF in mm, intrinsics.xml: fx = fy = 525, cx = 320, cy = 240.
   for (const std::string stamp : {"frame_20121214T142255.814212", "frame_20121214T142256.332395"}) {
-    const cv::Mat tiff = cv::imread(kData + "/pcl/grabber_sequences/tiff/" + stamp + "_depth.tiff", cv::IMREAD_UNCHANGED);
-    ASSERT_EQ(tiff.type(), CV_16UC1);
-    DepthFrame f;
-    f.intrinsics.width = tiff.cols;
-    f.intrinsics.height = tiff.rows;
-    f.intrinsics.fx = f.intrinsics.fy = 525;
-    f.intrinsics.cx = 320;
-    f.intrinsics.cy = 240;
-    f.depth.assign(tiff.begin<uint16_t>(), tiff.end<uint16_t>());
+    const DepthFrame f = grabberFrame(stamp);
+    ASSERT_FALSE(f.depth.empty());
     CloudFromDepthOptions o;
     o.normals = false;
     o.min_depth_mm = 1;
@@ -193,16 +201,8 @@ TEST(ReferenceData, OutlierRemovalOnTwoCoresKeepsWhatOneKeeps) {
 // Normals are computed in two bands of rows on the two cores: on a real frame, every pixel's
 // normal and curvature are exactly those of the whole image in one piece.
 TEST(ReferenceData, NormalsInTwoBandsEqualTheWholeImages) {
-  const cv::Mat tiff = cv::imread(kData + "/pcl/grabber_sequences/tiff/frame_20121214T142255.814212_depth.tiff",
-                                  cv::IMREAD_UNCHANGED);
-  ASSERT_EQ(tiff.type(), CV_16UC1);
-  DepthFrame f;
-  f.intrinsics.width = tiff.cols;
-  f.intrinsics.height = tiff.rows;
-  f.intrinsics.fx = f.intrinsics.fy = 525;
-  f.intrinsics.cx = 320;
-  f.intrinsics.cy = 240;
-  f.depth.assign(tiff.begin<uint16_t>(), tiff.end<uint16_t>());
+  const DepthFrame f = grabberFrame("frame_20121214T142255.814212");
+  ASSERT_FALSE(f.depth.empty());
   CloudFromDepthOptions o;
   o.two_threads = false;
   auto whole = cloudFromDepth(f, o);
