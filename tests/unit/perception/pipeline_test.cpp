@@ -90,7 +90,8 @@ TEST(Pipeline, FindsEverySeparatedBobbinAccurately) {
 // Tower bobbins, the hardest shipped part. Standing on an end, seen from above, their grazing
 // flank barely holds the pose along the axis: a first placement a little off used to slide to a
 // false minimum 15-20 mm away and be rejected (bins 0 and 1 lost three standing towers that
-// way). Lying, a tower turned end for end matches its upper side: bin 5 reported one so, 21 mm
+// way), and in bins 3 and 15 a standing tower's flank came apart into clusters no pose explained
+// alone. Lying, a tower turned end for end matches its upper side: bin 5 reported one so, 21 mm
 // and 161 degrees off, its wide end through the floor.
 TEST(Pipeline, FindsTowerBobbinsStandingAndLyingNoneEndForEnd) {
   const auto c = station();
@@ -100,7 +101,7 @@ TEST(Pipeline, FindsTowerBobbinsStandingAndLyingNoneEndForEnd) {
   constexpr int kTower = 1;
   ASSERT_EQ(c.parts[kTower].name, "tower_bobbin");
   int standing = 0;
-  for (uint64_t scene : {0, 1, 5}) {
+  for (uint64_t scene : {0, 1, 3, 5, 15}) {
     auto r = perceiveBin(cell, *pipeline.value(), c, "separated", kTower, 1000 + scene, scene + 1);
     ASSERT_TRUE(r) << r.error().message;
     for (const auto& p : cell.parts())
@@ -108,7 +109,7 @@ TEST(Pipeline, FindsTowerBobbinsStandingAndLyingNoneEndForEnd) {
     const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
     EXPECT_EQ(m.found, cell.partsInBin()) << "scene " << scene;
     EXPECT_EQ(m.false_positives, 0) << "scene " << scene;
-    EXPECT_LT(m.max_position_mm, 5.0);  // the worst of the 27 is 4.4 mm
+    EXPECT_LT(m.max_position_mm, 5.0);
   }
   EXPECT_GE(standing, 3);  // the case this is about
 }
