@@ -48,6 +48,31 @@ std::pair<Cloud::Ptr, Cloud::Ptr> splitInTwo(const Cloud& c) {
   for (size_t i = 0; i < c.size(); ++i) (in_a[i] ? ha : hb)->push_back(c.points[i]);
   return {ha, hb};
 }
+
+// Pieces whose centroids lie within radius_mm of the first of a group, each group as one cloud;
+// only groups of two or more.
+std::vector<Cloud::Ptr> piecesTogether(const std::vector<Cloud::Ptr>& pieces, double radius_mm) {
+  std::vector<Eigen::Vector3f> centre(pieces.size());
+  for (size_t k = 0; k < pieces.size(); ++k) {
+    Eigen::Vector4f cc;
+    pcl::compute3DCentroid(*pieces[k], cc);
+    centre[k] = cc.head<3>();
+  }
+  std::vector<bool> used(pieces.size(), false);
+  std::vector<Cloud::Ptr> groups;
+  for (size_t k = 0; k < pieces.size(); ++k) {
+    if (used[k]) continue;
+    Cloud::Ptr group(new Cloud(*pieces[k]));
+    bool joined = false;
+    for (size_t j = k + 1; j < pieces.size(); ++j) {
+      if (used[j] || (centre[j] - centre[k]).norm() > radius_mm) continue;
+      *group += *pieces[j];
+      used[j] = joined = true;
+    }
+    if (joined) groups.push_back(group);
+  }
+  return groups;
+}
 }  // namespace
 
 PipelineOptions pipelineOptionsFrom(const StationConfig& c) {
@@ -332,29 +357,10 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     // gaps wider than the clustering distance): unexplained whole clusters within the part's radius
     // of one another are tried together. Tower bobbins, 20 bins: separated 97.2 -> 98.3 %, stacked
     // 98.3 -> 98.9 %, no false positives; the cheese bobbin and the cube unchanged.
-    std::vector<size_t> failed;
+    std::vector<Cloud::Ptr> failed;
     for (size_t i = 0; i < per_cluster.size(); ++i)
-      if (per_cluster[i].size() == 1 && !per_cluster[i][0].accepted) failed.push_back(i);
-    std::vector<Eigen::Vector3f> centre(failed.size());
-    for (size_t k = 0; k < failed.size(); ++k) {
-      Eigen::Vector4f cc;
-      pcl::compute3DCentroid(*clusters.clusters[failed[k]], cc);
-      centre[k] = cc.head<3>();
-    }
-    std::vector<bool> used(failed.size(), false);
-    std::vector<Cloud::Ptr> merged;
-    for (size_t k = 0; k < failed.size(); ++k) {
-      if (used[k]) continue;
-      Cloud::Ptr m(new Cloud(*clusters.clusters[failed[k]]));
-      int members = 1;
-      for (size_t j = k + 1; j < failed.size(); ++j) {
-        if (used[j] || (centre[j] - centre[k]).norm() > model.radius_mm) continue;
-        *m += *clusters.clusters[failed[j]];
-        used[j] = true;
-        ++members;
-      }
-      if (members > 1) merged.push_back(m);
-    }
+      if (per_cluster[i].size() == 1 && !per_cluster[i][0].accepted) failed.push_back(clusters.clusters[i]);
+    const std::vector<Cloud::Ptr> merged = piecesTogether(failed, model.radius_mm);
     std::vector<Registered> tried(merged.size());
     onTwoThreads(merged.size(), [&](size_t i) {
       const RegistrationResult reg = register_one(*merged[i]);
@@ -381,7 +387,8 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     p.converged = reg.converged;
     p.symmetric = model.symmetry == Symmetry::kRotationalZ;
     p.score = std::clamp(reg.fitness * (0.5 + 0.5 * reg.coverage), 0.0, 1.0);
-    // Two halves of one part may both find it; parts cannot overlap: the better stays.
+    // Two halves of one part, or pieces tried together, may each find it; parts cannot overlap: the
+    // better stays.
     const auto same = std::find_if(result.objects.begin(), result.objects.end(), [&](const PerceivedPart& o) {
       return (o.camera_T_part.translation() - p.camera_T_part.translation()).norm() < model.radius_mm / 3;
     });
