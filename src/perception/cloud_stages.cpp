@@ -7,6 +7,7 @@
 #include <pcl/kdtree/kdtree_flann.h>
 #include <pcl/sample_consensus/method_types.h>
 #include <pcl/sample_consensus/model_types.h>
+#include <pcl/search/brute_force.h>
 #include <pcl/search/kdtree.h>
 #include <pcl/segmentation/euclidean_cluster_comparator.h>
 #include <pcl/segmentation/extract_clusters.h>
@@ -79,6 +80,10 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
       std::copy(r.cloud->points.begin() + static_cast<long>(w * static_cast<size_t>(first)),
                 r.cloud->points.begin() + static_cast<long>(w * static_cast<size_t>(last)), part->points.begin());
       pcl::IntegralImageNormalEstimation<Point, Point> ne;
+      // Integral images need no neighbour search, but PCL's Feature sets one up: for an organized
+      // cloud the default estimates a projection matrix (and complains that a band of rows is no
+      // projective image). Brute force only keeps the pointer.
+      ne.setSearchMethod(pcl::search::BruteForce<Point>::Ptr(new pcl::search::BruteForce<Point>));
       ne.setNormalEstimationMethod(ne.AVERAGE_3D_GRADIENT);
       ne.setMaxDepthChangeFactor(0.02f);
       ne.setNormalSmoothingSize(kSmoothing);

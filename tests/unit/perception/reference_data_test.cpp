@@ -207,7 +207,11 @@ TEST(ReferenceData, NormalsInTwoBandsEqualTheWholeImages) {
   o.two_threads = false;
   auto whole = cloudFromDepth(f, o);
   o.two_threads = true;
+  // Nor a word on stderr: a band of rows is no projective image, and PCL's default neighbour search
+  // for an organized cloud (which integral-image normals never use) says so at every frame.
+  testing::internal::CaptureStderr();
   auto bands = cloudFromDepth(f, o);
+  EXPECT_EQ(testing::internal::GetCapturedStderr(), "");
   ASSERT_TRUE(whole && bands);
   size_t with_normal = 0;
   for (size_t i = 0; i < whole->cloud->size(); ++i) {
