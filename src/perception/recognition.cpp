@@ -611,6 +611,10 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     }
     std::sort(hyps.begin(), hyps.end(), by_score);
   }
+  if (hyps.empty() || quality(hyps[0].score) < o.min_coarse_quality) {
+    r.elapsed_ms = msSince(t0);
+    return r;  // not converged, fitness 0: unexplained
+  }
   Score best_score;
   // The best coarse hypotheses are refined: up to kRefined of those close to the best (a lying
   // tower and its end-for-end flip score alike until the fine stages).

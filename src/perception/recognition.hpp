@@ -68,6 +68,10 @@ struct RegistrationOptions {
   // bobbin turned end for end matches its upper side but puts its wide end through the floor).
   std::optional<Eigen::Vector4d> floor;
   double floor_tolerance_mm = 5.0;
+  // Coarse hypotheses are scored at twice inlier_mm: when the best one's quality (fitness times
+  // half of one plus coverage) is below this, no fine stage runs and the cluster is not explained.
+  // 0 refines whatever the coarse stage found.
+  double min_coarse_quality = 0.0;
 };
 
 struct RegistrationResult : StageTime {

@@ -115,6 +115,35 @@ TEST(Registration, KeepsNoPoseThatSinksThePartIntoTheFloor) {
   EXPECT_EQ(through.fitness, 0);
 }
 
+TEST(Registration, RefinesNoGuessTheCoarseStageFoundPoor) {
+  const PartModel model = towerModel();
+  // A flat patch far wider than the part: no pose explains it.
+  Cloud::Ptr patch(new Cloud);
+  for (double x = -90; x <= 90; x += 3)
+    for (double y = -90; y <= 90; y += 3) {
+      Point p;
+      p.x = static_cast<float>(x), p.y = static_cast<float>(y), p.z = 900.0f;
+      p.normal_x = 0, p.normal_y = 0, p.normal_z = -1;
+      patch->push_back(p);
+    }
+  RegistrationOptions o;
+  const RegistrationResult refined = registerCluster(*patch, model, o);
+  EXPECT_TRUE(refined.converged);  // without a limit the fine stage runs (and explains little)
+  EXPECT_LT(refined.fitness, 0.6);
+  o.min_coarse_quality = 0.5;
+  const RegistrationResult gated = registerCluster(*patch, model, o);
+  EXPECT_GT(gated.hypotheses, 0);
+  EXPECT_FALSE(gated.converged);
+  EXPECT_EQ(gated.fitness, 0);
+  // The part itself passes the same limit.
+  Pose camera_T_part = Pose::Identity();
+  camera_T_part.linear() = Eigen::AngleAxisd(1.2, Eigen::Vector3d(1, 0.3, 0).normalized()).toRotationMatrix();
+  camera_T_part.translation() = Eigen::Vector3d(40, -20, 900);
+  const RegistrationResult part = registerCluster(*visibleSide(model, camera_T_part), model, o);
+  EXPECT_TRUE(part.converged);
+  EXPECT_LT((part.camera_T_part.translation() - camera_T_part.translation()).norm(), 0.3);
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Poses, Refinement,
     ::testing::Combine(::testing::Bool(),
