@@ -19,6 +19,8 @@
 #include <chrono>
 #include <cmath>
 #include <future>
+#include <limits>
+#include <numeric>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -298,16 +300,86 @@ ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& o) {
   ClusterResult r;
   if (in.empty()) return r;
   Cloud::Ptr cloud(new Cloud(in));
-  pcl::search::KdTree<Point>::Ptr tree(new pcl::search::KdTree<Point>);
-  tree->setInputCloud(cloud);
-  pcl::EuclideanClusterExtraction<Point> ec;
-  ec.setClusterTolerance(o.tolerance_mm);
-  ec.setMinClusterSize(o.min_points);
-  ec.setMaxClusterSize(o.max_points);
-  ec.setSearchMethod(tree);
-  ec.setInputCloud(cloud);
+  const auto tolerance = static_cast<float>(o.tolerance_mm);
+  // PCL's extraction over some of the points, on a tree of its own (unsorted results: PCL only
+  // needs the neighbours, not their order).
+  const auto extract = [&](const pcl::IndicesPtr& indices, int min_points, int max_points,
+                           pcl::search::KdTree<Point>::Ptr& tree) {
+    tree.reset(new pcl::search::KdTree<Point>(false));
+    pcl::EuclideanClusterExtraction<Point> ec;
+    ec.setClusterTolerance(tolerance);
+    ec.setMinClusterSize(min_points);
+    ec.setMaxClusterSize(max_points);
+    ec.setSearchMethod(tree);
+    ec.setInputCloud(cloud);
+    if (indices) ec.setIndices(indices);
+    std::vector<pcl::PointIndices> idx;
+    ec.extract(idx);
+    return idx;
+  };
+  // The two sides of the median x (left: below it), each clustered whole (no size limits yet) on
+  // its own core; a small cloud, or one with half its points at the least x, on one.
+  constexpr size_t kTwoThreadsFrom = 2000;
+  pcl::IndicesPtr left(new pcl::Indices), right(new pcl::Indices);
+  float cut = 0;
+  if (o.two_threads && cloud->size() >= kTwoThreadsFrom) {
+    std::vector<float> xs;
+    xs.reserve(cloud->size());
+    for (const auto& p : cloud->points) xs.push_back(p.x);
+    std::nth_element(xs.begin(), xs.begin() + static_cast<long>(xs.size() / 2), xs.end());
+    cut = xs[xs.size() / 2];
+    for (size_t i = 0; i < cloud->size(); ++i) (cloud->points[i].x < cut ? left : right)->push_back(static_cast<int>(i));
+  }
+  if (left->empty()) {
+    pcl::search::KdTree<Point>::Ptr tree;
+    r.clusters = clustersFromIndices(*cloud, extract(nullptr, o.min_points, o.max_points, tree));
+    r.elapsed_ms = msSince(t0);
+    return r;
+  }
+  constexpr int kAny = std::numeric_limits<int>::max();
+  pcl::search::KdTree<Point>::Ptr left_tree, right_tree;
+  auto left_future = std::async(std::launch::async, [&] { return extract(left, 1, kAny, left_tree); });
+  std::vector<pcl::PointIndices> parts = extract(right, 1, kAny, right_tree);
+  const std::vector<pcl::PointIndices> left_parts = left_future.get();
+  parts.insert(parts.end(), left_parts.begin(), left_parts.end());
+  // Each point's part; then the parts joined by a pair across the cut (union-find). Only a left
+  // point within the tolerance of the cut can have a right neighbour.
+  std::vector<int> part_of(cloud->size(), -1);
+  for (size_t k = 0; k < parts.size(); ++k)
+    for (int i : parts[k].indices) part_of[static_cast<size_t>(i)] = static_cast<int>(k);
+  std::vector<int> root(parts.size());
+  std::iota(root.begin(), root.end(), 0);
+  const auto find = [&](int k) {
+    while (root[static_cast<size_t>(k)] != k) k = root[static_cast<size_t>(k)] = root[static_cast<size_t>(root[static_cast<size_t>(k)])];
+    return k;
+  };
+  pcl::Indices nn;
+  std::vector<float> d2;
+  for (int i : *left) {
+    const Point& p = cloud->points[static_cast<size_t>(i)];
+    if (p.x < cut - tolerance) continue;
+    right_tree->radiusSearch(p, tolerance, nn, d2);
+    for (int j : nn) {
+      const int a = find(part_of[static_cast<size_t>(i)]), b = find(part_of[static_cast<size_t>(j)]);
+      if (a != b) root[static_cast<size_t>(std::max(a, b))] = std::min(a, b);
+    }
+  }
+  // Whole clusters as PCL gives them: within the size limits, indices ascending, largest first.
+  std::vector<pcl::PointIndices> joined(parts.size());
+  for (size_t k = 0; k < parts.size(); ++k) {
+    auto& into = joined[static_cast<size_t>(find(static_cast<int>(k)))].indices;
+    into.insert(into.end(), parts[k].indices.begin(), parts[k].indices.end());
+  }
   std::vector<pcl::PointIndices> idx;
-  ec.extract(idx);
+  for (auto& c : joined) {
+    const auto size = static_cast<int>(c.indices.size());
+    if (size == 0 || size < o.min_points || size > o.max_points) continue;
+    std::sort(c.indices.begin(), c.indices.end());
+    idx.push_back(std::move(c));
+  }
+  std::sort(idx.begin(), idx.end(), [](const pcl::PointIndices& a, const pcl::PointIndices& b) {
+    return a.indices.size() != b.indices.size() ? a.indices.size() > b.indices.size() : a.indices[0] < b.indices[0];
+  });
   r.clusters = clustersFromIndices(*cloud, idx);
   r.elapsed_ms = msSince(t0);
   return r;

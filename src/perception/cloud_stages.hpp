@@ -89,6 +89,9 @@ struct ClusterOptions {
   double tolerance_mm = 5.0;
   int min_points = 60;
   int max_points = 200000;
+  // PCL's extraction on each side of the median x on its own core, then the clusters that points
+  // within the tolerance of each other join across the cut: the same clusters as on one core.
+  bool two_threads = true;
 };
 struct ClusterResult : StageTime {
   std::vector<Cloud::Ptr> clusters;

@@ -160,6 +160,43 @@ TEST(ReferenceData, GrabberDepthFramesBackProjectToTheRecordedClouds) {
 // Statistical outlier removal on both cores (each half of the points with its own threshold,
 // against the whole cloud's neighbours): on PCL's real Kinect scene it keeps nearly the same
 // points as PCL's filter in one piece, and both drop scattered flying points.
+TEST(ReferenceData, ClustersOnTwoCoresAreTheClustersOnOne) {
+  const Cloud::Ptr recorded = load("pcl/milk_cartoon_all_small_clorox.pcd");
+  Cloud::Ptr scene(new Cloud);
+  for (const auto& p : recorded->points)
+    if (std::isfinite(p.z)) scene->push_back(p);
+  scene = voxelDownsample(*scene, {0.005}).cloud;  // metres
+  ASSERT_GT(scene->size(), 10000u);
+  ClusterOptions o;
+  o.tolerance_mm = 0.012;  // the cloud's unit
+  o.min_points = 50;
+  o.two_threads = false;
+  const auto one = euclideanClusters(*scene, o);
+  o.two_threads = true;
+  const auto two = euclideanClusters(*scene, o);
+  ASSERT_GE(one.clusters.size(), 3u);
+  ASSERT_EQ(one.clusters.size(), two.clusters.size());
+  std::vector<float> xs;
+  for (const auto& p : scene->points) xs.push_back(p.x);
+  std::nth_element(xs.begin(), xs.begin() + static_cast<long>(xs.size() / 2), xs.end());
+  const float cut = xs[xs.size() / 2];
+  size_t across = 0;  // clusters with points either side of the cut: joined from two halves
+  for (size_t k = 0; k < one.clusters.size(); ++k) {
+    const Cloud& a = *one.clusters[k];
+    const Cloud& b = *two.clusters[k];
+    ASSERT_EQ(a.size(), b.size()) << "cluster " << k;
+    for (size_t i = 0; i < a.size(); ++i) {
+      ASSERT_EQ(a.points[i].x, b.points[i].x) << "cluster " << k << " point " << i;
+      ASSERT_EQ(a.points[i].y, b.points[i].y) << "cluster " << k << " point " << i;
+      ASSERT_EQ(a.points[i].z, b.points[i].z) << "cluster " << k << " point " << i;
+    }
+    const auto [lo, hi] = std::minmax_element(a.points.begin(), a.points.end(),
+                                              [](const Point& p, const Point& q) { return p.x < q.x; });
+    if (lo->x < cut && hi->x >= cut) ++across;
+  }
+  EXPECT_GE(across, 1u);
+}
+
 TEST(ReferenceData, OutlierRemovalOnTwoCoresKeepsWhatOneKeeps) {
   const Cloud::Ptr recorded = load("pcl/milk_cartoon_all_small_clorox.pcd");
   Cloud::Ptr scene(new Cloud);
