@@ -339,6 +339,26 @@ PartModel modelFromCloud(const std::string& name, Cloud::Ptr points, Symmetry sy
   for (const auto& p : pts) m.radius_mm = std::max(m.radius_mm, (p - m.centroid).norm());
   m.grid = std::make_shared<const NearestPointGrid>(buildNearestPointGrid(*m.points, kGridCellMm, kGridMarginMm));
   m.sparse = voxelDownsample(*m.points, {kSparseSpacingMm}).cloud;
+  if (symmetry == Symmetry::kRotationalZ && !m.points->empty()) {
+    // End for end: turned half a turn about x through the centroid, each sample within
+    // kEndSymmetryMm of the surface (its nearest sample's tangent plane) on average. The cheese
+    // bobbin: 0.25 mm (facets and edges); the tower bobbin, a cone: 7.0 mm.
+    constexpr double kEndSymmetryMm = 0.5;
+    const Eigen::Matrix3f half_turn = Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitX()).toRotationMatrix();
+    const Eigen::Vector3f c = m.centroid.cast<float>();
+    double sum = 0;
+    for (const auto& p : m.points->points) {
+      const Eigen::Vector3f q = c + half_turn * (p.getVector3fMap() - c);
+      const int i = m.grid->lookup(q, true);
+      if (i < 0) {
+        sum = INFINITY;
+        break;
+      }
+      const Point& t = m.points->points[static_cast<size_t>(i)];
+      sum += std::abs(Eigen::Vector3f(t.normal_x, t.normal_y, t.normal_z).dot(q - t.getVector3fMap()));
+    }
+    m.end_symmetric = sum / static_cast<double>(m.points->size()) < kEndSymmetryMm;
+  }
   return m;
 }
 
@@ -533,12 +553,17 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
       candidates.push_back(es.eigenvectors().col(0));
       candidates.push_back(es.eigenvectors().col(2));
     }
+    // Each axis both ways, unless the part is the same end for end (then the flip is the same pose).
     std::vector<Eigen::Vector3d> distinct;
+    const std::vector<double> signs = model.end_symmetric ? std::vector<double>{1.0} : std::vector<double>{1.0, -1.0};
     for (const auto& c : candidates) {
-      for (double sign : {1.0, -1.0}) {
+      for (double sign : signs) {
         const Eigen::Vector3d a = sign * c.normalized();
         bool dup = false;
-        for (const auto& d : distinct) dup = dup || a.dot(d) > std::cos((o.up ? 5 : 15) * M_PI / 180);
+        for (const auto& d : distinct) {
+          const double cos = model.end_symmetric ? std::abs(a.dot(d)) : a.dot(d);
+          dup = dup || cos > std::cos((o.up ? 5 : 15) * M_PI / 180);
+        }
         if (!dup) distinct.push_back(a);
       }
     }
@@ -649,6 +674,21 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
       best_score = s;
       r.camera_T_part = p;
       r.converged = conv;
+    }
+  }
+  if (kept && model.end_symmetric) {
+    // The same pose turned end for end pairs the points with other samples: the tight stage from
+    // there, and the better of the two stays.
+    Pose part_T_flipped = Pose::Identity();
+    part_T_flipped.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    part_T_flipped.translation() = model.centroid - part_T_flipped.linear() * model.centroid;
+    bool conv = false;
+    const Pose p = refine(source, model, r.camera_T_part * part_T_flipped, {o.max_correspondence_mm / 2}, o.iterations,
+                          Metric::kPointToPoint, &conv);
+    const Score s = scorePose(source, model, p, o.inlier_mm, false);
+    if (conv && sinks_mm(p) <= o.floor_tolerance_mm && better(s, best_score)) {
+      best_score = s;
+      r.camera_T_part = p;
     }
   }
   r.fitness = best_score.fitness;

@@ -40,6 +40,9 @@ struct PartModel {
   std::string name;
   Cloud::Ptr points;
   Symmetry symmetry = Symmetry::kNone;
+  // Rotationally symmetric and the same turned end for end (a cylinder, not a cone): found when
+  // the model is built; registration then tries each axis guess one way only.
+  bool end_symmetric = false;
   Eigen::Matrix3d principal_axes = Eigen::Matrix3d::Identity();  // columns, largest variance first
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   double radius_mm = 0;  // farthest point from the centroid

@@ -12,12 +12,37 @@
 namespace picker::perception {
 namespace {
 
-PartModel towerModel() {
+PartModel shippedModel(size_t part) {  // 0 cheese bobbin, 1 tower bobbin, 2 cube
   auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
   EXPECT_TRUE(c) << c.error().message;
-  auto m = buildPartModel(c->parts.at(1), 3.0);
+  auto m = buildPartModel(c->parts.at(part), 3.0);
   EXPECT_TRUE(m) << m.error().message;
   return std::move(m.value());
+}
+PartModel towerModel() { return shippedModel(1); }
+
+TEST(PartModel, KnowsACylinderFromACone) {
+  EXPECT_TRUE(shippedModel(0).end_symmetric);   // the cheese bobbin
+  EXPECT_FALSE(shippedModel(1).end_symmetric);  // the tower bobbin tapers
+  EXPECT_FALSE(shippedModel(2).end_symmetric);  // the cube has no symmetry axis configured
+}
+
+TEST(Registration, TriesACylinderOneWayRoundAndFindsIt) {
+  PartModel model = shippedModel(0);
+  Pose camera_T_part = Pose::Identity();
+  camera_T_part.linear() = Eigen::AngleAxisd(1.3, Eigen::Vector3d(0.2, 1, 0).normalized()).toRotationMatrix();
+  camera_T_part.translation() = Eigen::Vector3d(-60, 30, 880);
+  const Cloud::Ptr cluster = visibleSide(model, camera_T_part);
+  const RegistrationResult one_way = registerCluster(*cluster, model, {});
+  model.end_symmetric = false;
+  const RegistrationResult both_ways = registerCluster(*cluster, model, {});
+  EXPECT_LT(one_way.hypotheses, both_ways.hypotheses);
+  for (const auto* r : {&one_way, &both_ways}) {
+    EXPECT_TRUE(r->converged);
+    EXPECT_LT((r->camera_T_part.translation() - camera_T_part.translation()).norm(), 0.3);
+    const double cos = std::abs(r->camera_T_part.linear().col(2).dot(camera_T_part.linear().col(2)));
+    EXPECT_GT(cos, std::cos(0.3 * M_PI / 180));
+  }
 }
 
 TEST(NearestPointGrid, AgreesWithAnExactSearchNearTheSurface) {
