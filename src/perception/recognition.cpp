@@ -643,10 +643,13 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   Score best_score;
   // The best coarse hypotheses are refined: up to kRefined of those close to the best (a lying
   // tower and its end-for-end flip score alike until the fine stages).
+  // (On the second try, within 0.2 of the best rather than 0.3: tower bobbins, 20 bins, the same
+  // detections at 1.14 / 1.57 mm instead of 1.15 / 1.61, largest errors 4.8 / 5.8 mm instead of
+  // 6.3 / 6.6: a guess far behind on the coarse score mostly refines to a wrong pose that scores.)
   const size_t kRefined = o.up ? 5 : 3;  // the second try has more guesses
   size_t refine_count = 1;
   while (refine_count < std::min(kRefined, hyps.size()) &&
-         quality(hyps[refine_count].score) >= quality(hyps[0].score) - (o.up ? 0.3 : 0.15))
+         quality(hyps[refine_count].score) >= quality(hyps[0].score) - (o.up ? 0.2 : 0.15))
     ++refine_count;
   // How far a pose sinks the part into the floor (the sparse copy is enough at millimetres).
   const auto sinks_mm = [&](const Pose& camera_T_part) {
