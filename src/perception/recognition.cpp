@@ -441,55 +441,79 @@ Cloud::Ptr visibleSide(const PartModel& model, const Pose& camera_T_part) {
   return visibleSide(*model.points, camera_T_part, kZBufferCellMm);
 }
 
-Cloud::Ptr visibleSide(const Cloud& model, const Pose& camera_T_part, double zbuffer_cell_mm) {
-  // Back-face culling, then a coarse z-buffer over viewing directions: a concave part (a bobbin's
-  // bore) hides some of its camera-facing surface behind itself.
+namespace {
+// The visible side's points, each handed to sink(q, n) in the camera frame. Back-face culling,
+// then a coarse z-buffer over viewing directions: a concave part (a bobbin's bore) hides some of
+// its camera-facing surface behind itself.
+template <typename Sink>
+void forEachVisible(const Cloud& model, const Pose& camera_T_part, double zbuffer_cell_mm, const Sink& sink) {
   constexpr float kDepthToleranceMm = 5.0f, kMinIncidenceCos = 0.26f;  // 75 degrees
   const float kCellMm = static_cast<float>(zbuffer_cell_mm);
   const Eigen::Isometry3f T = camera_T_part.cast<float>();
   const Eigen::Matrix3f R = T.linear();
-  std::vector<Point> facing;
-  facing.reserve(model.size() / 2);
+  struct Facing {
+    Eigen::Vector3f q, n;
+  };
+  thread_local std::vector<Facing> facing;
+  facing.clear();
   for (const auto& p : model.points) {
     const Eigen::Vector3f q = T * p.getVector3fMap();
     const Eigen::Vector3f n = R * Eigen::Vector3f(p.normal_x, p.normal_y, p.normal_z);
     // Faces the camera, and not so obliquely that a time-of-flight sensor returns no data there.
-    if (q.z() > 1.0f && n.dot(q) < -kMinIncidenceCos * q.norm()) {
-      Point o;
-      o.getVector3fMap() = q;
-      o.normal_x = n.x();
-      o.normal_y = n.y();
-      o.normal_z = n.z();
-      facing.push_back(o);
-    }
+    if (q.z() > 1.0f && n.dot(q) < -kMinIncidenceCos * q.norm()) facing.push_back({q, n});
   }
-  Cloud::Ptr out(new Cloud);
-  if (facing.empty()) return out;
+  if (facing.empty()) return;
   const float depth = std::max(1.0f, static_cast<float>(camera_T_part.translation().z()));
   const float cell = kCellMm / depth;  // angular cell at the part's distance
   int u0 = INT32_MAX, v0 = INT32_MAX, u1 = INT32_MIN, v1 = INT32_MIN;
-  std::vector<std::pair<int, int>> cells(facing.size());
+  thread_local std::vector<std::pair<int, int>> cells;
+  cells.resize(facing.size());
   for (size_t i = 0; i < facing.size(); ++i) {
-    const auto& q = facing[i];
-    const int u = static_cast<int>(std::floor(q.x / q.z / cell)), v = static_cast<int>(std::floor(q.y / q.z / cell));
+    const auto& q = facing[i].q;
+    const int u = static_cast<int>(std::floor(q.x() / q.z() / cell)), v = static_cast<int>(std::floor(q.y() / q.z() / cell));
     cells[i] = {u, v};
     u0 = std::min(u0, u), v0 = std::min(v0, v), u1 = std::max(u1, u), v1 = std::max(v1, v);
   }
   const int w = u1 - u0 + 1, h = v1 - v0 + 1;
-  std::vector<float> zbuf(static_cast<size_t>(w) * static_cast<size_t>(h), INFINITY);
+  thread_local std::vector<float> zbuf;
+  zbuf.assign(static_cast<size_t>(w) * static_cast<size_t>(h), INFINITY);
   for (size_t i = 0; i < facing.size(); ++i) {
     float& z = zbuf[static_cast<size_t>(cells[i].second - v0) * static_cast<size_t>(w) + static_cast<size_t>(cells[i].first - u0)];
-    z = std::min(z, facing[i].z);
+    z = std::min(z, facing[i].q.z());
   }
-  out->reserve(facing.size());
   for (size_t i = 0; i < facing.size(); ++i) {
     const float z = zbuf[static_cast<size_t>(cells[i].second - v0) * static_cast<size_t>(w) + static_cast<size_t>(cells[i].first - u0)];
     // A surface seen obliquely spans more depth within one cell than a face-on one.
-    const Eigen::Vector3f q = facing[i].getVector3fMap();
-    const float c = std::clamp(-Eigen::Vector3f(facing[i].normal_x, facing[i].normal_y, facing[i].normal_z).dot(q.normalized()), 0.05f, 1.0f);
+    const Eigen::Vector3f& q = facing[i].q;
+    const float c = std::clamp(-facing[i].n.dot(q.normalized()), 0.05f, 1.0f);
     const float tolerance = std::min(60.0f, std::max(kDepthToleranceMm, kCellMm * std::sqrt(1 - c * c) / c * 1.5f));
-    if (facing[i].z <= z + tolerance) out->push_back(facing[i]);
+    if (q.z() <= z + tolerance) sink(q, facing[i].n);
   }
+}
+
+// The visible side's centroid, without the cloud (hypotheses are placed by it).
+std::optional<Eigen::Vector3d> visibleCentroid(const Cloud& model, const Pose& camera_T_part, double zbuffer_cell_mm) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  size_t n = 0;
+  forEachVisible(model, camera_T_part, zbuffer_cell_mm, [&](const Eigen::Vector3f& q, const Eigen::Vector3f&) {
+    sum += q.cast<double>();
+    ++n;
+  });
+  if (n == 0) return std::nullopt;
+  return sum / static_cast<double>(n);
+}
+}  // namespace
+
+Cloud::Ptr visibleSide(const Cloud& model, const Pose& camera_T_part, double zbuffer_cell_mm) {
+  Cloud::Ptr out(new Cloud);
+  forEachVisible(model, camera_T_part, zbuffer_cell_mm, [&](const Eigen::Vector3f& q, const Eigen::Vector3f& n) {
+    Point o;
+    o.getVector3fMap() = q;
+    o.normal_x = n.x();
+    o.normal_y = n.y();
+    o.normal_z = n.z();
+    out->push_back(o);
+  });
   return out;
 }
 
@@ -602,12 +626,10 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     p.linear() = R;
     p.translation() = centroid - R * model.centroid;
     for (int k = 0; k < 2; ++k) {  // the visible side depends on the position: iterate twice
-      Cloud::Ptr vis = visibleSide(model, p);  // the sparse copy shifts a lying cone's centroid
-      if (vis->empty()) break;
-      Eigen::Vector3d vc = Eigen::Vector3d::Zero();
-      for (const auto& q : vis->points) vc += q.getVector3fMap().cast<double>();
-      vc /= static_cast<double>(vis->size());
-      p.translation() += centroid - vc;
+      // (all the points: the sparse copy shifts a lying cone's centroid)
+      const auto vc = visibleCentroid(*model.points, p, kZBufferCellMm);
+      if (!vc) break;
+      p.translation() += centroid - *vc;
     }
     bool conv = false;
     p = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
