@@ -303,9 +303,10 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   ro.point_to_plane = po.icp_metric == "point_to_plane";
   ro.inlier_mm = std::max(2.0, po.voxel_mm);
   ro.floor = plane.coefficients;
-  // A cluster whose best coarse guess scores under 0.6 was hardly ever explained after the fine
-  // stage (tower bobbins, 4 bins: one first try at 0.59, found again on the second), so none runs:
-  // 20 bins of each part, the same detections; tower p50 287 -> 232 ms separated, 275 -> 223 stacked.
+  // A cluster whose best coarse guess scores under 0.6 is hardly ever explained after the fine
+  // stage (tower bobbins, 4 bins: the lowest accepted came from 0.59 on a first try, 0.67 on a
+  // second), so none runs: over 20 bins of each part the same detections as without the limit;
+  // tower p50 287 -> 232 ms separated, 275 -> 223 stacked.
   ro.min_coarse_quality = 0.6;
   // A cluster the first pass cannot explain gets a second, with the floor's axis guesses added
   // (they help a standing or lying part that PCA misreads, and cost the others nothing).

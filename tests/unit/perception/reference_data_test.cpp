@@ -157,15 +157,19 @@ TEST(ReferenceData, GrabberDepthFramesBackProjectToTheRecordedClouds) {
   }
 }
 
-// Statistical outlier removal on both cores (each half of the points with its own threshold,
-// against the whole cloud's neighbours): on PCL's real Kinect scene it keeps nearly the same
-// points as PCL's filter in one piece, and both drop scattered flying points.
-TEST(ReferenceData, ClustersOnTwoCoresAreTheClustersOnOne) {
+// PCL's real Kinect scene (metres), its valid points through a voxel grid.
+Cloud::Ptr kinectScene(double voxel_m) {
   const Cloud::Ptr recorded = load("pcl/milk_cartoon_all_small_clorox.pcd");
   Cloud::Ptr scene(new Cloud);
   for (const auto& p : recorded->points)
     if (std::isfinite(p.z)) scene->push_back(p);
-  scene = voxelDownsample(*scene, {0.005}).cloud;  // metres
+  return voxelDownsample(*scene, {voxel_m}).cloud;
+}
+
+// Euclidean clustering on both cores (either side of the median x, joined across the cut): on the
+// Kinect scene the same clusters, point for point, as PCL's extraction in one piece.
+TEST(ReferenceData, ClustersOnTwoCoresAreTheClustersOnOne) {
+  Cloud::Ptr scene = kinectScene(0.005);
   ASSERT_GT(scene->size(), 10000u);
   ClusterOptions o;
   o.tolerance_mm = 0.012;  // the cloud's unit
@@ -197,12 +201,11 @@ TEST(ReferenceData, ClustersOnTwoCoresAreTheClustersOnOne) {
   EXPECT_GE(across, 1u);
 }
 
+// Statistical outlier removal on both cores (each half of the points with its own threshold,
+// against the whole cloud's neighbours): on PCL's real Kinect scene it keeps nearly the same
+// points as PCL's filter in one piece, and both drop scattered flying points.
 TEST(ReferenceData, OutlierRemovalOnTwoCoresKeepsWhatOneKeeps) {
-  const Cloud::Ptr recorded = load("pcl/milk_cartoon_all_small_clorox.pcd");
-  Cloud::Ptr scene(new Cloud);
-  for (const auto& p : recorded->points)
-    if (std::isfinite(p.z)) scene->push_back(p);
-  scene = voxelDownsample(*scene, {0.004}).cloud;  // metres
+  Cloud::Ptr scene = kinectScene(0.004);
   ASSERT_GT(scene->size(), 10000u);
   const size_t real = scene->size();
   std::mt19937 rng(3);
