@@ -32,6 +32,36 @@ double msSince(Clock::time_point t0) {
 }
 }  // namespace
 
+bool PixelRays::fits(const CameraIntrinsics& k) const {
+  const auto& i = intrinsics;
+  return i.width == k.width && i.height == k.height && i.fx == k.fx && i.fy == k.fy && i.cx == k.cx && i.cy == k.cy &&
+         i.k1 == k.k1 && i.k2 == k.k2 && i.p1 == k.p1 && i.p2 == k.p2 && i.k3 == k.k3 &&
+         xy.size() == static_cast<size_t>(k.width) * static_cast<size_t>(k.height);
+}
+
+std::shared_ptr<const PixelRays> pixelRays(const CameraIntrinsics& k) {
+  auto out = std::make_shared<PixelRays>();
+  out->intrinsics = k;
+  if (k.width <= 0 || k.height <= 0) return out;
+  std::vector<cv::Point2f> pixels, rays;
+  pixels.reserve(static_cast<size_t>(k.width) * static_cast<size_t>(k.height));
+  for (int v = 0; v < k.height; ++v)
+    for (int u = 0; u < k.width; ++u) pixels.emplace_back(static_cast<float>(u), static_cast<float>(v));
+  if (k.hasDistortion()) {
+    // cv::undistortPoints handles the distortion model.
+    const cv::Matx33d K(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+    const std::vector<double> D = {k.k1, k.k2, k.p1, k.p2, k.k3};
+    cv::undistortPoints(pixels, rays, K, D);
+  } else {
+    rays.resize(pixels.size());
+    for (size_t i = 0; i < pixels.size(); ++i)
+      rays[i] = {static_cast<float>((pixels[i].x - k.cx) / k.fx), static_cast<float>((pixels[i].y - k.cy) / k.fy)};
+  }
+  out->xy.reserve(rays.size());
+  for (const auto& r : rays) out->xy.emplace_back(r.x, r.y);
+  return out;
+}
+
 Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDepthOptions& options) {
   const auto t0 = Clock::now();
   const auto& k = frame.intrinsics;
@@ -41,20 +71,7 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
   CloudResult r;
   r.cloud.reset(new Cloud(static_cast<uint32_t>(k.width), static_cast<uint32_t>(k.height)));
   r.cloud->is_dense = false;
-  // Per-pixel undistorted ray directions (cv::undistortPoints handles the distortion model).
-  std::vector<cv::Point2f> pixels, rays;
-  pixels.reserve(frame.depth.size());
-  for (int v = 0; v < k.height; ++v)
-    for (int u = 0; u < k.width; ++u) pixels.emplace_back(static_cast<float>(u), static_cast<float>(v));
-  if (k.hasDistortion()) {
-    const cv::Matx33d K(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
-    const std::vector<double> D = {k.k1, k.k2, k.p1, k.p2, k.k3};
-    cv::undistortPoints(pixels, rays, K, D);
-  } else {
-    rays.resize(pixels.size());
-    for (size_t i = 0; i < pixels.size(); ++i)
-      rays[i] = {static_cast<float>((pixels[i].x - k.cx) / k.fx), static_cast<float>((pixels[i].y - k.cy) / k.fy)};
-  }
+  const auto rays = options.rays && options.rays->fits(k) ? options.rays : pixelRays(k);
   const float nan = std::numeric_limits<float>::quiet_NaN();
   for (size_t i = 0; i < frame.depth.size(); ++i) {
     Point& p = r.cloud->points[i];
@@ -64,8 +81,8 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
       p.normal_x = p.normal_y = p.normal_z = nan;
       continue;
     }
-    p.x = static_cast<float>(rays[i].x * z);
-    p.y = static_cast<float>(rays[i].y * z);
+    p.x = static_cast<float>(rays->xy[i].x() * z);
+    p.y = static_cast<float>(rays->xy[i].y() * z);
     p.z = static_cast<float>(z);
     ++r.valid_points;
   }

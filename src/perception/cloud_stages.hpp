@@ -6,6 +6,7 @@
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -23,10 +24,20 @@ struct StageTime {
 };
 
 // 1. Depth image to an organized cloud with normals (integral-image normals); no data -> NaN.
+// Each pixel's undistorted ray (x/z, y/z), row by row, for one camera's intrinsics: the same
+// for every frame of a camera, so a caller keeps it (with distortion it costs about 20 ms).
+struct PixelRays {
+  CameraIntrinsics intrinsics;
+  std::vector<Eigen::Vector2f> xy;
+  bool fits(const CameraIntrinsics& k) const;
+};
+std::shared_ptr<const PixelRays> pixelRays(const CameraIntrinsics& k);
+
 struct CloudFromDepthOptions {
   double min_depth_mm = 100, max_depth_mm = 10000;
   bool normals = true;
   bool two_threads = true;  // normals in two bands of rows, one per core (the same result)
+  std::shared_ptr<const PixelRays> rays;  // used when it fits the frame's intrinsics
 };
 struct CloudResult : StageTime {
   Cloud::Ptr cloud;

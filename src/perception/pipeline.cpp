@@ -128,6 +128,11 @@ Expected<std::unique_ptr<Pipeline>> Pipeline::create(const PipelineOptions& opti
 Expected<PerceptionResult> Pipeline::perceive(const DepthFrame& frame, const Pose& base_T_camera, int part_index) {
   const auto t0 = Clock::now();
   CloudFromDepthOptions co;
+  {
+    std::lock_guard<std::mutex> lock(rays_mutex_);
+    if (!rays_ || !rays_->fits(frame.intrinsics)) rays_ = pixelRays(frame.intrinsics);
+    co.rays = rays_;
+  }
   auto cloud = cloudFromDepth(frame, co);
   if (!cloud) return cloud.error();
   auto r = perceiveCloud(cloud->cloud, base_T_camera, part_index, true);

@@ -1,6 +1,8 @@
 #pragma once
 // The perception pipeline composed from its stages by options. Implements the supervisor's
 // Perception interface; `picker perceive` runs the same object.
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <vector>
 
@@ -41,6 +43,8 @@ class Pipeline final : public Perception {
                         const std::optional<Pose>& camera_T_bin, const Eigen::Vector2d& bin_inner,
                         const std::string& none_reason) const;
   PipelineOptions options_;
+  std::mutex rays_mutex_;
+  std::shared_ptr<const PixelRays> rays_;  // the last camera's pixel rays, kept between frames
   std::vector<PartModel> models_;
   std::vector<FeatureModel> features_;  // method features: one per model
 };

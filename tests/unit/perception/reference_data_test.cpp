@@ -240,6 +240,36 @@ TEST(ReferenceData, OutlierRemovalOnTwoCoresKeepsWhatOneKeeps) {
 
 // Normals are computed in two bands of rows on the two cores: on a real frame, every pixel's
 // normal and curvature are exactly those of the whole image in one piece.
+// A camera's pixel rays kept between frames give the cloud computed afresh; a table made for other
+// intrinsics is not used.
+TEST(ReferenceData, KeptPixelRaysGiveTheSameCloud) {
+  DepthFrame f = grabberFrame("frame_20121214T142255.814212");
+  ASSERT_FALSE(f.depth.empty());
+  f.intrinsics.k1 = 0.09, f.intrinsics.k2 = -0.27, f.intrinsics.k3 = 0.09;  // a Kinect V2's lens, roughly
+  CloudFromDepthOptions o;
+  o.normals = false;
+  const auto fresh = cloudFromDepth(f, o);
+  CameraIntrinsics other = f.intrinsics;
+  other.k1 = 0;
+  for (const auto& rays : {pixelRays(f.intrinsics), pixelRays(other)}) {
+    o.rays = rays;
+    const auto kept = cloudFromDepth(f, o);
+    ASSERT_TRUE(fresh && kept);
+    ASSERT_EQ(fresh->valid_points, kept->valid_points);
+    size_t compared = 0;
+    for (size_t i = 0; i < fresh->cloud->size(); ++i) {
+      const auto& a = fresh->cloud->points[i];
+      const auto& b = kept->cloud->points[i];
+      if (!std::isfinite(a.z)) continue;
+      ASSERT_EQ(a.x, b.x) << "pixel " << i;
+      ASSERT_EQ(a.y, b.y) << "pixel " << i;
+      ++compared;
+    }
+    EXPECT_GT(compared, fresh->cloud->size() / 2);
+  }
+  EXPECT_FALSE(pixelRays(other)->fits(f.intrinsics));
+}
+
 TEST(ReferenceData, NormalsInTwoBandsEqualTheWholeImages) {
   const DepthFrame f = grabberFrame("frame_20121214T142255.814212");
   ASSERT_FALSE(f.depth.empty());
