@@ -18,11 +18,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <future>
 #include <limits>
 #include <numeric>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
+
+#include "perception/two_threads.hpp"
 
 namespace picker::perception {
 namespace {
@@ -120,9 +121,7 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
     };
     const int h = k.height, cut = h / 2;
     if (options.two_threads && h >= 4 * kOverlap) {
-      auto top = std::async(std::launch::async, band, 0, cut + kOverlap, 0, cut);
-      band(cut - kOverlap, h, cut, h);
-      top.get();
+      onTwoThreads(2, [&](size_t i) { i == 0 ? band(0, cut + kOverlap, 0, cut) : band(cut - kOverlap, h, cut, h); });
     } else {
       band(0, h, 0, h);
     }
@@ -229,12 +228,12 @@ CropResult removeOutliers(const Cloud& in, const OutlierOptions& o) {
     sor.filter(kept);
     return kept;
   };
-  auto odd = std::async(std::launch::async, half, 1);
-  const pcl::Indices even_kept = half(0);
-  const pcl::Indices odd_kept = odd.get();
+  pcl::Indices halves_kept[2];  // even and odd points
+  onTwoThreads(2, [&](size_t i) { halves_kept[i] = half(i); });
   pcl::Indices kept;
-  kept.reserve(even_kept.size() + odd_kept.size());
-  std::merge(even_kept.begin(), even_kept.end(), odd_kept.begin(), odd_kept.end(), std::back_inserter(kept));
+  kept.reserve(halves_kept[0].size() + halves_kept[1].size());
+  std::merge(halves_kept[0].begin(), halves_kept[0].end(), halves_kept[1].begin(), halves_kept[1].end(),
+             std::back_inserter(kept));
   pcl::copyPointCloud(in, kept, *r.cloud);
   r.elapsed_ms = msSince(t0);
   return r;
@@ -354,11 +353,13 @@ ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& o) {
     return r;
   }
   constexpr int kAny = std::numeric_limits<int>::max();
-  pcl::search::KdTree<Point>::Ptr left_tree, right_tree;
-  auto left_future = std::async(std::launch::async, [&] { return extract(left, 1, kAny, left_tree); });
-  std::vector<pcl::PointIndices> parts = extract(right, 1, kAny, right_tree);
-  const std::vector<pcl::PointIndices> left_parts = left_future.get();
-  parts.insert(parts.end(), left_parts.begin(), left_parts.end());
+  const pcl::IndicesPtr sides[2] = {right, left};
+  std::vector<pcl::PointIndices> side_parts[2];
+  pcl::search::KdTree<Point>::Ptr trees[2];
+  onTwoThreads(2, [&](size_t i) { side_parts[i] = extract(sides[i], 1, kAny, trees[i]); });
+  const pcl::search::KdTree<Point>::Ptr& right_tree = trees[0];
+  std::vector<pcl::PointIndices> parts = std::move(side_parts[0]);
+  parts.insert(parts.end(), side_parts[1].begin(), side_parts[1].end());
   // Each point's part; then the parts joined by a pair across the cut (union-find). Only a left
   // point within the tolerance of the cut can have a right neighbour.
   std::vector<int> part_of(cloud->size(), -1);

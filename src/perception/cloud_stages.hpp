@@ -23,7 +23,6 @@ struct StageTime {
   double elapsed_ms = 0;
 };
 
-// 1. Depth image to an organized cloud with normals (integral-image normals); no data -> NaN.
 // Each pixel's undistorted ray (x/z, y/z), row by row, for one camera's intrinsics: the same
 // for every frame of a camera, so a caller keeps it (with distortion it costs about 20 ms).
 struct PixelRays {
@@ -33,6 +32,7 @@ struct PixelRays {
 };
 std::shared_ptr<const PixelRays> pixelRays(const CameraIntrinsics& k);
 
+// 1. Depth image to an organized cloud with normals (integral-image normals); no data -> NaN.
 struct CloudFromDepthOptions {
   double min_depth_mm = 100, max_depth_mm = 10000;
   bool normals = true;

@@ -4,7 +4,6 @@
 
 #include <chrono>
 #include <functional>
-#include <future>
 
 #include "core/log.hpp"
 #include "perception/two_threads.hpp"
