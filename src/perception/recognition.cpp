@@ -447,7 +447,7 @@ namespace {
 // its camera-facing surface behind itself.
 template <typename Sink>
 void forEachVisible(const Cloud& model, const Pose& camera_T_part, double zbuffer_cell_mm, const Sink& sink) {
-  constexpr float kDepthToleranceMm = 5.0f, kMinIncidenceCos = 0.26f;  // 75 degrees
+  constexpr float kDepthToleranceMm = 5.0f, kMaxToleranceMm = 60.0f, kMinIncidenceCos = 0.26f;  // 75 degrees
   const float kCellMm = static_cast<float>(zbuffer_cell_mm);
   const Eigen::Isometry3f T = camera_T_part.cast<float>();
   const Eigen::Matrix3f R = T.linear();
@@ -483,10 +483,17 @@ void forEachVisible(const Cloud& model, const Pose& camera_T_part, double zbuffe
   }
   for (size_t i = 0; i < facing.size(); ++i) {
     const float z = zbuf[static_cast<size_t>(cells[i].second - v0) * static_cast<size_t>(w) + static_cast<size_t>(cells[i].first - u0)];
-    // A surface seen obliquely spans more depth within one cell than a face-on one.
     const Eigen::Vector3f& q = facing[i].q;
+    // The tolerance below lies between kDepthToleranceMm and kMaxToleranceMm: only depths between
+    // need it worked out.
+    if (q.z() <= z + kDepthToleranceMm) {
+      sink(q, facing[i].n);
+      continue;
+    }
+    if (q.z() > z + kMaxToleranceMm) continue;
+    // A surface seen obliquely spans more depth within one cell than a face-on one.
     const float c = std::clamp(-facing[i].n.dot(q.normalized()), 0.05f, 1.0f);
-    const float tolerance = std::min(60.0f, std::max(kDepthToleranceMm, kCellMm * std::sqrt(1 - c * c) / c * 1.5f));
+    const float tolerance = std::min(kMaxToleranceMm, std::max(kDepthToleranceMm, kCellMm * std::sqrt(1 - c * c) / c * 1.5f));
     if (q.z() <= z + tolerance) sink(q, facing[i].n);
   }
 }
