@@ -31,6 +31,17 @@ using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
+// Whether a camera point lies in the box (the same test for the crop and the normals' region).
+struct InBox {
+  Eigen::Isometry3f frame_T_camera;
+  Eigen::Vector3f lo, hi;
+  explicit InBox(const Box& b)
+      : frame_T_camera(b.frame_T_camera.cast<float>()), lo(b.min_mm.cast<float>()), hi(b.max_mm.cast<float>()) {}
+  bool operator()(const Point& p) const {
+    const Eigen::Vector3f q = frame_T_camera * p.getVector3fMap();
+    return (q.array() >= lo.array()).all() && (q.array() <= hi.array()).all();
+  }
+};
 }  // namespace
 
 bool PixelRays::fits(const CameraIntrinsics& k) const {
@@ -94,11 +105,30 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
     // gives those rows exactly the whole image's normals.
     constexpr float kSmoothing = 6.0f;
     constexpr int kOverlap = 16;
-    const auto w = static_cast<size_t>(k.width);
+    const int width = k.width, height = k.height;
+    const auto w = static_cast<size_t>(width);
+    // The pixels that get normals: [u0, u1) x [v0, v1), the whole image or the rectangle around the
+    // points in the region. The same reach as a band's applies to columns.
+    int u0 = 0, u1 = width, v0 = 0, v1 = height;
+    if (options.normals_within) {
+      const InBox inside(*options.normals_within);
+      u0 = width, u1 = 0, v0 = height, v1 = 0;
+      for (int v = 0; v < height; ++v)
+        for (int u = 0; u < width; ++u) {
+          const Point& p = r.cloud->points[static_cast<size_t>(v) * w + static_cast<size_t>(u)];
+          if (!std::isfinite(p.z) || !inside(p)) continue;
+          u0 = std::min(u0, u), u1 = std::max(u1, u + 1), v0 = std::min(v0, v), v1 = std::max(v1, v + 1);
+        }
+      if (u0 >= u1) u0 = u1 = v0 = v1 = 0;
+    }
+    const int c0 = std::max(0, u0 - kOverlap), c1 = std::min(width, u1 + kOverlap);
     const auto band = [&](int first, int last, int keep_first, int keep_last) {
-      Cloud::Ptr part(new Cloud(static_cast<uint32_t>(k.width), static_cast<uint32_t>(last - first)));
-      std::copy(r.cloud->points.begin() + static_cast<long>(w * static_cast<size_t>(first)),
-                r.cloud->points.begin() + static_cast<long>(w * static_cast<size_t>(last)), part->points.begin());
+      const auto cols = static_cast<size_t>(c1 - c0);
+      Cloud::Ptr part(new Cloud(static_cast<uint32_t>(cols), static_cast<uint32_t>(last - first)));
+      for (int v = first; v < last; ++v) {
+        const auto row = r.cloud->points.begin() + static_cast<long>(w * static_cast<size_t>(v));
+        std::copy(row + c0, row + c1, part->points.begin() + static_cast<long>(cols * static_cast<size_t>(v - first)));
+      }
       pcl::IntegralImageNormalEstimation<Point, Point> ne;
       // Integral images need no neighbour search, but PCL's Feature sets one up: for an organized
       // cloud the default estimates a projection matrix (and complains that a band of rows is no
@@ -110,21 +140,34 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
       ne.setInputCloud(part);
       pcl::PointCloud<Point> with_normals;
       ne.compute(with_normals);
-      for (size_t i = w * static_cast<size_t>(keep_first); i < w * static_cast<size_t>(keep_last); ++i) {
-        Point& p = r.cloud->points[i];
-        const Point& q = with_normals.points[i - w * static_cast<size_t>(first)];
-        p.normal_x = q.normal_x;
-        p.normal_y = q.normal_y;
-        p.normal_z = q.normal_z;
-        p.curvature = q.curvature;
-      }
+      for (int v = keep_first; v < keep_last; ++v)
+        for (int u = u0; u < u1; ++u) {
+          Point& p = r.cloud->points[static_cast<size_t>(v) * w + static_cast<size_t>(u)];
+          const Point& q = with_normals.points[static_cast<size_t>(v - first) * cols + static_cast<size_t>(u - c0)];
+          p.normal_x = q.normal_x;
+          p.normal_y = q.normal_y;
+          p.normal_z = q.normal_z;
+          p.curvature = q.curvature;
+        }
     };
-    const int h = k.height, cut = h / 2;
-    if (options.two_threads && h >= 4 * kOverlap) {
-      onTwoThreads(2, [&](size_t i) { i == 0 ? band(0, cut + kOverlap, 0, cut) : band(cut - kOverlap, h, cut, h); });
-    } else {
-      band(0, h, 0, h);
+    if (u0 < u1) {
+      const int cut = (v0 + v1) / 2;
+      if (options.two_threads && v1 - v0 >= 4 * kOverlap) {
+        onTwoThreads(2, [&](size_t i) {
+          i == 0 ? band(std::max(0, v0 - kOverlap), cut + kOverlap, v0, cut)
+                 : band(cut - kOverlap, std::min(height, v1 + kOverlap), cut, v1);
+        });
+      } else {
+        band(std::max(0, v0 - kOverlap), std::min(height, v1 + kOverlap), v0, v1);
+      }
     }
+    // Outside the rectangle: no normal.
+    for (int v = 0; v < height; ++v)
+      for (int u = 0; u < width; ++u) {
+        if (u >= u0 && u < u1 && v >= v0 && v < v1) continue;
+        Point& p = r.cloud->points[static_cast<size_t>(v) * w + static_cast<size_t>(u)];
+        p.normal_x = p.normal_y = p.normal_z = p.curvature = nan;
+      }
   }
   r.elapsed_ms = msSince(t0);
   return r;
@@ -170,12 +213,7 @@ Cloud::Ptr selectPoints(const Cloud& in, bool keep_organized, const Keep& keep) 
 CropResult cropBox(const Cloud& in, const CropOptions& o) {
   const auto t0 = Clock::now();
   CropResult r;
-  const Eigen::Isometry3f T = o.frame_T_camera.cast<float>();
-  const Eigen::Vector3f lo = o.min_mm.cast<float>(), hi = o.max_mm.cast<float>();
-  r.cloud = selectPoints(in, o.keep_organized, [&](const Point& p) {
-    const Eigen::Vector3f q = T * p.getVector3fMap();
-    return (q.array() >= lo.array()).all() && (q.array() <= hi.array()).all();
-  });
+  r.cloud = selectPoints(in, o.keep_organized, InBox(o));
   r.elapsed_ms = msSince(t0);
   return r;
 }

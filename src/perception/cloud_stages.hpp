@@ -7,6 +7,7 @@
 #include <pcl/point_types.h>
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -32,12 +33,21 @@ struct PixelRays {
 };
 std::shared_ptr<const PixelRays> pixelRays(const CameraIntrinsics& k);
 
+// An axis-aligned box of a frame: frame_T_camera maps camera points into it.
+struct Box {
+  Pose frame_T_camera = Pose::Identity();
+  Eigen::Vector3d min_mm{-1e9, -1e9, -1e9}, max_mm{1e9, 1e9, 1e9};
+};
+
 // 1. Depth image to an organized cloud with normals (integral-image normals); no data -> NaN.
 struct CloudFromDepthOptions {
   double min_depth_mm = 100, max_depth_mm = 10000;
   bool normals = true;
   bool two_threads = true;  // normals in two bands of rows, one per core (the same result)
   std::shared_ptr<const PixelRays> rays;  // used when it fits the frame's intrinsics
+  // Normals only where they are used: in the image rectangle around the pixels whose points lie
+  // in this box (a region of interest), the same there as the whole image's; NaN elsewhere.
+  std::optional<Box> normals_within;
 };
 struct CloudResult : StageTime {
   Cloud::Ptr cloud;
@@ -48,10 +58,8 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
 // Normals for an unorganized cloud (k nearest neighbours, oriented towards the camera).
 void estimateNormals(Cloud& cloud, int k);
 
-// 2. Keep points inside an axis-aligned box of a frame: frame_T_camera maps camera points into it.
-struct CropOptions {
-  Pose frame_T_camera = Pose::Identity();
-  Eigen::Vector3d min_mm{-1e9, -1e9, -1e9}, max_mm{1e9, 1e9, 1e9};
+// 2. Keep points inside an axis-aligned box of a frame.
+struct CropOptions : Box {
   bool keep_organized = false;  // points outside become NaN instead of being dropped
 };
 struct CropResult : StageTime {

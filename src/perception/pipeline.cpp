@@ -14,6 +14,17 @@ using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 // A cluster in two halves: 2-means seeded at its two points farthest apart.
+// The region of interest in a configured bin: inside its walls less the margin, from 50 mm below
+// its floor to 600 mm above its walls' top.
+CropOptions binRegion(const Pose& camera_T_bin, const BinConfig& bin, double margin_mm) {
+  CropOptions crop;
+  crop.frame_T_camera = camera_T_bin.inverse();
+  const double hx = bin.inner_size_mm[0] / 2 - margin_mm, hy = bin.inner_size_mm[1] / 2 - margin_mm;
+  crop.min_mm = Eigen::Vector3d(-hx, -hy, -50);
+  crop.max_mm = Eigen::Vector3d(hx, hy, bin.wall_height_mm + 600);
+  return crop;
+}
+
 std::pair<Cloud::Ptr, Cloud::Ptr> splitInTwo(const Cloud& c) {
   Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
   for (const auto& p : c.points) centroid += p.getVector3fMap();
@@ -132,6 +143,11 @@ Expected<PerceptionResult> Pipeline::perceive(const DepthFrame& frame, const Pos
     if (!rays_ || !rays_->fits(frame.intrinsics)) rays_ = pixelRays(frame.intrinsics);
     co.rays = rays_;
   }
+  // With a configured bin only its region's normals are used (the walls' and the floor around it
+  // are cropped next): at 1 m above a 1000 x 700 mm bin, half of a Kinect's image.
+  if (options_.bin)
+    co.normals_within = binRegion(base_T_camera.inverse() * options_.bin->base_T_bin, *options_.bin,
+                                  options_.perception.roi_margin_mm);
   auto cloud = cloudFromDepth(frame, co);
   if (!cloud) return cloud.error();
   auto r = perceiveCloud(cloud->cloud, base_T_camera, part_index, true);
@@ -162,11 +178,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   if (options_.bin) {
     camera_T_bin = base_T_camera.inverse() * options_.bin->base_T_bin;
     bin_inner = Eigen::Vector2d(options_.bin->inner_size_mm[0], options_.bin->inner_size_mm[1]);
-    CropOptions crop;
-    crop.frame_T_camera = camera_T_bin->inverse();
-    const double m = po.roi_margin_mm;
-    crop.min_mm = Eigen::Vector3d(-bin_inner.x() / 2 + m, -bin_inner.y() / 2 + m, -50);
-    crop.max_mm = Eigen::Vector3d(bin_inner.x() / 2 - m, bin_inner.y() / 2 - m, options_.bin->wall_height_mm + 600);
+    CropOptions crop = binRegion(*camera_T_bin, *options_.bin, po.roi_margin_mm);
     crop.keep_organized = segment_image;
     auto c = cropBox(*cloud, crop);
     result.timing_ms["roi"] = c.elapsed_ms;

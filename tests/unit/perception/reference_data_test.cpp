@@ -298,6 +298,52 @@ TEST(ReferenceData, NormalsInTwoBandsEqualTheWholeImages) {
   EXPECT_GT(with_normal, whole->cloud->size() / 2);
 }
 
+// Normals only around a region of interest: there the whole image's, bit for bit, in one band or
+// two; outside the rectangle around the region's pixels, none.
+TEST(ReferenceData, NormalsAroundARegionAreTheWholeImagesThere) {
+  const DepthFrame f = grabberFrame("frame_20121214T142255.814212");
+  ASSERT_FALSE(f.depth.empty());
+  CloudFromDepthOptions o;
+  auto whole = cloudFromDepth(f, o);
+  ASSERT_TRUE(whole);
+  Box region;  // a block of the scene off to one side of the camera's axis
+  region.min_mm = Eigen::Vector3d(50, -200, 0);
+  region.max_mm = Eigen::Vector3d(350, 100, 1e9);
+  o.normals_within = region;
+  for (bool two : {false, true}) {
+    o.two_threads = two;
+    auto part = cloudFromDepth(f, o);
+    ASSERT_TRUE(part);
+    const auto w = static_cast<size_t>(f.intrinsics.width);
+    size_t u0 = w, u1 = 0, v0 = SIZE_MAX, v1 = 0, inside = 0, checked = 0, dropped = 0;
+    for (size_t i = 0; i < whole->cloud->size(); ++i) {
+      const auto& p = whole->cloud->points[i];
+      if (!std::isfinite(p.z) || p.x < 50 || p.x > 350 || p.y < -200 || p.y > 100) continue;
+      ++inside;
+      u0 = std::min(u0, i % w), u1 = std::max(u1, i % w), v0 = std::min(v0, i / w), v1 = std::max(v1, i / w);
+    }
+    ASSERT_GT(inside, 1000u);
+    for (size_t i = 0; i < whole->cloud->size(); ++i) {
+      const auto& a = whole->cloud->points[i];
+      const auto& b = part->cloud->points[i];
+      const size_t u = i % w, v = i / w;
+      if (u < u0 || u > u1 || v < v0 || v > v1) {
+        ASSERT_FALSE(std::isfinite(b.normal_x)) << "pixel " << i << " is outside the region's rectangle";
+        dropped += std::isfinite(a.normal_x);
+        continue;
+      }
+      ASSERT_EQ(std::isfinite(a.normal_x), std::isfinite(b.normal_x)) << "pixel " << i;
+      if (!std::isfinite(a.normal_x)) continue;
+      ++checked;
+      ASSERT_EQ(a.normal_x, b.normal_x) << "pixel " << i;
+      ASSERT_EQ(a.normal_y, b.normal_y) << "pixel " << i;
+      ASSERT_EQ(a.normal_z, b.normal_z) << "pixel " << i;
+    }
+    EXPECT_GT(checked, inside / 2);
+    EXPECT_GT(dropped, whole->cloud->size() / 2) << "most of the image gets no normal";
+  }
+}
+
 }  // namespace
 }  // namespace picker::perception
 
