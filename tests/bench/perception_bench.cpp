@@ -88,6 +88,29 @@ int main(int argc, char** argv) {
             continue;
           }
           matched[static_cast<size_t>(best)] = true;
+          if (std::getenv("BENCH_ERR")) {
+            // Where the error lies: along the base's vertical or across it, and the tilt of the part's
+            // most vertical axis (for the cube: its top face; for a bobbin: its axis) from the truth's.
+            const Pose& t = truth[static_cast<size_t>(best)].base_T_part;
+            const Eigen::Vector3d d = base_T_part.translation() - t.translation();
+            int up = 0;
+            for (int c = 1; c < 3; ++c)
+              if (std::abs(t.linear().col(c).z()) > std::abs(t.linear().col(up).z())) up = c;
+            double tilt = rerr;
+            if (name == "cube_block") {  // the found axis nearest the truth's up, either way round
+              tilt = 180;
+              for (int c = 0; c < 3; ++c) {
+                const double a = angleBetweenDeg(t.linear().col(up), base_T_part.linear().col(c));
+                tilt = std::min({tilt, a, 180 - a});
+              }
+            }
+            std::printf("  error, scene %d: dz %+.2f mm, across %.2f mm, along axis %+.2f mm, tilt %.2f deg, rotation %.2f deg, "
+                        "%.0f %% visible, centre %.1f mm above the floor, axis %.0f deg from vertical\n",
+                        s, d.z(), d.head<2>().norm(), d.dot(t.linear().col(2)), tilt, rerr,
+                        100 * truth[static_cast<size_t>(best)].visible_fraction,
+                        (config->bin.base_T_bin.inverse() * t.translation()).z(),
+                        angleBetweenDeg(t.linear().col(2), Eigen::Vector3d::UnitZ()));
+          }
           if (truth[static_cast<size_t>(best)].visible_fraction >= 0.5) {
             pos.push_back(best_d);
             rot.push_back(rerr);
