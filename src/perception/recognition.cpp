@@ -70,27 +70,94 @@ struct Score {
   double fitness = 0, rmse = 1e9, coverage = 0;
 };
 
-// A cluster subsample and its search tree, built once per cluster.
+// Whether any of a few hundred points lies within a fixed radius of a position: the points sorted
+// into cubic cells at least the radius wide, so only the 27 cells around the position can hold
+// one. Hypothesis scoring asks this for every visible model sample (a kd-tree's nearest-neighbour
+// search answered the same at four times the cost).
+class SupportCells {
+ public:
+  SupportCells(const XYZ& points, double radius_mm) : radius_(radius_mm) {
+    if (points.empty()) return;
+    Eigen::Vector3f lo = points.points[0].getVector3fMap(), hi = lo;
+    for (const auto& p : points.points) lo = lo.cwiseMin(p.getVector3fMap()), hi = hi.cwiseMax(p.getVector3fMap());
+    cell_ = static_cast<float>(radius_mm) * 1.001f;  // never under the radius after rounding
+    origin_ = lo - Eigen::Vector3f::Constant(cell_);
+    size_ = (((hi - origin_) / cell_).array().floor().cast<int>() + 2).matrix();
+    start_.assign(static_cast<size_t>(size_.prod()) + 1, 0);
+    std::vector<size_t> cell_of(points.size());
+    for (size_t i = 0; i < points.size(); ++i) ++start_[(cell_of[i] = cellIndex(cellOf(points.points[i].getVector3fMap()))) + 1];
+    for (size_t c = 1; c < start_.size(); ++c) start_[c] += start_[c - 1];
+    xyz_.resize(points.size());
+    std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
+    for (size_t i = 0; i < points.size(); ++i) xyz_[fill[cell_of[i]]++] = points.points[i].getVector3fMap();
+  }
+  bool anyWithin(const Eigen::Vector3f& q) const {
+    if (xyz_.empty()) return false;
+    const Eigen::Array3f g = ((q - origin_) / cell_).array().floor();
+    // Beyond every point's reach (or not a position at all).
+    if (!((g >= 1.0f).all() && (g < (size_.array() - 1).cast<float>()).all())) return false;
+    const Eigen::Vector3i c = g.cast<int>().matrix();
+    const double r2 = radius_ * radius_;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const size_t cell = cellIndex(c + Eigen::Vector3i(dx, dy, dz));
+          for (uint32_t i = start_[cell]; i < start_[cell + 1]; ++i) {
+            const Eigen::Vector3f d = xyz_[i] - q;
+            const float d2 = d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
+            if (d2 <= r2) return true;
+          }
+        }
+    return false;
+  }
+
+ private:
+  Eigen::Vector3i cellOf(const Eigen::Vector3f& p) const { return ((p - origin_) / cell_).array().floor().cast<int>(); }
+  size_t cellIndex(const Eigen::Vector3i& c) const {
+    return (static_cast<size_t>(c.z()) * static_cast<size_t>(size_.y()) + static_cast<size_t>(c.y())) *
+               static_cast<size_t>(size_.x()) +
+           static_cast<size_t>(c.x());
+  }
+  double radius_;
+  float cell_ = 1;
+  Eigen::Vector3f origin_ = Eigen::Vector3f::Zero();
+  Eigen::Vector3i size_ = Eigen::Vector3i::Zero();
+  std::vector<uint32_t> start_;  // per cell, the first of its points in xyz_ (one more entry at the end)
+  std::vector<Eigen::Vector3f> xyz_;
+};
+
+// The scene-support radius for coverage, at a scoring inlier distance.
+double supportRadiusMm(double inlier_mm) { return std::max(2.0 * inlier_mm, 6.0); }
+
+// A cluster subsample and its support cells for the inlier distance it is scored at, built once
+// per cluster.
 struct ClusterData {
   Cloud::Ptr points;
   XYZ::Ptr xyz;
-  pcl::search::KdTree<pcl::PointXYZ> tree;
-  explicit ClusterData(Cloud::Ptr p) : points(std::move(p)), xyz(new XYZ) {
-    pcl::copyPointCloud(*points, *xyz);
-    tree.setInputCloud(xyz);
+  double inlier_mm;  // fitness and RMSE at this distance, coverage at supportRadiusMm of it
+  SupportCells support;
+  ClusterData(Cloud::Ptr p, double inlier)
+      : points(std::move(p)), xyz(copyXyz(*points)), inlier_mm(inlier), support(*xyz, supportRadiusMm(inlier)) {}
+
+ private:
+  static XYZ::Ptr copyXyz(const Cloud& c) {
+    XYZ::Ptr out(new XYZ);
+    pcl::copyPointCloud(c, *out);
+    return out;
   }
 };
 
+template <class Sink>
+void forEachVisible(const Cloud& model, const Pose& camera_T_part, double zbuffer_cell_mm, const Sink& sink);
+
 // coarse: the visible side from the sparse model (ranking hypotheses); else from every sample
 // (the figures that accept or reject a part).
-Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera_T_part, double inlier_mm,
-                bool coarse) {
+Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera_T_part, bool coarse) {
   Score s;
   if (c.xyz->empty()) return s;
+  const double inlier_mm = c.inlier_mm;
   // Fitness: cluster points near the model surface (model tree, part frame).
   const Eigen::Isometry3f part_T_camera = camera_T_part.inverse().cast<float>();
-  std::vector<int> idx(1);
-  std::vector<float> d2(1);
   size_t in = 0;
   double sum = 0;
   const float limit = static_cast<float>(inlier_mm * inlier_mm);
@@ -108,18 +175,16 @@ Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera
   s.rmse = in ? std::sqrt(sum / static_cast<double>(in)) : 1e9;
   // Coverage: visible model points with a scene point nearby (guards against a model that
   // explains a small cluster while most of it would be seen where nothing is).
-  Cloud::Ptr vis = coarse ? visibleSide(*model.sparse, camera_T_part, kSparseZBufferCellMm)
-                         : visibleSide(*model.points, camera_T_part, kZBufferCellMm);
-  if (vis->empty()) return s;
+  thread_local std::vector<Eigen::Vector3f> vis;
+  vis.clear();
+  forEachVisible(coarse ? *model.sparse : *model.points, camera_T_part, coarse ? kSparseZBufferCellMm : kZBufferCellMm,
+                 [&](const Eigen::Vector3f& q, const Eigen::Vector3f&) { vis.push_back(q); });
+  if (vis.empty()) return s;
   // A subsample of the visible side is enough for a ratio.
   size_t supported = 0, tested = 0;
-  const double r = std::max(2.0 * inlier_mm, 6.0);
   // (ranking coarse hypotheses, 150 samples: the same detections as 400 over 60 bins, 30-50 ms less)
-  const size_t step = std::max<size_t>(1, vis->size() / (coarse ? 150 : 400));
-  for (size_t i = 0; i < vis->size(); i += step, ++tested) {
-    const auto& p = vis->points[i];
-    if (c.tree.nearestKSearch(pcl::PointXYZ(p.x, p.y, p.z), 1, idx, d2) == 1 && d2[0] <= r * r) ++supported;
-  }
+  const size_t step = std::max<size_t>(1, vis.size() / (coarse ? 150 : 400));
+  for (size_t i = 0; i < vis.size(); i += step, ++tested) supported += c.support.anyWithin(vis[i]);
   s.coverage = static_cast<double>(supported) / static_cast<double>(tested);
   return s;
 }
@@ -547,7 +612,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   for (size_t i = 0; i < cluster.size(); i += step) src->push_back(cluster.points[i]);
   const size_t qstep = std::max<size_t>(1, cluster.size() / 150);
   for (size_t i = 0; i < cluster.size(); i += qstep) quick_pts->push_back(cluster.points[i]);
-  const ClusterData source(src), quick(quick_pts);
+  const ClusterData source(src, o.inlier_mm), quick(quick_pts, o.inlier_mm * 2);  // quick ranks at twice the distance
 
   std::vector<Eigen::Vector3d> pts, normals;
   for (const auto& p : cluster.points) {
@@ -640,7 +705,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     }
     bool conv = false;
     p = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
-    hyps.push_back({p, scorePose(quick, model, p, o.inlier_mm * 2, true)});
+    hyps.push_back({p, scorePose(quick, model, p, true)});
   }
   r.hypotheses = static_cast<int>(hyps.size());
   const auto by_score = [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); };
@@ -659,7 +724,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
         q.translation() += slide * start.linear().col(2);
         bool conv = false;
         q = refine(quick, model, q, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
-        const Score sc = scorePose(quick, model, q, o.inlier_mm * 2, true);
+        const Score sc = scorePose(quick, model, q, true);
         if (better(sc, h.score)) h = {q, sc};
       }
     }
@@ -700,7 +765,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     if (conv && o.point_to_plane)
       p = refine(source, model, p, {o.max_correspondence_mm / 2}, o.iterations, Metric::kPointToPlane, &conv);
     if (sinks_mm(p) > o.floor_tolerance_mm) continue;
-    const Score s = scorePose(source, model, p, o.inlier_mm, false);
+    const Score s = scorePose(source, model, p, false);
     if (!kept || better(s, best_score)) {
       kept = true;
       best_score = s;
@@ -717,7 +782,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     bool conv = false;
     const Pose p = refine(source, model, r.camera_T_part * part_T_flipped, {o.max_correspondence_mm / 2}, o.iterations,
                           Metric::kPointToPoint, &conv);
-    const Score s = scorePose(source, model, p, o.inlier_mm, false);
+    const Score s = scorePose(source, model, p, false);
     if (conv && sinks_mm(p) <= o.floor_tolerance_mm && better(s, best_score)) {
       best_score = s;
       r.camera_T_part = p;
