@@ -70,17 +70,20 @@ struct Score {
   double fitness = 0, rmse = 1e9, coverage = 0;
 };
 
-// Whether any of a few hundred points lies within a fixed radius of a position: the points sorted
-// into cubic cells at least the radius wide, so only the 27 cells around the position can hold
-// one. Hypothesis scoring asks this for every visible model sample (a kd-tree's nearest-neighbour
-// search answered the same at four times the cost).
+// Whether any point lies within a fixed radius of a position: the points sorted into cubic cells
+// at least the radius wide, so only the 27 cells around the position can hold one. Hypothesis
+// scoring asks this for every visible model sample, grasp selection for every sample of a finger
+// (a kd-tree's search answered the same at several times the cost).
 class SupportCells {
  public:
   SupportCells(const XYZ& points, double radius_mm) : radius_(radius_mm) {
     if (points.empty()) return;
     Eigen::Vector3f lo = points.points[0].getVector3fMap(), hi = lo;
     for (const auto& p : points.points) lo = lo.cwiseMin(p.getVector3fMap()), hi = hi.cwiseMax(p.getVector3fMap());
-    cell_ = static_cast<float>(radius_mm) * 1.001f;  // never under the radius after rounding
+    // At least the radius wide (never under it after rounding), and few enough for any scene.
+    constexpr double kMaxCells = 4e6;
+    const Eigen::Vector3d extent = (hi - lo).cast<double>() + Eigen::Vector3d::Constant(2 * radius_mm);
+    cell_ = static_cast<float>(std::max(radius_mm * 1.001, std::cbrt(extent.prod() / kMaxCells)));
     origin_ = lo - Eigen::Vector3f::Constant(cell_);
     size_ = (((hi - origin_) / cell_).array().floor().cast<int>() + 2).matrix();
     start_.assign(static_cast<size_t>(size_.prod()) + 1, 0);
@@ -800,21 +803,17 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
                          const Pose& base_T_camera, const GraspOptions& o) {
   const auto t0 = Clock::now();
   GraspResult r;
-  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
   XYZ::Ptr sc(new XYZ);
   pcl::copyPointCloud(scene, *sc);
-  if (!sc->empty()) tree.setInputCloud(sc);
   const Eigen::Vector3d down_in_camera = base_T_camera.linear().transpose() * Eigen::Vector3d(0, 0, -1);
   const double s2 = o.stroke_mm / 2, th = o.finger_thickness_mm, w2 = o.finger_width_mm / 2;
   const double zmin = -(o.finger_length_mm + o.approach_mm);
 
   // Finger boxes (open), swept from the approach pose to the grasp, in the grasp frame.
+  const double step = std::max(3.0, o.clearance_mm * 1.5);
+  const SupportCells occupied(*sc, step * 0.75 + o.clearance_mm);  // around a box sample: scene points
   const auto collides = [&](const Pose& camera_T_grasp) {
     // Sample the swept boxes; query the scene around each sample.
-    const double step = std::max(3.0, o.clearance_mm * 1.5);
-    std::vector<int> idx;
-    std::vector<float> d2;
-    const double radius = step * 0.75 + o.clearance_mm;
     for (double side : {-1.0, 1.0}) {
       for (double z = zmin; z <= 0.0; z += step) {
         for (double y = -w2; y <= w2 + 1e-9; y += step) {
@@ -826,9 +825,7 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
               if (std::abs(b.x()) > o.bin_inner_mm.x() / 2 || std::abs(b.y()) > o.bin_inner_mm.y() / 2 || b.z() < 1.0)
                 return true;
             }
-            if (sc->empty()) continue;
-            pcl::PointXYZ q(static_cast<float>(c.x()), static_cast<float>(c.y()), static_cast<float>(c.z()));
-            if (tree.radiusSearch(q, radius, idx, d2, 1) > 0) return true;
+            if (occupied.anyWithin(c.cast<float>())) return true;
           }
         }
       }
