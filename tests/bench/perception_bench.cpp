@@ -105,11 +105,18 @@ int main(int argc, char** argv) {
               }
             }
             std::printf("  error, scene %d: dz %+.2f mm, across %.2f mm, along axis %+.2f mm, tilt %.2f deg, rotation %.2f deg, "
-                        "%.0f %% visible, centre %.1f mm above the floor, axis %.0f deg from vertical\n",
+                        "%.0f %% visible, centre %.1f mm above the floor, axis %.0f deg from vertical, outward %+.2f, offset %.0f mm\n",
                         s, d.z(), d.head<2>().norm(), d.dot(t.linear().col(2)), tilt, rerr,
                         100 * truth[static_cast<size_t>(best)].visible_fraction,
                         (config->bin.base_T_bin.inverse() * t.translation()).z(),
-                        angleBetweenDeg(t.linear().col(2), Eigen::Vector3d::UnitZ()));
+                        angleBetweenDeg(t.linear().col(2), Eigen::Vector3d::UnitZ()),
+                        // the part's z axis against the way out from under the camera, and how far out
+                        [&] {
+                          Eigen::Vector3d out = t.translation() - base_T_camera.translation(), z = t.linear().col(2);
+                          out.z() = z.z() = 0;
+                          return out.norm() > 1 && z.norm() > 0.1 ? out.normalized().dot(z.normalized()) : 0.0;
+                        }(),
+                        (t.translation() - base_T_camera.translation()).head<2>().norm());
           }
           if (truth[static_cast<size_t>(best)].visible_fraction >= 0.5) {
             pos.push_back(best_d);
