@@ -1,5 +1,5 @@
 // Registration's building blocks: the nearest-point grid against an exact kd-tree search, and ICP
-// recovering a known displacement of a part seen from one side.
+// recovering a known displacement of a part seen from one side; grasps rejected by the scene.
 #include <gtest/gtest.h>
 #include <pcl/common/io.h>
 #include <pcl/kdtree/kdtree_flann.h>
@@ -167,6 +167,48 @@ TEST(Registration, RefinesNoGuessTheCoarseStageFoundPoor) {
   const RegistrationResult part = registerCluster(*visibleSide(model, camera_T_part), model, o);
   EXPECT_TRUE(part.converged);
   EXPECT_LT((part.camera_T_part.translation() - camera_T_part.translation()).norm(), 0.3);
+}
+
+// A cube under a camera looking straight down: the grasp from above passes on an empty scene, is
+// rejected when a neighbour stands where a finger sweeps, and the same holds in a scene metres
+// wide (the scene's cells are capped in number, never narrower than the search radius).
+TEST(Grasps, AFingerThatWouldHitANeighbourRejectsTheGrasp) {
+  const PartModel model = shippedModel(2);
+  PerceivedPart cube;
+  cube.camera_T_part.translation() = Eigen::Vector3d(30, -20, 900);
+  cube.score = 0.9;
+  Pose base_T_camera = Pose::Identity();
+  base_T_camera.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const GraspOptions o;
+  const GraspResult free = selectGrasps({cube}, model, Cloud(), base_T_camera, o);
+  ASSERT_EQ(free.grasps.size(), 1u);  // the other faces' approaches leave the cone
+  EXPECT_EQ(free.rejected_collision, 0);
+  const Pose& camera_T_grasp = free.grasps[0].camera_T_grasp;
+  // A neighbour's points beside one finger, 30 mm above the grasp point (grasp frame: x across
+  // the stroke, z along the approach).
+  Cloud neighbour;
+  for (double y = -15; y <= 15; y += 3)
+    for (double z = -40; z <= -20; z += 3) {
+      Point p;
+      p.getVector3fMap() = (camera_T_grasp * Eigen::Vector3d(o.stroke_mm / 2 + 5, y, z)).cast<float>();
+      neighbour.push_back(p);
+    }
+  const GraspResult blocked = selectGrasps({cube}, model, neighbour, base_T_camera, o);
+  EXPECT_TRUE(blocked.grasps.empty());
+  EXPECT_EQ(blocked.rejected_collision, 1);
+
+  Cloud far;  // scene points 10 m away on every side: no collision, a huge extent
+  for (double d : {-10000.0, 10000.0}) {
+    Point p;
+    p.getVector3fMap() = Eigen::Vector3f::Constant(static_cast<float>(d));
+    far.push_back(p);
+  }
+  EXPECT_EQ(selectGrasps({cube}, model, far, base_T_camera, o).grasps.size(), 1u);
+  Cloud wide = far;
+  wide += neighbour;
+  const GraspResult wide_blocked = selectGrasps({cube}, model, wide, base_T_camera, o);
+  EXPECT_TRUE(wide_blocked.grasps.empty());
+  EXPECT_EQ(wide_blocked.rejected_collision, 1);
 }
 
 INSTANTIATE_TEST_SUITE_P(
