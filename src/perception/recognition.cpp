@@ -84,8 +84,10 @@ class SupportCells {
     constexpr double kMaxCells = 4e6;
     const Eigen::Vector3d extent = (hi - lo).cast<double>() + Eigen::Vector3d::Constant(2 * radius_mm);
     cell_ = static_cast<float>(std::max(radius_mm * 1.001, std::cbrt(extent.prod() / kMaxCells)));
-    origin_ = lo - Eigen::Vector3f::Constant(cell_);
-    size_ = (((hi - origin_) / cell_).array().floor().cast<int>() + 2).matrix();
+    // Two cells of margin: the points' cells are [2, size - 3], positions within the radius of one
+    // fall in [1, size - 2], and their neighbouring cells stay inside the grid.
+    origin_ = lo - Eigen::Vector3f::Constant(2 * cell_);
+    size_ = (((hi - origin_) / cell_).array().floor().cast<int>() + 3).matrix();
     start_.assign(static_cast<size_t>(size_.prod()) + 1, 0);
     std::vector<size_t> cell_of(points.size());
     for (size_t i = 0; i < points.size(); ++i) ++start_[(cell_of[i] = cellIndex(cellOf(points.points[i].getVector3fMap()))) + 1];
@@ -97,7 +99,7 @@ class SupportCells {
   bool anyWithin(const Eigen::Vector3f& q) const {
     if (xyz_.empty()) return false;
     const Eigen::Array3f g = ((q - origin_) / cell_).array().floor();
-    // Beyond every point's reach (or not a position at all).
+    // Outside [1, size - 2]: beyond every point's reach (or not a position at all).
     if (!((g >= 1.0f).all() && (g < (size_.array() - 1).cast<float>()).all())) return false;
     const Eigen::Vector3i c = g.cast<int>().matrix();
     const double r2 = radius_ * radius_;

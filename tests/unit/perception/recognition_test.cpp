@@ -197,6 +197,14 @@ TEST(Grasps, AFingerThatWouldHitANeighbourRejectsTheGrasp) {
   EXPECT_TRUE(blocked.grasps.empty());
   EXPECT_EQ(blocked.rejected_collision, 1);
 
+  // One scene point within the clearance of a finger's outer face is enough.
+  Cloud touching;
+  Point t;
+  t.getVector3fMap() =
+      (camera_T_grasp * Eigen::Vector3d(o.stroke_mm / 2 + o.finger_thickness_mm + o.clearance_mm - 1, 0, -30)).cast<float>();
+  touching.push_back(t);
+  EXPECT_TRUE(selectGrasps({cube}, model, touching, base_T_camera, o).grasps.empty());
+
   Cloud far;  // scene points 10 m away on every side: no collision, a huge extent
   for (double d : {-10000.0, 10000.0}) {
     Point p;
