@@ -99,16 +99,17 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
     ++r.valid_points;
   }
   if (options.normals) {
-    // Integral-image normals over rows [first, last) of the image, written back for rows [keep_first,
-    // keep_last). A pixel's normal depends on its smoothing window and the depth-change distance
-    // map, both capped at kSmoothing pixels: a band reaching kOverlap rows past the rows it keeps
-    // gives those rows exactly the whole image's normals.
+    // Integral-image normals over rows [first, last) and columns [c0, c1) of the image, written back
+    // for rows [keep_first, keep_last) and columns [u0, u1). A pixel's normal depends on its
+    // smoothing window and the depth-change distance map, both capped at kSmoothing pixels: a band
+    // reaching kOverlap rows and columns past the pixels it keeps gives them exactly the whole
+    // image's normals.
     constexpr float kSmoothing = 6.0f;
     constexpr int kOverlap = 16;
     const int width = k.width, height = k.height;
     const auto w = static_cast<size_t>(width);
     // The pixels that get normals: [u0, u1) x [v0, v1), the whole image or the rectangle around the
-    // points in the region. The same reach as a band's applies to columns.
+    // points in the region.
     int u0 = 0, u1 = width, v0 = 0, v1 = height;
     if (options.normals_within) {
       const InBox inside(*options.normals_within);

@@ -270,6 +270,13 @@ TEST(ReferenceData, KeptPixelRaysGiveTheSameCloud) {
   EXPECT_FALSE(pixelRays(other)->fits(f.intrinsics));
 }
 
+// Bit for bit the same normal.
+testing::AssertionResult sameNormal(const Point& a, const Point& b) {
+  if (a.normal_x == b.normal_x && a.normal_y == b.normal_y && a.normal_z == b.normal_z) return testing::AssertionSuccess();
+  return testing::AssertionFailure() << "normal (" << a.normal_x << ", " << a.normal_y << ", " << a.normal_z << ") against ("
+                                     << b.normal_x << ", " << b.normal_y << ", " << b.normal_z << ")";
+}
+
 TEST(ReferenceData, NormalsInTwoBandsEqualTheWholeImages) {
   const DepthFrame f = grabberFrame("frame_20121214T142255.814212");
   ASSERT_FALSE(f.depth.empty());
@@ -290,9 +297,7 @@ TEST(ReferenceData, NormalsInTwoBandsEqualTheWholeImages) {
     ASSERT_EQ(std::isfinite(a.normal_x), std::isfinite(b.normal_x)) << "pixel " << i;
     if (!std::isfinite(a.normal_x)) continue;
     ++with_normal;
-    ASSERT_EQ(a.normal_x, b.normal_x) << "pixel " << i;
-    ASSERT_EQ(a.normal_y, b.normal_y) << "pixel " << i;
-    ASSERT_EQ(a.normal_z, b.normal_z) << "pixel " << i;
+    ASSERT_TRUE(sameNormal(a, b)) << "pixel " << i;
     ASSERT_TRUE(a.curvature == b.curvature || (std::isnan(a.curvature) && std::isnan(b.curvature))) << "pixel " << i;
   }
   EXPECT_GT(with_normal, whole->cloud->size() / 2);
@@ -335,9 +340,7 @@ TEST(ReferenceData, NormalsAroundARegionAreTheWholeImagesThere) {
       ASSERT_EQ(std::isfinite(a.normal_x), std::isfinite(b.normal_x)) << "pixel " << i;
       if (!std::isfinite(a.normal_x)) continue;
       ++checked;
-      ASSERT_EQ(a.normal_x, b.normal_x) << "pixel " << i;
-      ASSERT_EQ(a.normal_y, b.normal_y) << "pixel " << i;
-      ASSERT_EQ(a.normal_z, b.normal_z) << "pixel " << i;
+      ASSERT_TRUE(sameNormal(a, b)) << "pixel " << i;
     }
     EXPECT_GT(checked, inside / 2);
     EXPECT_GT(dropped, whole->cloud->size() / 2) << "most of the image gets no normal";
