@@ -160,7 +160,7 @@ Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera
   Score s;
   if (c.xyz->empty()) return s;
   const double inlier_mm = c.inlier_mm;
-  // Fitness: cluster points near the model surface (model tree, part frame).
+  // Fitness: cluster points near the model surface (the model's nearest-point grid, part frame).
   const Eigen::Isometry3f part_T_camera = camera_T_part.inverse().cast<float>();
   size_t in = 0;
   double sum = 0;
