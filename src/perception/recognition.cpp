@@ -225,10 +225,12 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
   const NearestPointGrid& grid = *model.grid;
   // On a smooth surface sampled every 3 mm, pairs with the nearest samples hold the pose where the
   // samples happen to lie (ICP's lock-in); in the final stage a symmetric part's pairs take the foot
-  // point on the sample's tangent plane instead, within kFootMm of the sample. Tower and cheese
-  // bobbins, 5 bins: position 1.41 -> 1.17 and 1.23 -> 1.11 mm, axis 0.34 -> 0.27 and 0.30 -> 0.23
-  // deg; the cube's sharp edges came out worse (axis 2.21 -> 2.42 deg), so it keeps the samples.
-  constexpr float kFootMm = 3.0f;
+  // point on the sample's tangent plane instead. Tower and cheese bobbins, 5 bins: position 1.41 ->
+  // 1.17 and 1.23 -> 1.11 mm, axis 0.34 -> 0.27 and 0.30 -> 0.23 deg; the cube's sharp edges came
+  // out worse (axis 2.21 -> 2.42 deg), so it keeps the samples. The foot is as far from its sample
+  // as the pairing distance lets it be: held to 3 mm, the 4 % of points with no sample that near
+  // paired with the bare sample and made the objective lumpy along a tower's axis (20 bins: cheese
+  // 0.94 / 0.96 -> 0.85 / 0.94 mm, tower 1.14 / 1.57 -> 1.08 / 1.54 mm, the same detections).
   const bool to_foot = metric == Metric::kPointToPoint && model.symmetry == Symmetry::kRotationalZ;
   Cloud src, tgt;
   src.reserve(c.points->size());
@@ -253,7 +255,7 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
         if (to_foot && precise) {
           const Eigen::Vector3f n(m.normal_x, m.normal_y, m.normal_z), d = q - m.getVector3fMap();
           const Eigen::Vector3f along = d - n * n.dot(d);
-          if (along.norm() <= kFootMm) target.getVector3fMap() += along;
+          target.getVector3fMap() += along;
         }
         tgt.push_back(target);
       }
