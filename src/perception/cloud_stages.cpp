@@ -162,8 +162,8 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
         band(std::max(0, v0 - kOverlap), std::min(height, v1 + kOverlap), v0, v1);
       }
     }
-    // Outside the rectangle: no normal.
-    for (int v = 0; v < height; ++v)
+    // Outside the rectangle (only with a region): no normal.
+    for (int v = 0; v < height && options.normals_within; ++v)
       for (int u = 0; u < width; ++u) {
         if (u >= u0 && u < u1 && v >= v0 && v < v1) continue;
         Point& p = r.cloud->points[static_cast<size_t>(v) * w + static_cast<size_t>(u)];

@@ -13,7 +13,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
-// A cluster in two halves: 2-means seeded at its two points farthest apart.
 // The region of interest in a configured bin: inside its walls less the margin, from 50 mm below
 // its floor to 600 mm above its walls' top.
 CropOptions binRegion(const Pose& camera_T_bin, const BinConfig& bin, double margin_mm) {
@@ -25,6 +24,7 @@ CropOptions binRegion(const Pose& camera_T_bin, const BinConfig& bin, double mar
   return crop;
 }
 
+// A cluster in two halves: 2-means seeded at its two points farthest apart.
 std::pair<Cloud::Ptr, Cloud::Ptr> splitInTwo(const Cloud& c) {
   Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
   for (const auto& p : c.points) centroid += p.getVector3fMap();

@@ -75,7 +75,8 @@ struct Score {
 // (a kd-tree's search answered the same at several times the cost).
 class SupportCells {
  public:
-  SupportCells(const XYZ& points, double radius_mm) : radius_(radius_mm) {
+  template <typename PointT>
+  SupportCells(const pcl::PointCloud<PointT>& points, double radius_mm) : radius_(radius_mm) {
     if (points.empty()) return;
     Eigen::Vector3f lo = points.points[0].getVector3fMap(), hi = lo;
     for (const auto& p : points.points) lo = lo.cwiseMin(p.getVector3fMap()), hi = hi.cwiseMax(p.getVector3fMap());
@@ -129,6 +130,14 @@ class SupportCells {
   std::vector<uint32_t> start_;  // per cell, the first of its points in xyz_ (one more entry at the end)
   std::vector<Eigen::Vector3f> xyz_;
 };
+
+// A rotationally symmetric part turned end for end: half a turn about x through its centroid.
+Pose endForEnd(const Eigen::Vector3d& centroid) {
+  Pose part_T_flipped = Pose::Identity();
+  part_T_flipped.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  part_T_flipped.translation() = centroid - part_T_flipped.linear() * centroid;
+  return part_T_flipped;
+}
 
 // The scene-support radius for coverage, at a scoring inlier distance.
 double supportRadiusMm(double inlier_mm) { return std::max(2.0 * inlier_mm, 6.0); }
@@ -415,11 +424,10 @@ PartModel modelFromCloud(const std::string& name, Cloud::Ptr points, Symmetry sy
     // kEndSymmetryMm of the surface (its nearest sample's tangent plane) on average. The cheese
     // bobbin: 0.25 mm (facets and edges); the tower bobbin, a cone: 7.0 mm.
     constexpr double kEndSymmetryMm = 0.5;
-    const Eigen::Matrix3f half_turn = Eigen::AngleAxisf(static_cast<float>(M_PI), Eigen::Vector3f::UnitX()).toRotationMatrix();
-    const Eigen::Vector3f c = m.centroid.cast<float>();
+    const Eigen::Isometry3f flipped = endForEnd(m.centroid).cast<float>();
     double sum = 0;
     for (const auto& p : m.points->points) {
-      const Eigen::Vector3f q = c + half_turn * (p.getVector3fMap() - c);
+      const Eigen::Vector3f q = flipped * p.getVector3fMap();
       const int i = m.grid->lookup(q, true);
       if (i < 0) {
         sum = INFINITY;
@@ -782,11 +790,8 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   if (kept && model.end_symmetric) {
     // The same pose turned end for end pairs the points with other samples: the tight stage from
     // there, and the better of the two stays.
-    Pose part_T_flipped = Pose::Identity();
-    part_T_flipped.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
-    part_T_flipped.translation() = model.centroid - part_T_flipped.linear() * model.centroid;
     bool conv = false;
-    const Pose p = refine(source, model, r.camera_T_part * part_T_flipped, {o.max_correspondence_mm / 2}, o.iterations,
+    const Pose p = refine(source, model, r.camera_T_part * endForEnd(model.centroid), {o.max_correspondence_mm / 2}, o.iterations,
                           Metric::kPointToPoint, &conv);
     const Score s = scorePose(source, model, p, false);
     if (conv && sinks_mm(p) <= o.floor_tolerance_mm && better(s, best_score)) {
@@ -806,15 +811,13 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
                          const Pose& base_T_camera, const GraspOptions& o) {
   const auto t0 = Clock::now();
   GraspResult r;
-  XYZ::Ptr sc(new XYZ);
-  pcl::copyPointCloud(scene, *sc);
   const Eigen::Vector3d down_in_camera = base_T_camera.linear().transpose() * Eigen::Vector3d(0, 0, -1);
   const double s2 = o.stroke_mm / 2, th = o.finger_thickness_mm, w2 = o.finger_width_mm / 2;
   const double zmin = -(o.finger_length_mm + o.approach_mm);
 
   // Finger boxes (open), swept from the approach pose to the grasp, in the grasp frame.
   const double step = std::max(3.0, o.clearance_mm * 1.5);
-  const SupportCells occupied(*sc, step * 0.75 + o.clearance_mm);  // around a box sample: scene points
+  const SupportCells occupied(scene, step * 0.75 + o.clearance_mm);  // around a box sample: scene points
   const auto collides = [&](const Pose& camera_T_grasp) {
     // Sample the swept boxes; query the scene around each sample.
     for (double side : {-1.0, 1.0}) {
