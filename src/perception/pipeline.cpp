@@ -324,6 +324,10 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   // second), so none runs: over 20 bins of each part the same detections as without the limit;
   // tower p50 287 -> 232 ms separated, 275 -> 223 stacked.
   ro.min_coarse_quality = 0.6;
+  // Coverage from the whole scene, not the cluster alone. Tower bobbins, 20 bins, with the
+  // standing guesses on the floor: recall 99.4 -> 100 % separated and stacked, no false positives
+  // (without those guesses it gained nothing and found one false positive).
+  ro.scene_support = std::make_shared<const SupportCells>(*clean.cloud, supportRadiusMm(ro.inlier_mm));
   // A cluster the first pass cannot explain gets a second, with the floor's axis guesses added
   // (they help a standing or lying part that PCA misreads, and cost the others nothing).
   RegistrationOptions retry = ro;

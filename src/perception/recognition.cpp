@@ -17,6 +17,9 @@
 #include "perception/two_threads.hpp"
 
 namespace picker::perception {
+
+double supportRadiusMm(double inlier_mm) { return std::max(2.0 * inlier_mm, 6.0); }
+
 namespace {
 using Clock = std::chrono::steady_clock;
 double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
@@ -69,68 +72,6 @@ struct Score {
   double fitness = 0, rmse = 1e9, coverage = 0;
 };
 
-// Whether any point lies within a fixed radius of a position: the points sorted into cubic cells
-// at least the radius wide, so only the 27 cells around the position can hold one. Hypothesis
-// scoring asks this for every visible model sample, grasp selection for every sample of a finger
-// (a kd-tree's search answered the same at several times the cost).
-class SupportCells {
- public:
-  template <typename PointT>
-  SupportCells(const pcl::PointCloud<PointT>& points, double radius_mm) : radius_(radius_mm) {
-    if (points.empty()) return;
-    Eigen::Vector3f lo = points.points[0].getVector3fMap(), hi = lo;
-    for (const auto& p : points.points) lo = lo.cwiseMin(p.getVector3fMap()), hi = hi.cwiseMax(p.getVector3fMap());
-    // At least the radius wide (never under it after rounding), and few enough for any scene.
-    constexpr double kMaxCells = 4e6;
-    const Eigen::Vector3d extent = (hi - lo).cast<double>() + Eigen::Vector3d::Constant(2 * radius_mm);
-    cell_ = static_cast<float>(std::max(radius_mm * 1.001, std::cbrt(extent.prod() / kMaxCells)));
-    // Two cells of margin: the points' cells are [2, size - 3], positions within the radius of one
-    // fall in [1, size - 2], and their neighbouring cells stay inside the grid.
-    origin_ = lo - Eigen::Vector3f::Constant(2 * cell_);
-    size_ = (((hi - origin_) / cell_).array().floor().cast<int>() + 3).matrix();
-    start_.assign(static_cast<size_t>(size_.prod()) + 1, 0);
-    std::vector<size_t> cell_of(points.size());
-    for (size_t i = 0; i < points.size(); ++i) ++start_[(cell_of[i] = cellIndex(cellOf(points.points[i].getVector3fMap()))) + 1];
-    for (size_t c = 1; c < start_.size(); ++c) start_[c] += start_[c - 1];
-    xyz_.resize(points.size());
-    std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
-    for (size_t i = 0; i < points.size(); ++i) xyz_[fill[cell_of[i]]++] = points.points[i].getVector3fMap();
-  }
-  bool anyWithin(const Eigen::Vector3f& q) const {
-    if (xyz_.empty()) return false;
-    const Eigen::Array3f g = ((q - origin_) / cell_).array().floor();
-    // Outside [1, size - 2]: beyond every point's reach (or not a position at all).
-    if (!((g >= 1.0f).all() && (g < (size_.array() - 1).cast<float>()).all())) return false;
-    const Eigen::Vector3i c = g.cast<int>().matrix();
-    const double r2 = radius_ * radius_;
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const size_t cell = cellIndex(c + Eigen::Vector3i(dx, dy, dz));
-          for (uint32_t i = start_[cell]; i < start_[cell + 1]; ++i) {
-            const Eigen::Vector3f d = xyz_[i] - q;
-            const float d2 = d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
-            if (d2 <= r2) return true;
-          }
-        }
-    return false;
-  }
-
- private:
-  Eigen::Vector3i cellOf(const Eigen::Vector3f& p) const { return ((p - origin_) / cell_).array().floor().cast<int>(); }
-  size_t cellIndex(const Eigen::Vector3i& c) const {
-    return (static_cast<size_t>(c.z()) * static_cast<size_t>(size_.y()) + static_cast<size_t>(c.y())) *
-               static_cast<size_t>(size_.x()) +
-           static_cast<size_t>(c.x());
-  }
-  double radius_;
-  float cell_ = 1;
-  Eigen::Vector3f origin_ = Eigen::Vector3f::Zero();
-  Eigen::Vector3i size_ = Eigen::Vector3i::Zero();
-  std::vector<uint32_t> start_;  // per cell, the first of its points in xyz_ (one more entry at the end)
-  std::vector<Eigen::Vector3f> xyz_;
-};
-
 // A rotationally symmetric part turned end for end: half a turn about x through its centroid.
 Pose endForEnd(const Eigen::Vector3d& centroid) {
   Pose part_T_flipped = Pose::Identity();
@@ -139,18 +80,18 @@ Pose endForEnd(const Eigen::Vector3d& centroid) {
   return part_T_flipped;
 }
 
-// The scene-support radius for coverage, at a scoring inlier distance.
-double supportRadiusMm(double inlier_mm) { return std::max(2.0 * inlier_mm, 6.0); }
-
-// A cluster subsample and its support cells for the inlier distance it is scored at, built once
-// per cluster.
+// A cluster subsample and the support cells it is scored against, built once per cluster: the
+// scene's when given, else its own points' at supportRadiusMm of the inlier distance.
 struct ClusterData {
   Cloud::Ptr points;
   XYZ::Ptr xyz;
-  double inlier_mm;  // fitness and RMSE at this distance, coverage at supportRadiusMm of it
-  SupportCells support;
-  ClusterData(Cloud::Ptr p, double inlier)
-      : points(std::move(p)), xyz(copyXyz(*points)), inlier_mm(inlier), support(*xyz, supportRadiusMm(inlier)) {}
+  double inlier_mm;  // fitness and RMSE at this distance
+  std::shared_ptr<const SupportCells> support;  // coverage
+  ClusterData(Cloud::Ptr p, double inlier, std::shared_ptr<const SupportCells> scene = nullptr)
+      : points(std::move(p)),
+        xyz(copyXyz(*points)),
+        inlier_mm(inlier),
+        support(scene ? std::move(scene) : std::make_shared<const SupportCells>(*xyz, supportRadiusMm(inlier))) {}
 
  private:
   static XYZ::Ptr copyXyz(const Cloud& c) {
@@ -197,7 +138,7 @@ Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera
   size_t supported = 0, tested = 0;
   // (ranking coarse hypotheses, 150 samples: the same detections as 400 over 60 bins, 30-50 ms less)
   const size_t step = std::max<size_t>(1, vis.size() / (coarse ? 150 : 400));
-  for (size_t i = 0; i < vis.size(); i += step, ++tested) supported += c.support.anyWithin(vis[i]);
+  for (size_t i = 0; i < vis.size(); i += step, ++tested) supported += c.support->anyWithin(vis[i]);
   s.coverage = static_cast<double>(supported) / static_cast<double>(tested);
   return s;
 }
@@ -626,7 +567,8 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   for (size_t i = 0; i < cluster.size(); i += step) src->push_back(cluster.points[i]);
   const size_t qstep = std::max<size_t>(1, cluster.size() / 150);
   for (size_t i = 0; i < cluster.size(); i += qstep) quick_pts->push_back(cluster.points[i]);
-  const ClusterData source(src, o.inlier_mm), quick(quick_pts, o.inlier_mm * 2);  // quick ranks at twice the distance
+  const ClusterData source(src, o.inlier_mm, o.scene_support);
+  const ClusterData quick(quick_pts, o.inlier_mm * 2);  // quick ranks at twice the distance, on its own points
 
   std::vector<Eigen::Vector3d> pts, normals;
   for (const auto& p : cluster.points) {
@@ -724,6 +666,16 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   r.hypotheses = static_cast<int>(hyps.size());
   const auto by_score = [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); };
   std::sort(hyps.begin(), hyps.end(), by_score);
+  // How far a pose sinks the part into the floor (the sparse copy is enough at millimetres).
+  const auto sinks_mm = [&](const Pose& camera_T_part) {
+    if (!o.floor) return 0.0;
+    const Eigen::Vector3d n = o.floor->head<3>();
+    const double norm = n.norm();
+    double lowest = INFINITY;
+    for (const auto& q : model.sparse->points)
+      lowest = std::min(lowest, (n.dot(camera_T_part * q.getVector3fMap().cast<double>()) + (*o.floor)[3]) / norm);
+    return -lowest;
+  };
   if (model.symmetry == Symmetry::kRotationalZ && o.up) {
     // A standing part's flank is seen at grazing incidence: along its axis only its top holds
     // the pose, and a placement a little off slides to a false minimum (a tower bobbin's taper
@@ -742,6 +694,34 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
         if (better(sc, h.score)) h = {q, sc};
       }
     }
+    if (o.floor) {
+      // A standing part rests on something, most often the floor, and its top alone cannot say
+      // how tall the part below it is: the best standing guess each way up also starts on the
+      // floor, and is put back there after its coarse ICP (which slides it along the flank).
+      // Tower bobbins, 20 bins: separated 98.3 -> 99.4 %, stacked 98.9 -> 99.4 %, no false
+      // positives (all misses were towers standing narrow end up, seen by their top alone).
+      const Eigen::Vector3d floor_up = o.floor->head<3>().normalized();
+      const auto onFloor = [&](Pose p) {
+        const double along = p.linear().col(2).dot(floor_up);
+        p.translation() += sinks_mm(p) / along * p.linear().col(2);
+        return p;
+      };
+      std::vector<Hyp> resting;
+      for (double way : {1.0, -1.0}) {
+        const Hyp* best = nullptr;
+        for (const auto& h : hyps)
+          if (way * h.pose.linear().col(2).dot(floor_up) >= std::cos(kStandingDeg * M_PI / 180) &&
+              (!best || better(h.score, best->score)))
+            best = &h;
+        if (!best) continue;
+        bool conv = false;
+        Pose q = refine(quick, model, onFloor(best->pose), {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
+        if (std::abs(q.linear().col(2).dot(floor_up)) < std::cos(kStandingDeg * M_PI / 180)) continue;
+        q = onFloor(q);
+        resting.push_back({q, scorePose(quick, model, q, true)});
+      }
+      hyps.insert(hyps.end(), resting.begin(), resting.end());
+    }
     std::sort(hyps.begin(), hyps.end(), by_score);
   }
   if (hyps.empty() || quality(hyps[0].score) < o.min_coarse_quality) {
@@ -759,16 +739,6 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   while (refine_count < std::min(kRefined, hyps.size()) &&
          quality(hyps[refine_count].score) >= quality(hyps[0].score) - (o.up ? 0.2 : 0.15))
     ++refine_count;
-  // How far a pose sinks the part into the floor (the sparse copy is enough at millimetres).
-  const auto sinks_mm = [&](const Pose& camera_T_part) {
-    if (!o.floor) return 0.0;
-    const Eigen::Vector3d n = o.floor->head<3>();
-    const double norm = n.norm();
-    double lowest = INFINITY;
-    for (const auto& q : model.sparse->points)
-      lowest = std::min(lowest, (n.dot(camera_T_part * q.getVector3fMap().cast<double>()) + (*o.floor)[3]) / norm);
-    return -lowest;
-  };
   bool kept = false;
   for (size_t i = 0; i < std::min(refine_count, hyps.size()); ++i) {
     bool conv = false;

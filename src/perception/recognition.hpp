@@ -4,7 +4,10 @@
 // model the camera can see (ICP against the whole model pulls the pose towards the camera).
 // Grasp selection: configured grasps, spun about a symmetric part's axis, checked against the
 // scene cloud with a finger model and against the approach cone.
+#include <algorithm>
 #include <array>
+#include <cmath>
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -34,6 +37,72 @@ struct NearestPointGrid {
   int lookup(const Eigen::Vector3f& q, bool precise = true) const;
 };
 NearestPointGrid buildNearestPointGrid(const Cloud& points, double cell_mm, double margin_mm);
+
+// Whether any point lies within a fixed radius of a position: the points sorted into cubic cells
+// at least the radius wide, so only the 27 cells around the position can hold one. Hypothesis
+// scoring asks this for every visible model sample, grasp selection for every sample of a finger
+// (a kd-tree's search answered the same at several times the cost).
+class SupportCells {
+ public:
+  template <typename PointT>
+  SupportCells(const pcl::PointCloud<PointT>& points, double radius_mm) : radius_(radius_mm) {
+    if (points.empty()) return;
+    Eigen::Vector3f lo = points.points[0].getVector3fMap(), hi = lo;
+    for (const auto& p : points.points) lo = lo.cwiseMin(p.getVector3fMap()), hi = hi.cwiseMax(p.getVector3fMap());
+    // At least the radius wide (never under it after rounding), and few enough for any scene.
+    constexpr double kMaxCells = 4e6;
+    const Eigen::Vector3d extent = (hi - lo).cast<double>() + Eigen::Vector3d::Constant(2 * radius_mm);
+    cell_ = static_cast<float>(std::max(radius_mm * 1.001, std::cbrt(extent.prod() / kMaxCells)));
+    // Two cells of margin: the points' cells are [2, size - 3], positions within the radius of one
+    // fall in [1, size - 2], and their neighbouring cells stay inside the grid.
+    origin_ = lo - Eigen::Vector3f::Constant(2 * cell_);
+    size_ = (((hi - origin_) / cell_).array().floor().cast<int>() + 3).matrix();
+    start_.assign(static_cast<size_t>(size_.prod()) + 1, 0);
+    std::vector<size_t> cell_of(points.size());
+    for (size_t i = 0; i < points.size(); ++i) ++start_[(cell_of[i] = cellIndex(cellOf(points.points[i].getVector3fMap()))) + 1];
+    for (size_t c = 1; c < start_.size(); ++c) start_[c] += start_[c - 1];
+    xyz_.resize(points.size());
+    std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
+    for (size_t i = 0; i < points.size(); ++i) xyz_[fill[cell_of[i]]++] = points.points[i].getVector3fMap();
+  }
+  double radius() const { return radius_; }
+  bool anyWithin(const Eigen::Vector3f& q) const {
+    if (xyz_.empty()) return false;
+    const Eigen::Array3f g = ((q - origin_) / cell_).array().floor();
+    // Outside [1, size - 2]: beyond every point's reach (or not a position at all).
+    if (!((g >= 1.0f).all() && (g < (size_.array() - 1).cast<float>()).all())) return false;
+    const Eigen::Vector3i c = g.cast<int>().matrix();
+    const double r2 = radius_ * radius_;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const size_t cell = cellIndex(c + Eigen::Vector3i(dx, dy, dz));
+          for (uint32_t i = start_[cell]; i < start_[cell + 1]; ++i) {
+            const Eigen::Vector3f d = xyz_[i] - q;
+            const float d2 = d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
+            if (d2 <= r2) return true;
+          }
+        }
+    return false;
+  }
+
+ private:
+  Eigen::Vector3i cellOf(const Eigen::Vector3f& p) const { return ((p - origin_) / cell_).array().floor().cast<int>(); }
+  size_t cellIndex(const Eigen::Vector3i& c) const {
+    return (static_cast<size_t>(c.z()) * static_cast<size_t>(size_.y()) + static_cast<size_t>(c.y())) *
+               static_cast<size_t>(size_.x()) +
+           static_cast<size_t>(c.x());
+  }
+  double radius_;
+  float cell_ = 1;
+  Eigen::Vector3f origin_ = Eigen::Vector3f::Zero();
+  Eigen::Vector3i size_ = Eigen::Vector3i::Zero();
+  std::vector<uint32_t> start_;  // per cell, the first of its points in xyz_ (one more entry at the end)
+  std::vector<Eigen::Vector3f> xyz_;
+};
+
+// Coverage's scene-support radius at a scoring inlier distance.
+double supportRadiusMm(double inlier_mm);
 
 // A part model sampled once at start-up: points and outward normals in the part frame.
 struct PartModel {
@@ -75,6 +144,11 @@ struct RegistrationOptions {
   // half of one plus coverage) is below this, no fine stage runs and the cluster is not explained.
   // 0 refines whatever the coarse stage found.
   double min_coarse_quality = 0.0;
+  // Coverage asks for scene points near the visible side of a pose: from these cells when given
+  // (the whole scene above the floor, built once per frame at supportRadiusMm of inlier_mm), else
+  // from the cluster's own points. A standing tower's flank seen at 70-78 deg comes apart into
+  // rows of points too far apart to join its cluster; they are still there in the scene.
+  std::shared_ptr<const SupportCells> scene_support;
 };
 
 struct RegistrationResult : StageTime {

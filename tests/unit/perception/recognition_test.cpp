@@ -169,6 +169,50 @@ TEST(Registration, RefinesNoGuessTheCoarseStageFoundPoor) {
   EXPECT_LT((part.camera_T_part.translation() - camera_T_part.translation()).norm(), 0.3);
 }
 
+// A tower standing narrow end up off to the side of the camera, as a cluster holds it when its
+// flank's sparse rows did not join: only the top 70 mm. Its bottom stands on the floor.
+struct StandingTop {
+  PartModel model = towerModel();
+  Pose camera_T_part = Pose::Identity();
+  Cloud::Ptr seen, top{new Cloud};
+  RegistrationOptions o;
+  StandingTop() {
+    camera_T_part.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();  // part z to the camera
+    camera_T_part.translation() = Eigen::Vector3d(200, 120, 919);
+    seen = visibleSide(model, camera_T_part);
+    const Pose part_T_camera = camera_T_part.inverse();
+    for (const auto& p : seen->points)
+      if ((part_T_camera * p.getVector3fMap().cast<double>()).z() > 75 - 70) top->push_back(p);
+    // The floor faces the camera (n.p + d > 0 on its side) at the part's lower end, z = -75.
+    o.floor = Eigen::Vector4d(0, 0, -1, camera_T_part.translation().z() + 75);
+    o.up = Eigen::Vector3d(0, 0, -1);
+  }
+  bool found(const RegistrationResult& r) const {
+    return r.converged && (r.camera_T_part.translation() - camera_T_part.translation()).norm() < 1.0 &&
+           angleBetweenDeg(r.camera_T_part.linear().col(2), camera_T_part.linear().col(2)) < 0.5;
+  }
+};
+
+TEST(Registration, CountsCoverageFromTheWholeSceneWhenGivenIt) {
+  StandingTop t;
+  ASSERT_GT(t.top->size(), 100u);
+  ASSERT_LT(t.top->size(), t.seen->size() * 3 / 4);
+  const RegistrationResult own = registerCluster(*t.top, t.model, t.o);
+  t.o.scene_support = std::make_shared<const SupportCells>(*t.seen, supportRadiusMm(t.o.inlier_mm));
+  const RegistrationResult scene = registerCluster(*t.top, t.model, t.o);
+  ASSERT_TRUE(t.found(scene));
+  EXPECT_GT(scene.coverage, 0.9);
+  // From its own points, the flank the camera should see below them counts as missing.
+  EXPECT_LT(own.coverage, 0.6);
+  EXPECT_GT(scene.fitness, 0.95);
+}
+
+TEST(Registration, StandsAStandingPartOnTheFloor) {
+  StandingTop t;
+  t.o.scene_support = std::make_shared<const SupportCells>(*t.seen, supportRadiusMm(t.o.inlier_mm));
+  EXPECT_TRUE(t.found(registerCluster(*t.top, t.model, t.o)));
+}
+
 // A cube under a camera looking straight down: the grasp from above passes on an empty scene, is
 // rejected when a neighbour stands where a finger sweeps, and the same holds in a scene metres
 // wide (the scene's cells are capped in number, never narrower than the search radius).
