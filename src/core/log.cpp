@@ -34,8 +34,10 @@ const char* word(Level level) {
 
 void setMinimumLevel(Level level) { g_min_level = static_cast<int>(level); }
 
+bool enabled(Level level) { return static_cast<int>(level) <= g_min_level; }
+
 void write(Level level, const std::string& component, const std::string& text) {
-  if (static_cast<int>(level) > g_min_level) return;
+  if (!enabled(level)) return;
   std::lock_guard<std::mutex> lock(g_mutex);
   if (stderrIsJournal()) {
     std::fprintf(stderr, "<%d>%s: %s\n", static_cast<int>(level), component.c_str(), text.c_str());

@@ -9,6 +9,8 @@ namespace picker::log {
 enum class Level { kDebug = 7, kInfo = 6, kWarning = 4, kError = 3 };
 
 void setMinimumLevel(Level level);
+// Whether a line at this level would be written: guard debug lines that cost work to format.
+bool enabled(Level level);
 void write(Level level, const std::string& component, const std::string& text);
 
 inline void info(const std::string& c, const std::string& t) { write(Level::kInfo, c, t); }

@@ -394,15 +394,17 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     registered.insert(registered.end(), tried.begin(), tried.end());
   }
   for (const auto& [c, reg, accepted] : registered) {
-    Eigen::Vector4f cc;
-    pcl::compute3DCentroid(*c, cc);
-    log::debug("perception", "cluster of " + std::to_string(c->size()) + " points at (" + std::to_string(static_cast<int>(cc.x())) +
-                                 ", " + std::to_string(static_cast<int>(cc.y())) + ", " + std::to_string(static_cast<int>(cc.z())) +
-                                 ") mm: fitness " +
-                                 std::to_string(reg.fitness) + ", coverage " + std::to_string(reg.coverage) +
-                                 ", rmse " + std::to_string(reg.rmse_mm) + " mm, converged " +
-                                 std::to_string(reg.converged) + ", " + std::to_string(reg.hypotheses) +
-                                 " hypotheses, " + std::to_string(static_cast<int>(reg.elapsed_ms)) + " ms");
+    if (log::enabled(log::Level::kDebug)) {  // a centroid and a line per cluster, only when they are read
+      Eigen::Vector4f cc;
+      pcl::compute3DCentroid(*c, cc);
+      log::debug("perception", "cluster of " + std::to_string(c->size()) + " points at (" + std::to_string(static_cast<int>(cc.x())) +
+                                   ", " + std::to_string(static_cast<int>(cc.y())) + ", " + std::to_string(static_cast<int>(cc.z())) +
+                                   ") mm: fitness " +
+                                   std::to_string(reg.fitness) + ", coverage " + std::to_string(reg.coverage) +
+                                   ", rmse " + std::to_string(reg.rmse_mm) + " mm, converged " +
+                                   std::to_string(reg.converged) + ", " + std::to_string(reg.hypotheses) +
+                                   " hypotheses, " + std::to_string(static_cast<int>(reg.elapsed_ms)) + " ms");
+    }
     if (!accepted) continue;
     PerceivedPart p;
     p.camera_T_part = reg.camera_T_part;
