@@ -413,7 +413,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     p.points = static_cast<int>(c->size());
     p.converged = reg.converged;
     p.symmetric = model.symmetry == Symmetry::kRotationalZ;
-    p.score = std::clamp(reg.fitness * (0.5 + 0.5 * reg.coverage), 0.0, 1.0);
+    p.score = std::clamp(poseQuality(reg.fitness, reg.coverage), 0.0, 1.0);
     // Two halves of one part, or pieces tried together, may each find it; parts cannot overlap: the
     // better stays.
     const auto same = std::find_if(result.objects.begin(), result.objects.end(), [&](const PerceivedPart& o) {

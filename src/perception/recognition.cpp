@@ -143,7 +143,7 @@ Score scorePose(const ClusterData& c, const PartModel& model, const Pose& camera
   return s;
 }
 
-double quality(const Score& s) { return s.fitness * (0.5 + 0.5 * s.coverage); }
+double quality(const Score& s) { return poseQuality(s.fitness, s.coverage); }
 
 bool better(const Score& a, const Score& b) {
   const double qa = quality(a), qb = quality(b);

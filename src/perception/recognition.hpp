@@ -151,6 +151,11 @@ struct RegistrationOptions {
   std::shared_ptr<const SupportCells> scene_support;
 };
 
+// How well a pose explains a cluster, 0 to 1: the share of the cluster's points on the model,
+// discounted by up to half for the share of the model's visible side the scene does not support.
+// Ranks hypotheses, and is a found part's score.
+inline double poseQuality(double fitness, double coverage) { return fitness * (0.5 + 0.5 * coverage); }
+
 struct RegistrationResult : StageTime {
   Pose camera_T_part = Pose::Identity();
   double fitness = 0;   // cluster points explained by the model
