@@ -350,6 +350,42 @@ std::vector<Cloud::Ptr> clustersFromIndices(const Cloud& cloud, const std::vecto
 }
 }  // namespace
 
+namespace {
+// Clusters within the size limits, largest first (indices ascending); with attach_mm, each point
+// of a group under min_points joins the cluster of its nearest clustered point within attach_mm.
+std::vector<pcl::PointIndices> keptClusters(const Cloud::Ptr& cloud, std::vector<pcl::PointIndices> groups,
+                                            const ClusterOptions& o) {
+  std::vector<pcl::PointIndices> idx, crumbs;
+  for (auto& c : groups) {
+    const auto size = static_cast<int>(c.indices.size());
+    if (size == 0 || size > o.max_points) continue;
+    (size < o.min_points ? crumbs : idx).push_back(std::move(c));
+  }
+  if (o.attach_mm > 0 && !idx.empty() && !crumbs.empty()) {
+    pcl::IndicesPtr clustered(new pcl::Indices);
+    std::vector<size_t> cluster_of(cloud->size());  // by the cloud's index: the tree answers those
+    for (size_t k = 0; k < idx.size(); ++k)
+      for (int i : idx[k].indices) clustered->push_back(i), cluster_of[static_cast<size_t>(i)] = k;
+    pcl::KdTreeFLANN<Point> tree;
+    tree.setInputCloud(cloud, clustered);
+    pcl::Indices nn(1);
+    std::vector<float> d2(1);
+    const float limit = static_cast<float>(o.attach_mm * o.attach_mm);
+    std::vector<std::vector<int>> joining(idx.size());
+    for (const auto& c : crumbs)
+      for (int i : c.indices)
+        if (tree.nearestKSearch(cloud->points[static_cast<size_t>(i)], 1, nn, d2) == 1 && d2[0] <= limit)
+          joining[cluster_of[static_cast<size_t>(nn[0])]].push_back(i);
+    for (size_t k = 0; k < idx.size(); ++k) idx[k].indices.insert(idx[k].indices.end(), joining[k].begin(), joining[k].end());
+  }
+  for (auto& c : idx) std::sort(c.indices.begin(), c.indices.end());
+  std::sort(idx.begin(), idx.end(), [](const pcl::PointIndices& a, const pcl::PointIndices& b) {
+    return a.indices.size() != b.indices.size() ? a.indices.size() > b.indices.size() : a.indices[0] < b.indices[0];
+  });
+  return idx;
+}
+}  // namespace
+
 ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& o) {
   const auto t0 = Clock::now();
   ClusterResult r;
@@ -387,7 +423,8 @@ ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& o) {
   }
   if (left->empty()) {
     pcl::search::KdTree<Point>::Ptr tree;
-    r.clusters = clustersFromIndices(*cloud, extract(nullptr, o.min_points, o.max_points, tree));
+    r.clusters = clustersFromIndices(*cloud, o.attach_mm > 0 ? keptClusters(cloud, extract(nullptr, 1, o.max_points, tree), o)
+                                                             : extract(nullptr, o.min_points, o.max_points, tree));
     r.elapsed_ms = msSince(t0);
     return r;
   }
@@ -427,17 +464,7 @@ ClusterResult euclideanClusters(const Cloud& in, const ClusterOptions& o) {
     auto& into = joined[static_cast<size_t>(find(static_cast<int>(k)))].indices;
     into.insert(into.end(), parts[k].indices.begin(), parts[k].indices.end());
   }
-  std::vector<pcl::PointIndices> idx;
-  for (auto& c : joined) {
-    const auto size = static_cast<int>(c.indices.size());
-    if (size == 0 || size < o.min_points || size > o.max_points) continue;
-    std::sort(c.indices.begin(), c.indices.end());
-    idx.push_back(std::move(c));
-  }
-  std::sort(idx.begin(), idx.end(), [](const pcl::PointIndices& a, const pcl::PointIndices& b) {
-    return a.indices.size() != b.indices.size() ? a.indices.size() > b.indices.size() : a.indices[0] < b.indices[0];
-  });
-  r.clusters = clustersFromIndices(*cloud, idx);
+  r.clusters = clustersFromIndices(*cloud, keptClusters(cloud, std::move(joined), o));
   r.elapsed_ms = msSince(t0);
   return r;
 }

@@ -294,6 +294,13 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     ClusterOptions cl;
     cl.tolerance_mm = po.cluster_tolerance_mm;
     cl.min_points = po.min_cluster_points;
+    // A bobbin's flank seen at 70-80 deg comes as rows of points about 7 mm apart, which the 6 mm
+    // clustering leaves as groups too small to keep; they hold its radius, and so a tapered
+    // part's place along its axis. They join the nearest cluster within 10 mm. Tower bobbins, 20
+    // bins: 1.06 / 1.54 -> 1.00 / 1.35 mm, stacked recall 100 -> 99.4 %; cheese bobbin 0.87 / 0.95 ->
+    // 0.90 / 0.92 mm; clustering 5 ms more. Not for the cube: 1.29 / 1.30 -> 1.20 / 1.21 mm, but 3
+    // false positives in 20 stacked bins instead of 2 (at 7 or 8 mm too).
+    if (model.symmetry == Symmetry::kRotationalZ) cl.attach_mm = 10.0;
     clusters = above_image ? organizedClusters(*above_image, cl) : euclideanClusters(*clean.cloud, cl);
   }
   result.timing_ms["clustering"] = clusters.elapsed_ms;

@@ -201,6 +201,41 @@ TEST(ReferenceData, ClustersOnTwoCoresAreTheClustersOnOne) {
   EXPECT_GE(across, 1u);
 }
 
+// Groups too small to keep join the nearest cluster within attach_mm, on one core and on two; a
+// group farther than that is still dropped, and two clusters never join this way.
+TEST(Clusters, SmallGroupsJoinTheNearestClusterWithinReach) {
+  Cloud cloud;
+  const auto add = [&](float x, float y, float z) {
+    Point p;
+    p.x = x, p.y = y, p.z = z;
+    cloud.push_back(p);
+  };
+  // Two patches, points 2 mm apart, 9 mm between them: 50 x 25 points, then 60 x 25 (the larger,
+  // so the first cluster, has the later indices).
+  for (int i = 0; i < 50; ++i)
+    for (int j = 0; j < 25; ++j) add(2.0f * i, 57.0f + 2.0f * j, 900);
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j < 25; ++j) add(2.0f * i, 2.0f * j, 900);
+  for (int i = 0; i < 10; ++i) add(80.0f + 2.0f * i, -8.0f, 900);  // a row 8 mm off the larger patch
+  for (int i = 0; i < 10; ++i) add(2.0f * i, -30.0f, 900);         // a row 30 mm off it
+  ClusterOptions o;
+  o.tolerance_mm = 6.0;
+  o.min_points = 60;
+  for (bool two : {false, true}) {
+    o.two_threads = two;
+    o.attach_mm = 0;
+    const auto dropped = euclideanClusters(cloud, o);
+    ASSERT_EQ(dropped.clusters.size(), 2u);
+    EXPECT_EQ(dropped.clusters[0]->size() + dropped.clusters[1]->size(), 2750u);
+    o.attach_mm = 10;
+    const auto joined = euclideanClusters(cloud, o);
+    ASSERT_EQ(joined.clusters.size(), 2u) << "two threads " << two;
+    EXPECT_EQ(joined.clusters[0]->size(), 1510u);  // the larger patch and the near row
+    EXPECT_EQ(joined.clusters[1]->size(), 1250u);
+    for (const auto& p : joined.clusters[0]->points) EXPECT_LT(p.y, 50.0f);
+  }
+}
+
 // Statistical outlier removal on both cores (each half of the points with its own threshold,
 // against the whole cloud's neighbours): on PCL's real Kinect scene it keeps nearly the same
 // points as PCL's filter in one piece, and both drop scattered flying points.
