@@ -348,9 +348,7 @@ std::vector<Cloud::Ptr> clustersFromIndices(const Cloud& cloud, const std::vecto
   }
   return out;
 }
-}  // namespace
 
-namespace {
 // Clusters within the size limits, largest first (indices ascending); with attach_mm, each point
 // of a group under min_points joins the cluster of its nearest clustered point within attach_mm.
 std::vector<pcl::PointIndices> keptClusters(const Cloud::Ptr& cloud, std::vector<pcl::PointIndices> groups,

@@ -111,9 +111,10 @@ struct ClusterOptions {
   // PCL's extraction on each side of the median x on its own core, then the clusters that points
   // within the tolerance of each other join across the cut: the same clusters as on one core.
   bool two_threads = true;
-  // Above 0: the points of groups under min_points join the cluster of the nearest point within
-  // this distance instead of being dropped (a curved flank seen at 70-80 deg comes as rows of
-  // points farther apart than the tolerance). Clusters never join one another this way.
+  // Above 0 (euclideanClusters only): the points of groups under min_points join the cluster of
+  // the nearest clustered point within this distance instead of being dropped (a curved flank
+  // seen at 70-80 deg comes as rows of points farther apart than the tolerance). Clusters never
+  // join one another this way.
   double attach_mm = 0;
 };
 struct ClusterResult : StageTime {

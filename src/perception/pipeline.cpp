@@ -333,7 +333,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   ro.min_coarse_quality = 0.6;
   // Coverage from the whole scene, not the cluster alone. Tower bobbins, 20 bins, with the
   // standing guesses on the floor: recall 99.4 -> 100 % separated and stacked, no false positives
-  // (without those guesses it gained nothing and found one false positive).
+  // (without those guesses: 98.3 -> 98.9 % separated with a false positive, 98.9 -> 99.4 % stacked).
   ro.scene_support = std::make_shared<const SupportCells>(*clean.cloud, supportRadiusMm(ro.inlier_mm));
   // A cluster the first pass cannot explain gets a second, with the floor's axis guesses added
   // (they help a standing or lying part that PCA misreads, and cost the others nothing).

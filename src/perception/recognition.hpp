@@ -65,7 +65,6 @@ class SupportCells {
     std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
     for (size_t i = 0; i < points.size(); ++i) xyz_[fill[cell_of[i]]++] = points.points[i].getVector3fMap();
   }
-  double radius() const { return radius_; }
   bool anyWithin(const Eigen::Vector3f& q) const {
     if (xyz_.empty()) return false;
     const Eigen::Array3f g = ((q - origin_) / cell_).array().floor();
