@@ -114,7 +114,7 @@ void readPerception(MapReader m, PerceptionConfig& p) {
   p.smoothness_deg = m.number("smoothness_deg", 10, 0.5, 90, "deg", "region_growing: normal turn between neighbours");
   p.max_curvature = m.number("max_curvature", 0.05, 0.0001, 1, "", "region_growing: flatter points seed growth");
   p.cluster_tolerance_mm = m.number("cluster_tolerance_mm", 5, 0.5, 100, "mm", "Euclidean clustering distance");
-  p.min_cluster_points = m.integer("min_cluster_points", 60, 3, 1000000, "points", "smaller clusters are noise");
+  p.min_cluster_points = m.integer("min_cluster_points", 60, 3, 1000000, "points", "smaller groups are dropped (a rotationally symmetric part's join the nearest cluster within 10 mm)");
   p.icp_max_correspondence_mm = m.number("icp_max_correspondence_mm", 8, 0.5, 200, "mm", "ICP pairing distance");
   p.icp_iterations = m.integer("icp_iterations", 40, 1, 1000, "", "ICP iterations");
   p.icp_metric = m.choice("icp_metric", "point_to_point", {"point_to_point", "point_to_plane"},
