@@ -334,6 +334,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   // Coverage from the whole scene, not the cluster alone. Tower bobbins, 20 bins, with the
   // standing guesses on the floor: recall 99.4 -> 100 % separated and stacked, no false positives
   // (without those guesses: 98.3 -> 98.9 % separated with a false positive, 98.9 -> 99.4 % stacked).
+  const auto tr = Clock::now();  // registration's time includes the scene's cells
   ro.scene_support = std::make_shared<const SupportCells>(*clean.cloud, supportRadiusMm(ro.inlier_mm));
   // A cluster the first pass cannot explain gets a second, with the floor's axis guesses added
   // (they help a standing or lying part that PCA misreads, and cost the others nothing).
@@ -342,7 +343,6 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   const auto acceptable = [&](const RegistrationResult& g) {
     return g.converged && g.fitness >= po.min_fitness && g.coverage >= po.min_coverage && g.rmse_mm <= po.max_rmse_mm;
   };
-  const auto tr = Clock::now();
   const auto register_one = [&](const Cloud& c) {
     RegistrationResult reg = registerCluster(c, model, ro);
     if (!acceptable(reg) && model.symmetry == Symmetry::kRotationalZ) {

@@ -32,6 +32,12 @@ constexpr double kGridCellMm = 2.0, kGridMarginMm = 32.0;
 constexpr double kZBufferCellMm = 3.0, kSparseSpacingMm = 6.0, kSparseZBufferCellMm = 9.0;
 // A symmetric part's axis within this of the floor's normal: standing.
 constexpr double kStandingDeg = 20.0;
+// Whether a symmetric part's axis stands within kStandingDeg of the unit vector up: pointing along
+// it (way 1), against it (way -1), or either way (0).
+bool standing(const Pose& camera_T_part, const Eigen::Vector3d& up, int way = 0) {
+  const double c = camera_T_part.linear().col(2).dot(up);
+  return (way == 0 ? std::abs(c) : way * c) >= std::cos(kStandingDeg * M_PI / 180);
+}
 
 Eigen::Matrix3d principalAxes(const std::vector<Eigen::Vector3d>& pts, Eigen::Vector3d* mean_out,
                               Eigen::Vector3d* eigenvalues = nullptr) {
@@ -683,7 +689,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     // part's radius; the best coarse score stays.
     const double d = model.radius_mm / 6;
     for (auto& h : hyps) {
-      if (std::abs(h.pose.linear().col(2).dot(o.up->normalized())) < std::cos(kStandingDeg * M_PI / 180)) continue;
+      if (!standing(h.pose, o.up->normalized())) continue;
       const Pose start = h.pose;
       for (double slide : {-2 * d, -d, d, 2 * d}) {
         Pose q = start;
@@ -707,16 +713,15 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
         return p;
       };
       std::vector<Hyp> resting;
-      for (double way : {1.0, -1.0}) {
+      for (int way : {1, -1}) {
         const Hyp* best = nullptr;
         for (const auto& h : hyps)
-          if (way * h.pose.linear().col(2).dot(floor_up) >= std::cos(kStandingDeg * M_PI / 180) &&
-              (!best || better(h.score, best->score)))
+          if (standing(h.pose, floor_up, way) && (!best || better(h.score, best->score)))
             best = &h;
         if (!best) continue;
         bool conv = false;
         Pose q = refine(quick, model, onFloor(best->pose), {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
-        if (std::abs(q.linear().col(2).dot(floor_up)) < std::cos(kStandingDeg * M_PI / 180)) continue;
+        if (!standing(q, floor_up)) continue;
         q = onFloor(q);
         resting.push_back({q, scorePose(quick, model, q, true)});
       }
