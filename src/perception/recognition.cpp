@@ -166,7 +166,7 @@ bool better(const Score& a, const Score& b) {
 enum class Metric { kPointToPoint, kPointToPlane };
 
 Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, const std::vector<double>& schedule,
-            int iterations, Metric metric, bool* converged) {
+            int iterations, Metric metric, bool* converged, bool accelerate = false) {
   using Estimator = pcl::registration::TransformationEstimation<Point, Point, float>;
   static const std::shared_ptr<Estimator> svd =
       std::make_shared<pcl::registration::TransformationEstimationSVD<Point, Point, float>>();
@@ -178,7 +178,6 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
     estimator = model.symmetry == Symmetry::kRotationalZ
                     ? std::make_shared<pcl::registration::TransformationEstimationPointToPlane<Point, Point, float>>()
                     : lls;
-  const NearestPointGrid& grid = *model.grid;
   // On a smooth surface sampled every 3 mm, pairs with the nearest samples hold the pose where the
   // samples happen to lie (ICP's lock-in); in the final stage a symmetric part's pairs take the foot
   // point on the sample's tangent plane instead. Tower and cheese bobbins, 5 bins: position 1.41 ->
@@ -196,17 +195,28 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
   for (double corr : schedule) {
     const float max_d2 = static_cast<float>(corr * corr);
     const bool precise = corr < 6.0;  // the final, tight stage; the loose ones only need to get close
-    for (int it = 0; it < iterations; ++it) {
+    // The tight stage pairs with the twice-dense samples when the model has them: with the steps
+    // below, tower bobbins 20 bins 0.93 / 1.28 -> 0.86 / 1.17 mm, cheese 0.88 / 0.99 -> 0.85 / 0.92.
+    const bool dense = precise && model.dense_grid;
+    const NearestPointGrid& grid = dense ? *model.dense_grid : *model.grid;
+    const Cloud& samples = dense ? *model.dense : *model.points;
+    // The pairs for a pose, into src and tgt; returns the sum of squared pair distances, each held
+    // to the pairing distance (a point without a pair counts as that far).
+    const auto pairUp = [&](const Eigen::Isometry3f& pose) {
       src.clear();
       tgt.clear();
+      double cost = 0;
       for (const auto& p : c.points->points) {
-        const Eigen::Vector3f q = part_T_camera * p.getVector3fMap();
+        const Eigen::Vector3f q = pose * p.getVector3fMap();
         const int i = grid.lookup(q, precise);
-        if (i < 0 || (grid.points[static_cast<size_t>(i)] - q).squaredNorm() > max_d2) continue;
+        if (i < 0 || (grid.points[static_cast<size_t>(i)] - q).squaredNorm() > max_d2) {
+          cost += max_d2;
+          continue;
+        }
         Point s;
         s.getVector3fMap() = q;
         src.push_back(s);
-        const Point& m = model.points->points[static_cast<size_t>(i)];
+        const Point& m = samples.points[static_cast<size_t>(i)];
         Point target = m;
         if (to_foot && precise) {
           const Eigen::Vector3f n(m.normal_x, m.normal_y, m.normal_z), d = q - m.getVector3fMap();
@@ -214,7 +224,22 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
           target.getVector3fMap() += along;
         }
         tgt.push_back(target);
+        cost += std::min((target.getVector3fMap() - q).squaredNorm(), max_d2);
       }
+      return cost;
+    };
+    // Pairs with the foot on the tangent plane leave a tapered part's slide along its axis almost
+    // free, and each SVD step takes only a small part of what is left (a tower 2 mm off: 0.01 mm),
+    // so the steps shrink below the stopping size while still on the way. When a step goes the way
+    // of the last one and is shorter, the rest of that geometric series is taken at once (the
+    // acceleration of Besl and McKay's ICP), kept only if it pairs better. The tower seen by half
+    // (test SlidesAHalfSeenTaperedPartFurtherAlongItsAxis): 20 mm short of its place -> 10 mm.
+    const bool longer_steps = accelerate && precise && to_foot;
+    Eigen::Matrix<float, 6, 1> last = Eigen::Matrix<float, 6, 1>::Zero();  // a step's twist: mm, and rad x radius
+    bool has_last = false;
+    int plain_steps = 2;  // since the last longer step: stop only after two plain ones
+    for (int it = 0; it < iterations; ++it) {
+      pairUp(part_T_camera);
       Eigen::Matrix4f T = Eigen::Matrix4f::Identity();
       if (src.size() >= 6) estimator->estimateRigidTransformation(src, tgt, T);
       if (src.size() < 6 || !T.allFinite()) {
@@ -223,10 +248,28 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
       }
       Eigen::Isometry3f step(T);
       step.linear() = orthonormalized(step.linear().cast<double>()).cast<float>();
-      part_T_camera = step * part_T_camera;
+      const Eigen::AngleAxisf turn(step.linear());
+      Eigen::Matrix<float, 6, 1> twist;
+      twist << step.translation(), turn.axis() * turn.angle() * static_cast<float>(model.radius_mm);
+      const Eigen::Isometry3f next = step * part_T_camera;
       *converged = true;  // as PCL's default criteria: a step was taken; running out of iterations is not failure
-      const float angle = Eigen::AngleAxisf(step.linear()).angle();
-      if (angle < 1e-4f && step.translation().norm() < 1e-2f) break;  // 0.006 deg, 0.01 mm
+      if (longer_steps && has_last && twist.norm() < last.norm() && twist.dot(last) > 0.95f * twist.norm() * last.norm()) {
+        const float ratio = twist.norm() / last.norm(), rest = std::min(ratio / (1 - ratio), 50.0f);
+        Eigen::Isometry3f longer = Eigen::Isometry3f::Identity();
+        longer.linear() = Eigen::AngleAxisf(turn.angle() * (1 + rest), turn.axis()).toRotationMatrix();
+        longer.translation() = step.translation() * (1 + rest);
+        const Eigen::Isometry3f further = longer * part_T_camera;
+        if (pairUp(further) < pairUp(next)) {
+          part_T_camera = further;
+          has_last = false;
+          plain_steps = 0;
+          continue;
+        }
+      }
+      last = twist;
+      has_last = true;
+      part_T_camera = next;
+      if (++plain_steps >= 2 && turn.angle() < 1e-4f && step.translation().norm() < 1e-2f) break;  // 0.006 deg, 0.01 mm
     }
     if (!*converged) break;
   }
@@ -388,10 +431,9 @@ PartModel modelFromCloud(const std::string& name, Cloud::Ptr points, Symmetry sy
   return m;
 }
 
-Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm) {
-  auto mesh = loadMesh(part.mesh_path);
-  if (!mesh) return mesh.error();
-  const SurfaceSample s = sampleSurface(mesh.value(), spacing_mm);
+namespace {
+Cloud::Ptr samplesOf(const TriangleMesh& mesh, double spacing_mm) {
+  const SurfaceSample s = sampleSurface(mesh, spacing_mm);
   Cloud::Ptr cloud(new Cloud);
   for (size_t i = 0; i < s.points.size(); ++i) {
     Point p;
@@ -401,8 +443,18 @@ Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm) {
     p.normal_z = s.normals[i].z();
     cloud->push_back(p);
   }
-  PartModel m = modelFromCloud(part.name, cloud, part.symmetry);
+  return cloud;
+}
+}  // namespace
+
+Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm) {
+  auto mesh = loadMesh(part.mesh_path);
+  if (!mesh) return mesh.error();
+  PartModel m = modelFromCloud(part.name, samplesOf(mesh.value(), spacing_mm), part.symmetry);
   m.grasps = part.grasps;
+  // The tight stage pairs within 6 mm of the surface: its grid reaches 8 mm.
+  m.dense = samplesOf(mesh.value(), spacing_mm / 2);
+  m.dense_grid = std::make_shared<const NearestPointGrid>(buildNearestPointGrid(*m.dense, kGridCellMm, 8.0));
   return m;
 }
 
@@ -750,7 +802,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     // Point-to-point with a shrinking pairing distance; optionally a point-to-plane last stage.
     Pose p = refine(source, model, hyps[i].pose,
                     {std::max(o.max_correspondence_mm * 2, 12.0), o.max_correspondence_mm, o.max_correspondence_mm / 2},
-                    o.iterations, Metric::kPointToPoint, &conv);
+                    o.iterations, Metric::kPointToPoint, &conv, o.accelerate);
     if (conv && o.point_to_plane)
       p = refine(source, model, p, {o.max_correspondence_mm / 2}, o.iterations, Metric::kPointToPlane, &conv);
     if (sinks_mm(p) > o.floor_tolerance_mm) continue;
@@ -767,7 +819,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     // there, and the better of the two stays.
     bool conv = false;
     const Pose p = refine(source, model, r.camera_T_part * endForEnd(model.centroid), {o.max_correspondence_mm / 2}, o.iterations,
-                          Metric::kPointToPoint, &conv);
+                          Metric::kPointToPoint, &conv, o.accelerate);
     const Score s = scorePose(source, model, p, false);
     if (conv && sinks_mm(p) <= o.floor_tolerance_mm && better(s, best_score)) {
       best_score = s;

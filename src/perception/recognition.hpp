@@ -117,6 +117,10 @@ struct PartModel {
   std::vector<GraspConfig> grasps;
   std::shared_ptr<const NearestPointGrid> grid;  // correspondences and scoring, built once
   Cloud::Ptr sparse;  // the points on a 6 mm grid: visible-side estimates while hypotheses are scored
+  // The surface sampled twice as densely, when built from a mesh: ICP's tight final stage pairs
+  // with it (else with points).
+  Cloud::Ptr dense;
+  std::shared_ptr<const NearestPointGrid> dense_grid;
 };
 
 Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm);
@@ -143,6 +147,9 @@ struct RegistrationOptions {
   // half of one plus coverage) is below this, no fine stage runs and the cluster is not explained.
   // 0 refines whatever the coarse stage found.
   double min_coarse_quality = 0.0;
+  // The tight stage of a rotationally symmetric part takes the rest of a run of shrinking steps
+  // along the same way at once (off: plain ICP, for comparison).
+  bool accelerate = true;
   // Coverage asks for scene points near the visible side of a pose: from these cells when given
   // (the whole scene above the floor, built once per frame at supportRadiusMm of inlier_mm), else
   // from the cluster's own points. A standing tower's flank seen at 70-78 deg comes apart into

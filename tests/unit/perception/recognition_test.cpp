@@ -27,6 +27,25 @@ TEST(PartModel, KnowsACylinderFromACone) {
   EXPECT_FALSE(shippedModel(2).end_symmetric);  // the cube has no symmetry axis configured
 }
 
+TEST(PartModel, SamplesItsMeshTwiceAsDenselyForTheTightStage) {
+  const PartModel model = towerModel();
+  ASSERT_TRUE(model.dense && model.dense_grid);
+  const double ratio = static_cast<double>(model.dense->size()) / static_cast<double>(model.points->size());
+  EXPECT_NEAR(ratio, 4.0, 0.2);  // half the spacing over the same area
+  // The dense samples lie on the surface the 3 mm samples describe: near them on average, and
+  // none farther than the widest gap between 3 mm samples.
+  double sum = 0, worst = 0;
+  for (const auto& p : model.dense->points) {
+    const int i = model.grid->lookup(p.getVector3fMap(), true);
+    ASSERT_GE(i, 0);
+    const double d = (model.grid->points[static_cast<size_t>(i)] - p.getVector3fMap()).norm();
+    sum += d, worst = std::max(worst, d);
+  }
+  EXPECT_LT(sum / static_cast<double>(model.dense->size()), 1.5);
+  EXPECT_LT(worst, 6.0);
+  EXPECT_EQ(model.dense_grid->points.size(), model.dense->size());
+}
+
 TEST(Registration, TriesACylinderOneWayRoundAndFindsIt) {
   PartModel model = shippedModel(0);
   Pose camera_T_part = Pose::Identity();
@@ -183,8 +202,9 @@ struct StandingTop {
     const Pose part_T_camera = camera_T_part.inverse();
     for (const auto& p : seen->points)
       if ((part_T_camera * p.getVector3fMap().cast<double>()).z() > 75 - 70) top->push_back(p);
-    // The floor faces the camera (n.p + d > 0 on its side) at the part's lower end, z = -75.
-    o.floor = Eigen::Vector4d(0, 0, -1, camera_T_part.translation().z() + 75);
+    // The floor faces the camera (n.p + d > 0 on its side) at the part's lowest point: its tube's
+    // end, z = -80 (at the flange's z = -75 the true pose would sink 5 mm, the tolerance itself).
+    o.floor = Eigen::Vector4d(0, 0, -1, camera_T_part.translation().z() + 80);
     o.up = Eigen::Vector3d(0, 0, -1);
   }
   bool found(const RegistrationResult& r) const {
@@ -211,6 +231,45 @@ TEST(Registration, StandsAStandingPartOnTheFloor) {
   StandingTop t;
   t.o.scene_support = std::make_shared<const SupportCells>(*t.seen, supportRadiusMm(t.o.inlier_mm));
   EXPECT_TRUE(t.found(registerCluster(*t.top, t.model, t.o)));
+}
+
+// A tower lying across the view, seen by its wide half's flank only (1.5 mm samples), as a
+// neighbour lying over the rest would leave it: only the taper says where it is along its axis.
+// The guesses place it about 20 mm off, and plain ICP's steps along the axis shrink below its
+// stopping size there; taking the rest of each run of steps at once gets it 7-11 mm nearer.
+TEST(Registration, SlidesAHalfSeenTaperedPartFurtherAlongItsAxis) {
+  const PartModel model = towerModel();
+  for (const Eigen::Vector3d& at : {Eigen::Vector3d(30, -40, 900), Eigen::Vector3d(-150, 90, 880), Eigen::Vector3d(120, 160, 910)}) {
+    Pose camera_T_part = Pose::Identity();
+    camera_T_part.linear() = (Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()) *
+                              Eigen::AngleAxisd(0.15, Eigen::Vector3d::UnitY())).toRotationMatrix();
+    camera_T_part.translation() = at;
+    const Pose part_T_camera = camera_T_part.inverse();
+    std::vector<Point> samples;
+    {
+      const auto cloud = visibleSide(*buildPartModel(loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml")->parts.at(1), 1.5)
+                                          ->points,
+                                     camera_T_part, 1.5);
+      samples.assign(cloud->points.begin(), cloud->points.end());
+    }
+    Cloud::Ptr half(new Cloud);
+    for (const auto& p : samples) {
+      const double z = (part_T_camera * p.getVector3fMap().cast<double>()).z();
+      if (z > -65 && z < 0) half->push_back(p);  // the flank of the wide half, no end face
+    }
+    ASSERT_GT(half->size(), 500u);
+    const Eigen::Vector3d axis = camera_T_part.linear().col(2);
+    const auto along = [&](const RegistrationResult& r) {
+      EXPECT_TRUE(r.converged);
+      return std::abs((r.camera_T_part.translation() - camera_T_part.translation()).dot(axis));
+    };
+    RegistrationOptions o;
+    const double accelerated = along(registerCluster(*half, model, o));
+    o.accelerate = false;
+    const double plain = along(registerCluster(*half, model, o));
+    EXPECT_GT(plain, 15.0) << "at " << at.transpose();
+    EXPECT_LT(accelerated, plain - 5.0) << "at " << at.transpose();
+  }
 }
 
 // A cube under a camera looking straight down: the grasp from above passes on an empty scene, is
