@@ -245,15 +245,8 @@ TEST(Registration, SlidesAHalfSeenTaperedPartFurtherAlongItsAxis) {
                               Eigen::AngleAxisd(0.15, Eigen::Vector3d::UnitY())).toRotationMatrix();
     camera_T_part.translation() = at;
     const Pose part_T_camera = camera_T_part.inverse();
-    std::vector<Point> samples;
-    {
-      const auto cloud = visibleSide(*buildPartModel(loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml")->parts.at(1), 1.5)
-                                          ->points,
-                                     camera_T_part, 1.5);
-      samples.assign(cloud->points.begin(), cloud->points.end());
-    }
     Cloud::Ptr half(new Cloud);
-    for (const auto& p : samples) {
+    for (const auto& p : visibleSide(*model.dense, camera_T_part, 1.5)->points) {
       const double z = (part_T_camera * p.getVector3fMap().cast<double>()).z();
       if (z > -65 && z < 0) half->push_back(p);  // the flank of the wide half, no end face
     }
