@@ -713,7 +713,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     p.translation() = centroid - R * model.centroid;
     for (int k = 0; k < 2; ++k) {  // the visible side depends on the position: iterate twice
       // (all the points: the sparse copy shifts a lying cone's centroid)
-      const auto vc = visibleCentroid(*model.points, p, kZBufferCellMm);
+      const auto vc = visibleCentroid(*model.points, p, kPlacementZBufferCellMm);
       if (!vc) break;
       p.translation() += centroid - *vc;
     }

@@ -103,6 +103,12 @@ class SupportCells {
 // Coverage's scene-support radius at a scoring inlier distance.
 double supportRadiusMm(double inlier_mm);
 
+// Guesses are placed so that the visible side's centroid meets the cluster's: that visible side is
+// worked out from the 3 mm samples through z-buffer cells this wide, so that every cell of a
+// surface facing the camera holds a sample and the far side cannot show through (3 mm cells: tower
+// bobbins, 20 bins, 0.86 / 1.17 -> 0.84 / 1.02 mm, 7-8 ms more; cheese and cube the same).
+inline constexpr double kPlacementZBufferCellMm = 4.0;
+
 // A part model sampled once at start-up: points and outward normals in the part frame.
 struct PartModel {
   std::string name;

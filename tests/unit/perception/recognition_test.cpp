@@ -2,6 +2,7 @@
 // recovering a known displacement of a part seen from one side; grasps rejected by the scene.
 #include <gtest/gtest.h>
 #include <pcl/common/io.h>
+#include <pcl/common/centroid.h>
 #include <pcl/kdtree/kdtree_flann.h>
 
 #include <random>
@@ -231,6 +232,28 @@ TEST(Registration, StandsAStandingPartOnTheFloor) {
   StandingTop t;
   t.o.scene_support = std::make_shared<const SupportCells>(*t.seen, supportRadiusMm(t.o.inlier_mm));
   EXPECT_TRUE(t.found(registerCluster(*t.top, t.model, t.o)));
+}
+
+// Guesses are placed by the centroid of the visible side. Through z-buffer cells as wide as the
+// 3 mm samples' spacing, some cells of the near side hold no sample and the far side shows
+// through; wider cells keep most of it out. The reference: samples four times as dense.
+TEST(Registration, PlacesGuessesByAVisibleSideWithoutHoles) {
+  const PartModel model = towerModel();
+  for (const Eigen::Vector3d& at : {Eigen::Vector3d(30, -40, 900), Eigen::Vector3d(-150, 90, 880), Eigen::Vector3d(120, 160, 910)}) {
+    Pose camera_T_part = Pose::Identity();
+    camera_T_part.linear() = (Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()) *
+                              Eigen::AngleAxisd(0.15, Eigen::Vector3d::UnitY())).toRotationMatrix();
+    camera_T_part.translation() = at;
+    const auto centroid = [&](const Cloud& samples, double cell_mm) {
+      Eigen::Vector4f c;
+      pcl::compute3DCentroid(*visibleSide(samples, camera_T_part, cell_mm), c);
+      return Eigen::Vector3d(c.head<3>().cast<double>());
+    };
+    const Eigen::Vector3d reference = centroid(*model.dense, 3.0);
+    const double placed = (centroid(*model.points, kPlacementZBufferCellMm) - reference).norm();
+    const double holes = (centroid(*model.points, 3.0) - reference).norm();
+    EXPECT_LT(placed, holes - 2.0) << "at " << at.transpose();  // 2.8-3.5 mm against 6.1-6.8
+  }
 }
 
 // A tower lying across the view, seen by its wide half's flank only (1.5 mm samples), as a
