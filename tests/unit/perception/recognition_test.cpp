@@ -234,16 +234,23 @@ TEST(Registration, StandsAStandingPartOnTheFloor) {
   EXPECT_TRUE(t.found(registerCluster(*t.top, t.model, t.o)));
 }
 
+// A tower lying across the view, tilted a little, at each of these places (camera frame).
+const Eigen::Vector3d kLyingAt[] = {{30, -40, 900}, {-150, 90, 880}, {120, 160, 910}};
+Pose lyingAcross(const Eigen::Vector3d& at) {
+  Pose camera_T_part = Pose::Identity();
+  camera_T_part.linear() =
+      (Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(0.15, Eigen::Vector3d::UnitY())).toRotationMatrix();
+  camera_T_part.translation() = at;
+  return camera_T_part;
+}
+
 // Guesses are placed by the centroid of the visible side. Through z-buffer cells as wide as the
 // 3 mm samples' spacing, some cells of the near side hold no sample and the far side shows
 // through; wider cells keep most of it out. The reference: samples four times as dense.
 TEST(Registration, PlacesGuessesByAVisibleSideWithoutHoles) {
   const PartModel model = towerModel();
-  for (const Eigen::Vector3d& at : {Eigen::Vector3d(30, -40, 900), Eigen::Vector3d(-150, 90, 880), Eigen::Vector3d(120, 160, 910)}) {
-    Pose camera_T_part = Pose::Identity();
-    camera_T_part.linear() = (Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()) *
-                              Eigen::AngleAxisd(0.15, Eigen::Vector3d::UnitY())).toRotationMatrix();
-    camera_T_part.translation() = at;
+  for (const Eigen::Vector3d& at : kLyingAt) {
+    const Pose camera_T_part = lyingAcross(at);
     const auto centroid = [&](const Cloud& samples, double cell_mm) {
       Eigen::Vector4f c;
       pcl::compute3DCentroid(*visibleSide(samples, camera_T_part, cell_mm), c);
@@ -262,11 +269,8 @@ TEST(Registration, PlacesGuessesByAVisibleSideWithoutHoles) {
 // stopping size there; taking the rest of each run of steps at once gets it 7-11 mm nearer.
 TEST(Registration, SlidesAHalfSeenTaperedPartFurtherAlongItsAxis) {
   const PartModel model = towerModel();
-  for (const Eigen::Vector3d& at : {Eigen::Vector3d(30, -40, 900), Eigen::Vector3d(-150, 90, 880), Eigen::Vector3d(120, 160, 910)}) {
-    Pose camera_T_part = Pose::Identity();
-    camera_T_part.linear() = (Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()) *
-                              Eigen::AngleAxisd(0.15, Eigen::Vector3d::UnitY())).toRotationMatrix();
-    camera_T_part.translation() = at;
+  for (const Eigen::Vector3d& at : kLyingAt) {
+    const Pose camera_T_part = lyingAcross(at);
     const Pose part_T_camera = camera_T_part.inverse();
     Cloud::Ptr half(new Cloud);
     for (const auto& p : visibleSide(*model.dense, camera_T_part, 1.5)->points) {
