@@ -238,8 +238,10 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
     Eigen::Matrix<float, 6, 1> last = Eigen::Matrix<float, 6, 1>::Zero();  // a step's twist: mm, and rad x radius
     bool has_last = false;
     int plain_steps = 2;  // since the last longer step: stop only after two plain ones
+    bool paired = false;  // src and tgt already hold the pairs of part_T_camera
     for (int it = 0; it < iterations; ++it) {
-      pairUp(part_T_camera);
+      if (!paired) pairUp(part_T_camera);
+      paired = false;
       Eigen::Matrix4f T = Eigen::Matrix4f::Identity();
       if (src.size() >= 6) estimator->estimateRigidTransformation(src, tgt, T);
       if (src.size() < 6 || !T.allFinite()) {
@@ -265,6 +267,7 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
           plain_steps = 0;
           continue;
         }
+        paired = true;  // the last pairs were next's, where this step goes
       }
       last = twist;
       has_last = true;
