@@ -72,10 +72,11 @@ Expected<DepthFrame> readDepthImageFrame(const std::string& path, const CameraIn
   f.depth.assign(img.begin<uint16_t>(), img.end<uint16_t>());
   const fs::path p(path);
   std::string name = p.filename().string();
+  // The intensity image beside it, named with "intensity" for "depth" (a name without "depth" has none).
   const auto at = lower(name).find("depth");
-  name.replace(at, 5, "intensity");
+  if (at != std::string::npos) name.replace(at, 5, "intensity");
   const auto sibling = (p.parent_path() / name).string();
-  if (fs::exists(sibling)) {
+  if (at != std::string::npos && fs::exists(sibling)) {
     const cv::Mat ir = cv::imread(sibling, cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
     if (!ir.empty() && ir.cols == k.width && ir.rows == k.height) {
       cv::Mat ir16;

@@ -140,6 +140,28 @@ TEST(FileCamera, RefusesWhatItCannotReplayAndSaysWhy) {
   EXPECT_NE(unorganized.error().message.find("not organized"), std::string::npos);
 }
 
+// Any file name reads (`picker perceive --depth scan.png`); only a name with "depth" in it has an
+// intensity sibling to look for (a name without one threw std::out_of_range and aborted).
+TEST(FileCamera, ReadsADepthImageWhateverItsName) {
+  TempDir dir;
+  CameraIntrinsics k = primeSense();
+  k.width = 64;
+  k.height = 48;
+  const auto path = (dir.path / "scan5.png").string();
+  cv::imwrite(path, cv::Mat(48, 64, CV_16UC1, cv::Scalar(900)));
+  auto f = readDepthImageFrame(path, k);
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_EQ(f->at(10, 10), 900);
+  EXPECT_TRUE(f->intensity.empty());
+  // With "depth" in the name (any case), its intensity sibling is still read.
+  cv::imwrite((dir.path / "A_Depth.png").string(), cv::Mat(48, 64, CV_16UC1, cv::Scalar(900)));
+  cv::imwrite((dir.path / "A_intensity.png").string(), cv::Mat(48, 64, CV_16UC1, cv::Scalar(1234)));
+  auto g = readDepthImageFrame((dir.path / "A_Depth.png").string(), k);
+  ASSERT_TRUE(g) << g.error().message;
+  ASSERT_FALSE(g->intensity.empty());
+  EXPECT_EQ(g->intensity[0], 1234);
+}
+
 TEST(FileCamera, ProjectsAnUnorganizedCloudWithTheGivenIntrinsics) {
   // Every 7th valid pixel of a real frame, back-projected into an unorganized ASCII PCD file.
   const CameraIntrinsics k = primeSense();
