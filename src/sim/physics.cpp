@@ -1,12 +1,16 @@
 #include "sim/physics.hpp"
 
 #include <btBulletDynamicsCommon.h>
+#include <LinearMath/btConvexHullComputer.h>
 
+#include <algorithm>
 #include <map>
+#include <vector>
 
 namespace picker::sim {
 namespace {
 constexpr double kMmToM = 0.001;
+constexpr btScalar kHullMarginM = 0.0005;  // parts' collision margin (boxes keep theirs inside)
 
 btTransform toBt(const Pose& p) {
   const Eigen::Quaterniond q(p.linear());
@@ -54,7 +58,7 @@ Physics::~Physics() = default;
 void Physics::addStaticBox(const BoxShape& box) {
   const Eigen::Vector3d h = box.half_extents_mm * kMmToM;
   auto shape = std::make_unique<btBoxShape>(btVector3(h.x(), h.y(), h.z()));
-  shape->setMargin(0.0005);
+  shape->setMargin(kHullMarginM);
   auto state = std::make_unique<btDefaultMotionState>(toBt(box.base_T_box));
   btRigidBody::btRigidBodyConstructionInfo info(0.0, state.get(), shape.get());
   info.m_friction = 0.6;
@@ -66,12 +70,21 @@ void Physics::addStaticBox(const BoxShape& box) {
 }
 
 int Physics::addPart(const TriangleMesh& mesh, const Pose& base_T_part, double mass_kg) {
-  auto hull = std::make_unique<btConvexHullShape>();
+  // Bullet collides a convex hull inflated by its margin: the hull is shrunk by that margin first
+  // (each face moved in along its normal), so the part rests with its mesh touching what carries
+  // it (an unshrunk hull left every part 0.49 mm above the floor, 0.98 above the part below).
+  std::vector<double> coords;
+  coords.reserve(mesh.vertices.size() * 3);
   for (const auto& v : mesh.vertices)
-    hull->addPoint(btVector3(v.x() * kMmToM, v.y() * kMmToM, v.z() * kMmToM), false);
+    for (int k = 0; k < 3; ++k) coords.push_back(v[k] * kMmToM);
+  btConvexHullComputer computer;
+  const btScalar margin = computer.compute(coords.data(), 3 * sizeof(double), static_cast<int>(mesh.vertices.size()),
+                                           kHullMarginM, 0.25);  // at most a quarter of the inner radius
+  auto hull = std::make_unique<btConvexHullShape>();
+  for (int i = 0; i < computer.vertices.size(); ++i) hull->addPoint(computer.vertices[i], false);
   hull->recalcLocalAabb();
   hull->optimizeConvexHull();
-  hull->setMargin(0.0005);
+  hull->setMargin(std::max<btScalar>(margin, 0));
   btVector3 inertia(0, 0, 0);
   hull->calculateLocalInertia(mass_kg, inertia);
   auto state = std::make_unique<btDefaultMotionState>(toBt(base_T_part));

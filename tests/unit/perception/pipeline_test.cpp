@@ -115,7 +115,7 @@ TEST(Pipeline, FindsTowerBobbinsStandingAndLyingNoneEndForEnd) {
 }
 
 // Cubes stacked side by side touch: their faces join into one cluster that no single pose
-// explains (bins 3 and 14 lost three and two cubes so). The cluster is split and each half
+// explains (bins 6 and 14 lose two cubes each so). The cluster is split and each half
 // registered; every cube at least half visible is found, and nothing between two of them.
 TEST(Pipeline, SplitsTouchingCubesIntoOnePartEach) {
   const auto c = station();
@@ -123,7 +123,7 @@ TEST(Pipeline, SplitsTouchingCubesIntoOnePartEach) {
   ASSERT_TRUE(pipeline) << pipeline.error().message;
   constexpr int kCube = 2;
   ASSERT_EQ(c.parts[kCube].name, "cube_block");
-  for (uint64_t scene : {3, 14}) {
+  for (uint64_t scene : {6, 14}) {
     sim::SimCell cell(c);  // as the benchmark: a fresh cell per bin
     auto r = perceiveBin(cell, *pipeline.value(), c, "stacked", kCube, 1000 + scene, scene + 1);
     ASSERT_TRUE(r) << r.error().message;

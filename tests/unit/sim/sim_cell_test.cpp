@@ -161,6 +161,28 @@ TEST(Physics, PartOnTopPinsThePartBelow) {
 }
 
 
+// A part at rest touches what it rests on: the renderer draws the mesh where the physics put it,
+// so a collision margin around the hull would float every part above the floor and above the
+// parts below it (Bullet's 0.5 mm margin: 0.49 mm over the floor, seen as a biased pose).
+TEST(Physics, PartsAtRestTouchTheFloorAndEachOther) {
+  TriangleMesh cube;
+  for (int i = 0; i < 8; ++i)
+    cube.vertices.emplace_back((i & 1) ? 25.f : -25.f, (i & 2) ? 25.f : -25.f, (i & 4) ? 25.f : -25.f);
+  cube.triangles = {{0, 1, 2}};
+  Physics ph;
+  ph.addStaticBox({poseFromXyzRpyDeg({0, 0, -5}, {0, 0, 0}), {500, 500, 5}});  // top at z = 0
+  const int lower = ph.addPart(cube, poseFromXyzRpyDeg({0, 0, 27}, {0, 0, 0}), 0.3);
+  const int upper = ph.addPart(cube, poseFromXyzRpyDeg({5, 0, 80}, {0, 0, 0}), 0.3);
+  EXPECT_TRUE(ph.settle(2.0).at_rest);
+  const auto lowest = [&](int id) {
+    double z = 1e9;
+    for (const auto& v : cube.vertices) z = std::min(z, (ph.pose(id) * v.cast<double>()).z());
+    return z;
+  };
+  EXPECT_NEAR(lowest(lower), 0.0, 0.1);
+  EXPECT_NEAR(lowest(upper) - (ph.pose(lower).translation().z() + 25), 0.0, 0.1);
+}
+
 // The intensity image shows a chessboard well enough for OpenCV to find every corner where the
 // geometry puts it.
 TEST(SimCell, ChessboardIsVisibleInTheIntensityImage) {
