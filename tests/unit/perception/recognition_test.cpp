@@ -273,7 +273,8 @@ TEST(Registration, SlidesAHalfSeenTaperedPartFurtherAlongItsAxis) {
     const Pose camera_T_part = lyingAcross(at);
     const Pose part_T_camera = camera_T_part.inverse();
     Cloud::Ptr half(new Cloud);
-    for (const auto& p : visibleSide(*model.dense, camera_T_part, 1.5)->points) {
+    const Cloud::Ptr seen = visibleSide(*model.dense, camera_T_part, 1.5);  // held: the loop reads its points
+    for (const auto& p : seen->points) {
       const double z = (part_T_camera * p.getVector3fMap().cast<double>()).z();
       if (z > -65 && z < 0) half->push_back(p);  // the flank of the wide half, no end face
     }
