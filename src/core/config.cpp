@@ -122,6 +122,8 @@ void readPerception(MapReader m, PerceptionConfig& p) {
   p.min_fitness = m.number("min_fitness", 0.6, 0, 1, "", "share of cluster points the model explains");
   p.min_coverage = m.number("min_coverage", 0.5, 0, 1, "", "share of the model's visible side the scene supports");
   p.max_rmse_mm = m.number("max_rmse_mm", 3, 0.01, 100, "mm", "ICP inlier RMSE limit");
+  p.floor_contact_mm = m.number("floor_contact_mm", 3, 0, 50, "mm",
+                                "a part found with its lowest point this near the bin floor rests on it (ICP pairs it with the floor); 0: off");
   p.grasp_order = m.choice("grasp_order", "topmost", {"topmost", "most_visible"}, "grasp priority");
   p.approach_cone_deg = m.number("approach_cone_deg", 35, 0, 90, "deg", "allowed approach tilt from vertical");
   p.timeout_ms = m.number("timeout_ms", 10000, 10, 600000, "ms", "perception step timeout");

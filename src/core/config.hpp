@@ -100,6 +100,7 @@ struct PerceptionConfig {
   double min_fitness = 0.6;
   double min_coverage = 0.5;
   double max_rmse_mm = 3.0;
+  double floor_contact_mm = 3.0;  // a found part this near the floor rests on it; 0: off
   std::string grasp_order = "topmost";  // topmost | most_visible
   double approach_cone_deg = 35.0;
   double timeout_ms = 10000.0;

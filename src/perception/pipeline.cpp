@@ -326,6 +326,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   ro.point_to_plane = po.icp_metric == "point_to_plane";
   ro.inlier_mm = std::max(2.0, po.voxel_mm);
   ro.floor = plane.coefficients;
+  ro.contact_mm = po.floor_contact_mm;
   // A cluster whose best coarse guess scores under 0.6 is hardly ever explained after the fine
   // stage (tower bobbins, 4 bins: the lowest accepted came from 0.59 on a first try, 0.67 on a
   // second), so none runs: over 20 bins of each part the same detections as without the limit;

@@ -165,8 +165,22 @@ bool better(const Score& a, const Score& b) {
 // point-to-plane for a rotationally symmetric part (its spin leaves the linear system singular).
 enum class Metric { kPointToPoint, kPointToPlane };
 
+// The floor a pose may rest on (camera frame, n.p + d > 0 towards the camera, |n| = 1) and how
+// near its lowest point must come to rest on it.
+struct Contact {
+  Eigen::Vector3f n;
+  float d;
+  float within_mm;
+  static std::optional<Contact> of(const RegistrationOptions& o) {
+    if (!o.floor || o.contact_mm <= 0) return std::nullopt;
+    const double norm = o.floor->head<3>().norm();
+    return Contact{(o.floor->head<3>() / norm).cast<float>(), static_cast<float>((*o.floor)[3] / norm),
+                   static_cast<float>(o.contact_mm)};
+  }
+};
+
 Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, const std::vector<double>& schedule,
-            int iterations, Metric metric, bool* converged, bool accelerate = false) {
+            int iterations, Metric metric, bool* converged, bool accelerate = false, const Contact* contact = nullptr) {
   using Estimator = pcl::registration::TransformationEstimation<Point, Point, float>;
   static const std::shared_ptr<Estimator> svd =
       std::make_shared<pcl::registration::TransformationEstimationSVD<Point, Point, float>>();
@@ -200,6 +214,23 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
     const bool dense = precise && model.dense_grid;
     const NearestPointGrid& grid = dense ? *model.dense_grid : *model.grid;
     const Cloud& samples = dense ? *model.dense : *model.points;
+    // Resting contact, in the tight stage: the samples within kContactBandMm of the lowest at its
+    // start, found once, each with its height over the lowest then.
+    std::vector<std::pair<int, float>> low;
+    if (contact && precise) {
+      const Eigen::Isometry3f camera_T = part_T_camera.inverse();
+      std::vector<float> h(model.points->size());
+      for (size_t k = 0; k < h.size(); ++k) h[k] = contact->n.dot(camera_T * model.points->points[k].getVector3fMap()) + contact->d;
+      const float lowest = *std::min_element(h.begin(), h.end());
+      for (size_t k = 0; k < h.size(); ++k)
+        if (h[k] < lowest + static_cast<float>(kContactBandMm)) low.emplace_back(static_cast<int>(k), h[k] - lowest);
+      if (low.size() > kContactPairs) {
+        std::vector<std::pair<int, float>> every;
+        const size_t stride = low.size() / kContactPairs + 1;
+        for (size_t k = 0; k < low.size(); k += stride) every.push_back(low[k]);
+        low.swap(every);
+      }
+    }
     // The pairs for a pose, into src and tgt; returns the sum of squared pair distances, each held
     // to the pairing distance (a point without a pair counts as that far).
     const auto pairUp = [&](const Eigen::Isometry3f& pose) {
@@ -225,6 +256,27 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
         }
         tgt.push_back(target);
         cost += std::min((target.getVector3fMap() - q).squaredNorm(), max_d2);
+      }
+      if (!low.empty()) {
+        // Once the pose comes within contact of the floor, it rests there: its lowest samples pair
+        // with the floor, each where it stands when the lowest touches (the same samples all the
+        // stage, so its steps settle rather than follow whichever sample is lowest).
+        const Eigen::Isometry3f camera_T = pose.inverse();
+        const Eigen::Vector3f n = pose.linear() * contact->n;  // part frame
+        thread_local std::vector<float> gaps;
+        gaps.clear();
+        for (const auto& [k, above] : low)
+          gaps.push_back(contact->n.dot(camera_T * model.points->points[static_cast<size_t>(k)].getVector3fMap()) + contact->d - above);
+        if (*std::min_element(gaps.begin(), gaps.end()) < contact->within_mm) {
+          for (size_t j = 0; j < low.size(); ++j) {
+            Point floor_point, sample;
+            sample.getVector3fMap() = model.points->points[static_cast<size_t>(low[j].first)].getVector3fMap();
+            floor_point.getVector3fMap() = sample.getVector3fMap() - gaps[j] * n;
+            src.push_back(floor_point);
+            tgt.push_back(sample);
+            cost += gaps[j] * gaps[j];
+          }
+        }
       }
       return cost;
     };
@@ -800,12 +852,13 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
          quality(hyps[refine_count].score) >= quality(hyps[0].score) - (o.up ? 0.2 : 0.15))
     ++refine_count;
   bool kept = false;
+  const std::optional<Contact> contact = Contact::of(o);
   for (size_t i = 0; i < std::min(refine_count, hyps.size()); ++i) {
     bool conv = false;
     // Point-to-point with a shrinking pairing distance; optionally a point-to-plane last stage.
     Pose p = refine(source, model, hyps[i].pose,
                     {std::max(o.max_correspondence_mm * 2, 12.0), o.max_correspondence_mm, o.max_correspondence_mm / 2},
-                    o.iterations, Metric::kPointToPoint, &conv, o.accelerate);
+                    o.iterations, Metric::kPointToPoint, &conv, o.accelerate, contact ? &*contact : nullptr);
     if (conv && o.point_to_plane)
       p = refine(source, model, p, {o.max_correspondence_mm / 2}, o.iterations, Metric::kPointToPlane, &conv);
     if (sinks_mm(p) > o.floor_tolerance_mm) continue;
@@ -822,7 +875,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     // there, and the better of the two stays.
     bool conv = false;
     const Pose p = refine(source, model, r.camera_T_part * endForEnd(model.centroid), {o.max_correspondence_mm / 2}, o.iterations,
-                          Metric::kPointToPoint, &conv, o.accelerate);
+                          Metric::kPointToPoint, &conv, o.accelerate, contact ? &*contact : nullptr);
     const Score s = scorePose(source, model, p, false);
     if (conv && sinks_mm(p) <= o.floor_tolerance_mm && better(s, best_score)) {
       best_score = s;

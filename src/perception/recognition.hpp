@@ -109,6 +109,12 @@ double supportRadiusMm(double inlier_mm);
 // bobbins, 20 bins, 0.86 / 1.17 -> 0.84 / 1.02 mm, 7-8 ms more; cheese and cube the same).
 inline constexpr double kPlacementZBufferCellMm = 4.0;
 
+// Contact with the floor (RegistrationOptions::contact_mm): the samples within kContactBandMm of
+// the lowest pair with the floor, at most kContactPairs of them (a prior against the cluster's
+// 400 points, which still outweigh it).
+inline constexpr double kContactBandMm = 0.5;
+inline constexpr size_t kContactPairs = 40;
+
 // A part model sampled once at start-up: points and outward normals in the part frame.
 struct PartModel {
   std::string name;
@@ -149,6 +155,11 @@ struct RegistrationOptions {
   // bobbin turned end for end matches its upper side but puts its wide end through the floor).
   std::optional<Eigen::Vector4d> floor;
   double floor_tolerance_mm = 5.0;
+  // With the floor: a pose whose lowest point comes less than this above it (or sinks into it)
+  // in the tight stage rests on it: its lowest samples then pair with the floor, so that a slide
+  // the seen points leave free (a lying tower along its upper flank) is held by the contact.
+  // Tower bobbins, 20 bins: 0.81 / 1.05 -> 0.64 / 0.71 mm. 0: no contact.
+  double contact_mm = 3.0;
   // Coarse hypotheses are scored at twice inlier_mm: when the best one's quality (fitness times
   // half of one plus coverage) is below this, no fine stage runs and the cluster is not explained.
   // 0 refines whatever the coarse stage found.

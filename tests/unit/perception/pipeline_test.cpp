@@ -114,6 +114,31 @@ TEST(Pipeline, FindsTowerBobbinsStandingAndLyingNoneEndForEnd) {
   EXPECT_GE(standing, 3);  // the case this is about
 }
 
+// A tower bobbin lying on the floor is seen by its upper flank, along which the points leave it
+// free to slide and rise together; resting on the floor, its lowest point touches it and holds
+// it. In these bins (as the benchmark's stacked bins 3 and 13) a tower slid 3.4-4.5 mm along its
+// axis without the contact and 1.0-1.4 mm with it.
+TEST(Pipeline, RestsALyingTowerOnTheFloor) {
+  auto c = station();
+  constexpr int kTower = 1;
+  ASSERT_EQ(c.parts[kTower].name, "tower_bobbin");
+  for (double contact_mm : {c.perception.floor_contact_mm, 0.0}) {
+    c.perception.floor_contact_mm = contact_mm;
+    auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+    ASSERT_TRUE(pipeline) << pipeline.error().message;
+    for (uint64_t scene : {3, 13}) {
+      sim::SimCell cell(c);
+      auto r = perceiveBin(cell, *pipeline.value(), c, "stacked", kTower, 1000 + scene, scene + 1);
+      ASSERT_TRUE(r) << r.error().message;
+      const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+      if (contact_mm > 0)
+        EXPECT_LT(m.max_position_mm, 2.0) << "scene " << scene;
+      else
+        EXPECT_GT(m.max_position_mm, 3.0) << "scene " << scene;  // without: what this is about
+    }
+  }
+}
+
 // Cubes stacked side by side touch: their faces join into one cluster that no single pose
 // explains (bins 6 and 14 lose two cubes each so). The cluster is split and each half
 // registered; every cube at least half visible is found, and nothing between two of them.
