@@ -137,6 +137,18 @@ struct RegionGrowingOptions {
 };
 ClusterResult regionGrowingClusters(const Cloud& in, const RegionGrowingOptions& options);
 
+// A cluster taken apart at its narrow necks, as two parts touching at a point or an edge join:
+// points with fewer than min_neighbours others within radius_mm are peeled off (the rim, and the
+// few points of a neck), the rest is clustered at tolerance_mm, and each peeled point joins the
+// piece of its nearest kept point. Fewer than two pieces of min_points: none (no neck).
+struct NeckOptions {
+  double radius_mm = 6.0;
+  int min_neighbours = 6;
+  double tolerance_mm = 6.0;
+  int min_points = 30;
+};
+std::vector<Cloud::Ptr> splitAtNecks(const Cloud& cluster, const NeckOptions& options);
+
 // The bin found without configuration: its rim is the cluster that encloses the others.
 struct BinDetection : StageTime {
   bool found = false;

@@ -2,6 +2,7 @@
 
 #include <pcl/common/centroid.h>
 
+#include <algorithm>
 #include <chrono>
 #include <functional>
 
@@ -371,6 +372,19 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
         if (accepted || depth >= kSplits || c->size() < 2 * min_half) {
           out.push_back({c, reg, accepted});
           return;
+        }
+        if (depth == 0) {
+          // First at its necks, where touching parts join: a cut along its longest extent puts
+          // some of each part in both halves, and a pose between them can pass (tower bobbins,
+          // 20 stacked bins: 3 false positives so, none at the necks).
+          NeckOptions no;
+          no.tolerance_mm = po.cluster_tolerance_mm;
+          const auto pieces = splitAtNecks(*c, no);
+          if (std::count_if(pieces.begin(), pieces.end(), [&](const Cloud::Ptr& p) { return p->size() >= min_half; }) >= 2) {
+            for (const auto& p : pieces)
+              if (p->size() >= static_cast<size_t>(po.min_cluster_points)) register_or_split(p, depth + 1, out);
+            return;
+          }
         }
         auto [a, b] = splitInTwo(*c);
         if (a->size() < min_half || b->size() < min_half) {

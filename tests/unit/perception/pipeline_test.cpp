@@ -139,6 +139,25 @@ TEST(Pipeline, RestsALyingTowerOnTheFloor) {
   }
 }
 
+// Two towers lying end to flank touch: one cluster, joined by a neck of a few points. Cut in two
+// along its longest extent, each half held some of the other tower and a pose between them
+// passed (bins 5 and 18: three false positives, two towers missed); split at the neck, each piece
+// is one tower.
+TEST(Pipeline, SplitsTouchingTowersAtTheNeckBetweenThem) {
+  const auto c = station();
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline) << pipeline.error().message;
+  constexpr int kTower = 1;
+  for (uint64_t scene : {5, 18}) {
+    sim::SimCell cell(c);
+    auto r = perceiveBin(cell, *pipeline.value(), c, "stacked", kTower, 1000 + scene, scene + 1);
+    ASSERT_TRUE(r) << r.error().message;
+    const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+    EXPECT_EQ(m.found, cell.partsInBin()) << "scene " << scene;
+    EXPECT_EQ(m.false_positives, 0) << "scene " << scene;
+  }
+}
+
 // Cubes stacked side by side touch: their faces join into one cluster that no single pose
 // explains (bins 6 and 14 lose two cubes each so). The cluster is split and each half
 // registered; every cube at least half visible is found, and nothing between two of them.

@@ -236,6 +236,41 @@ TEST(Clusters, SmallGroupsJoinTheNearestClusterWithinReach) {
   }
 }
 
+// Two parts touching at a corner come as one cluster joined by a neck a point wide: peeling the
+// points with few neighbours parts them, and every point returns to its side's piece. One part
+// alone, and two side by side along a whole edge, are not split. (On this regular 3 mm grid,
+// points have 8 neighbours within 4.5 mm inside, 5 on an edge, 3 at a corner.)
+TEST(Clusters, SplitAtANarrowNeckOnly) {
+  const auto patch = [](Cloud& c, float x0, float y0, int nx, int ny) {
+    for (int i = 0; i < nx; ++i)
+      for (int j = 0; j < ny; ++j) {
+        Point p;
+        p.x = x0 + 3.0f * static_cast<float>(i), p.y = y0 + 3.0f * static_cast<float>(j), p.z = 900;
+        c.push_back(p);
+      }
+  };
+  NeckOptions o;
+  o.radius_mm = 4.5;
+  Cloud corners;
+  patch(corners, 0, 0, 20, 20);    // 57 mm squares, as the voxel grid leaves a face
+  patch(corners, 60, 60, 20, 20);  // its corner 4.2 mm from the first's: one cluster
+  const auto pieces = splitAtNecks(corners, o);
+  ASSERT_EQ(pieces.size(), 2u);
+  EXPECT_EQ(pieces[0]->size(), 400u);
+  EXPECT_EQ(pieces[1]->size(), 400u);
+  for (const auto& piece : pieces) {
+    const bool first = piece->points[0].x < 58;
+    for (const auto& p : piece->points) EXPECT_EQ(p.x < 58, first);
+  }
+  Cloud one;
+  patch(one, 0, 0, 20, 40);
+  EXPECT_TRUE(splitAtNecks(one, o).empty());
+  Cloud side_by_side;
+  patch(side_by_side, 0, 0, 20, 20);
+  patch(side_by_side, 60, 0, 20, 20);  // 3 mm apart along a whole edge
+  EXPECT_TRUE(splitAtNecks(side_by_side, o).empty());
+}
+
 // Statistical outlier removal on both cores (each half of the points with its own threshold,
 // against the whole cloud's neighbours): on PCL's real Kinect scene it keeps nearly the same
 // points as PCL's filter in one piece, and both drop scattered flying points.
