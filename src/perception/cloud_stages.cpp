@@ -492,47 +492,30 @@ ClusterResult organizedClusters(const Cloud& organized, const ClusterOptions& o)
 
 std::vector<Cloud::Ptr> splitAtNecks(const Cloud& cluster, const NeckOptions& o) {
   if (cluster.size() < 2 * static_cast<size_t>(o.min_points)) return {};
-  const Cloud::ConstPtr all(new Cloud(cluster));
   pcl::KdTreeFLANN<Point> tree;
-  tree.setInputCloud(all);
+  tree.setInputCloud(Cloud::ConstPtr(new Cloud(cluster)));
   std::vector<int> idx;
   std::vector<float> d2;
-  std::vector<bool> kept(cluster.size());
-  Cloud::Ptr core(new Cloud);
-  std::vector<int> core_of;  // the cluster's index of each core point
-  for (size_t i = 0; i < cluster.size(); ++i) {
-    kept[i] = tree.radiusSearch(cluster.points[i], o.radius_mm, idx, d2) - 1 >= o.min_neighbours;
-    if (kept[i]) core->push_back(cluster.points[i]), core_of.push_back(static_cast<int>(i));
-  }
+  Cloud core;  // the points with enough neighbours
+  for (const auto& p : cluster.points)
+    if (tree.radiusSearch(p, o.radius_mm, idx, d2) - 1 >= o.min_neighbours) core.push_back(p);
   ClusterOptions co;
   co.tolerance_mm = o.tolerance_mm;
   co.min_points = o.min_points;
   co.two_threads = false;  // one cluster's points: a piece of one core's work
-  const auto pieces = euclideanClusters(*core, co).clusters;
+  const auto pieces = euclideanClusters(core, co).clusters;
   if (pieces.size() < 2) return {};
-  // Each cluster point's piece: the core point's own, or (peeled, or in a piece too small to
-  // keep) that of its nearest point in a piece.
-  std::vector<int> piece_of(cluster.size(), -1);
-  {
-    pcl::KdTreeFLANN<Point> core_tree;
-    core_tree.setInputCloud(core);
-    for (size_t k = 0; k < pieces.size(); ++k)
-      for (const auto& p : pieces[k]->points)
-        if (core_tree.nearestKSearch(p, 1, idx, d2) > 0 && d2[0] == 0.0f) piece_of[static_cast<size_t>(core_of[static_cast<size_t>(idx[0])])] = static_cast<int>(k);
-  }
+  // Every point of the cluster goes to the piece of its nearest point in a piece (a kept point
+  // is its own nearest).
   Cloud::Ptr placed(new Cloud);
-  std::vector<int> placed_piece;
-  for (size_t i = 0; i < cluster.size(); ++i)
-    if (piece_of[i] >= 0) placed->push_back(cluster.points[i]), placed_piece.push_back(piece_of[i]);
-  pcl::KdTreeFLANN<Point> placed_tree;
-  placed_tree.setInputCloud(placed);
+  std::vector<size_t> piece_of;
+  for (size_t k = 0; k < pieces.size(); ++k)
+    for (const auto& p : pieces[k]->points) placed->push_back(p), piece_of.push_back(k);
+  tree.setInputCloud(placed);
   std::vector<Cloud::Ptr> out(pieces.size());
   for (auto& c : out) c.reset(new Cloud);
-  for (size_t i = 0; i < cluster.size(); ++i) {
-    int k = piece_of[i];
-    if (k < 0 && placed_tree.nearestKSearch(cluster.points[i], 1, idx, d2) > 0) k = placed_piece[static_cast<size_t>(idx[0])];
-    if (k >= 0) out[static_cast<size_t>(k)]->push_back(cluster.points[i]);
-  }
+  for (const auto& p : cluster.points)
+    if (tree.nearestKSearch(p, 1, idx, d2) > 0) out[piece_of[static_cast<size_t>(idx[0])]]->push_back(p);
   return out;
 }
 
