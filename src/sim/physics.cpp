@@ -81,10 +81,15 @@ int Physics::addPart(const TriangleMesh& mesh, const Pose& base_T_part, double m
   const btScalar margin = computer.compute(coords.data(), 3 * sizeof(double), static_cast<int>(mesh.vertices.size()),
                                            kHullMarginM, 0.25);  // at most a quarter of the inner radius
   auto hull = std::make_unique<btConvexHullShape>();
-  for (int i = 0; i < computer.vertices.size(); ++i) hull->addPoint(computer.vertices[i], false);
+  const bool shrunk = margin >= 0 && computer.vertices.size() >= 4;  // else (a flat mesh) as it is, inflated
+  if (shrunk)
+    for (int i = 0; i < computer.vertices.size(); ++i) hull->addPoint(computer.vertices[i], false);
+  else
+    for (size_t i = 0; i < mesh.vertices.size(); ++i)
+      hull->addPoint(btVector3(coords[3 * i], coords[3 * i + 1], coords[3 * i + 2]), false);
   hull->recalcLocalAabb();
   hull->optimizeConvexHull();
-  hull->setMargin(std::max<btScalar>(margin, 0));
+  hull->setMargin(shrunk ? margin : kHullMarginM);
   btVector3 inertia(0, 0, 0);
   hull->calculateLocalInertia(mass_kg, inertia);
   auto state = std::make_unique<btDefaultMotionState>(toBt(base_T_part));

@@ -141,11 +141,17 @@ TEST(SimCell, SameSeedSameScene) {
   for (size_t i = 0; i < 6; ++i) EXPECT_TRUE(a.parts()[i].base_T_part.isApprox(b.parts()[i].base_T_part, 1e-6));
 }
 
-TEST(Physics, PartOnTopPinsThePartBelow) {
+// A 50 mm cube's corners (the hull is what collides; one triangle is enough to be a mesh).
+TriangleMesh cube50() {
   TriangleMesh cube;
   for (int i = 0; i < 8; ++i)
     cube.vertices.emplace_back((i & 1) ? 25.f : -25.f, (i & 2) ? 25.f : -25.f, (i & 4) ? 25.f : -25.f);
   cube.triangles = {{0, 1, 2}};
+  return cube;
+}
+
+TEST(Physics, PartOnTopPinsThePartBelow) {
+  const TriangleMesh cube = cube50();
   Physics ph;
   ph.addStaticBox({poseFromXyzRpyDeg({0, 0, -5}, {0, 0, 0}), {500, 500, 5}});
   const int lower = ph.addPart(cube, poseFromXyzRpyDeg({0, 0, 25.5}, {0, 0, 0}), 0.3);
@@ -165,10 +171,7 @@ TEST(Physics, PartOnTopPinsThePartBelow) {
 // so a collision margin around the hull would float every part above the floor and above the
 // parts below it (Bullet's 0.5 mm margin: 0.49 mm over the floor, seen as a biased pose).
 TEST(Physics, PartsAtRestTouchTheFloorAndEachOther) {
-  TriangleMesh cube;
-  for (int i = 0; i < 8; ++i)
-    cube.vertices.emplace_back((i & 1) ? 25.f : -25.f, (i & 2) ? 25.f : -25.f, (i & 4) ? 25.f : -25.f);
-  cube.triangles = {{0, 1, 2}};
+  const TriangleMesh cube = cube50();
   Physics ph;
   ph.addStaticBox({poseFromXyzRpyDeg({0, 0, -5}, {0, 0, 0}), {500, 500, 5}});  // top at z = 0
   const int lower = ph.addPart(cube, poseFromXyzRpyDeg({0, 0, 27}, {0, 0, 0}), 0.3);
