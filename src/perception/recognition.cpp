@@ -177,6 +177,7 @@ struct Contact {
     return Contact{(o.floor->head<3>() / norm).cast<float>(), static_cast<float>((*o.floor)[3] / norm),
                    static_cast<float>(o.contact_mm)};
   }
+  float heightOf(const Eigen::Vector3f& camera_point) const { return n.dot(camera_point) + d; }
 };
 
 Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, const std::vector<double>& schedule,
@@ -220,7 +221,7 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
     if (contact && precise) {
       const Eigen::Isometry3f camera_T = part_T_camera.inverse();
       std::vector<float> h(model.points->size());
-      for (size_t k = 0; k < h.size(); ++k) h[k] = contact->n.dot(camera_T * model.points->points[k].getVector3fMap()) + contact->d;
+      for (size_t k = 0; k < h.size(); ++k) h[k] = contact->heightOf(camera_T * model.points->points[k].getVector3fMap());
       const float lowest = *std::min_element(h.begin(), h.end());
       for (size_t k = 0; k < h.size(); ++k)
         if (h[k] < lowest + static_cast<float>(kContactBandMm)) low.emplace_back(static_cast<int>(k), h[k] - lowest);
@@ -266,7 +267,7 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
         thread_local std::vector<float> gaps;
         gaps.clear();
         for (const auto& [k, above] : low)
-          gaps.push_back(contact->n.dot(camera_T * model.points->points[static_cast<size_t>(k)].getVector3fMap()) + contact->d - above);
+          gaps.push_back(contact->heightOf(camera_T * model.points->points[static_cast<size_t>(k)].getVector3fMap()) - above);
         if (*std::min_element(gaps.begin(), gaps.end()) < contact->within_mm) {
           for (size_t j = 0; j < low.size(); ++j) {
             Point floor_point, sample;
