@@ -107,6 +107,10 @@ void readPerception(MapReader m, PerceptionConfig& p) {
   p.plane_threshold_mm = m.number("plane_threshold_mm", 3, 0.5, 50, "mm", "MSAC inlier distance");
   p.above_plane_mm = m.number("above_plane_mm", 4, 0.5, 100, "mm", "points closer to the floor are floor");
   p.roi_margin_mm = m.number("roi_margin_mm", 6, 0, 100, "mm", "kept away from the bin walls");
+  p.flying_pixel_mm = m.number("flying_pixel_mm", 0, 0, 1000, "mm",
+                               "a depth pixel with fewer than 2 of its 8 neighbours this near its depth (and on no measurable ramp) is a "
+                               "mixed (flying) pixel at an edge: it goes onto the nearer surface it borders, or is dropped; 0: off "
+                               "(10 tried: see docs/benchmarks.md)");
   p.segmentation = m.choice("segmentation", "euclidean", {"euclidean", "organized", "region_growing"},
                             "part segmentation: distance only (organized: between neighbouring pixels of the depth "
                             "image, faster, splits a part where pixels drop out), or normals and curvature (splits "

@@ -89,6 +89,7 @@ struct PerceptionConfig {
   double plane_threshold_mm = 3.0;
   double above_plane_mm = 4.0;
   double roi_margin_mm = 6.0;
+  double flying_pixel_mm = 0.0;  // mixed-pixel repair (cloudFromDepth); 10 is the measured setting, see docs/benchmarks.md
   std::string segmentation = "euclidean";  // euclidean | organized | region_growing
   double smoothness_deg = 10.0;            // region_growing: normal turn allowed between neighbours
   double max_curvature = 0.05;             // region_growing: flatter points seed growth

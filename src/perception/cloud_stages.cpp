@@ -74,6 +74,87 @@ std::shared_ptr<const PixelRays> pixelRays(const CameraIntrinsics& k) {
   return out;
 }
 
+namespace {
+struct MixedPixels {
+  size_t repaired = 0, dropped = 0;
+};
+
+// A surface, however steep, continues into some neighbouring pixels at about the pixel's own depth
+// (along its depth contours). A mixed pixel hangs between the two surfaces of an edge and meets
+// neither, or only another mixed pixel: fewer than two of its 8 neighbours are within tolerance_mm
+// of its depth. It goes onto the nearer surface it borders (the median depth of its neighbours
+// nearer than it by more than the tolerance, when there are two), else it is dropped. Dropping
+// them all eats into a part's outline only where it borders something farther, its side away from
+// the camera, and pulls a pose held by its outline towards the camera. Cube blocks, 20 bins (with
+// the mixed pixels kept, 0.84 mm of their 1.24 mm error is towards the camera): kept 1.24 / 1.27
+// mm, dropped 1.28 / 1.29, put on the nearer surface 1.12 / 1.17. Decisions read the measured
+// depths only, so they do not depend on the order the pixels are visited in.
+constexpr double kSteepestStep = 5.67;  // tan(80 deg): depth change per unit of lateral distance
+
+MixedPixels repairMixedPixels(const DepthFrame& frame, double tolerance_mm, const PixelRays& rays, Cloud& cloud) {
+  const auto& k = frame.intrinsics;
+  const auto width = static_cast<size_t>(k.width), height = static_cast<size_t>(k.height);
+  const auto tol = static_cast<int>(std::lround(tolerance_mm / k.depth_unit_mm));
+  // The measured depths, 0 where the cloud has no point (out of range too); the image's outer
+  // pixels are left as they are.
+  std::vector<uint16_t> depth(frame.depth.size(), 0);
+  for (size_t i = 0; i < depth.size(); ++i)
+    if (std::isfinite(cloud.points[i].z)) depth[i] = frame.depth[i];
+  const long w = static_cast<long>(width);
+  const long around[8] = {-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1};
+  std::vector<std::pair<size_t, int>> moves;  // pixel, new depth in counts (0: dropped)
+  for (size_t v = 1; v + 1 < height; ++v)
+    for (size_t u = 1; u + 1 < width; ++u) {
+      const size_t i = v * width + u;
+      const int d = depth[i];
+      if (d == 0) continue;
+      int alike = 0;
+      for (long o : around) {
+        const int e = depth[static_cast<size_t>(static_cast<long>(i) + o)];
+        if (e != 0 && std::abs(e - d) <= tol && ++alike == 2) break;
+      }
+      if (alike >= 2) continue;
+      // Or on a straight ramp between two opposite neighbours, no steeper than a surface the
+      // camera can measure (80 deg from the ray): the end of a contour on a steep surface. A
+      // mixed pixel half way between two surfaces farther apart than that is still one.
+      const double max_step = 2 * d * kSteepestStep / k.fx;
+      bool ramp = false;
+      for (int l = 0; l < 4 && !ramp; ++l) {
+        const int a = depth[static_cast<size_t>(static_cast<long>(i) + around[l])];
+        const int b = depth[static_cast<size_t>(static_cast<long>(i) - around[l])];
+        ramp = a != 0 && b != 0 && (a - d) * (b - d) < 0 && std::abs(a + b - 2 * d) <= tol && std::abs(a - b) <= max_step;
+      }
+      if (ramp) continue;
+      int nearer[8], count = 0;
+      for (long o : around) {
+        const int e = depth[static_cast<size_t>(static_cast<long>(i) + o)];
+        if (e != 0 && e < d - tol) nearer[count++] = e;
+      }
+      if (count < 2) {
+        moves.emplace_back(i, 0);
+        continue;
+      }
+      std::nth_element(nearer, nearer + count / 2, nearer + count);
+      moves.emplace_back(i, nearer[count / 2]);
+    }
+  MixedPixels out;
+  for (const auto& [i, counts] : moves) {
+    Point& p = cloud.points[i];
+    if (counts == 0) {
+      p.x = p.y = p.z = std::numeric_limits<float>::quiet_NaN();
+      ++out.dropped;
+      continue;
+    }
+    const double z = counts * k.depth_unit_mm;
+    p.x = static_cast<float>(rays.xy[i].x() * z);
+    p.y = static_cast<float>(rays.xy[i].y() * z);
+    p.z = static_cast<float>(z);
+    ++out.repaired;
+  }
+  return out;
+}
+}  // namespace
+
 Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDepthOptions& options) {
   const auto t0 = Clock::now();
   const auto& k = frame.intrinsics;
@@ -97,6 +178,12 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
     p.y = static_cast<float>(rays->xy[i].y() * z);
     p.z = static_cast<float>(z);
     ++r.valid_points;
+  }
+  if (options.flying_pixel_mm > 0) {
+    const auto mixed = repairMixedPixels(frame, options.flying_pixel_mm, *rays, *r.cloud);
+    r.mixed_repaired = mixed.repaired;
+    r.mixed_dropped = mixed.dropped;
+    r.valid_points -= mixed.dropped;
   }
   if (options.normals) {
     // Integral-image normals over rows [first, last) and columns [c0, c1) of the image, written back

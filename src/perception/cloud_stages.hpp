@@ -48,10 +48,16 @@ struct CloudFromDepthOptions {
   // Normals only where they are used: in the image rectangle around the pixels whose points lie
   // in this box (a region of interest), the same there as the whole image's; NaN elsewhere.
   std::optional<Box> normals_within;
+  // Mixed ("flying") pixels: a time-of-flight pixel that straddles an edge reports a depth
+  // between the near surface and the far one, a point in the air behind the edge. A pixel with
+  // fewer than two of its 8 neighbours within this depth of its own goes onto the nearer surface
+  // it borders, or is dropped when it borders none; 0 keeps every pixel as measured.
+  double flying_pixel_mm = 0;
 };
 struct CloudResult : StageTime {
   Cloud::Ptr cloud;
   size_t valid_points = 0;
+  size_t mixed_repaired = 0, mixed_dropped = 0;  // flying pixels put on the nearer surface, or dropped
 };
 Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDepthOptions& options);
 

@@ -149,8 +149,12 @@ Expected<PerceptionResult> Pipeline::perceive(const DepthFrame& frame, const Pos
   if (options_.bin)
     co.normals_within = binRegion(base_T_camera.inverse() * options_.bin->base_T_bin, *options_.bin,
                                   options_.perception.roi_margin_mm);
+  co.flying_pixel_mm = options_.perception.flying_pixel_mm;
   auto cloud = cloudFromDepth(frame, co);
   if (!cloud) return cloud.error();
+  if (cloud->mixed_repaired + cloud->mixed_dropped > 0)
+    log::debug("perception", std::to_string(cloud->mixed_repaired) + " mixed pixels put on the nearer surface, " +
+                                 std::to_string(cloud->mixed_dropped) + " dropped");
   auto r = perceiveCloud(cloud->cloud, base_T_camera, part_index, true);
   if (r) {
     r->timing_ms["cloud_from_depth"] = cloud->elapsed_ms;

@@ -308,6 +308,68 @@ TEST(ReferenceData, OutlierRemovalOnTwoCoresKeepsWhatOneKeeps) {
   EXPECT_LT(one->size(), scene->size());
 }
 
+// A block on a floor, seen from above, with one mixed pixel on its edge, a speck in front of the
+// floor, and a ramp steeper than the tolerance: the mixed pixel goes onto the block's top, the speck
+// is dropped, and every other pixel (the ramp too) stays as measured.
+TEST(CloudFromDepth, PutsMixedPixelsOnTheNearerSurfaceAndDropsSpecks) {
+  DepthFrame f;
+  f.intrinsics.width = 64, f.intrinsics.height = 48;
+  f.intrinsics.fx = f.intrinsics.fy = 60, f.intrinsics.cx = 32, f.intrinsics.cy = 24;
+  const auto at = [&](int u, int v) { return static_cast<size_t>(v) * 64 + static_cast<size_t>(u); };
+  f.depth.assign(64 * 48, 1000);
+  for (int v = 15; v < 35; ++v)
+    for (int u = 20; u < 40; ++u) f.depth[at(u, v)] = 950;
+  for (int v = 0; v < 48; ++v)  // 12 mm a pixel, the whole image high
+    for (int u = 45; u < 60; ++u) f.depth[at(u, v)] = static_cast<uint16_t>(1000 - 12 * (u - 45));
+  f.depth[at(39, 25)] = 965;  // the block's right edge, between its top and the floor
+  f.depth[at(10, 10)] = 700;  // nothing near it
+  CloudFromDepthOptions o;
+  o.normals = false;
+  const auto raw = cloudFromDepth(f, o);
+  o.flying_pixel_mm = 10;
+  const auto fixed = cloudFromDepth(f, o);
+  ASSERT_TRUE(raw && fixed);
+  EXPECT_FLOAT_EQ(raw->cloud->points[at(39, 25)].z, 965.0f);  // off, every pixel is kept as measured
+  EXPECT_EQ(raw->mixed_repaired + raw->mixed_dropped, 0u);
+  EXPECT_EQ(fixed->mixed_repaired, 1u);
+  EXPECT_EQ(fixed->mixed_dropped, 1u);
+  EXPECT_EQ(fixed->valid_points, raw->valid_points - 1);
+  const Point& moved = fixed->cloud->points[at(39, 25)];
+  EXPECT_FLOAT_EQ(moved.z, 950.0f);
+  EXPECT_NEAR(moved.x, (39 - 32) * 950.0 / 60, 1e-3);  // along its own ray
+  EXPECT_FALSE(std::isfinite(fixed->cloud->points[at(10, 10)].z));
+  for (size_t i = 0; i < f.depth.size(); ++i) {
+    if (i == at(39, 25) || i == at(10, 10)) continue;
+    ASSERT_EQ(raw->cloud->points[i].z, fixed->cloud->points[i].z) << "pixel " << i % 64 << ", " << i / 64;
+  }
+}
+
+// On a real Kinect frame the pass touches few pixels, and only where the depth jumps.
+TEST(CloudFromDepth, TouchesFewPixelsOfARealFrameAllAtDepthEdges) {
+  const DepthFrame f = grabberFrame("frame_20121214T142255.814212");
+  ASSERT_FALSE(f.depth.empty());
+  CloudFromDepthOptions o;
+  o.normals = false;
+  o.flying_pixel_mm = 10;
+  const auto r = cloudFromDepth(f, o);
+  ASSERT_TRUE(r);
+  const size_t touched = r->mixed_repaired + r->mixed_dropped;
+  EXPECT_GT(touched, 0u);
+  EXPECT_LT(touched, r->valid_points / 50);
+  const int w = f.intrinsics.width;
+  for (int v = 1; v + 1 < f.intrinsics.height; ++v)
+    for (int u = 1; u + 1 < w; ++u) {
+      const size_t i = static_cast<size_t>(v * w + u);
+      if (f.depth[i] == 0 || (std::isfinite(r->cloud->points[i].z) && r->cloud->points[i].z == f.depth[i])) continue;
+      int jump = 0;
+      for (int dv = -1; dv <= 1; ++dv)
+        for (int du = -1; du <= 1; ++du) jump = std::max(jump, std::abs(f.depth[static_cast<size_t>((v + dv) * w + u + du)] - f.depth[i]));
+      ASSERT_GT(jump, 10) << "pixel " << u << ", " << v << " changed on a smooth surface";
+    }
+  std::printf("real frame: %zu of %zu pixels put on the nearer surface, %zu dropped\n", r->mixed_repaired, r->valid_points,
+              r->mixed_dropped);
+}
+
 // Normals are computed in two bands of rows on the two cores: on a real frame, every pixel's
 // normal and curvature are exactly those of the whole image in one piece.
 // A camera's pixel rays kept between frames give the cloud computed afresh; a table made for other
