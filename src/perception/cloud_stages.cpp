@@ -102,6 +102,7 @@ MixedPixels repairMixedPixels(const DepthFrame& frame, double tolerance_mm, cons
     if (std::isfinite(cloud.points[i].z)) depth[i] = frame.depth[i];
   const long w = static_cast<long>(width);
   const long around[8] = {-w - 1, -w, -w + 1, -1, 1, w - 1, w, w + 1};
+  const auto at = [&](size_t i, long offset) -> int { return depth[static_cast<size_t>(static_cast<long>(i) + offset)]; };
   std::vector<std::pair<size_t, int>> moves;  // pixel, new depth in counts (0: dropped)
   for (size_t v = 1; v + 1 < height; ++v)
     for (size_t u = 1; u + 1 < width; ++u) {
@@ -110,7 +111,7 @@ MixedPixels repairMixedPixels(const DepthFrame& frame, double tolerance_mm, cons
       if (d == 0) continue;
       int alike = 0;
       for (long o : around) {
-        const int e = depth[static_cast<size_t>(static_cast<long>(i) + o)];
+        const int e = at(i, o);
         if (e != 0 && std::abs(e - d) <= tol && ++alike == 2) break;
       }
       if (alike >= 2) continue;
@@ -120,14 +121,13 @@ MixedPixels repairMixedPixels(const DepthFrame& frame, double tolerance_mm, cons
       const double max_step = 2 * d * kSteepestStep / k.fx;
       bool ramp = false;
       for (int l = 0; l < 4 && !ramp; ++l) {
-        const int a = depth[static_cast<size_t>(static_cast<long>(i) + around[l])];
-        const int b = depth[static_cast<size_t>(static_cast<long>(i) - around[l])];
+        const int a = at(i, around[l]), b = at(i, -around[l]);
         ramp = a != 0 && b != 0 && (a - d) * (b - d) < 0 && std::abs(a + b - 2 * d) <= tol && std::abs(a - b) <= max_step;
       }
       if (ramp) continue;
       int nearer[8], count = 0;
       for (long o : around) {
-        const int e = depth[static_cast<size_t>(static_cast<long>(i) + o)];
+        const int e = at(i, o);
         if (e != 0 && e < d - tol) nearer[count++] = e;
       }
       if (count < 2) {

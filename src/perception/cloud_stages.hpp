@@ -50,8 +50,9 @@ struct CloudFromDepthOptions {
   std::optional<Box> normals_within;
   // Mixed ("flying") pixels: a time-of-flight pixel that straddles an edge reports a depth
   // between the near surface and the far one, a point in the air behind the edge. A pixel with
-  // fewer than two of its 8 neighbours within this depth of its own goes onto the nearer surface
-  // it borders, or is dropped when it borders none; 0 keeps every pixel as measured.
+  // fewer than two of its 8 neighbours within this depth of its own, and on no ramp steep enough
+  // to measure, goes onto the nearer surface it borders, or is dropped when it borders none; 0
+  // keeps every pixel as measured.
   double flying_pixel_mm = 0;
 };
 struct CloudResult : StageTime {
