@@ -774,8 +774,15 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
       p.translation() += centroid - *vc;
     }
     bool conv = false;
+    const Pose placed = p;
     p = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
     hyps.push_back({p, scorePose(quick, model, p, true)});
+    // A standing guess that the loose ICP tips over (the top's points pair with the bore and the
+    // far flank at 30 mm) also stays as placed, so that the standing guesses below start from it.
+    // Cheese bobbins, 20 bins, with perception.flying_pixel_mm 10: 99.4 / 99.4 -> 100 / 100 %
+    // (a standing bobbin turned 24 deg, no guess left near 0.6); the defaults the same.
+    if (o.up && standing(placed, o.up->normalized()) && !standing(p, o.up->normalized()))
+      hyps.push_back({placed, scorePose(quick, model, placed, true)});
   }
   r.hypotheses = static_cast<int>(hyps.size());
   const auto by_score = [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); };

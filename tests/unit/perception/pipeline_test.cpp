@@ -143,6 +143,24 @@ TEST(Pipeline, RestsALyingTowerOnTheFloor) {
 // along its longest extent, each half held some of the other tower and a pose between them
 // passed (bins 5 and 18: three false positives, two towers missed); split at the neck, each piece
 // is one tower.
+// A standing cheese bobbin's vertical guess, tipped over by the coarse stage's loose ICP, is kept as
+// placed too. In these two bins (with mixed pixels repaired, which changes a few of their points)
+// the tipped guess was all that was left of it, and the bobbin was missed.
+TEST(Pipeline, KeepsAStandingGuessTheCoarseStageTipsOver) {
+  auto c = station();
+  c.perception.flying_pixel_mm = 10;
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline) << pipeline.error().message;
+  for (const auto& [scenario, scene] : {std::pair{"separated", 5}, std::pair{"stacked", 2}}) {
+    sim::SimCell cell(c);
+    auto r = perceiveBin(cell, *pipeline.value(), c, scenario, 0, 1000 + scene, scene + 1);
+    ASSERT_TRUE(r) << r.error().message;
+    const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+    EXPECT_EQ(m.found, cell.partsInBin()) << scenario << " " << scene;
+    EXPECT_EQ(m.false_positives, 0) << scenario << " " << scene;
+  }
+}
+
 TEST(Pipeline, SplitsTouchingTowersAtTheNeckBetweenThem) {
   const auto c = station();
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
