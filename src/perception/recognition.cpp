@@ -777,8 +777,8 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     const Pose placed = p;
     p = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
     hyps.push_back({p, scorePose(quick, model, p, true)});
-    // A standing guess that the loose ICP tips over (the top's points pair with the bore and the
-    // far flank at 30 mm) also stays as placed, so that the standing guesses below start from it.
+    // A standing guess that the loose ICP (30 mm pairs, 10 steps) tips over also stays as placed,
+    // so that the standing guesses below (slid along the axis, rested on the floor) start from it.
     // Cheese bobbins, 20 bins, with perception.flying_pixel_mm 10: 99.4 / 99.4 -> 100 / 100 %
     // (a standing bobbin turned 24 deg, no guess left near 0.6); the defaults the same.
     if (o.up && standing(placed, o.up->normalized()) && !standing(p, o.up->normalized()))
