@@ -75,10 +75,6 @@ std::shared_ptr<const PixelRays> pixelRays(const CameraIntrinsics& k) {
 }
 
 namespace {
-struct MixedPixels {
-  size_t repaired = 0, dropped = 0;
-};
-
 // A surface, however steep, continues into some neighbouring pixels at about the pixel's own depth
 // (along its depth contours). A mixed pixel hangs between the two surfaces of an edge and meets
 // neither, or only another mixed pixel: fewer than two of its 8 neighbours are within tolerance_mm
@@ -91,7 +87,9 @@ struct MixedPixels {
 // depths only, so they do not depend on the order the pixels are visited in.
 constexpr double kSteepestStep = 5.67;  // tan(80 deg): depth change per unit of lateral distance
 
-MixedPixels repairMixedPixels(const DepthFrame& frame, double tolerance_mm, const PixelRays& rays, Cloud& cloud) {
+// r.cloud is the frame's; r's counts and valid points follow what is changed.
+void repairMixedPixels(const DepthFrame& frame, double tolerance_mm, const PixelRays& rays, CloudResult& r) {
+  Cloud& cloud = *r.cloud;
   const auto& k = frame.intrinsics;
   const auto width = static_cast<size_t>(k.width), height = static_cast<size_t>(k.height);
   const auto tol = static_cast<int>(std::lround(tolerance_mm / k.depth_unit_mm));
@@ -137,21 +135,20 @@ MixedPixels repairMixedPixels(const DepthFrame& frame, double tolerance_mm, cons
       std::nth_element(nearer, nearer + count / 2, nearer + count);
       moves.emplace_back(i, nearer[count / 2]);
     }
-  MixedPixels out;
   for (const auto& [i, counts] : moves) {
     Point& p = cloud.points[i];
     if (counts == 0) {
       p.x = p.y = p.z = std::numeric_limits<float>::quiet_NaN();
-      ++out.dropped;
+      ++r.mixed_dropped;
+      --r.valid_points;
       continue;
     }
     const double z = counts * k.depth_unit_mm;
     p.x = static_cast<float>(rays.xy[i].x() * z);
     p.y = static_cast<float>(rays.xy[i].y() * z);
     p.z = static_cast<float>(z);
-    ++out.repaired;
+    ++r.mixed_repaired;
   }
-  return out;
 }
 }  // namespace
 
@@ -179,12 +176,7 @@ Expected<CloudResult> cloudFromDepth(const DepthFrame& frame, const CloudFromDep
     p.z = static_cast<float>(z);
     ++r.valid_points;
   }
-  if (options.flying_pixel_mm > 0) {
-    const auto mixed = repairMixedPixels(frame, options.flying_pixel_mm, *rays, *r.cloud);
-    r.mixed_repaired = mixed.repaired;
-    r.mixed_dropped = mixed.dropped;
-    r.valid_points -= mixed.dropped;
-  }
+  if (options.flying_pixel_mm > 0) repairMixedPixels(frame, options.flying_pixel_mm, *rays, r);
   if (options.normals) {
     // Integral-image normals over rows [first, last) and columns [c0, c1) of the image, written back
     // for rows [keep_first, keep_last) and columns [u0, u1). A pixel's normal depends on its
