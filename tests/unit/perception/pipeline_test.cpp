@@ -59,6 +59,16 @@ Expected<PerceptionResult> perceiveBin(sim::SimCell& cell, Pipeline& pipeline, c
   return pipeline.perceive(f, c.camera.base_T_camera, part);
 }
 
+// The benchmark's bin `scene` of a scenario: every part in the bin found, nothing else.
+void expectEveryPartFound(const StationConfig& c, Pipeline& pipeline, const char* scenario, int part, uint64_t scene) {
+  sim::SimCell cell(c);
+  auto r = perceiveBin(cell, pipeline, c, scenario, part, 1000 + scene, scene + 1);
+  ASSERT_TRUE(r) << r.error().message;
+  const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+  EXPECT_EQ(m.found, cell.partsInBin()) << scenario << " bin " << scene;
+  EXPECT_EQ(m.false_positives, 0) << scenario << " bin " << scene;
+}
+
 // A separated bin of 9 cheese bobbins.
 Expected<PerceptionResult> perceiveSeparated(sim::SimCell& cell, Pipeline& pipeline, const StationConfig& c,
                                              uint64_t seed) {
@@ -151,14 +161,8 @@ TEST(Pipeline, KeepsAStandingGuessTheCoarseStageTipsOver) {
   c.perception.flying_pixel_mm = 10;
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
   ASSERT_TRUE(pipeline) << pipeline.error().message;
-  for (const auto& [scenario, scene] : {std::pair{"separated", 5}, std::pair{"stacked", 2}}) {
-    sim::SimCell cell(c);
-    auto r = perceiveBin(cell, *pipeline.value(), c, scenario, 0, 1000 + scene, scene + 1);
-    ASSERT_TRUE(r) << r.error().message;
-    const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
-    EXPECT_EQ(m.found, cell.partsInBin()) << scenario << " " << scene;
-    EXPECT_EQ(m.false_positives, 0) << scenario << " " << scene;
-  }
+  for (const auto& [scenario, scene] : {std::pair{"separated", 5}, std::pair{"stacked", 2}})
+    expectEveryPartFound(c, *pipeline.value(), scenario, 0, scene);
 }
 
 TEST(Pipeline, SplitsTouchingTowersAtTheNeckBetweenThem) {
@@ -166,14 +170,7 @@ TEST(Pipeline, SplitsTouchingTowersAtTheNeckBetweenThem) {
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
   ASSERT_TRUE(pipeline) << pipeline.error().message;
   constexpr int kTower = 1;
-  for (uint64_t scene : {5, 18}) {
-    sim::SimCell cell(c);
-    auto r = perceiveBin(cell, *pipeline.value(), c, "stacked", kTower, 1000 + scene, scene + 1);
-    ASSERT_TRUE(r) << r.error().message;
-    const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
-    EXPECT_EQ(m.found, cell.partsInBin()) << "scene " << scene;
-    EXPECT_EQ(m.false_positives, 0) << "scene " << scene;
-  }
+  for (uint64_t scene : {5, 18}) expectEveryPartFound(c, *pipeline.value(), "stacked", kTower, scene);
 }
 
 // Cubes stacked side by side touch: their faces join into one cluster that no single pose
