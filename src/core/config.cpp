@@ -111,6 +111,9 @@ void readPerception(MapReader m, PerceptionConfig& p) {
                                "a depth pixel with fewer than 2 of its 8 neighbours this near its depth (and on no measurable ramp) is a "
                                "mixed (flying) pixel at an edge: it goes onto the nearer surface it borders, or is dropped; 0: off "
                                "(10 tried: see docs/benchmarks.md)");
+  p.face_fit = m.flag("face_fit", true,
+                      "a found part with a flat convex face towards the camera (a block's top) is refined against that "
+                      "face's outline in the depth image: its plane, then its edges (depth images only)");
   p.segmentation = m.choice("segmentation", "euclidean", {"euclidean", "organized", "region_growing"},
                             "part segmentation: distance only (organized: between neighbouring pixels of the depth "
                             "image, faster, splits a part where pixels drop out), or normals and curvature (splits "

@@ -90,6 +90,9 @@ struct PerceptionConfig {
   double above_plane_mm = 4.0;
   double roi_margin_mm = 6.0;
   double flying_pixel_mm = 0.0;  // mixed-pixel repair (cloudFromDepth); 10 is the measured setting, see docs/benchmarks.md
+  // Refine a found part against the depth image's outline of a flat convex face towards the
+  // camera (a block's top; perception/face_fit.hpp); depth images only.
+  bool face_fit = true;
   std::string segmentation = "euclidean";  // euclidean | organized | region_growing
   double smoothness_deg = 10.0;            // region_growing: normal turn allowed between neighbours
   double max_curvature = 0.05;             // region_growing: flatter points seed growth

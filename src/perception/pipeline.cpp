@@ -155,7 +155,7 @@ Expected<PerceptionResult> Pipeline::perceive(const DepthFrame& frame, const Pos
   if (cloud->mixed_repaired + cloud->mixed_dropped > 0)
     log::debug("perception", std::to_string(cloud->mixed_repaired) + " mixed pixels put on the nearer surface, " +
                                  std::to_string(cloud->mixed_dropped) + " dropped");
-  auto r = perceiveCloud(cloud->cloud, base_T_camera, part_index, true);
+  auto r = perceiveCloud(cloud->cloud, base_T_camera, part_index, true, co.rays);
   if (r) {
     r->timing_ms["cloud_from_depth"] = cloud->elapsed_ms;
     r->timing_ms["total"] = msSince(t0);
@@ -164,7 +164,7 @@ Expected<PerceptionResult> Pipeline::perceive(const DepthFrame& frame, const Pos
 }
 
 Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose& base_T_camera, int part_index,
-                                                   bool organized) {
+                                                   bool organized, std::shared_ptr<const PixelRays> rays) {
   const auto t0 = Clock::now();
   if (part_index < 0 || static_cast<size_t>(part_index) >= models_.size())
     return Error{"part index " + std::to_string(part_index) + " is not configured (" +
@@ -451,6 +451,32 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
       *same = p;
   }
   result.timing_ms["registration"] = msSince(tr);
+  if (po.face_fit && !model.faces.empty() && rays && organized) {
+    // A block's top against its outline in the image (perception/face_fit.hpp). Cube blocks, 20
+    // bins: position 1.24 / 1.27 -> 0.70 / 0.61 mm, axis 2.11 / 2.35 -> 1.21 / 1.30 deg.
+    const auto tf = Clock::now();
+    const FaceFitOptions fo;
+    std::vector<FaceFitResult> fits(result.objects.size());
+    onTwoThreads(fits.size(), [&](size_t i) { fits[i] = fitFace(*cloud, *rays, model.faces, result.objects[i].camera_T_part, fo); });
+    for (size_t i = 0; i < fits.size(); ++i) {
+      const FaceFitResult& f = fits[i];
+      PerceivedPart& p = result.objects[i];
+      if (f.fitted) p.camera_T_part = f.camera_T_part;
+      if (log::enabled(log::Level::kDebug)) {
+        const Eigen::Vector3d t = p.camera_T_part.translation();
+        log::debug("perception", "face fit at (" + std::to_string(static_cast<int>(t.x())) + ", " +
+                                     std::to_string(static_cast<int>(t.y())) + ", " + std::to_string(static_cast<int>(t.z())) +
+                                     ") mm: " +
+                                     (f.fitted ? "moved " + std::to_string(f.shift_mm) + " mm, " + std::to_string(f.turn_deg) +
+                                                     " deg, standard errors " + std::to_string(f.sigma.x()) + " / " +
+                                                     std::to_string(f.sigma.y()) + " mm, " + std::to_string(f.sigma.z()) + " deg"
+                                               : f.why_not) +
+                                     "; " + std::to_string(f.on_face) + " pixels on the face, " + std::to_string(f.off_face) +
+                                     " off it, " + std::to_string(f.no_evidence) + " no evidence");
+      }
+    }
+    result.timing_ms["face_fit"] = msSince(tf);
+  }
 
   finishWithGrasps(result, model, *clean.cloud, base_T_camera, camera_T_bin, bin_inner,
                    clusters.clusters.empty() ? "nothing above the floor" : "no cluster matched the part model");

@@ -32,9 +32,11 @@ class Pipeline final : public Perception {
 
   Expected<PerceptionResult> perceive(const DepthFrame& frame, const Pose& base_T_camera,
                                       int part_index) override;
-  // From a cloud already in the camera frame (mm), e.g. a PCD file.
+  // From a cloud already in the camera frame (mm), e.g. a PCD file. rays: the camera's, when the
+  // cloud is its organized image (perceive's); found parts with a flat face are then refined
+  // against that face's outline in it (perception.face_fit).
   Expected<PerceptionResult> perceiveCloud(Cloud::Ptr cloud, const Pose& base_T_camera, int part_index,
-                                           bool organized);
+                                           bool organized, std::shared_ptr<const PixelRays> rays = nullptr);
   const std::vector<PartModel>& models() const { return models_; }
 
  private:

@@ -503,6 +503,9 @@ Cloud::Ptr samplesOf(const TriangleMesh& mesh, double spacing_mm) {
 }
 }  // namespace
 
+// A face smaller than this has too few pixels at a metre for its outline to be fitted.
+constexpr double kMinFaceAreaMm2 = 400.0;
+
 Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm) {
   auto mesh = loadMesh(part.mesh_path);
   if (!mesh) return mesh.error();
@@ -511,6 +514,7 @@ Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm) {
   // The tight stage pairs within 6 mm of the surface: its grid reaches 8 mm.
   m.dense = samplesOf(mesh.value(), spacing_mm / 2);
   m.dense_grid = std::make_shared<const NearestPointGrid>(buildNearestPointGrid(*m.dense, kGridCellMm, 8.0));
+  m.faces = flatConvexFaces(mesh.value(), kMinFaceAreaMm2);
   return m;
 }
 

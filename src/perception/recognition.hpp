@@ -15,6 +15,7 @@
 #include "core/config.hpp"
 #include "core/mesh.hpp"
 #include "perception/cloud_stages.hpp"
+#include "perception/face_fit.hpp"
 #include "perception/perception.hpp"
 
 namespace picker::perception {
@@ -133,6 +134,8 @@ struct PartModel {
   // with it (else with points).
   Cloud::Ptr dense;
   std::shared_ptr<const NearestPointGrid> dense_grid;
+  // Flat convex faces of the mesh (a block's sides): the face fit's outlines. None from a cloud.
+  std::vector<ModelFace> faces;
 };
 
 Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm);

@@ -104,9 +104,13 @@ int main(int argc, char** argv) {
                 tilt = std::min({tilt, a, 180 - a});
               }
             }
-            std::printf("  error, scene %d: dz %+.2f mm, across %.2f mm, along axis %+.2f mm, tilt %.2f deg, rotation %.2f deg, "
+            // Across split once more: away from the point under the camera (+) or towards it.
+            Eigen::Vector3d away = t.translation() - base_T_camera.translation();
+            away.z() = 0;
+            const double outward_mm = away.norm() > 1 ? d.dot(away.normalized()) : 0.0;
+            std::printf("  error, scene %d: dz %+.2f mm, across %.2f mm (%+.2f mm outward), along axis %+.2f mm, tilt %.2f deg, rotation %.2f deg, "
                         "%.0f %% visible, centre %.1f mm above the floor, axis %.0f deg from vertical, outward %+.2f, offset %.0f mm\n",
-                        s, d.z(), d.head<2>().norm(), d.dot(t.linear().col(2)), tilt, rerr,
+                        s, d.z(), d.head<2>().norm(), outward_mm, d.dot(t.linear().col(2)), tilt, rerr,
                         100 * truth[static_cast<size_t>(best)].visible_fraction,
                         (config->bin.base_T_bin.inverse() * t.translation()).z(),
                         angleBetweenDeg(t.linear().col(2), Eigen::Vector3d::UnitZ()),

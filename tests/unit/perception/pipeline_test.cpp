@@ -17,6 +17,7 @@ StationConfig station() {
 struct Match {
   int found = 0, false_positives = 0;
   double max_position_mm = 0, max_axis_deg = 0;
+  double sum_position_mm = 0;  // over the found
 };
 
 Match compare(const PerceptionResult& r, const std::vector<sim::SimPart>& truth, const Pose& base_T_camera) {
@@ -38,6 +39,7 @@ Match compare(const PerceptionResult& r, const std::vector<sim::SimPart>& truth,
     used[static_cast<size_t>(best)] = true;
     ++m.found;
     m.max_position_mm = std::max(m.max_position_mm, best_d);
+    m.sum_position_mm += best_d;
     // Symmetric part: the axis, either way round.
     const Eigen::Vector3d a = truth[static_cast<size_t>(best)].base_T_part.linear().col(2);
     const Eigen::Vector3d b = base_T_part.linear().col(2);
@@ -197,6 +199,33 @@ TEST(Pipeline, SplitsTouchingCubesIntoOnePartEach) {
 // Segmentation on the depth image's pixel grid: the same bins, each cluster filtered on its own.
 // Faster than the kd-tree's clustering; a part splits where its pixels drop out (a cylinder's
 // grazing flank), so it finds most of the parts rather than all, and nothing that is not there.
+// A block seen by its top is held sideways by registration only through the points its outline
+// throws past the model's edges, unlike at its two edges: it came out about 0.8 mm towards the
+// camera. Its top's outline fitted to the depth image takes that away.
+TEST(Pipeline, FitsABlocksTopToItsOutlineInTheImage) {
+  auto c = station();
+  constexpr int kCube = 2;
+  const auto meanError = [&](bool face_fit) {
+    c.perception.face_fit = face_fit;
+    auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+    EXPECT_TRUE(pipeline) << pipeline.error().message;
+    sim::SimCell cell(c);
+    Match all;
+    for (uint64_t scene = 0; scene < 3; ++scene) {
+      auto r = perceiveBin(cell, *pipeline.value(), c, "separated", kCube, 1000 + scene, scene + 1);
+      EXPECT_TRUE(r) << r.error().message;
+      const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+      EXPECT_EQ(m.found, cell.partsInBin()) << "bin " << scene;
+      EXPECT_EQ(m.false_positives, 0) << "bin " << scene;
+      all.found += m.found, all.sum_position_mm += m.sum_position_mm;
+    }
+    return all.sum_position_mm / std::max(1, all.found);
+  };
+  const double fitted = meanError(true), registered = meanError(false);
+  EXPECT_LT(fitted, 0.9);
+  EXPECT_LT(fitted, registered - 0.25) << "registration alone: " << registered << " mm";
+}
+
 TEST(Pipeline, OrganizedSegmentationFindsSeparatedBobbinsWithoutFalsePositives) {
   auto c = station();
   c.perception.segmentation = "organized";
