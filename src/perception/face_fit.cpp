@@ -1,9 +1,12 @@
 #include "perception/face_fit.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <map>
 #include <optional>
+#include <set>
 #include <Eigen/Eigenvalues>
 #include <opencv2/imgproc.hpp>
 
@@ -43,6 +46,9 @@ std::pair<double, Eigen::Vector2d> signedDistanceAndNormal(const std::vector<Eig
   }
   return {s, normal};
 }
+
+// Neighbouring flat faces turned less than this from each other approximate a curved surface.
+constexpr double kMinCreaseDeg = 30.0;
 
 // A pixel's chance of either side is kept off 0 and 1: a few pixels the model cannot explain (a
 // neighbour's face in the same plane) weigh no more than this.
@@ -241,9 +247,31 @@ std::vector<ModelFace> flatConvexFaces(const TriangleMesh& mesh, double min_area
     g->area += cross.norm() / 2;
     g->points.insert(g->points.end(), {a, b, c});
   }
+  // Which groups each corner (to a micrometre) belongs to: a facet of a curved surface (a
+  // cylinder's flank as the mesh approximates it) shares an edge with a neighbour turned only a
+  // little, where a block's side meets its neighbours at a crease.
+  using Corner = std::array<long, 3>;
+  const auto corner = [](const Eigen::Vector3d& p) {
+    return Corner{std::lround(p.x() * 1000), std::lround(p.y() * 1000), std::lround(p.z() * 1000)};
+  };
+  std::map<Corner, std::vector<size_t>> groups_at;
+  for (size_t i = 0; i < groups.size(); ++i)
+    for (const auto& p : groups[i].points) {
+      auto& at = groups_at[corner(p)];
+      if (at.empty() || at.back() != i) at.push_back(i);
+    }
+  const double shallow = std::cos(kMinCreaseDeg * M_PI / 180.0);
+  const auto onACurve = [&](size_t i) {
+    std::map<size_t, std::set<Corner>> shared;
+    for (const auto& p : groups[i].points)
+      for (const size_t j : groups_at[corner(p)])
+        if (j != i && groups[j].normal.dot(groups[i].normal) > shallow) shared[j].insert(corner(p));
+    return std::any_of(shared.begin(), shared.end(), [](const auto& s) { return s.second.size() >= 2; });
+  };
   std::vector<ModelFace> faces;
-  for (const auto& g : groups) {
-    if (g.area < min_area_mm2) continue;
+  for (size_t i = 0; i < groups.size(); ++i) {
+    const Group& g = groups[i];
+    if (g.area < min_area_mm2 || onACurve(i)) continue;
     const auto [e1, e2] = basisAcross(g.normal);
     std::vector<cv::Point2f> flat, hull;
     for (const auto& p : g.points) flat.emplace_back(static_cast<float>(p.dot(e1)), static_cast<float>(p.dot(e2)));

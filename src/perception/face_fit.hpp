@@ -26,8 +26,9 @@ struct ModelFace {
   double area_mm2 = 0;
 };
 // The mesh's flat faces (coplanar triangles with one normal) that are convex polygons (their
-// area fills their outline's hull) of at least min_area_mm2: a block's six sides; not a bobbin's
-// ring-shaped end.
+// area fills their outline's hull) of at least min_area_mm2 and meet their neighbours at a crease
+// of 30 deg or more: a block's six sides; not a bobbin's ring-shaped end, nor the facets its
+// mesh approximates its flank with.
 std::vector<ModelFace> flatConvexFaces(const TriangleMesh& mesh, double min_area_mm2);
 
 struct FaceFitOptions {

@@ -43,6 +43,15 @@ TEST(FaceFit, FindsNoFaceOnARing) {
   EXPECT_TRUE(flatConvexFaces(ring, 400).empty());
 }
 
+TEST(FaceFit, FindsNoFaceOnABobbin) {
+  // Their ends are rings; their flanks are facets a few degrees apart, a curve, not faces.
+  for (const char* name : {"cheese_bobbin", "tower_bobbin"}) {
+    auto m = loadMesh(std::string(PICKER_SOURCE_DIR "/firmware_cfg/models/") + name + ".ply");
+    ASSERT_TRUE(m) << m.error().message;
+    EXPECT_TRUE(flatConvexFaces(m.value(), 400).empty()) << name;
+  }
+}
+
 // The station's camera 1 m above a floor, a block on it, rendered with the station's noise.
 struct Bench {
   StationConfig config;
