@@ -23,28 +23,20 @@ std::pair<Eigen::Vector3d, Eigen::Vector3d> basisAcross(const Eigen::Vector3d& n
 
 // Signed distance of q to a convex counter-clockwise polygon, positive inside: the nearest edge
 // line's (outside a corner this is the larger of the two lines' distances, a little under the
-// corner's).
-double signedDistance(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& q) {
-  double s = 1e9;
-  for (size_t i = 0; i < poly.size(); ++i) {
-    const Eigen::Vector2d& a = poly[i];
-    const Eigen::Vector2d d = (poly[(i + 1) % poly.size()] - a).normalized();
-    s = std::min(s, d.x() * (q.y() - a.y()) - d.y() * (q.x() - a.x()));  // left of the edge: inside
-  }
-  return s;
-}
-
-// The same and the inward unit normal of the edge that gives it.
+// corner's); and that edge's inward unit normal.
 std::pair<double, Eigen::Vector2d> signedDistanceAndNormal(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& q) {
   double s = 1e9;
   Eigen::Vector2d normal = Eigen::Vector2d::Zero();
   for (size_t i = 0; i < poly.size(); ++i) {
     const Eigen::Vector2d& a = poly[i];
     const Eigen::Vector2d d = (poly[(i + 1) % poly.size()] - a).normalized();
-    const double si = d.x() * (q.y() - a.y()) - d.y() * (q.x() - a.x());
+    const double si = d.x() * (q.y() - a.y()) - d.y() * (q.x() - a.x());  // left of the edge: inside
     if (si < s) s = si, normal = Eigen::Vector2d(-d.y(), d.x());
   }
   return {s, normal};
+}
+double signedDistance(const std::vector<Eigen::Vector2d>& poly, const Eigen::Vector2d& q) {
+  return signedDistanceAndNormal(poly, q).first;
 }
 
 // Neighbouring flat faces turned less than this from each other approximate a curved surface.
