@@ -113,7 +113,8 @@ void readPerception(MapReader m, PerceptionConfig& p) {
                                "(10 tried: see docs/benchmarks.md)");
   p.face_fit = m.flag("face_fit", true,
                       "a found part with a flat convex face towards the camera (a block's top) is refined against that "
-                      "face's outline in the depth image: its plane, then its edges (depth images only)");
+                      "face's outline in the depth image: moved across the face's plane and turned about its normal "
+                      "(depth images only)");
   p.segmentation = m.choice("segmentation", "euclidean", {"euclidean", "organized", "region_growing"},
                             "part segmentation: distance only (organized: between neighbouring pixels of the depth "
                             "image, faster, splits a part where pixels drop out), or normals and curvature (splits "
