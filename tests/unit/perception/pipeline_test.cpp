@@ -151,10 +151,6 @@ TEST(Pipeline, RestsALyingTowerOnTheFloor) {
   }
 }
 
-// Two towers lying end to flank touch: one cluster, joined by a neck of a few points. Cut in two
-// along its longest extent, each half held some of the other tower and a pose between them
-// passed (bins 5 and 18: three false positives, two towers missed); split at the neck, each piece
-// is one tower.
 // A standing cheese bobbin's vertical guess, tipped over by the coarse stage's loose ICP, is kept as
 // placed too. In these two bins (with mixed pixels repaired, which changes a few of their points)
 // the tipped guess was all that was left of it, and the bobbin was missed.
@@ -167,6 +163,10 @@ TEST(Pipeline, KeepsAStandingGuessTheCoarseStageTipsOver) {
     expectEveryPartFound(c, *pipeline.value(), scenario, 0, scene);
 }
 
+// Two towers lying end to flank touch: one cluster, joined by a neck of a few points. Cut in two
+// along its longest extent, each half held some of the other tower and a pose between them
+// passed (bins 5 and 18: three false positives, two towers missed); split at the neck, each piece
+// is one tower.
 TEST(Pipeline, SplitsTouchingTowersAtTheNeckBetweenThem) {
   const auto c = station();
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
