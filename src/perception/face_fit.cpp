@@ -105,11 +105,9 @@ Evidence readPixels(const Cloud& cloud, const PixelRays& rays, const FaceView& v
     const float z = cloud.at(u, w).z;
     return std::isfinite(z) ? static_cast<double>(z) : 0.0;
   };
-  // How far along the ray a measured depth lies from the nearest side the ray meets (within the
-  // tolerance of its outline): the sensor's error runs along the ray, so this, not the distance
-  // across the side, says which surface a pixel saw.
   // The first side the ray meets within its outline (widened by the tolerance): the depth there
-  // and how fast that depth changes from pixel to pixel.
+  // and how fast that depth changes from pixel to pixel. The sensor's error runs along the ray, so
+  // a pixel's depth against this one, not its distance across the side, says which it saw.
   struct SideHit {
     double depth = 0, per_px = 0;
     bool inside = false;  // within the outline itself
