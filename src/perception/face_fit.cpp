@@ -272,14 +272,8 @@ std::vector<ModelFace> flatConvexFaces(const TriangleMesh& mesh, double min_area
     f.normal = g.normal;
     f.area_mm2 = g.area;
     for (const auto& h : hull) f.outline.push_back(h.x * e1 + h.y * e2 + g.offset * g.normal);
-    // Counter-clockwise about the normal.
-    double twice_area = 0;
-    for (size_t i = 0; i < hull.size(); ++i) {
-      const auto& p = hull[i];
-      const auto& q = hull[(i + 1) % hull.size()];
-      twice_area += static_cast<double>(p.x) * q.y - static_cast<double>(q.x) * p.y;
-    }
-    if (twice_area < 0) std::reverse(f.outline.begin(), f.outline.end());
+    // Counter-clockwise about the normal: a positive oriented area in (e1, e2).
+    if (cv::contourArea(hull, true) < 0) std::reverse(f.outline.begin(), f.outline.end());
     faces.push_back(std::move(f));
   }
   return faces;
