@@ -76,8 +76,16 @@ struct PixelOnPlane {
   double side_looks_on = 0;
   bool mixed = false;  // a mixed pixel taken as the face's: its depth is not the face's
 };
+// A pixel well inside a side face towards the camera: its depth says where that side's plane
+// lies, and with it how the part is turned (the side's plane turns with it).
+struct SideDepth {
+  Eigen::Vector3d ray;  // (x, y, 1): its depth is its z
+  double z, sigma;      // the measured depth and its spread along the ray
+  size_t side;          // into the sides
+};
 struct Evidence {
   std::vector<PixelOnPlane> on, off;
+  std::vector<SideDepth> side;
   int none = 0;
 };
 
@@ -111,10 +119,12 @@ Evidence readPixels(const Cloud& cloud, const PixelRays& rays, const FaceView& v
   struct SideHit {
     double depth = 0, per_px = 0;
     bool inside = false;  // within the outline itself
+    size_t index = 0;
   };
   const auto sideHit = [&](const Eigen::Vector3d& ray) -> std::optional<SideHit> {
     std::optional<SideHit> best;
-    for (const auto& f : sides) {
+    for (size_t i = 0; i < sides.size(); ++i) {
+      const FaceView& f = sides[i];
       const double denom = f.normal.dot(ray);
       if (std::abs(denom) < 1e-6) continue;
       const double ts = f.normal.dot(f.centre) / denom;
@@ -123,7 +133,7 @@ Evidence readPixels(const Cloud& cloud, const PixelRays& rays, const FaceView& v
       if (ts <= 0 || inside < -tol || (best && best->depth <= ts)) continue;
       // d(ts)/d(pixel): the ray's x/z and y/z change by 1/fx and 1/fy a pixel.
       const double per_px = std::hypot(ts * f.normal.x() / (k.fx * denom), ts * f.normal.y() / (k.fy * denom));
-      best = SideHit{ts, per_px, inside >= 0};
+      best = SideHit{ts, per_px, inside >= 0, i};
     }
     return best;
   };
@@ -154,6 +164,18 @@ Evidence readPixels(const Cloud& cloud, const PixelRays& rays, const FaceView& v
       if (hit && hit->inside) {
         const double spread = std::hypot(axial_sigma, o.edge_sigma_px * hit->per_px) * std::sqrt(2.0);
         p.side_looks_on = 0.5 * (std::erfc((hit->depth - t - tol) / spread) - std::erfc((hit->depth - t + tol) / spread));
+        // Its depth, when the sensor's spread keeps it on the same side: the pixels around it
+        // meet that side too, and it lies within the spread of the side's depth (the sensor's
+        // along the ray, and its lateral spread times how fast the side's depth changes).
+        const double sigma = std::hypot(axial_sigma, o.edge_sigma_px * hit->per_px);
+        const auto sameSide = [&](int du, int dw) {  // the pixels read lie a pixel inside the image
+          const Eigen::Vector2f& n = rays.xy[static_cast<size_t>(w + dw) * static_cast<size_t>(k.width) + static_cast<size_t>(u + du)];
+          const auto h = sideHit({n.x(), n.y(), 1.0});
+          return h && h->inside && h->index == hit->index;
+        };
+        if (o.side_depths && std::abs(z - hit->depth) < 3 * sigma && sameSide(-1, 0) && sameSide(1, 0) && sameSide(0, -1) &&
+            sameSide(0, 1))
+          e.side.push_back({ray, z, sigma, hit->index});
       }
       // Where the face meets a side, a depth near both could be either: no evidence (a band as
       // wide on each side of the edge, so that dropping it pulls the outline neither way).
@@ -309,7 +331,8 @@ FaceFitResult fitFace(const Cloud& cloud, const PixelRays& rays, const std::vect
   Pose pose = camera_T_part;
   for (int pass = 0; pass < o.passes; ++pass) {
     FaceView view = viewOf(face, pose);
-    Evidence e = readPixels(cloud, rays, view, sidesOf(faces, face_index, pose), o);
+    std::vector<FaceView> sides = sidesOf(faces, face_index, pose);
+    Evidence e = readPixels(cloud, rays, view, sides, o);
     if (o.fit_plane) {
       // The plane through the measured points a pixel inside the outline: its tilt and height.
       Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -328,11 +351,13 @@ FaceFitResult fitFace(const Cloud& cloud, const PixelRays& rays, const std::vect
       m.translation() = centre - m.linear() * view.centre;
       pose = m * pose;
       view = viewOf(face, pose);
-      e = readPixels(cloud, rays, view, sidesOf(faces, face_index, pose), o);
+      sides = sidesOf(faces, face_index, pose);
+      e = readPixels(cloud, rays, view, sides, o);
     }
     r.on_face = static_cast<int>(e.on.size());
     r.off_face = static_cast<int>(e.off.size());
     r.no_evidence = e.none;
+    r.side_pixels = static_cast<int>(e.side.size());
     if (r.on_face < o.min_face_pixels) return done("too few pixels on the face");
 
     // The outline across the face's plane and about its normal: the likelihood that each pixel on
@@ -362,6 +387,29 @@ FaceFitResult fitFace(const Cloud& cloud, const PixelRays& rays, const std::vect
       };
       for (const auto& p : e.on) add(p, true);
       for (const auto& p : e.off) add(p, false);
+      // The sides' depths: each side's plane moved with the face gives the depth along each
+      // pixel's ray, against the measured one; Huber's loss past two spreads (a depth from a
+      // neighbouring surface).
+      const auto sideDepth = [&](const SideDepth& p, const Eigen::Vector3d& at) {
+        const Eigen::Matrix3d turn = Eigen::AngleAxisd(at.z(), view.normal).toRotationMatrix();
+        const FaceView& f = sides[p.side];
+        const Eigen::Vector3d n = turn * f.normal;
+        const Eigen::Vector3d centre = view.centre + turn * (f.centre - view.centre) + at.x() * view.e1 + at.y() * view.e2;
+        return n.dot(centre) / n.dot(p.ray);
+      };
+      for (const auto& p : e.side) {
+        const double t = sideDepth(p, y), r = (p.z - t) / p.sigma, ar = std::abs(r);
+        l += ar <= 2 ? 0.5 * r * r : 2 * ar - 2;
+        if (!grad) continue;
+        Eigen::Vector3d jac;  // d(t)/dy by differences, in spreads
+        for (int i = 0; i < 3; ++i) {
+          Eigen::Vector3d step = Eigen::Vector3d::Zero();
+          step[i] = i < 2 ? 1e-3 : 1e-5;
+          jac[i] = (sideDepth(p, y + step) - t) / (step[i] * p.sigma);
+        }
+        *grad -= (ar <= 2 ? r : 2 * r / ar) * jac;
+        *info += (ar <= 2 ? 1.0 : 2 / ar) * jac * jac.transpose();
+      }
       return l;
     };
     for (int step = 0; step < 20; ++step) {

@@ -8,7 +8,9 @@
 // Here the face's outline is moved across its plane and turned about its normal to the most
 // likely place: each pixel near it says whether its ray meets the face, blurred by the sensor's
 // lateral spread; what cannot tell (an occluder in front, a depth where face and side meet) says
-// nothing. Fisher scoring, the pixels read again after each fit, a few passes.
+// nothing. The depths measured well inside the sides the camera sees steeply say where those
+// sides' planes lie, which turn and move with the face. Fisher scoring, the pixels read again
+// after each fit, a few passes.
 #include <string>
 #include <vector>
 
@@ -42,6 +44,10 @@ struct FaceFitOptions {
   // stays as registration left it (cube blocks, 20 bins: tilt 0.41 deg so, 0.49 refitted).
   bool fit_plane = false;
   int passes = 4;  // reading the pixels and fitting, alternately, at most this often
+  // The depths measured on the sides the camera sees steeply weigh in too: where each side's plane
+  // lies holds the part towards the camera, and its turn, better than the outline alone (cube
+  // blocks, 20 bins: 0.70 / 0.61 -> 0.48 / 0.55 mm, 1.21 / 1.30 -> 1.12 / 1.28 deg).
+  bool side_depths = true;
   // A fit that moves the pose farther than this is not kept (a neighbour's face in the same plane
   // beside it, say): the pose stays as registration left it. Registration leaves blocks up to
   // 3 mm and 9 deg off.
@@ -53,6 +59,7 @@ struct FaceFitResult : StageTime {
   Pose camera_T_part = Pose::Identity();  // the refined pose (the given one when not fitted)
   int face = -1;                          // index into the faces
   int on_face = 0, off_face = 0, no_evidence = 0;  // pixels read
+  int side_pixels = 0;                    // of them, depths read on the sides (side_depths)
   double shift_mm = 0, turn_deg = 0;      // how far the fit moved the pose
   // Standard errors the pixels' own information allows (the inverse Fisher information at the
   // fit): across the face's plane along its two axes (mm), and the turn about its normal (deg).

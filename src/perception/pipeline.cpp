@@ -452,8 +452,9 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   }
   result.timing_ms["registration"] = msSince(tr);
   if (po.face_fit && !model.faces.empty() && rays && organized) {
-    // A block's top against its outline in the image (perception/face_fit.hpp). Cube blocks, 20
-    // bins: position 1.24 / 1.27 -> 0.70 / 0.61 mm, axis 2.11 / 2.35 -> 1.21 / 1.30 deg.
+    // A block's top against its outline in the image, and its sides against their depths
+    // (perception/face_fit.hpp). Cube blocks, 20 bins: position 1.24 / 1.27 -> 0.48 / 0.55 mm,
+    // axis 2.11 / 2.35 -> 1.12 / 1.28 deg.
     const auto tf = Clock::now();
     const FaceFitOptions fo;
     std::vector<FaceFitResult> fits(result.objects.size());
@@ -472,7 +473,8 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
                                                      std::to_string(f.sigma.y()) + " mm, " + std::to_string(f.sigma.z()) + " deg"
                                                : f.why_not) +
                                      "; " + std::to_string(f.on_face) + " pixels on the face, " + std::to_string(f.off_face) +
-                                     " off it, " + std::to_string(f.no_evidence) + " no evidence");
+                                     " off it, " + std::to_string(f.no_evidence) + " no evidence, " +
+                                     std::to_string(f.side_pixels) + " depths on the sides");
       }
     }
     result.timing_ms["face_fit"] = msSince(tf);

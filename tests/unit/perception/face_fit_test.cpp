@@ -152,6 +152,42 @@ TEST(FaceFit, BringsABlockBackToItsTopFaceFromEitherSide) {
   EXPECT_LT(turned / fits, 1.2);
 }
 
+TEST(FaceFit, ReadsTheDepthsOfTheSidesItSees) {
+  // 350 and 400 mm out from under the camera the sides facing out are measured, steeply; under the
+  // camera none is.
+  double towards[2] = {0, 0};
+  int fits = 0;
+  for (const Eigen::Vector3d& at : {Eigen::Vector3d(850, 100, 25), Eigen::Vector3d(800, -200, 25)}) {
+    Bench b(poseFromXyzRpyDeg(at, {0, 0, 20}));
+    for (uint64_t frame = 1; frame <= 8; ++frame) {
+      const Cloud cloud = b.cloud(frame);
+      for (const double sign : {1.0, -1.0}) {
+        for (const bool sides : {false, true}) {
+          FaceFitOptions o;
+          o.side_depths = sides;
+          const FaceFitResult r = fitFace(cloud, *b.rays, b.faces, startedOff(b.camera_T_part, sign), o);
+          ASSERT_TRUE(r.fitted) << r.why_not;
+          if (sides)
+            EXPECT_GT(r.side_pixels, 25) << "frame " << frame;
+          else
+            EXPECT_EQ(r.side_pixels, 0);
+          towards[sides] += std::abs(errorOf(r.camera_T_part, b.camera_T_part).towards_mm);
+        }
+        ++fits;
+      }
+    }
+  }
+  // The outline alone left these blocks 0.58 mm from the truth towards or away from the camera on
+  // average; with the sides 0.16 mm.
+  EXPECT_LT(towards[1] / fits, 0.3);
+  EXPECT_GT((towards[0] - towards[1]) / fits, 0.2);
+
+  Bench under(poseFromXyzRpyDeg({520, 20, 25}, {0, 0, 20}));
+  const FaceFitResult r = fitFace(under.cloud(1), *under.rays, under.faces, under.camera_T_part, FaceFitOptions{});
+  ASSERT_TRUE(r.fitted) << r.why_not;
+  EXPECT_EQ(r.side_pixels, 0);
+}
+
 TEST(FaceFit, RefitsTheFacesPlaneWhenAsked) {
   Bench b(poseFromXyzRpyDeg({700, -80, 25}, {0, 0, 35}));
   Pose tipped = b.camera_T_part;
