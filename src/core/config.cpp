@@ -132,6 +132,9 @@ void readPerception(MapReader m, PerceptionConfig& p) {
   p.max_rmse_mm = m.number("max_rmse_mm", 3, 0.01, 100, "mm", "ICP inlier RMSE limit");
   p.floor_contact_mm = m.number("floor_contact_mm", 3, 0, 50, "mm",
                                 "a part found with its lowest point this near the bin floor rests on it (ICP pairs it with the floor); 0: off");
+  p.floor_rest_mm = m.number("floor_rest_mm", 2, 0, 50, "mm",
+                             "a found part with flat faces (a block) whose face towards the floor lies within 3 deg of it and, "
+                             "at every corner, this near it is turned to lie flat on it; 0: off");
   p.grasp_order = m.choice("grasp_order", "topmost", {"topmost", "most_visible"}, "grasp priority");
   p.approach_cone_deg = m.number("approach_cone_deg", 35, 0, 90, "deg", "allowed approach tilt from vertical");
   p.timeout_ms = m.number("timeout_ms", 10000, 10, 600000, "ms", "perception step timeout");

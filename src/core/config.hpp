@@ -105,6 +105,9 @@ struct PerceptionConfig {
   double min_coverage = 0.5;
   double max_rmse_mm = 3.0;
   double floor_contact_mm = 3.0;  // a found part this near the floor rests on it; 0: off
+  // A found block whose bottom lies this near the floor, within 3 deg of it, is turned to lie
+  // flat on it (perception/face_fit.hpp, restOnFloor); 0: off.
+  double floor_rest_mm = 2.0;
   std::string grasp_order = "topmost";  // topmost | most_visible
   double approach_cone_deg = 35.0;
   double timeout_ms = 10000.0;

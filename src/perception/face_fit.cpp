@@ -448,4 +448,36 @@ FaceFitResult fitFace(const Cloud& cloud, const PixelRays& rays, const std::vect
   return r;
 }
 
+FloorRest restOnFloor(const std::vector<ModelFace>& faces, const Pose& camera_T_part, const Eigen::Vector4d& floor,
+                      const FloorRestOptions& o) {
+  FloorRest r;
+  r.camera_T_part = camera_T_part;
+  const double norm = floor.head<3>().norm();
+  if (faces.empty() || norm <= 0) return r;
+  const Eigen::Vector3d up = floor.head<3>() / norm;
+  const double offset = floor.w() / norm;
+  // The face most towards the floor, and the one most towards the camera (up, since the floor
+  // faces the camera).
+  size_t bottom = 0, top = 0;
+  for (size_t i = 1; i < faces.size(); ++i) {
+    const double c = (camera_T_part.linear() * faces[i].normal).dot(up);
+    if (c < (camera_T_part.linear() * faces[bottom].normal).dot(up)) bottom = i;
+    if (c > (camera_T_part.linear() * faces[top].normal).dot(up)) top = i;
+  }
+  const Eigen::Vector3d down = camera_T_part.linear() * faces[bottom].normal;
+  if (-down.dot(up) < std::cos(o.max_tilt_deg * M_PI / 180.0)) return r;
+  for (const auto& corner : faces[bottom].outline)
+    if (std::abs(up.dot(camera_T_part * corner) + offset) > o.contact_mm) return r;
+  Eigen::Vector3d pivot = Eigen::Vector3d::Zero();
+  for (const auto& corner : faces[top].outline) pivot += camera_T_part * corner;
+  pivot /= static_cast<double>(faces[top].outline.size());
+  Pose turn = Pose::Identity();
+  turn.linear() = Eigen::Quaterniond::FromTwoVectors(down, -up).toRotationMatrix();
+  turn.translation() = pivot - turn.linear() * pivot;
+  r.rests = true;
+  r.camera_T_part = turn * camera_T_part;
+  r.turn_deg = Eigen::AngleAxisd(turn.linear()).angle() * 180.0 / M_PI;
+  return r;
+}
+
 }  // namespace picker::perception

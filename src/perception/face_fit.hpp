@@ -72,4 +72,22 @@ struct FaceFitResult : StageTime {
 FaceFitResult fitFace(const Cloud& organized, const PixelRays& rays, const std::vector<ModelFace>& faces,
                       const Pose& camera_T_part, const FaceFitOptions& options);
 
+// A part lying flat on the floor: when its face turned most towards the floor is within
+// max_tilt_deg of the floor's plane and every corner of it within contact_mm of the plane, the
+// part is turned about the centre of its face towards the camera (the one the camera measures) to
+// lie flat. The floor's plane, fitted to thousands of points, holds the tilt far better than the
+// part's own few hundred (cube blocks, 20 bins: tilt 0.41 -> 0.06 deg).
+struct FloorRestOptions {
+  double contact_mm = 2.0;
+  double max_tilt_deg = 3.0;
+};
+struct FloorRest {
+  bool rests = false;
+  Pose camera_T_part = Pose::Identity();  // turned to lie flat when it rests, else the given one
+  double turn_deg = 0;                    // how far it was turned
+};
+// floor: a x + b y + c z + d = 0 in the camera frame, its normal towards the camera.
+FloorRest restOnFloor(const std::vector<ModelFace>& faces, const Pose& camera_T_part, const Eigen::Vector4d& floor,
+                      const FloorRestOptions& options);
+
 }  // namespace picker::perception

@@ -479,6 +479,16 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     }
     result.timing_ms["face_fit"] = msSince(tf);
   }
+  if (po.floor_rest_mm > 0 && !model.faces.empty()) {
+    // A block on the floor lies flat on it: the floor's plane holds its tilt (cube blocks, 20
+    // bins: tilt 0.41 -> 0.06 deg, axis 1.12 / 1.28 -> 0.97 / 1.16 deg).
+    FloorRestOptions fro;
+    fro.contact_mm = po.floor_rest_mm;
+    for (auto& p : result.objects) {
+      const FloorRest rest = restOnFloor(model.faces, p.camera_T_part, plane.coefficients, fro);
+      if (rest.rests) p.camera_T_part = rest.camera_T_part;
+    }
+  }
 
   finishWithGrasps(result, model, *clean.cloud, base_T_camera, camera_T_bin, bin_inner,
                    clusters.clusters.empty() ? "nothing above the floor" : "no cluster matched the part model");

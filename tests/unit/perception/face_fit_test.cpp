@@ -243,5 +243,47 @@ TEST(FaceFit, LeavesThePoseAloneWhenItCannotFit) {
   }
 }
 
+TEST(FaceFit, LaysABlockOnTheFloorFlat) {
+  const auto faces = flatConvexFaces(block(), 400);
+  // The floor 1 m below a camera looking straight down: z = 1000 in the camera frame, its normal
+  // towards the camera.
+  const Eigen::Vector4d floor(0, 0, -1, 1000);
+  // A block on it found tipped 1.5 deg about an axis across it, its bottom corners within 0.7 mm.
+  Pose found = poseFromXyzRpyDeg({120, -40, 974.5}, {180, 0, 30});
+  const Eigen::Vector3d top = found * Eigen::Vector3d(0, 0, 25);
+  const Eigen::Matrix3d tip = Eigen::AngleAxisd(1.5 * M_PI / 180, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix();
+  found.translation() = top + tip * (found.translation() - top);
+  found.linear() = tip * found.linear();
+
+  const FloorRest r = restOnFloor(faces, found, floor, FloorRestOptions{});
+  ASSERT_TRUE(r.rests);
+  EXPECT_NEAR(r.turn_deg, 1.5, 1e-6);
+  // Its bottom now parallel to the floor; the top's centre, the camera's measurement, where it was.
+  EXPECT_NEAR(angleBetweenDeg(r.camera_T_part.linear() * Eigen::Vector3d(0, 0, -1), Eigen::Vector3d(0, 0, 1)), 0, 1e-6);
+  EXPECT_LT((r.camera_T_part * Eigen::Vector3d(0, 0, 25) - top).norm(), 1e-9);
+  // Its turn about the floor's normal kept.
+  const Eigen::Vector3d x = r.camera_T_part.linear().col(0), x0 = poseFromXyzRpyDeg({0, 0, 0}, {180, 0, 30}).linear().col(0);
+  EXPECT_NEAR(angleBetweenDeg(x, x0), 0, 1e-6);
+
+  {
+    // Tipped more than 3 deg: leaning on something, left as found.
+    Pose leaning = found;
+    leaning.linear() = Eigen::AngleAxisd(3 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix() * found.linear();
+    const FloorRest l = restOnFloor(faces, leaning, floor, FloorRestOptions{});
+    EXPECT_FALSE(l.rests);
+    EXPECT_TRUE(l.camera_T_part.isApprox(leaning));
+  }
+  {
+    // 5 mm above the floor: on another part.
+    Pose above = found;
+    above.translation().z() -= 5;
+    EXPECT_FALSE(restOnFloor(faces, above, floor, FloorRestOptions{}).rests);
+    FloorRestOptions wide;
+    wide.contact_mm = 7;  // its corners 4.6-6.4 mm above
+    EXPECT_TRUE(restOnFloor(faces, above, floor, wide).rests);
+  }
+  EXPECT_FALSE(restOnFloor({}, found, floor, FloorRestOptions{}).rests);  // no flat faces: a bobbin
+}
+
 }  // namespace
 }  // namespace picker::perception
