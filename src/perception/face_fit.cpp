@@ -162,12 +162,13 @@ Evidence readPixels(const Cloud& cloud, const PixelRays& rays, const FaceView& v
       p.measured = z * ray;
       const auto hit = sideHit(ray);
       if (hit && hit->inside) {
-        const double spread = std::hypot(axial_sigma, o.edge_sigma_px * hit->per_px) * std::sqrt(2.0);
+        // The spread of the side's depth a pixel: the sensor's along the ray, and its lateral
+        // spread times how fast the side's depth changes.
+        const double sigma = std::hypot(axial_sigma, o.edge_sigma_px * hit->per_px);
+        const double spread = sigma * std::sqrt(2.0);
         p.side_looks_on = 0.5 * (std::erfc((hit->depth - t - tol) / spread) - std::erfc((hit->depth - t + tol) / spread));
         // Its depth, when the sensor's spread keeps it on the same side: the pixels around it
-        // meet that side too, and it lies within the spread of the side's depth (the sensor's
-        // along the ray, and its lateral spread times how fast the side's depth changes).
-        const double sigma = std::hypot(axial_sigma, o.edge_sigma_px * hit->per_px);
+        // meet that side too, and it lies within that spread of the side's depth.
         const auto sameSide = [&](int du, int dw) {  // the pixels read lie a pixel inside the image
           const Eigen::Vector2f& n = rays.xy[static_cast<size_t>(w + dw) * static_cast<size_t>(k.width) + static_cast<size_t>(u + du)];
           const auto h = sideHit({n.x(), n.y(), 1.0});
@@ -459,20 +460,20 @@ FloorRest restOnFloor(const std::vector<ModelFace>& faces, const Pose& camera_T_
   // The face most towards the floor, and the one most towards the camera (up, since the floor
   // faces the camera).
   size_t bottom = 0, top = 0;
-  for (size_t i = 1; i < faces.size(); ++i) {
+  double lowest = 2, highest = -2;
+  for (size_t i = 0; i < faces.size(); ++i) {
     const double c = (camera_T_part.linear() * faces[i].normal).dot(up);
-    if (c < (camera_T_part.linear() * faces[bottom].normal).dot(up)) bottom = i;
-    if (c > (camera_T_part.linear() * faces[top].normal).dot(up)) top = i;
+    if (c < lowest) lowest = c, bottom = i;
+    if (c > highest) highest = c, top = i;
   }
-  const Eigen::Vector3d down = camera_T_part.linear() * faces[bottom].normal;
-  if (-down.dot(up) < std::cos(o.max_tilt_deg * M_PI / 180.0)) return r;
+  if (-lowest < std::cos(o.max_tilt_deg * M_PI / 180.0)) return r;
   for (const auto& corner : faces[bottom].outline)
     if (std::abs(up.dot(camera_T_part * corner) + offset) > o.contact_mm) return r;
   Eigen::Vector3d pivot = Eigen::Vector3d::Zero();
   for (const auto& corner : faces[top].outline) pivot += camera_T_part * corner;
   pivot /= static_cast<double>(faces[top].outline.size());
   Pose turn = Pose::Identity();
-  turn.linear() = Eigen::Quaterniond::FromTwoVectors(down, -up).toRotationMatrix();
+  turn.linear() = Eigen::Quaterniond::FromTwoVectors(camera_T_part.linear() * faces[bottom].normal, -up).toRotationMatrix();
   turn.translation() = pivot - turn.linear() * pivot;
   r.rests = true;
   r.camera_T_part = turn * camera_T_part;
