@@ -196,9 +196,6 @@ TEST(Pipeline, SplitsTouchingCubesIntoOnePartEach) {
   }
 }
 
-// Segmentation on the depth image's pixel grid: the same bins, each cluster filtered on its own.
-// Faster than the kd-tree's clustering; a part splits where its pixels drop out (a cylinder's
-// grazing flank), so it finds most of the parts rather than all, and nothing that is not there.
 // A block seen by its top is held sideways by registration only through the points its outline
 // throws past the model's edges, unlike at its two edges: it came out about 0.8 mm towards the
 // camera. Its top's outline fitted to the depth image takes that away.
@@ -226,6 +223,42 @@ TEST(Pipeline, FitsABlocksTopToItsOutlineInTheImage) {
   EXPECT_LT(fitted, registered - 0.25) << "registration alone: " << registered << " mm";
 }
 
+// A block on the bin floor lies flat on it: registration and the face fit leave it tipped (0.44
+// deg mean in these two bins), the floor's plane holds it (0.03 deg).
+TEST(Pipeline, LaysBlocksOnTheFloorFlat) {
+  auto c = station();
+  constexpr int kCube = 2;
+  const auto meanTilt = [&](double floor_rest_mm) {
+    c.perception.floor_rest_mm = floor_rest_mm;
+    auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+    EXPECT_TRUE(pipeline) << pipeline.error().message;
+    sim::SimCell cell(c);
+    double sum = 0;
+    int n = 0;
+    for (uint64_t scene = 0; scene < 2; ++scene) {
+      auto r = perceiveBin(cell, *pipeline.value(), c, "separated", kCube, 1000 + scene, scene + 1);
+      EXPECT_TRUE(r) << r.error().message;
+      EXPECT_EQ(compare(r.value(), cell.parts(), c.camera.base_T_camera).found, cell.partsInBin()) << "bin " << scene;
+      for (const auto& o : r->objects) {
+        // The block's axis nearest the vertical, either way round: the bin floor is level.
+        const Eigen::Matrix3d axes = (c.camera.base_T_camera * o.camera_T_part).linear();
+        double tilt = 180;
+        for (int k = 0; k < 3; ++k)
+          tilt = std::min({tilt, angleBetweenDeg(axes.col(k), Eigen::Vector3d::UnitZ()),
+                           angleBetweenDeg(-axes.col(k), Eigen::Vector3d::UnitZ())});
+        sum += tilt, ++n;
+      }
+    }
+    return sum / std::max(1, n);
+  };
+  const double laid = meanTilt(2.0), found = meanTilt(0.0);
+  EXPECT_LT(laid, 0.15);
+  EXPECT_GT(found, 0.25);
+}
+
+// Segmentation on the depth image's pixel grid: the same bins, each cluster filtered on its own.
+// Faster than the kd-tree's clustering; a part splits where its pixels drop out (a cylinder's
+// grazing flank), so it finds most of the parts rather than all, and nothing that is not there.
 TEST(Pipeline, OrganizedSegmentationFindsSeparatedBobbinsWithoutFalsePositives) {
   auto c = station();
   c.perception.segmentation = "organized";
