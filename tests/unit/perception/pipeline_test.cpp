@@ -1,4 +1,6 @@
 // The whole pipeline on rendered bins: every part found where the simulator put it, with grasps.
+#include <functional>
+
 #include <gtest/gtest.h>
 
 #include "core/config.hpp"
@@ -196,26 +198,36 @@ TEST(Pipeline, SplitsTouchingCubesIntoOnePartEach) {
   }
 }
 
+// The first `bins` separated bins of cube blocks through a pipeline made from c, one cell as
+// they follow each other; each result with its cell.
+void perceiveSeparatedBlocks(const StationConfig& c, uint64_t bins,
+                             const std::function<void(const PerceptionResult&, const sim::SimCell&, uint64_t)>& each) {
+  constexpr int kCube = 2;
+  ASSERT_EQ(c.parts[kCube].name, "cube_block");
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline) << pipeline.error().message;
+  sim::SimCell cell(c);
+  for (uint64_t scene = 0; scene < bins; ++scene) {
+    auto r = perceiveBin(cell, *pipeline.value(), c, "separated", kCube, 1000 + scene, scene + 1);
+    ASSERT_TRUE(r) << r.error().message;
+    each(r.value(), cell, scene);
+  }
+}
+
 // A block seen by its top is held sideways by registration only through the points its outline
 // throws past the model's edges, unlike at its two edges: it came out about 0.8 mm towards the
 // camera. Its top's outline fitted to the depth image takes that away.
 TEST(Pipeline, FitsABlocksTopToItsOutlineInTheImage) {
   auto c = station();
-  constexpr int kCube = 2;
   const auto meanError = [&](bool face_fit) {
     c.perception.face_fit = face_fit;
-    auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
-    EXPECT_TRUE(pipeline) << pipeline.error().message;
-    sim::SimCell cell(c);
     Match all;
-    for (uint64_t scene = 0; scene < 3; ++scene) {
-      auto r = perceiveBin(cell, *pipeline.value(), c, "separated", kCube, 1000 + scene, scene + 1);
-      EXPECT_TRUE(r) << r.error().message;
-      const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+    perceiveSeparatedBlocks(c, 3, [&](const PerceptionResult& r, const sim::SimCell& cell, uint64_t scene) {
+      const Match m = compare(r, cell.parts(), c.camera.base_T_camera);
       EXPECT_EQ(m.found, cell.partsInBin()) << "bin " << scene;
       EXPECT_EQ(m.false_positives, 0) << "bin " << scene;
       all.found += m.found, all.sum_position_mm += m.sum_position_mm;
-    }
+    });
     return all.sum_position_mm / std::max(1, all.found);
   };
   const double fitted = meanError(true), registered = meanError(false);
@@ -227,19 +239,13 @@ TEST(Pipeline, FitsABlocksTopToItsOutlineInTheImage) {
 // deg mean in these two bins), the floor's plane holds it (0.03 deg).
 TEST(Pipeline, LaysBlocksOnTheFloorFlat) {
   auto c = station();
-  constexpr int kCube = 2;
   const auto meanTilt = [&](double floor_rest_mm) {
     c.perception.floor_rest_mm = floor_rest_mm;
-    auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
-    EXPECT_TRUE(pipeline) << pipeline.error().message;
-    sim::SimCell cell(c);
     double sum = 0;
     int n = 0;
-    for (uint64_t scene = 0; scene < 2; ++scene) {
-      auto r = perceiveBin(cell, *pipeline.value(), c, "separated", kCube, 1000 + scene, scene + 1);
-      EXPECT_TRUE(r) << r.error().message;
-      EXPECT_EQ(compare(r.value(), cell.parts(), c.camera.base_T_camera).found, cell.partsInBin()) << "bin " << scene;
-      for (const auto& o : r->objects) {
+    perceiveSeparatedBlocks(c, 2, [&](const PerceptionResult& r, const sim::SimCell& cell, uint64_t scene) {
+      EXPECT_EQ(compare(r, cell.parts(), c.camera.base_T_camera).found, cell.partsInBin()) << "bin " << scene;
+      for (const auto& o : r.objects) {
         // The block's axis nearest the vertical, either way round: the bin floor is level.
         const Eigen::Matrix3d axes = (c.camera.base_T_camera * o.camera_T_part).linear();
         double tilt = 180;
@@ -248,7 +254,7 @@ TEST(Pipeline, LaysBlocksOnTheFloorFlat) {
                            angleBetweenDeg(-axes.col(k), Eigen::Vector3d::UnitZ())});
         sum += tilt, ++n;
       }
-    }
+    });
     return sum / std::max(1, n);
   };
   const double laid = meanTilt(2.0), found = meanTilt(0.0);
