@@ -469,9 +469,7 @@ FloorRest restOnFloor(const std::vector<ModelFace>& faces, const Pose& camera_T_
   if (-lowest < std::cos(o.max_tilt_deg * M_PI / 180.0)) return r;
   for (const auto& corner : faces[bottom].outline)
     if (std::abs(up.dot(camera_T_part * corner) + offset) > o.contact_mm) return r;
-  Eigen::Vector3d pivot = Eigen::Vector3d::Zero();
-  for (const auto& corner : faces[top].outline) pivot += camera_T_part * corner;
-  pivot /= static_cast<double>(faces[top].outline.size());
+  const Eigen::Vector3d pivot = viewOf(faces[top], camera_T_part).centre;
   Pose turn = Pose::Identity();
   turn.linear() = Eigen::Quaterniond::FromTwoVectors(camera_T_part.linear() * faces[bottom].normal, -up).toRotationMatrix();
   turn.translation() = pivot - turn.linear() * pivot;
