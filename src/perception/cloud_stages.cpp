@@ -28,9 +28,6 @@
 namespace picker::perception {
 namespace {
 using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
 // Whether a camera point lies in the box (the same test for the crop and the normals' region).
 struct InBox {
   Eigen::Isometry3f frame_T_camera;

@@ -6,6 +6,7 @@
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 
+#include <chrono>
 #include <memory>
 #include <optional>
 #include <string>
@@ -23,6 +24,10 @@ using Cloud = pcl::PointCloud<Point>;
 struct StageTime {
   double elapsed_ms = 0;
 };
+// Milliseconds since t0, for the stages' elapsed_ms and the pipeline's timing.
+inline double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
 
 // Each pixel's undistorted ray (x/z, y/z), row by row, for one camera's intrinsics: the same
 // for every frame of a camera, so a caller keeps it (with distortion it costs about 20 ms).

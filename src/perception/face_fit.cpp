@@ -13,7 +13,6 @@
 namespace picker::perception {
 namespace {
 using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 // Two unit vectors across a normal, e1 x e2 = n.
 std::pair<Eigen::Vector3d, Eigen::Vector3d> basisAcross(const Eigen::Vector3d& n) {

@@ -17,7 +17,6 @@
 namespace picker::perception {
 namespace {
 using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 template <typename Descriptor>
 typename pcl::PointCloud<Descriptor>::Ptr describe(const Cloud::Ptr& keypoints, const Cloud::Ptr& surface,

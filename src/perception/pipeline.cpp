@@ -12,7 +12,6 @@
 namespace picker::perception {
 namespace {
 using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 // The region of interest in a configured bin: inside its walls less the margin, from 50 mm below
 // its floor to 600 mm above its walls' top.

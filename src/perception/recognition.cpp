@@ -22,7 +22,6 @@ double supportRadiusMm(double inlier_mm) { return std::max(2.0 * inlier_mm, 6.0)
 
 namespace {
 using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 using XYZ = pcl::PointCloud<pcl::PointXYZ>;
 // The nearest-point grid: 2 mm cells, out to the coarse stage's correspondence distance.
