@@ -50,7 +50,7 @@ int main(int argc, char** argv) {
     if (!only.empty() && name != only) continue;
     for (const char* scenario : {"separated", "stacked"}) {
       int visible = 0, found = 0, false_pos = 0, objects = 0;
-      std::vector<double> pos, rot, total;
+      std::vector<double> pos, rot, tilts, total;
       std::map<std::string, std::vector<double>> stages;
       for (int s = 0; s < scenes; ++s) {
         sim::SimCell cell(config.value());
@@ -88,22 +88,23 @@ int main(int argc, char** argv) {
             continue;
           }
           matched[static_cast<size_t>(best)] = true;
-          if (std::getenv("BENCH_ERR")) {
-            // Where the error lies: along the base's vertical or across it, and the tilt of the part's
-            // most vertical axis (for the cube: its top face; for a bobbin: its axis) from the truth's.
-            const Pose& t = truth[static_cast<size_t>(best)].base_T_part;
-            const Eigen::Vector3d d = base_T_part.translation() - t.translation();
-            int up = 0;
-            for (int c = 1; c < 3; ++c)
-              if (std::abs(t.linear().col(c).z()) > std::abs(t.linear().col(up).z())) up = c;
-            double tilt = rerr;
-            if (name == "cube_block") {  // the found axis nearest the truth's up, either way round
-              tilt = 180;
-              for (int c = 0; c < 3; ++c) {
-                const double a = angleBetweenDeg(t.linear().col(up), base_T_part.linear().col(c));
-                tilt = std::min({tilt, a, 180 - a});
-              }
+          // The tilt of the part's most vertical axis (for the cube: its top face's normal; for a
+          // bobbin: its axis) from the truth's.
+          const Pose& t = truth[static_cast<size_t>(best)].base_T_part;
+          int up = 0;
+          for (int c = 1; c < 3; ++c)
+            if (std::abs(t.linear().col(c).z()) > std::abs(t.linear().col(up).z())) up = c;
+          double tilt = rerr;
+          if (name == "cube_block") {  // the found axis nearest the truth's up, either way round
+            tilt = 180;
+            for (int c = 0; c < 3; ++c) {
+              const double a = angleBetweenDeg(t.linear().col(up), base_T_part.linear().col(c));
+              tilt = std::min({tilt, a, 180 - a});
             }
+          }
+          if (std::getenv("BENCH_ERR")) {
+            // Where the error lies: along the base's vertical or across it.
+            const Eigen::Vector3d d = base_T_part.translation() - t.translation();
             // Across split once more: away from the point under the camera (+) or towards it.
             Eigen::Vector3d away = t.translation() - base_T_camera.translation();
             away.z() = 0;
@@ -125,6 +126,7 @@ int main(int argc, char** argv) {
           if (truth[static_cast<size_t>(best)].visible_fraction >= 0.5) {
             pos.push_back(best_d);
             rot.push_back(rerr);
+            tilts.push_back(tilt);
           }
         }
         for (size_t i = 0; i < truth.size(); ++i) {
@@ -167,6 +169,12 @@ int main(int argc, char** argv) {
                   10.0 * false_pos / scenes, mp, pos.empty() ? 0 : bench::percentile(pos, 100), mr,
                   rot.empty() ? 0 : bench::percentile(rot, 100), bench::percentile(total, 50),
                   bench::percentile(total, 95), slowest.c_str(), slowest_ms);
+      if (name == "cube_block") {
+        double mt = 0;
+        for (double v : tilts) mt += v;
+        std::printf("    top face's normal: tilt mean %.2f max %.2f deg (the axis figure is the whole rotation, its turn about that normal too)\n",
+                    mt / static_cast<double>(std::max<size_t>(1, tilts.size())), tilts.empty() ? 0 : bench::percentile(tilts, 100));
+      }
       std::printf("    stages p50:");
       for (const auto& [k, v] : stages) std::printf(" %s %.0f", k.c_str(), bench::percentile(v, 50));
       std::printf(" ms\n");
