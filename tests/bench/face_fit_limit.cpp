@@ -36,7 +36,9 @@ constexpr int kWindow = 26, kSpread = 4;  // pixels read about the block's centr
 constexpr int kSide = 2 * kSpread + 1;
 
 // What a pixel's ray meets first: the floor (base z = 0) or one of the block's sides (a box about
-// its centre), the z-depth there and the incidence. The renderer casts the same rays.
+// its centre), and the z-depth there; the incidence when asked, on the block only (the floor's and
+// the top's, both horizontal, are the same whatever the block's pose). The renderer casts the same
+// rays.
 enum : int8_t { kFloor = 0, kTop = 6 };  // a side: 1 + 2 axis + (entered from its + end)
 struct Hit {
   int8_t label;
@@ -115,8 +117,6 @@ class Likelihood {
         pixels_.push_back(p);
       }
   }
-  size_t pixels() const { return pixels_.size(); }
-
   double operator()(double turn_deg, double da, double db) const {
     const Pose part_T_camera = poseFromXyzRpyDeg(at_ + Eigen::Vector3d(da, db, 0), {0, 0, yaw_deg_ + turn_deg}).inverse() * scene_.base_T_camera;
     std::vector<Hit> hits(static_cast<size_t>(kCast * kCast));
@@ -186,15 +186,21 @@ struct Band {
   std::vector<double> oracle, bayes, free, fit;
 };
 
+// log(sum(exp(logs))), without overflow.
+double logSumExp(const std::vector<double>& logs) {
+  const double top = *std::max_element(logs.begin(), logs.end());
+  double sum = 0;
+  for (double l : logs) sum += std::exp(l - top);
+  return top + std::log(sum);
+}
+
 // The median of a posterior given on an even grid by its logs.
 double posteriorMedian(const std::vector<double>& at, const std::vector<double>& logs, double step) {
-  const double top = *std::max_element(logs.begin(), logs.end());
-  double total = 0;
-  for (double l : logs) total += std::exp(l - top);
+  const double total = logSumExp(logs);
   double below = 0;
   for (size_t i = 0; i < logs.size(); ++i) {
-    const double w = std::exp(logs[i] - top);
-    if (below + w >= total / 2) return at[i] - step / 2 + step * (total / 2 - below) / w;
+    const double w = std::exp(logs[i] - total);
+    if (below + w >= 0.5) return at[i] - step / 2 + step * (0.5 - below) / w;
     below += w;
   }
   return at.back();
@@ -301,28 +307,18 @@ int main(int argc, char** argv) {
           std::vector<double> turns, logs, across;  // across: the log mass on the border across the top
           for (int t = -turns_each_way; t <= turns_each_way; ++t) {
             const double d = turn0 + t * kTurnStep;
-            std::vector<double> ls;
-            std::vector<bool> edge;
+            std::vector<double> ls, border;
             for (int i = -places; i <= places; ++i)
               for (int j = -places; j <= places; ++j) {
                 ls.push_back(likelihood(d, shift0.x() + i * kPlaceStep, shift0.y() + j * kPlaceStep));
-                edge.push_back(std::abs(i) == places || std::abs(j) == places);
+                if (std::abs(i) == places || std::abs(j) == places) border.push_back(ls.back());
               }
-            const double top = *std::max_element(ls.begin(), ls.end());
-            double sum = 0, on_border = 0;
-            for (size_t i = 0; i < ls.size(); ++i) {
-              const double w = std::exp(ls[i] - top);
-              sum += w;
-              if (edge[i]) on_border += w;
-            }
-            turns.push_back(d), logs.push_back(top + std::log(sum)), across.push_back(top + std::log(on_border + 1e-300));
+            turns.push_back(d), logs.push_back(logSumExp(ls)), across.push_back(logSumExp(border));
           }
           result.free = std::abs(posteriorMedian(turns, logs, kTurnStep));
-          const double top = *std::max_element(logs.begin(), logs.end());
-          double sum = 0, on_border = 0;
-          for (size_t i = 0; i < logs.size(); ++i) sum += std::exp(logs[i] - top), on_border += std::exp(across[i] - top);
-          result.edge_mass = on_border / sum;
-          result.turn_edge_mass = (std::exp(logs.front() - top) + std::exp(logs.back() - top)) / sum;
+          const double total = logSumExp(logs);
+          result.edge_mass = std::exp(logSumExp(across) - total);
+          result.turn_edge_mass = std::exp(logSumExp({logs.front(), logs.back()}) - total);
         }
       }
     }
