@@ -1,5 +1,5 @@
 #pragma once
-// Small helpers shared by the benchmarks: percentiles and starting pickerd on a variant config.
+// Small helpers shared by the benchmarks: means, percentiles and starting pickerd on a variant config.
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -13,6 +13,12 @@
 #include <vector>
 
 namespace picker::bench {
+
+inline double mean(const std::vector<double>& v) {
+  double sum = 0;
+  for (double x : v) sum += x;
+  return v.empty() ? 0.0 : sum / static_cast<double>(v.size());
+}
 
 inline double percentile(std::vector<double> v, double p) {
   if (v.empty()) return 0;

@@ -340,15 +340,10 @@ int main(int argc, char** argv) {
       into->oracle.push_back(f.oracle), into->bayes.push_back(f.bayes), into->free.push_back(f.free), into->fit.push_back(f.fit);
     edge_mass = std::max(edge_mass, f.edge_mass);
   }
-  const auto mean = [](const std::vector<double>& v) {
-    double s = 0;
-    for (double x : v) s += x;
-    return v.empty() ? 0.0 : s / static_cast<double>(v.size());
-  };
   const auto line = [&](const Band& band) {
     std::printf("oracle %.2f | %.2f, posterior median %.2f | %.2f, place unknown %.2f | %.2f, face fit %.2f | %.2f (%zu frames)\n",
-                mean(band.oracle), bench::percentile(band.oracle, 50), mean(band.bayes), bench::percentile(band.bayes, 50),
-                mean(band.free), bench::percentile(band.free, 50), mean(band.fit), bench::percentile(band.fit, 50), band.oracle.size());
+                bench::mean(band.oracle), bench::percentile(band.oracle, 50), bench::mean(band.bayes), bench::percentile(band.bayes, 50),
+                bench::mean(band.free), bench::percentile(band.free, 50), bench::mean(band.fit), bench::percentile(band.fit, 50), band.oracle.size());
   };
   for (int i = 0; i < 4; ++i)
     if (!bands[i].oracle.empty()) std::printf("  %3.0f-%3.0f mm out: ", 20 + 87.5 * i, 20 + 87.5 * (i + 1)), line(bands[i]);

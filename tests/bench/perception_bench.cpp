@@ -151,11 +151,7 @@ int main(int argc, char** argv) {
           }
         }
       }
-      double mp = 0, mr = 0;
-      for (double v : pos) mp += v;
-      for (double v : rot) mr += v;
-      mp /= std::max<size_t>(1, pos.size());
-      mr /= std::max<size_t>(1, rot.size());
+      const double mp = bench::mean(pos), mr = bench::mean(rot);
       std::string slowest;
       double slowest_ms = 0;
       for (const auto& [k, v] : stages) {
@@ -169,12 +165,9 @@ int main(int argc, char** argv) {
                   10.0 * false_pos / scenes, mp, pos.empty() ? 0 : bench::percentile(pos, 100), mr,
                   rot.empty() ? 0 : bench::percentile(rot, 100), bench::percentile(total, 50),
                   bench::percentile(total, 95), slowest.c_str(), slowest_ms);
-      if (name == "cube_block") {
-        double mt = 0;
-        for (double v : tilts) mt += v;
+      if (name == "cube_block")
         std::printf("    top face's normal: tilt mean %.2f max %.2f deg (the axis figure is the whole rotation, its turn about that normal too)\n",
-                    mt / static_cast<double>(std::max<size_t>(1, tilts.size())), tilts.empty() ? 0 : bench::percentile(tilts, 100));
-      }
+                    bench::mean(tilts), tilts.empty() ? 0 : bench::percentile(tilts, 100));
       std::printf("    stages p50:");
       for (const auto& [k, v] : stages) std::printf(" %s %.0f", k.c_str(), bench::percentile(v, 50));
       std::printf(" ms\n");
