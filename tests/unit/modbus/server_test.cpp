@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <chrono>
 #include <functional>
 #include <thread>
 
@@ -185,6 +186,14 @@ TEST_F(ServerTest, ClientVanishingMidFrameLeavesTheServerServing) {
     ::close(fd);
     fds_.pop_back();
   }
+  // Each was taken in and let go. Waited for, since a server starved of the processor (valgrind on
+  // a loaded machine) may not have drained its accept queue before the next client's connect
+  // times out.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while ((server_->stats().accepted < 20 || server_->stats().open > 0) && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(server_->stats().accepted.load(), 20u);
+  EXPECT_EQ(server_->stats().open.load(), 0);
   uint16_t r;
   EXPECT_EQ(modbus_read_input_registers(client(), 0, 1, &r), 1);
 }
