@@ -1,6 +1,7 @@
 include(GoogleTest)
 
-set(PICKER_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "reference recordings (shared/data)")
+# The reference recordings the tests read live in the repository: a lone clone runs every test.
+set(PICKER_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data")
 
 function(picker_test name)
   cmake_parse_arguments(A "" "" "SOURCES;DEPS" ${ARGN})
@@ -31,7 +32,7 @@ picker_test(calibration_test SOURCES unit/calibration/hand_eye_test.cpp unit/cal
 picker_test(devices_test SOURCES unit/devices/file_camera_test.cpp unit/devices/openni2_camera_test.cpp
             unit/devices/can_gripper_test.cpp unit/devices/dio_gripper_test.cpp unit/devices/dds_robot_test.cpp
             DEPS picker_camera picker_devices picker_dds picker_sim)
-# DDS tests use a domain of their own per process; the camera tests read shared/data.
+# DDS tests use a domain of their own per process; the camera tests read tests/data.
 
 add_subdirectory(integration)
 add_subdirectory(bench)

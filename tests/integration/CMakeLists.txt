@@ -17,3 +17,6 @@ set_tests_properties(integration.real_backends PROPERTIES ENVIRONMENT "${PICKER_
                      RESOURCE_LOCK pickerd)
 add_test(NAME integration.calib COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calib_test.sh)
 set_tests_properties(integration.calib PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300)
+# Every reference recording is the one its MANIFEST names, byte for byte, and nothing else is there.
+add_test(NAME integration.data_manifest COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/data_manifest_test.sh)
+set_tests_properties(integration.data_manifest PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}")

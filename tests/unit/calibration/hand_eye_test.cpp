@@ -1,6 +1,6 @@
 // Hand-eye: OpenCV's noise-free regression pairs exact; synthetic poses with corner and robot noise
 // recover base_T_camera; the chain closes; degenerate motion, too few poses and bad pairs refused;
-// the 42 real pairs of ../shared/data/handeye land on the published solution.
+// the 42 real pairs of tests/data/handeye land on the published solution.
 #include <gtest/gtest.h>
 
 #include <opencv2/calib3d.hpp>

@@ -1,4 +1,4 @@
-// Camera backend `file` on PCL's real PrimeSense frames (shared/data/pcl/grabber_sequences) and
+// Camera backend `file` on PCL's real PrimeSense frames (tests/data/pcl/grabber_sequences) and
 // on a simulator scene folder.
 #include "camera/file_camera.hpp"
 

@@ -1,5 +1,5 @@
 // The sorting cell's pipeline (ISS3D, SHOT, geometric consistency, ICP, verification) on PCL's
-// real Kinect scene: the milk carton at its published pose (../shared/data/MANIFEST.md).
+// real Kinect scene: the milk carton at its published pose (tests/data/MANIFEST.md).
 #include "perception/feature_recognition.hpp"
 
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// Stages against real recordings with published answers (../shared/data, see its MANIFEST.md).
+// Stages against real recordings with published answers (tests/data, see its MANIFEST.md).
 #include <gtest/gtest.h>
 #include <pcl/common/common.h>
 #include <pcl/io/pcd_io.h>
