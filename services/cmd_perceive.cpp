@@ -98,6 +98,11 @@ int perceive(const Args& args) {
       std::fprintf(stderr, "picker perceive: %s\n", cloud.error().message.c_str());
       return 1;
     }
+    if (cloud.value()->size() < 10) {
+      std::fprintf(stderr, "picker perceive: %s: %zu points; a part model needs a surface\n", part_path.c_str(),
+                   cloud.value()->size());
+      return 1;
+    }
     perception::estimateNormals(*cloud.value(), 12);
     model = perception::modelFromCloud(part_path, cloud.value(), symmetry);
   } else {
@@ -125,7 +130,12 @@ int perceive(const Args& args) {
         {"from_ny", {-90, 0, 0}}, {"from_nx", {0, 90, 0}}, {"from_px", {0, -90, 0}}};
     for (const auto& [name, rpy] : approaches) model.grasps.push_back({name, poseFromXyzRpyDeg({0, 0, 0}, rpy)});
   }
-  perception::Pipeline pipeline(options, {model});
+  auto made = perception::Pipeline::create(options, {model});
+  if (!made) {
+    std::fprintf(stderr, "picker perceive: %s\n", made.error().message.c_str());
+    return 1;
+  }
+  perception::Pipeline& pipeline = *made.value();
   Expected<PerceptionResult> result = Error{"not run"};
   DepthFrame frame;
   if (a.has("--depth")) {

@@ -17,7 +17,7 @@ int sim(const Args& args) {
   const std::string what = a.positional().empty() ? "" : a.positional()[0];
   if (what != "scene" || !a.error().empty() || !a.has("--out")) {
     std::fprintf(stderr,
-                 "usage: picker sim scene --out DIR [--seed N] [--scenario separated|stacked] [--count N]\n"
+                 "usage: picker sim scene --out DIR [--seed N] [--scenario separated|stacked|pile] [--count N]\n"
                  "                        [--part INDEX] [--config station.yaml]\n%s\n",
                  a.error().c_str());
     return 2;
@@ -28,8 +28,8 @@ int sim(const Args& args) {
     return 2;
   }
   const std::string scenario = a.get("--scenario", config->sim.scenario);
-  if (scenario != "separated" && scenario != "stacked") {
-    std::fprintf(stderr, "picker sim: --scenario must be separated or stacked, not '%s'\n", scenario.c_str());
+  if (scenario != "separated" && scenario != "stacked" && scenario != "pile") {
+    std::fprintf(stderr, "picker sim: --scenario must be separated, stacked or pile, not '%s'\n", scenario.c_str());
     return 2;
   }
   int seed = 0, count = 0, part = 0;
@@ -71,9 +71,9 @@ int sim(const Args& args) {
   }
   cv::imwrite(out + "/preview.png", img);
   std::printf("%s: %d parts (%d in the bin), %s, seed %d, settled in %.2f s simulated (%.0f ms wall), at rest: %s, "
-              "deepest contact %.2f mm\n",
+              "deepest contact %.2f mm, %d layers deep\n",
               out.c_str(), report.placed, cell.partsInBin(), scenario.c_str(), seed, report.settle.simulated_s,
-              report.settle_wall_ms, report.settle.at_rest ? "yes" : "no", report.settle.max_penetration_mm);
+              report.settle_wall_ms, report.settle.at_rest ? "yes" : "no", report.settle.max_penetration_mm, report.layers);
   return 0;
 }
 

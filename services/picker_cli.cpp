@@ -44,7 +44,7 @@ int main(int argc, char** argv) {
   const char* usage =
       "usage: picker COMMAND [ARGS]\n"
       "  perceive   find parts and grasps in a depth image or point cloud (JSON on stdout)\n"
-      "  sim        simulated cell: sim scene --seed N --scenario separated|stacked --out DIR\n"
+      "  sim        simulated cell: sim scene --seed N --scenario separated|stacked|pile --out DIR\n"
       "  plc        PLC side over Modbus TCP: plc demo | plc status\n"
       "  calib      calibration: calib intrinsics | handeye | twopoint | homography | sim-capture\n"
       "  record     record an .oni file from an OpenNI2 depth camera\n"

@@ -253,12 +253,22 @@ void readBin(MapReader m, BinConfig& b) {
   b.wall_thickness_mm = m.number("wall_thickness_mm", 10, 1, 200, "mm", "wall thickness");
   b.base_T_bin = m.pose("base_T_bin", poseFromXyzRpyDeg({500, 0, 0}, {0, 0, 0}),
                         "centre of the inner floor, base frame, z up");
+  b.roi_above_rim_mm = m.number("roi_above_rim_mm", 100, 0, 2000, "mm",
+                                "perception looks inside the walls from the floor up to this far above the rim");
+  b.floor_search_mm = m.number("floor_search_mm", 0, 0, 200, "mm",
+                               "when over 0, the configured floor is refined per scan from the depths this near it, where "
+                               "enough of it shows (for a cell whose calibration drifts); 0: the configured floor");
+  b.empty_height_mm = m.number("empty_height_mm", 10, 1, 500, "mm",
+                               "anything higher than this above the floor is bin contents");
+  b.empty_area_mm2 = m.number("empty_area_mm2", 400, 1, 1e7, "mm2",
+                              "the bin is empty when its contents cover less than this, seen from the camera");
   m.finish();
 }
 
 void readSim(MapReader m, SimCellConfig& s, size_t part_count) {
   s.time_scale = m.number("time_scale", 4, 0.1, 1000, "", "simulated seconds per real second");
-  s.scenario = m.choice("scenario", "separated", {"separated", "stacked"}, "how parts lie in the bin");
+  s.scenario = m.choice("scenario", "separated", {"separated", "stacked", "pile"},
+                        "how parts lie in the bin: apart on the floor, a few stacked, or a heap over the whole bin");
   s.part_count = m.integer("part_count", 9, 0, 200, "parts", "parts in the bin");
   s.seed = static_cast<uint64_t>(m.integer("seed", 1, 0, 2147483647, "", "scene seed"));
   s.part_index = m.integer("part_index", 0, 0, 1000, "", "which entry of parts fills the bin");

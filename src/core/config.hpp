@@ -204,11 +204,20 @@ struct BinConfig {
   double wall_height_mm = 150.0;
   double wall_thickness_mm = 10.0;
   Pose base_T_bin = Pose::Identity();  // bin frame: origin at the centre of the inner floor, z up
+  // Perception looks inside the walls up to this far above the rim (a heap may stand above it).
+  double roi_above_rim_mm = 100.0;
+  // The floor from base_T_bin is refined per scan from the depths within this of it, where enough
+  // of it shows; a heap that covers it leaves the configured floor.
+  double floor_search_mm = 15.0;
+  // Empty means the depth image shows less than empty_area_mm2 of anything higher than
+  // empty_height_mm above the floor inside the walls.
+  double empty_height_mm = 10.0;
+  double empty_area_mm2 = 400.0;
 };
 
 struct SimCellConfig {
   double time_scale = 4.0;  // simulated seconds per real second
-  std::string scenario = "separated";  // separated | stacked
+  std::string scenario = "separated";  // separated | stacked | pile
   int part_count = 9;
   uint64_t seed = 1;
   int part_index = 0;  // which of `parts` fills the bin

@@ -403,6 +403,70 @@ PlaneResult fitPlane(const Cloud& in, const PlaneOptions& o) {
   return r;
 }
 
+Eigen::Vector4d binFloorPlane(const Pose& camera_T_bin) {
+  const Eigen::Vector3d n = camera_T_bin.linear().col(2).normalized();
+  Eigen::Vector4d c(n.x(), n.y(), n.z(), -n.dot(camera_T_bin.translation()));
+  if (c[3] < 0) c = -c;  // the camera (origin) on the positive side
+  return c;
+}
+
+FloorResult binFloor(const Cloud& in, const FloorOptions& o) {
+  const auto t0 = Clock::now();
+  FloorResult r;
+  r.coefficients = binFloorPlane(o.camera_T_bin);
+  if (o.search_mm <= 0) {
+    r.elapsed_ms = msSince(t0);
+    return r;
+  }
+  const Eigen::Vector4f known = r.coefficients.cast<float>();
+  Cloud near;
+  for (const auto& p : in.points)
+    if (std::isfinite(p.x) && std::abs(known[0] * p.x + known[1] * p.y + known[2] * p.z + known[3]) <= o.search_mm)
+      near.push_back(p);
+  if (near.size() >= o.min_inliers) {
+    PlaneOptions po;
+    po.threshold_mm = o.threshold_mm;
+    po.axis = r.coefficients.head<3>();
+    po.max_angle_deg = o.max_angle_deg;
+    const PlaneResult fit = fitPlane(near, po);
+    const Eigen::Vector3d centre = o.camera_T_bin.translation();
+    if (fit.found && fit.inliers.size() >= o.min_inliers &&
+        std::abs(fit.coefficients.head<3>().dot(centre) + fit.coefficients[3]) <= o.search_mm) {
+      r.coefficients = fit.coefficients;
+      r.refined = true;
+      r.inliers = fit.inliers.size();
+    }
+  }
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
+OccupancyResult binOccupancy(const Cloud& in, const Eigen::Vector4d& floor, const OccupancyOptions& o) {
+  const auto t0 = Clock::now();
+  OccupancyResult r;
+  const int nx = std::max(1, static_cast<int>(std::ceil(2 * o.half_size_mm.x() / o.cell_mm)));
+  const int ny = std::max(1, static_cast<int>(std::ceil(2 * o.half_size_mm.y() / o.cell_mm)));
+  std::vector<uint8_t> count(static_cast<size_t>(nx) * static_cast<size_t>(ny), 0);
+  const Eigen::Isometry3f bin_T_camera = o.camera_T_bin.inverse().cast<float>();
+  const Eigen::Vector4f c = floor.cast<float>();
+  for (const auto& p : in.points) {
+    if (!std::isfinite(p.x)) continue;
+    const float h = c[0] * p.x + c[1] * p.y + c[2] * p.z + c[3];
+    if (h <= o.min_height_mm) continue;
+    const Eigen::Vector3f q = bin_T_camera * p.getVector3fMap();
+    const int ix = static_cast<int>(std::floor((q.x() + o.half_size_mm.x()) / o.cell_mm));
+    const int iy = static_cast<int>(std::floor((q.y() + o.half_size_mm.y()) / o.cell_mm));
+    if (ix < 0 || iy < 0 || ix >= nx || iy >= ny) continue;
+    uint8_t& k = count[static_cast<size_t>(iy) * static_cast<size_t>(nx) + static_cast<size_t>(ix)];
+    if (k < 255) ++k;
+    if (k >= o.min_points) r.max_height_mm = std::max(r.max_height_mm, static_cast<double>(h));
+  }
+  for (const uint8_t k : count) r.occupied_cells += k >= o.min_points;
+  r.occupied_area_mm2 = r.occupied_cells * o.cell_mm * o.cell_mm;
+  r.elapsed_ms = msSince(t0);
+  return r;
+}
+
 CropResult abovePlane(const Cloud& in, const Eigen::Vector4d& plane, double min_height_mm, bool keep_organized) {
   const auto t0 = Clock::now();
   CropResult r;

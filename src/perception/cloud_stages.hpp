@@ -112,6 +112,43 @@ struct PlaneResult : StageTime {
 };
 PlaneResult fitPlane(const Cloud& in, const PlaneOptions& options);
 
+// The configured bin's floor in the camera frame, as fitPlane gives a plane.
+Eigen::Vector4d binFloorPlane(const Pose& camera_T_bin);
+
+// The known floor refined from the depths near it: a plane fitted to the points within search_mm
+// of it, taken only when at least min_inliers lie on it and it stays within max_angle_deg and
+// search_mm of the known one at the bin's centre. A heap that hides the floor keeps the known one.
+struct FloorOptions {
+  Pose camera_T_bin = Pose::Identity();
+  double search_mm = 15.0;
+  double threshold_mm = 3.0;
+  double max_angle_deg = 3.0;
+  size_t min_inliers = 300;
+};
+struct FloorResult : StageTime {
+  Eigen::Vector4d coefficients{0, 0, 0, 0};
+  bool refined = false;  // false: the configured floor
+  size_t inliers = 0;
+};
+FloorResult binFloor(const Cloud& in, const FloorOptions& options);
+
+// How much of a bin's floor its contents cover, seen from the camera: a height map over the
+// floor in cells; a cell is covered when min_points of its points stand higher than
+// min_height_mm above the floor.
+struct OccupancyOptions {
+  Pose camera_T_bin = Pose::Identity();
+  Eigen::Vector2d half_size_mm{200, 150};
+  double min_height_mm = 10.0;
+  double cell_mm = 5.0;
+  int min_points = 2;
+};
+struct OccupancyResult : StageTime {
+  double occupied_area_mm2 = 0;
+  double max_height_mm = 0;
+  int occupied_cells = 0;
+};
+OccupancyResult binOccupancy(const Cloud& in, const Eigen::Vector4d& floor, const OccupancyOptions& options);
+
 // Points farther than min_height_mm above the plane (on the camera's side).
 CropResult abovePlane(const Cloud& in, const Eigen::Vector4d& plane, double min_height_mm, bool keep_organized = false);
 

@@ -28,11 +28,21 @@ struct GraspCandidate {
   double score = 0;
 };
 
+// What the depth image shows inside a configured bin, whatever recognition made of it.
+enum class BinContents {
+  kUnknown,   // no bin configured: only recognition speaks
+  kEmpty,     // nothing above the floor
+  kOccupied,  // something above the floor
+};
+
 struct PerceptionResult {
   std::vector<PerceivedPart> objects;  // ordered by grasp priority
   std::vector<GraspCandidate> grasps;  // ordered, first is best
   std::map<std::string, double> timing_ms;
   std::string reason;  // why nothing was found, when nothing was
+  BinContents contents = BinContents::kUnknown;
+  double occupied_area_mm2 = 0;  // of the bin floor, covered by contents
+  double heap_height_mm = 0;     // the highest contents above the floor
 };
 
 class Perception {

@@ -13,15 +13,27 @@ namespace picker::perception {
 namespace {
 using Clock = std::chrono::steady_clock;
 
-// The region of interest in a configured bin: inside its walls less the margin, from 50 mm below
-// its floor to 600 mm above its walls' top.
+// The region of interest in a configured bin: its inner volume, inside its walls less the margin,
+// from below its floor (a calibration a little off, and the floor's own depths for its refinement)
+// to roi_above_rim_mm above its walls' top.
 CropOptions binRegion(const Pose& camera_T_bin, const BinConfig& bin, double margin_mm) {
   CropOptions crop;
   crop.frame_T_camera = camera_T_bin.inverse();
   const double hx = bin.inner_size_mm[0] / 2 - margin_mm, hy = bin.inner_size_mm[1] / 2 - margin_mm;
-  crop.min_mm = Eigen::Vector3d(-hx, -hy, -50);
-  crop.max_mm = Eigen::Vector3d(hx, hy, bin.wall_height_mm + 600);
+  constexpr double kBelowFloorMm = 50.0;
+  crop.min_mm = Eigen::Vector3d(-hx, -hy, -std::max(kBelowFloorMm, bin.floor_search_mm));
+  crop.max_mm = Eigen::Vector3d(hx, hy, bin.wall_height_mm + bin.roi_above_rim_mm);
   return crop;
+}
+
+// The height map's cells: at least two voxels and two and a half pixels wide where the camera
+// sees the floor, so that a covered cell holds several points at any range.
+double occupancyCellMm(const Pose& camera_T_bin, const PixelRays* rays, double voxel_mm) {
+  constexpr double kMinCellMm = 5.0;
+  double cell = std::max(kMinCellMm, 2 * voxel_mm);
+  if (rays && rays->intrinsics.fx > 0)
+    cell = std::max(cell, 2.5 * camera_T_bin.translation().norm() / std::min(rays->intrinsics.fx, rays->intrinsics.fy));
+  return cell;
 }
 
 // A cluster in two halves: 2-means seeded at its two points farthest apart.
@@ -123,6 +135,14 @@ Expected<std::unique_ptr<Pipeline>> Pipeline::create(const PipelineOptions& opti
     if (!m) return Error{"part " + p.name + ": " + m.error().message};
     models.push_back(std::move(m.value()));
   }
+  return create(options, std::move(models));
+}
+
+Expected<std::unique_ptr<Pipeline>> Pipeline::create(const PipelineOptions& options, std::vector<PartModel> models) {
+  for (const auto& m : models)
+    if (!m.points || m.points->size() < 10)
+      return Error{"part " + m.name + ": the model has " + std::to_string(m.points ? m.points->size() : 0) +
+                   " points; a part model needs a surface"};
   std::vector<FeatureModel> features;
   if (options.perception.method == "features") {
     const FeatureOptions fo = featureOptionsFrom(options.perception);
@@ -132,7 +152,7 @@ Expected<std::unique_ptr<Pipeline>> Pipeline::create(const PipelineOptions& opti
       features.push_back(std::move(f.value()));
     }
   }
-  return std::make_unique<Pipeline>(options, std::move(models), std::move(features));
+  return std::unique_ptr<Pipeline>(new Pipeline(options, std::move(models), std::move(features)));
 }
 
 Expected<PerceptionResult> Pipeline::perceive(const DepthFrame& frame, const Pose& base_T_camera, int part_index) {
@@ -206,17 +226,52 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     return result;
   }
 
-  // Floor: the dominant plane, facing the camera.
-  PlaneOptions plo;
-  plo.threshold_mm = po.plane_threshold_mm;
-  if (camera_T_bin) plo.axis = camera_T_bin->linear().col(2);
-  auto plane = fitPlane(*roi, plo);
-  result.timing_ms["plane"] = plane.elapsed_ms;
-  if (!plane.found) {
-    result.reason = "no supporting plane found";
-    result.timing_ms["total"] = msSince(t0);
-    return result;
+  // Floor: a configured bin's own, refined where enough of it shows (a heap may hide all of it);
+  // without one, the dominant plane facing the camera.
+  PlaneResult plane;
+  if (camera_T_bin) {
+    FloorOptions fo;
+    fo.camera_T_bin = *camera_T_bin;
+    fo.search_mm = options_.bin->floor_search_mm;
+    fo.threshold_mm = po.plane_threshold_mm;
+    const FloorResult floor = binFloor(*roi, fo);
+    plane.found = true;
+    plane.coefficients = floor.coefficients;
+    plane.elapsed_ms = floor.elapsed_ms;
+    if (log::enabled(log::Level::kDebug)) {
+      const Eigen::Vector4d known = binFloorPlane(*camera_T_bin);
+      log::debug("perception", floor.refined ? "bin floor refined from " + std::to_string(floor.inliers) + " points: " +
+                                                   std::to_string(floor.coefficients.head<3>().dot(camera_T_bin->translation()) +
+                                                                  floor.coefficients[3]) +
+                                                   " mm from the configured floor's centre, " +
+                                                   std::to_string(angleBetweenDeg(floor.coefficients.head<3>(), known.head<3>())) +
+                                                   " deg turned"
+                                             : std::string("bin floor as configured (too little of it shows)"));
+    }
+    OccupancyOptions oo;
+    oo.camera_T_bin = *camera_T_bin;
+    oo.min_height_mm = options_.bin->empty_height_mm;
+    oo.cell_mm = occupancyCellMm(*camera_T_bin, rays.get(), po.voxel_mm);
+    // The cells along the walls hold the walls' own faces, seen steeply through the depth noise:
+    // they are left out (a part against a wall reaches well past them).
+    oo.half_size_mm = bin_inner / 2 - Eigen::Vector2d::Constant(po.roi_margin_mm + 2 * oo.cell_mm);
+    const OccupancyResult occupancy = binOccupancy(*roi, plane.coefficients, oo);
+    result.timing_ms["occupancy"] = occupancy.elapsed_ms;
+    result.occupied_area_mm2 = occupancy.occupied_area_mm2;
+    result.heap_height_mm = occupancy.max_height_mm;
+    result.contents = occupancy.occupied_area_mm2 >= options_.bin->empty_area_mm2 ? BinContents::kOccupied : BinContents::kEmpty;
+  } else {
+    PlaneOptions plo;
+    plo.threshold_mm = po.plane_threshold_mm;
+    plane = fitPlane(*roi, plo);
+    if (!plane.found) {
+      result.timing_ms["plane"] = plane.elapsed_ms;
+      result.reason = "no supporting plane found";
+      result.timing_ms["total"] = msSince(t0);
+      return result;
+    }
   }
+  result.timing_ms["plane"] = plane.elapsed_ms;
   auto above = abovePlane(*roi, plane.coefficients, po.above_plane_mm);
   result.timing_ms["above_plane"] = above.elapsed_ms;
   Cloud::Ptr above_image;
@@ -257,6 +312,8 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     result.timing_ms["outliers"] = clean.elapsed_ms;
   }
   if (po.method == "features") {
+    if (static_cast<size_t>(part_index) >= features_.size())
+      return Error{"part " + model.name + " has no feature model (the pipeline was built for another method)"};
     // The sorting cell's method on everything above the floor: no clustering needed.
     const auto fr = recognizeByFeatures(*clean.cloud, model, features_[static_cast<size_t>(part_index)],
                                         featureOptionsFrom(po));

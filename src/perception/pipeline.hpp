@@ -26,9 +26,12 @@ FeatureOptions featureOptionsFrom(const PerceptionConfig& p);
 
 class Pipeline final : public Perception {
  public:
-  Pipeline(PipelineOptions options, std::vector<PartModel> models, std::vector<FeatureModel> features = {});
+  // The only ways to make one: each builds what options.perception.method needs for every model
+  // (the features method's descriptors), so a bad or mismatched model is an error here, never a
+  // fault later.
   static Expected<std::unique_ptr<Pipeline>> create(const PipelineOptions& options,
                                                     const std::vector<PartConfig>& parts);
+  static Expected<std::unique_ptr<Pipeline>> create(const PipelineOptions& options, std::vector<PartModel> models);
 
   Expected<PerceptionResult> perceive(const DepthFrame& frame, const Pose& base_T_camera,
                                       int part_index) override;
@@ -40,6 +43,7 @@ class Pipeline final : public Perception {
   const std::vector<PartModel>& models() const { return models_; }
 
  private:
+  Pipeline(PipelineOptions options, std::vector<PartModel> models, std::vector<FeatureModel> features);
   // Grasps for the found objects, the objects put in grasp priority, the reason when none.
   void finishWithGrasps(PerceptionResult& result, const PartModel& model, const Cloud& scene, const Pose& base_T_camera,
                         const std::optional<Pose>& camera_T_bin, const Eigen::Vector2d& bin_inner,

@@ -42,6 +42,12 @@ nlohmann::json resultToJson(const PerceptionResult& r) {
   out["timing_ms"] = json::object();
   for (const auto& [k, v] : r.timing_ms) out["timing_ms"][k] = v;
   if (!r.reason.empty()) out["reason"] = r.reason;
+  if (r.contents != BinContents::kUnknown) {
+    // What the depth image shows in the configured bin, whatever recognition made of it.
+    out["bin"] = {{"contents", r.contents == BinContents::kEmpty ? "empty" : "occupied"},
+                  {"occupied_area_mm2", r.occupied_area_mm2},
+                  {"heap_height_mm", r.heap_height_mm}};
+  }
   return out;
 }
 

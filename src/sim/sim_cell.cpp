@@ -1,5 +1,6 @@
 #include "sim/sim_cell.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -202,6 +203,8 @@ SceneReport SimCell::generate(const std::string& scenario, int count, int type, 
       }
     }
     report.settle = physics_->settle(2.0);
+  } else if (scenario == "pile") {
+    report.settle = dropPile(count, type, rng);
   } else {
     // A disordered pile: dropped one by one from above the pile, random orientations.
     const double radius = mesh.maxCorner().cast<double>().norm();
@@ -233,10 +236,95 @@ SceneReport SimCell::generate(const std::string& scenario, int count, int type, 
     if (std::abs(in_bin.x()) > lx / 2 || std::abs(in_bin.y()) > ly / 2 || in_bin.z() < -5) p.in_bin = false;
   }
   report.placed = static_cast<int>(parts_.size());
+  report.layers = layersLocked();
   ++version_;
   report.settle_wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   dirty_ = false;
   return report;
+}
+
+SettleReport SimCell::dropPile(int count, int type, std::mt19937_64& rng) {
+  // A heap as a hopper leaves it: parts fall from random poses over the whole bin, most of them
+  // near its middle, a few at a time so that each batch lands on the heap already there. Those
+  // that bounce over a wall are dropped again over the middle.
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  std::normal_distribution<double> spread(0.0, 0.35);
+  const auto& bin = config_.bin;
+  const TriangleMesh& mesh = meshes_.at(static_cast<size_t>(type));
+  const double mass = config_.parts.at(static_cast<size_t>(type)).mass_kg;
+  const double radius = mesh.maxCorner().cast<double>().norm();
+  const double free_x = std::max(0.0, bin.inner_size_mm[0] / 2 - radius - 5);
+  const double free_y = std::max(0.0, bin.inner_size_mm[1] / 2 - radius - 5);
+  constexpr int kBatch = 3;
+  constexpr double kDropClearanceMm = 30.0;
+  const auto heapTop = [&] {
+    double top = 0;
+    for (size_t k = 0; k < parts_.size(); ++k)
+      top = std::max(top, (bin.base_T_bin.inverse() * physics_->pose(body_[k])).translation().z() + radius);
+    return top;
+  };
+  const auto dropAt = [&](double top, bool middle) {
+    Pose bin_T_part = Pose::Identity();
+    bin_T_part.linear() = randomRotation(rng);
+    const double fx = middle ? 0.2 * (uni(rng) * 2 - 1) : std::clamp(spread(rng), -1.0, 1.0);
+    const double fy = middle ? 0.2 * (uni(rng) * 2 - 1) : std::clamp(spread(rng), -1.0, 1.0);
+    bin_T_part.translation() = Eigen::Vector3d(fx * free_x, fy * free_y, top + radius + kDropClearanceMm);
+    return bin.base_T_bin * bin_T_part;
+  };
+  SettleReport settle;
+  double top = 0;
+  for (int i = 0; i < count; ++i) {
+    SimPart p;
+    p.type = type;
+    p.base_T_part = dropAt(top + 2 * radius * (i % kBatch), false);
+    parts_.push_back(p);
+    body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
+    if (i % kBatch == kBatch - 1 || i == count - 1) {
+      physics_->settle(3.0);
+      top = heapTop();
+    }
+  }
+  settle = physics_->settle(5.0);
+  for (int round = 0; round < 3; ++round) {
+    bool redropped = false;
+    for (size_t k = 0; k < parts_.size(); ++k) {
+      const Eigen::Vector3d in_bin = bin.base_T_bin.inverse() * physics_->pose(body_[k]).translation();
+      if (std::abs(in_bin.x()) <= bin.inner_size_mm[0] / 2 && std::abs(in_bin.y()) <= bin.inner_size_mm[1] / 2 &&
+          in_bin.z() >= -5)
+        continue;
+      physics_->removePart(body_[k]);
+      body_[k] = physics_->addPart(mesh, dropAt(heapTop(), true), mass);
+      redropped = true;
+    }
+    if (!redropped) break;
+    settle = physics_->settle(5.0);
+  }
+  return settle;
+}
+
+int SimCell::layersLocked() const {
+  // A part on the floor is layer 1; one resting on others is one above the highest of them.
+  std::vector<size_t> order;
+  for (size_t i = 0; i < parts_.size(); ++i)
+    if (parts_[i].in_bin && body_.size() > i && body_[i] >= 0) order.push_back(i);
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return parts_[a].base_T_part.translation().z() < parts_[b].base_T_part.translation().z();
+  });
+  std::vector<int> layer(parts_.size(), 1);
+  int deepest = 0;
+  for (const size_t i : order) {
+    for (const int above : physics_->partsOnTopOf(body_[i])) {
+      const auto j = static_cast<size_t>(std::find(body_.begin(), body_.end(), above) - body_.begin());
+      if (j < layer.size()) layer[j] = std::max(layer[j], layer[i] + 1);
+    }
+    deepest = std::max(deepest, layer[i]);
+  }
+  return deepest;
+}
+
+int SimCell::layers() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return layersLocked();
 }
 
 SettleReport SimCell::settleIfNeeded() {

@@ -43,6 +43,7 @@ struct SceneReport {
   int placed = 0;
   SettleReport settle;
   double settle_wall_ms = 0;
+  int layers = 0;  // the heap's depth in parts: 1 when every part lies on the floor
 };
 
 class SimCell {
@@ -51,7 +52,9 @@ class SimCell {
   // loader has already checked readability, so this is a broken file).
   explicit SimCell(const StationConfig& config);
 
-  // New scene: `count` parts of `type`, scenario "separated" or "stacked".
+  // New scene: `count` parts of `type`. Scenario "separated": apart on the floor, room for the
+  // fingers between them; "stacked": dropped onto the middle of the floor, a few on others;
+  // "pile": a heap over the whole bin, touching each other and the walls, several layers deep.
   SceneReport generate(const std::string& scenario, int count, int type, uint64_t seed);
   // Settles the remaining parts if a pick disturbed them.
   SettleReport settleIfNeeded();
@@ -73,12 +76,15 @@ class SimCell {
   std::vector<SimPart> parts() const;  // ground truth: tests, truth files, benchmarks only
   void setParts(const std::vector<SimPart>& parts);  // a loaded scene (no settling)
   int partsInBin() const;
+  int layers() const;  // the heap's depth in parts now (SceneReport::layers)
   const StationConfig& config() const { return config_; }
   const TriangleMesh& mesh(int type) const { return meshes_.at(static_cast<size_t>(type)); }
   double maxPenetrationMm() const;
 
  private:
   void rebuildPhysics();
+  SettleReport dropPile(int count, int type, std::mt19937_64& rng);
+  int layersLocked() const;
   void buildBin();
   std::vector<RenderInstance> instances(int only = -1) const;
 

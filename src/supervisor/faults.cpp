@@ -27,6 +27,7 @@ const std::vector<StopReasonInfo>& allStopReasons() {
       {StopReason::kPartLost, "part lost from the gripper"},
       {StopReason::kNoGraspablePart, "parts seen but none graspable"},
       {StopReason::kRobotLost, "robot lost (no state from the robot)"},
+      {StopReason::kContentsNotRecognized, "bin not empty but no part recognized (scan saved; check the part recipe)"},
   };
   return v;
 }
@@ -46,6 +47,7 @@ const std::vector<WarningInfo>& allWarnings() {
       {Warning::kPlcHeartbeatLost, "PLC heartbeat lost"},
       {Warning::kEstopActive, "E-stop still open"},
       {Warning::kGripperCommandRefused, "gripper command refused: robot moving"},
+      {Warning::kContentsNotRecognized, "last scan saw contents in the bin but recognized no part"},
   };
   return v;
 }

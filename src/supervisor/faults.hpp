@@ -33,6 +33,7 @@ enum class StopReason : uint16_t {
   kPartLost = 20,
   kNoGraspablePart = 21,
   kRobotLost = 22,
+  kContentsNotRecognized = 23,
 };
 
 enum class Warning : uint16_t {
@@ -43,6 +44,7 @@ enum class Warning : uint16_t {
   kPlcHeartbeatLost = 4,
   kEstopActive = 5,
   kGripperCommandRefused = 6,
+  kContentsNotRecognized = 7,
 };
 
 struct StopReasonInfo {

@@ -610,16 +610,29 @@ bool Supervisor::runCycleStep() {
           scan_.reset();
           return true;
         }
+        // Empty is what the bin's depths say; recognition finding nothing in an occupied bin is
+        // its own reason, never "empty".
         const bool nothing = scan_->result->objects.empty();
+        const bool unrecognized = nothing && scan_->result->contents == BinContents::kOccupied;
+        const StopReason why = !nothing      ? StopReason::kNoGraspablePart
+                               : unrecognized ? StopReason::kContentsNotRecognized
+                                              : StopReason::kBinEmpty;
         ++empty_scans_;
-        warning_ = Warning::kNothingFound;
-        saveScan(nothing ? "no parts found" : "no graspable part");
-        log::info(kLog, std::string(nothing ? "scan found no parts" : "scan found parts but no graspable one") +
+        warning_ = unrecognized ? Warning::kContentsNotRecognized : Warning::kNothingFound;
+        saveScan(!nothing ? "no graspable part" : unrecognized ? "contents not recognized" : "no parts found");
+        log::info(kLog, std::string(!nothing      ? "scan found parts but no graspable one"
+                                    : unrecognized ? "scan saw contents in the bin but recognized no part"
+                                                   : "scan found no parts") +
+                            (unrecognized ? " (" + std::to_string(static_cast<int>(scan_->result->occupied_area_mm2)) +
+                                                " mm2 covered, up to " +
+                                                std::to_string(static_cast<int>(scan_->result->heap_height_mm)) +
+                                                " mm above the floor)"
+                                          : "") +
                             (scan_->result->reason.empty() ? "" : ": " + scan_->result->reason));
         scan_.reset();
         if (empty_scans_ >= config_.cycle.empty_scans_before_suspend) {
           empty_scans_ = 0;
-          stop_reason_ = nothing ? StopReason::kBinEmpty : StopReason::kNoGraspablePart;
+          stop_reason_ = why;
           log::info(kLog, std::string("suspending: ") + text(stop_reason_));
           enter(State::kSuspending);
           return false;

@@ -1,6 +1,7 @@
 // Perception accuracy and speed over generated bins: for each shipped part, N separated and N
-// stacked scenes of 9 parts. Prints recall (parts at least 50% visible), false positives, mean and
-// maximum position error, symmetry-aware axis error, and median time per stage.
+// stacked scenes of 9 parts, or N heaps (scenario pile: 20 bobbins or 30 cubes, as the heap issue
+// asks). Prints recall (parts at least 50% visible), false positives, mean and maximum position
+// error, symmetry-aware axis error, and median time per stage.
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -38,23 +39,34 @@ int main(int argc, char** argv) {
   const int scenes = argc > 1 ? std::atoi(argv[1]) : 20;
   const std::string only = argc > 2 && std::string(argv[2]) != "all" ? argv[2] : "";  // one part by name
   const bool noisy = !(argc > 3 && std::string(argv[3]) == "clean");  // clean: no sensor noise (diagnosis)
-  // usage: bench_perception [scenes] [part|all] [noisy|clean] [station.yaml]
+  // usage: bench_perception [scenes] [part|all] [noisy|clean] [station.yaml] [scenario,...] [first seed]
   auto config = loadStationConfig(argc > 4 ? argv[4] : PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
+  std::vector<std::string> scenarios;
+  for (std::string list = argc > 5 ? argv[5] : "separated,stacked"; !list.empty();) {
+    const size_t comma = list.find(',');
+    scenarios.push_back(list.substr(0, comma));
+    list = comma == std::string::npos ? "" : list.substr(comma + 1);
+  }
+  const int first_seed = argc > 6 ? std::atoi(argv[6]) : 1000;
   if (!config) return std::fprintf(stderr, "%s\n", config.error().message.c_str()), 1;
   auto pipeline = perception::Pipeline::create(perception::pipelineOptionsFrom(config.value()), config->parts);
   if (!pipeline) return std::fprintf(stderr, "%s\n", pipeline.error().message.c_str()), 1;
   const Pose base_T_camera = config->camera.base_T_camera;
-  std::printf("%d scenes of 9 parts per part and scenario%s\n", scenes, noisy ? "" : ", no sensor noise");
+  std::printf("%d scenes per part and scenario (9 parts; a pile 20 bobbins or 30 cubes), seeds from %d, bin %.0f x %.0f x %.0f mm%s\n",
+              scenes, first_seed, config->bin.inner_size_mm[0], config->bin.inner_size_mm[1], config->bin.wall_height_mm,
+              noisy ? "" : ", no sensor noise");
   for (int part = 0; part < static_cast<int>(config->parts.size()); ++part) {
     const std::string name = config->parts[static_cast<size_t>(part)].name;
     if (!only.empty() && name != only) continue;
-    for (const char* scenario : {"separated", "stacked"}) {
-      int visible = 0, found = 0, false_pos = 0, objects = 0;
+    for (const std::string& scenario_name : scenarios) {
+      const char* scenario = scenario_name.c_str();
+      const int count = scenario_name == "pile" ? (name == "cube_block" ? 30 : 20) : 9;
+      int visible = 0, found = 0, false_pos = 0, objects = 0, empty_reports = 0, layers = 0;
       std::vector<double> pos, rot, tilts, total;
       std::map<std::string, std::vector<double>> stages;
       for (int s = 0; s < scenes; ++s) {
         sim::SimCell cell(config.value());
-        cell.generate(scenario, 9, part, static_cast<uint64_t>(1000 + s));
+        layers += cell.generate(scenario, count, part, static_cast<uint64_t>(first_seed + s)).layers;
         cell.computeVisibility();
         const auto frame = cell.render(noisy, static_cast<uint64_t>(s + 1));
         DepthFrame f;
@@ -62,6 +74,7 @@ int main(int argc, char** argv) {
         f.depth = frame.depth;
         auto r = pipeline.value()->perceive(f, base_T_camera, part);
         if (!r) return std::fprintf(stderr, "%s\n", r.error().message.c_str()), 1;
+        empty_reports += r->contents == BinContents::kEmpty && cell.partsInBin() > 0;
         for (const auto& [k, v] : r->timing_ms) stages[k].push_back(v);
         total.push_back(r->timing_ms.at("total"));
         const auto truth = cell.parts();
@@ -165,6 +178,8 @@ int main(int argc, char** argv) {
                   10.0 * false_pos / scenes, mp, pos.empty() ? 0 : bench::percentile(pos, 100), mr,
                   rot.empty() ? 0 : bench::percentile(rot, 100), bench::percentile(total, 50),
                   bench::percentile(total, 95), slowest.c_str(), slowest_ms);
+      std::printf("    %.1f layers deep on average; a bin with parts reported empty %d times\n",
+                  static_cast<double>(layers) / std::max(1, scenes), empty_reports);
       if (name == "cube_block")
         std::printf("    top face's normal: tilt mean %.2f max %.2f deg (the axis figure is the whole rotation, its turn about that normal too)\n",
                     bench::mean(tilts), tilts.empty() ? 0 : bench::percentile(tilts, 100));

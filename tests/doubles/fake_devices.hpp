@@ -133,7 +133,7 @@ class FakePerception : public Perception {
     std::lock_guard<std::mutex> l(m_);
     ++scans;
     if (fail) return Error{"perception: scripted failure"};
-    if (script.empty()) return PerceptionResult{};
+    if (script.empty()) return after;
     auto r = script.front();
     script.pop_front();
     return r;
@@ -153,6 +153,7 @@ class FakePerception : public Perception {
   }
   std::mutex m_;
   std::deque<PerceptionResult> script;
+  PerceptionResult after;  // every scan once the script is done
   std::atomic<int> scans{0};
   bool fail = false;
 };

@@ -20,3 +20,5 @@ set_tests_properties(integration.calib PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}"
 # Every reference recording is the one its MANIFEST names, byte for byte, and nothing else is there.
 add_test(NAME integration.data_manifest COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/data_manifest_test.sh)
 set_tests_properties(integration.data_manifest PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}")
+add_test(NAME integration.perceive_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/perceive_cli_test.sh)
+set_tests_properties(integration.perceive_cli PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300)

@@ -332,6 +332,93 @@ TEST(Pipeline, EmptyBinGivesAnEmptyResultWithAReason) {
   EXPECT_TRUE(r->objects.empty());
   EXPECT_TRUE(r->grasps.empty());
   EXPECT_FALSE(r->reason.empty());
+  EXPECT_EQ(r->contents, BinContents::kEmpty) << r->occupied_area_mm2 << " mm2 occupied";
+  EXPECT_LT(r->occupied_area_mm2, c.bin.empty_area_mm2);
+}
+
+StationConfig heap() {
+  auto c = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/heap.yaml");
+  EXPECT_TRUE(c) << c.error().message;
+  return c.value();
+}
+
+Expected<PerceptionResult> perceiveScene(sim::SimCell& cell, Pipeline& pipeline, const StationConfig& c, int part,
+                                         uint64_t frame_seed) {
+  const auto frame = cell.render(true, frame_seed);
+  DepthFrame f;
+  f.intrinsics = c.camera.intrinsics;
+  f.depth = frame.depth;
+  return pipeline.perceive(f, c.camera.base_T_camera, part);
+}
+
+// A heap that hides the floor: the bin's floor is the configured one, never looked for, so the
+// heap is seen as contents and its parts are found (a floor fit found nothing here, and the bin
+// was reported empty).
+TEST(Pipeline, AHeapThatHidesTheFloorIsContentsWithPartsFound) {
+  const auto c = heap();
+  sim::SimCell cell(c);
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline) << pipeline.error().message;
+  for (uint64_t seed : {11, 12}) {
+    const auto report = cell.generate("pile", c.sim.part_count, c.sim.part_index, seed);
+    ASSERT_GE(report.layers, 3);
+    auto r = perceiveScene(cell, *pipeline.value(), c, c.sim.part_index, seed);
+    ASSERT_TRUE(r) << r.error().message;
+    EXPECT_EQ(r->contents, BinContents::kOccupied) << "seed " << seed;
+    EXPECT_GT(r->heap_height_mm, 150) << "seed " << seed;
+    EXPECT_GT(r->occupied_area_mm2, 0.5 * c.bin.inner_size_mm[0] * c.bin.inner_size_mm[1]) << "seed " << seed;
+    const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+    EXPECT_GE(m.found, 5) << "seed " << seed;
+    EXPECT_FALSE(r->grasps.empty()) << "seed " << seed << ": " << r->reason;
+  }
+}
+
+// One part is contents, whatever recognition makes of it: with a recipe that cannot match it
+// (a cube recognized as a cheese bobbin), the bin is occupied, not empty.
+TEST(Pipeline, OnePartUnrecognizedIsStillContents) {
+  const auto c = station();
+  sim::SimCell cell(c);
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline);
+  constexpr int kCube = 2, kCheese = 0;
+  cell.generate("separated", 1, kCube, 3);
+  auto r = perceiveScene(cell, *pipeline.value(), c, kCheese, 3);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_TRUE(r->objects.empty());
+  EXPECT_EQ(r->contents, BinContents::kOccupied);
+  EXPECT_NEAR(r->heap_height_mm, 50, 5);
+  // Seen from above a 50 mm cube covers 2500 mm2, and its sides a little more.
+  EXPECT_GT(r->occupied_area_mm2, 2000);
+  EXPECT_LT(r->occupied_area_mm2, 6000);
+}
+
+// The configured floor refined from the depths near it, for a calibration that is off: the bin
+// said to stand 8 mm higher and tilted half a degree is found where it is.
+TEST(BinFloor, RefinesAFloorTheCalibrationMisplaces) {
+  const auto c = station();
+  sim::SimCell cell(c);
+  cell.generate("separated", 0, 0, 1);
+  const auto frame = cell.render(true, 1);
+  DepthFrame f;
+  f.intrinsics = c.camera.intrinsics;
+  f.depth = frame.depth;
+  auto cloud = cloudFromDepth(f, {});
+  ASSERT_TRUE(cloud);
+  const Pose camera_T_bin = c.camera.base_T_camera.inverse() * c.bin.base_T_bin;
+  FloorOptions o;
+  o.camera_T_bin = c.camera.base_T_camera.inverse() * c.bin.base_T_bin *
+                   poseFromXyzRpyDeg({0, 0, 8}, {0.5, 0, 0});
+  o.search_mm = 15;
+  const FloorResult r = binFloor(*cloud->cloud, o);
+  ASSERT_TRUE(r.refined);
+  const Eigen::Vector4d truth = binFloorPlane(camera_T_bin);
+  EXPECT_NEAR(r.coefficients.head<3>().dot(camera_T_bin.translation()) + r.coefficients[3], 0, 1.0);
+  EXPECT_LT(angleBetweenDeg(r.coefficients.head<3>(), truth.head<3>()), 0.2);
+  // Off: the configured floor as it is.
+  o.search_mm = 0;
+  const FloorResult off = binFloor(*cloud->cloud, o);
+  EXPECT_FALSE(off.refined);
+  EXPECT_TRUE(off.coefficients.isApprox(binFloorPlane(o.camera_T_bin)));
 }
 
 TEST(Pipeline, BadInputIsAnError) {

@@ -121,6 +121,35 @@ TEST(SimCell, StackedPileSettlesAtRestWithoutInterpenetration) {
   }
 }
 
+// A heap as heap.yaml drops it: every part in the bin, at rest, at least three layers deep, and
+// parts against the walls (the bin is full, not a tidy pile in its middle).
+TEST(SimCell, PileFillsTheBinThreeLayersDeep) {
+  auto loaded = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/heap.yaml");
+  ASSERT_TRUE(loaded) << loaded.error().message;
+  const StationConfig& c = loaded.value();
+  ASSERT_EQ(c.sim.scenario, "pile");
+  SimCell cell(c);
+  for (uint64_t seed : {1, 2}) {
+    const auto report = cell.generate("pile", c.sim.part_count, c.sim.part_index, seed);
+    EXPECT_EQ(cell.partsInBin(), c.sim.part_count) << "seed " << seed;
+    EXPECT_LT(report.settle.max_penetration_mm, 3.0) << "seed " << seed;
+    EXPECT_GE(report.layers, 3) << "seed " << seed;
+    EXPECT_EQ(cell.layers(), report.layers);
+    int against_a_wall = 0;
+    for (const auto& p : cell.parts()) {
+      double reach_x = 0, reach_y = 0;
+      for (const auto& v : cell.mesh(p.type).vertices) {
+        const Eigen::Vector3d q = c.bin.base_T_bin.inverse() * (p.base_T_part * v.cast<double>());
+        reach_x = std::max(reach_x, std::abs(q.x()));
+        reach_y = std::max(reach_y, std::abs(q.y()));
+        EXPECT_GT(q.z(), -3.0) << "seed " << seed << ": a part through the floor";
+      }
+      against_a_wall += reach_x > c.bin.inner_size_mm[0] / 2 - 5 || reach_y > c.bin.inner_size_mm[1] / 2 - 5;
+    }
+    EXPECT_GE(against_a_wall, 2) << "seed " << seed;
+  }
+}
+
 TEST(SimCell, SeparatedPartsDoNotTouch) {
   const auto c = station();
   SimCell cell(c);

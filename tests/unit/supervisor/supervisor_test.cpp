@@ -140,6 +140,60 @@ TEST_F(SupervisorTest, PicksUntilTheBinIsEmptyThenSuspends) {
   EXPECT_TRUE(robot->targets.back().isApprox(config_.robot.home));
 }
 
+// The three ways a scan leaves nothing to pick, as the PLC reads them: the bin's depths show it
+// empty; they show contents but recognition finds no part; parts are found but none graspable.
+struct NothingToPick {
+  const char* name;
+  PerceptionResult last;
+  StopReason reason;
+  Warning warning;
+  const char* saved_as;
+  bool bin_empty_output;
+};
+
+class SupervisorNothingToPick : public SupervisorTest, public ::testing::WithParamInterface<NothingToPick> {};
+
+TEST_P(SupervisorNothingToPick, SuspendsWithItsOwnReason) {
+  StationConfig c = testConfig();
+  c.dio.outputs["bin_empty"] = 4;
+  build(c);
+  perception->script = {test::FakePerception::parts(1)};
+  perception->after = GetParam().last;
+  toIdle();
+  plcCommand(2);  // Start
+  ASSERT_TRUE(reach(State::kSuspended, 20000)) << packml::name(sup->state());
+  sup->tick();  // the outputs of the tick after
+  EXPECT_EQ(sup->counters().parts_placed, 1u);
+  const auto s = status();
+  EXPECT_EQ(s.input[plc::ir::kStopReason], static_cast<uint16_t>(GetParam().reason));
+  EXPECT_EQ(s.input[plc::ir::kWarning], static_cast<uint16_t>(GetParam().warning));
+  EXPECT_TRUE(s.discrete & (1u << plc::di::kSuspended));
+  ASSERT_FALSE(archive->reasons.empty());
+  EXPECT_EQ(archive->reasons.back(), GetParam().saved_as);
+  EXPECT_EQ(dio->output(4), GetParam().bin_empty_output);
+}
+
+PerceptionResult withContents(BinContents contents, int parts_without_grasp = 0) {
+  PerceptionResult r;
+  r.contents = contents;
+  r.objects.resize(static_cast<size_t>(parts_without_grasp));
+  if (contents == BinContents::kOccupied) r.occupied_area_mm2 = 12000;
+  return r;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Cases, SupervisorNothingToPick,
+    ::testing::Values(
+        NothingToPick{"Empty", withContents(BinContents::kEmpty), StopReason::kBinEmpty, Warning::kNothingFound,
+                      "no parts found", true},
+        NothingToPick{"NoBinConfigured", withContents(BinContents::kUnknown), StopReason::kBinEmpty,
+                      Warning::kNothingFound, "no parts found", true},
+        NothingToPick{"ContentsNotRecognized", withContents(BinContents::kOccupied), StopReason::kContentsNotRecognized,
+                      Warning::kContentsNotRecognized, "contents not recognized", false},
+        NothingToPick{"NoneGraspable", withContents(BinContents::kOccupied, 2), StopReason::kNoGraspablePart,
+                      Warning::kNothingFound, "no graspable part", false}),
+    [](const ::testing::TestParamInfo<NothingToPick>& i) { return std::string(i.param.name); });
+
 TEST_F(SupervisorTest, TargetCountCompletes) {
   StationConfig c = testConfig();
   c.cycle.target_count = 2;
