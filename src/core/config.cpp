@@ -135,6 +135,11 @@ void readPerception(MapReader m, PerceptionConfig& p) {
   p.floor_rest_mm = m.number("floor_rest_mm", 2, 0, 50, "mm",
                              "a found part with flat faces (a block) whose face towards the floor lies within 3 deg of it and, "
                              "at every corner, this near it is turned to lie flat on it; 0: off");
+  p.max_free_space_violation = m.number("max_free_space_violation", 0.015, 0, 1, "",
+                                        "a found pose is rejected when the depth image saw past more than this share of "
+                                        "the part's samples facing the camera (depth images only); 1: off");
+  p.free_space_tolerance_mm = m.number("free_space_tolerance_mm", 8, 0.5, 200, "mm",
+                                       "the depth image saw past a sample when it measured this much farther");
   p.grasp_order = m.choice("grasp_order", "topmost", {"topmost", "most_visible"}, "grasp priority");
   p.approach_cone_deg = m.number("approach_cone_deg", 35, 0, 90, "deg", "allowed approach tilt from vertical");
   p.timeout_ms = m.number("timeout_ms", 10000, 10, 600000, "ms", "perception step timeout");

@@ -108,6 +108,10 @@ struct PerceptionConfig {
   // A found block whose bottom lies this near the floor, within 3 deg of it, is turned to lie
   // flat on it (perception/face_fit.hpp, restOnFloor); 0: off.
   double floor_rest_mm = 2.0;
+  // A found pose is rejected when the depth image saw more than free_space_tolerance_mm past more
+  // than this share of its camera-facing samples (perception/verification.hpp); 1: off.
+  double max_free_space_violation = 0.015;
+  double free_space_tolerance_mm = 8.0;
   std::string grasp_order = "topmost";  // topmost | most_visible
   double approach_cone_deg = 35.0;
   double timeout_ms = 10000.0;

@@ -18,6 +18,9 @@ struct PerceivedPart {
   int points = 0;
   bool converged = false;
   bool symmetric = false;  // spin about the part z axis is irrelevant
+  // Of the part's samples facing the camera, the share where the depth image saw past them
+  // (perception/verification.hpp); 0 where not checked.
+  double free_space_violation = 0;
 };
 
 struct GraspCandidate {

@@ -8,6 +8,7 @@
 
 #include "core/log.hpp"
 #include "perception/two_threads.hpp"
+#include "perception/verification.hpp"
 
 namespace picker::perception {
 namespace {
@@ -544,6 +545,22 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
       const FloorRest rest = restOnFloor(model.faces, p.camera_T_part, plane.coefficients, fro);
       if (rest.rests) p.camera_T_part = rest.camera_T_part;
     }
+  }
+
+  if (rays && organized) {
+    // Verification against the image: a pose that puts the part where the camera saw past it goes.
+    const auto tv = Clock::now();
+    FreeSpaceOptions fso;
+    fso.tolerance_mm = po.free_space_tolerance_mm;
+    fso.max_violation = po.max_free_space_violation;
+    for (auto& p : result.objects)
+      p.free_space_violation = freeSpaceCheck(model, p.camera_T_part, *cloud, rays->intrinsics, fso).violation();
+    const size_t before = result.objects.size();
+    std::erase_if(result.objects, [&](const PerceivedPart& p) { return p.free_space_violation > fso.max_violation; });
+    if (result.objects.size() < before)
+      log::debug("perception", std::to_string(before - result.objects.size()) +
+                                   " found poses rejected: the depth image saw past them");
+    result.timing_ms["verification"] = msSince(tv);
   }
 
   finishWithGrasps(result, model, *clean.cloud, base_T_camera, camera_T_bin, bin_inner,

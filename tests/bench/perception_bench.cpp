@@ -62,13 +62,13 @@ int main(int argc, char** argv) {
       const char* scenario = scenario_name.c_str();
       const int count = scenario_name == "pile" ? (name == "cube_block" ? 30 : 20) : 9;
       int visible = 0, found = 0, false_pos = 0, objects = 0, empty_reports = 0, layers = 0;
-      std::vector<double> pos, rot, tilts, total;
+      std::vector<double> pos, rot, tilts, total, violations;
       std::map<std::string, std::vector<double>> stages;
       for (int s = 0; s < scenes; ++s) {
         sim::SimCell cell(config.value());
         layers += cell.generate(scenario, count, part, static_cast<uint64_t>(first_seed + s)).layers;
         cell.computeVisibility();
-        const auto frame = cell.render(noisy, static_cast<uint64_t>(s + 1));
+        const auto frame = cell.render(noisy, static_cast<uint64_t>(first_seed - 999 + s));  // bin 1000 + s: frame s + 1
         DepthFrame f;
         f.intrinsics = config->camera.intrinsics;
         f.depth = frame.depth;
@@ -95,12 +95,17 @@ int main(int argc, char** argv) {
           // A match is within 10 mm and 10 degrees: a part slid along its axis or upside down is not.
           if (best < 0 || best_d > 10 || rerr > 10) {
             if (std::getenv("BENCH_FP"))
-              std::printf("  false positive, scene %d: %.1f mm, %.1f deg from the nearest part (%.0f %% visible), score %.2f, fitness %.2f\n", s,
-                          best_d, rerr, best >= 0 ? 100 * truth[static_cast<size_t>(best)].visible_fraction : 0.0, o.score, o.fitness);
+              std::printf("  false positive, scene %d: %.1f mm, %.1f deg from the nearest part (%.0f %% visible), score %.2f, fitness %.2f, "
+                          "free-space violation %.3f\n", s,
+                          best_d, rerr, best >= 0 ? 100 * truth[static_cast<size_t>(best)].visible_fraction : 0.0, o.score, o.fitness,
+                          o.free_space_violation);
             ++false_pos;
             continue;
           }
           matched[static_cast<size_t>(best)] = true;
+          violations.push_back(o.free_space_violation);
+          if (std::getenv("BENCH_FP") && o.free_space_violation > 0.005)
+            std::printf("  found, scene %d: %.1f mm, %.1f deg, free-space violation %.3f\n", s, best_d, rerr, o.free_space_violation);
           // The tilt of the part's most vertical axis (for the cube: its top face's normal; for a
           // bobbin: its axis) from the truth's.
           const Pose& t = truth[static_cast<size_t>(best)].base_T_part;
@@ -178,8 +183,11 @@ int main(int argc, char** argv) {
                   10.0 * false_pos / scenes, mp, pos.empty() ? 0 : bench::percentile(pos, 100), mr,
                   rot.empty() ? 0 : bench::percentile(rot, 100), bench::percentile(total, 50),
                   bench::percentile(total, 95), slowest.c_str(), slowest_ms);
-      std::printf("    %.1f layers deep on average; a bin with parts reported empty %d times\n",
-                  static_cast<double>(layers) / std::max(1, scenes), empty_reports);
+      std::printf("    %.1f layers deep on average; a bin with parts reported empty %d times; free-space violation of the "
+                  "parts found p50 %.3f p95 %.3f max %.3f\n",
+                  static_cast<double>(layers) / std::max(1, scenes), empty_reports,
+                  violations.empty() ? 0 : bench::percentile(violations, 50), violations.empty() ? 0 : bench::percentile(violations, 95),
+                  violations.empty() ? 0 : bench::percentile(violations, 100));
       if (name == "cube_block")
         std::printf("    top face's normal: tilt mean %.2f max %.2f deg (the axis figure is the whole rotation, its turn about that normal too)\n",
                     bench::mean(tilts), tilts.empty() ? 0 : bench::percentile(tilts, 100));

@@ -5,6 +5,7 @@
 
 #include "core/config.hpp"
 #include "perception/pipeline.hpp"
+#include "perception/verification.hpp"
 #include "sim/sim_cell.hpp"
 
 namespace picker::perception {
@@ -433,6 +434,40 @@ TEST(Pipeline, BadInputIsAnError) {
   EXPECT_NE(r.error().message.find("512x424"), std::string::npos) << r.error().message;
   f.depth.assign(512 * 424, 0);
   EXPECT_FALSE(pipeline.value()->perceive(f, c.camera.base_T_camera, 7));
+}
+
+// The free-space check on a rendered bobbin: its true pose is not contradicted; slid along its
+// axis or across, the camera sees the floor where the pose puts the part.
+TEST(FreeSpace, TheTruePosePassesAndASlidOneDoesNot) {
+  const auto c = station();
+  sim::SimCell cell(c);
+  cell.generate("separated", 1, 0, 4);
+  ASSERT_EQ(cell.partsInBin(), 1);
+  const auto frame = cell.render(true, 4);
+  DepthFrame f;
+  f.intrinsics = c.camera.intrinsics;
+  f.depth = frame.depth;
+  auto cloud = cloudFromDepth(f, {});
+  ASSERT_TRUE(cloud);
+  auto model = buildPartModel(c.parts[0], 3.0);
+  ASSERT_TRUE(model) << model.error().message;
+  const Pose camera_T_part = c.camera.base_T_camera.inverse() * cell.parts()[0].base_T_part;
+  const FreeSpaceOptions o;
+  const FreeSpaceResult truth = freeSpaceCheck(model.value(), camera_T_part, *cloud->cloud, f.intrinsics, o);
+  EXPECT_GT(truth.facing, 500u);
+  EXPECT_LT(truth.violation(), 0.005);
+  EXPECT_GT(truth.supported, truth.facing * 8 / 10);
+  for (const Eigen::Vector3d& shift : {Eigen::Vector3d(0, 0, 25), Eigen::Vector3d(30, 0, 0)}) {
+    Pose slid = camera_T_part;
+    slid.translation() += camera_T_part.linear() * shift;
+    const FreeSpaceResult r = freeSpaceCheck(model.value(), slid, *cloud->cloud, f.intrinsics, o);
+    EXPECT_GT(r.violation(), c.perception.max_free_space_violation) << "shifted " << shift.transpose() << " mm";
+  }
+  // A frame of another size is no evidence at all.
+  Cloud small;
+  small.width = 2, small.height = 2;
+  small.points.resize(4);
+  EXPECT_EQ(freeSpaceCheck(model.value(), camera_T_part, small, f.intrinsics, o).facing, 0u);
 }
 
 }  // namespace
