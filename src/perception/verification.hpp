@@ -18,7 +18,7 @@ struct FreeSpaceOptions {
 struct FreeSpaceResult {
   size_t facing = 0;        // samples facing the camera inside the image
   size_t contradicted = 0;  // of those, where the image saw farther
-  size_t supported = 0;     // of those, where the image measured the sample's depth within the tolerance
+  size_t supported = 0;     // of those, where the nearest range around it is the sample's within the tolerance
   double violation() const { return facing ? static_cast<double>(contradicted) / static_cast<double>(facing) : 0.0; }
 };
 

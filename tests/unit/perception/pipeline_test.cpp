@@ -456,7 +456,7 @@ TEST(FreeSpace, TheTruePosePassesAndASlidOneDoesNot) {
   const FreeSpaceResult truth = freeSpaceCheck(model.value(), camera_T_part, *cloud->cloud, f.intrinsics, o);
   EXPECT_GT(truth.facing, 500u);
   EXPECT_LT(truth.violation(), 0.005);
-  EXPECT_GT(truth.supported, truth.facing * 8 / 10);
+  EXPECT_GT(truth.supported, truth.facing / 3);  // elsewhere a neighbouring pixel sees nearer
   for (const Eigen::Vector3d& shift : {Eigen::Vector3d(0, 0, 25), Eigen::Vector3d(30, 0, 0)}) {
     Pose slid = camera_T_part;
     slid.translation() += camera_T_part.linear() * shift;
