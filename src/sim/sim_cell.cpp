@@ -292,8 +292,9 @@ SettleReport SimCell::dropPile(int count, int type, std::mt19937_64& rng) {
       if (std::abs(in_bin.x()) <= bin.inner_size_mm[0] / 2 && std::abs(in_bin.y()) <= bin.inner_size_mm[1] / 2 &&
           in_bin.z() >= -5)
         continue;
+      const Pose again = dropAt(heapTop(), true);  // while every body is still there
       physics_->removePart(body_[k]);
-      body_[k] = physics_->addPart(mesh, dropAt(heapTop(), true), mass);
+      body_[k] = physics_->addPart(mesh, again, mass);
       redropped = true;
     }
     if (!redropped) break;

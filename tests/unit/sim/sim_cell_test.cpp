@@ -129,8 +129,10 @@ TEST(SimCell, PileFillsTheBinThreeLayersDeep) {
   const StationConfig& c = loaded.value();
   ASSERT_EQ(c.sim.scenario, "pile");
   SimCell cell(c);
-  for (uint64_t seed : {1, 2}) {
-    const auto report = cell.generate("pile", c.sim.part_count, c.sim.part_index, seed);
+  // Cheese bobbins' heap 9003 has parts that bounce over a wall and are dropped again.
+  for (const auto& [type, seed] : {std::pair<int, uint64_t>{c.sim.part_index, 1}, {c.sim.part_index, 2}, {1, 9003}}) {
+    ASSERT_EQ(c.parts[1].name, "cheese_bobbin");
+    const auto report = cell.generate("pile", c.sim.part_count, type, seed);
     EXPECT_EQ(cell.partsInBin(), c.sim.part_count) << "seed " << seed;
     EXPECT_LT(report.settle.max_penetration_mm, 3.0) << "seed " << seed;
     EXPECT_GE(report.layers, 3) << "seed " << seed;
@@ -138,7 +140,7 @@ TEST(SimCell, PileFillsTheBinThreeLayersDeep) {
     int against_a_wall = 0;
     for (const auto& p : cell.parts()) {
       double reach_x = 0, reach_y = 0;
-      for (const auto& v : cell.mesh(p.type).vertices) {
+      for (const auto& v : cell.mesh(type).vertices) {
         const Eigen::Vector3d q = c.bin.base_T_bin.inverse() * (p.base_T_part * v.cast<double>());
         reach_x = std::max(reach_x, std::abs(q.x()));
         reach_y = std::max(reach_y, std::abs(q.y()));
