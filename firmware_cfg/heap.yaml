@@ -29,7 +29,7 @@ perception:
   max_rmse_mm: 3.0
   grasp_order: topmost
   approach_cone_deg: 35
-  timeout_ms: 10000
+  timeout_ms: 20000
 
 robot:
   backend: sim
@@ -74,7 +74,7 @@ parts:
     symmetry: rotational_z
     mass_kg: 0.9
     grasps:
-      - {name: side, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [90, 0, 0]}}
+      - {name: side, part_T_grasp: {position_mm: [0, 0, -10], rpy_deg: [90, 0, 0]}}  # at the centre of mass
       - {name: top, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [180, 0, 0]}}
       - {name: bottom, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [0, 0, 0]}}
   - name: cheese_bobbin

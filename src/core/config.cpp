@@ -140,6 +140,9 @@ void readPerception(MapReader m, PerceptionConfig& p) {
                                         "the part's samples facing the camera (depth images only); 1: off");
   p.free_space_tolerance_mm = m.number("free_space_tolerance_mm", 8, 0.5, 200, "mm",
                                        "the depth image saw past a sample when it measured this much farther");
+  p.max_covered = m.number("max_covered", 0.03, 0, 1, "",
+                           "a found part more of whose side facing the camera than this something nearer hides lies "
+                           "under another and is not grasped (depth images only); 1: off");
   p.grasp_order = m.choice("grasp_order", "topmost", {"topmost", "most_visible"}, "grasp priority");
   p.approach_cone_deg = m.number("approach_cone_deg", 35, 0, 90, "deg", "allowed approach tilt from vertical");
   p.timeout_ms = m.number("timeout_ms", 10000, 10, 600000, "ms", "perception step timeout");

@@ -112,6 +112,9 @@ struct PerceptionConfig {
   // than this share of its camera-facing samples (perception/verification.hpp); 1: off.
   double max_free_space_violation = 0.015;
   double free_space_tolerance_mm = 8.0;
+  // A found part more of whose camera-facing side than this something nearer hides (by more than
+  // free_space_tolerance_mm) lies under another and is not grasped; 1: off.
+  double max_covered = 0.03;
   std::string grasp_order = "topmost";  // topmost | most_visible
   double approach_cone_deg = 35.0;
   double timeout_ms = 10000.0;

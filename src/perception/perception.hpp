@@ -21,6 +21,8 @@ struct PerceivedPart {
   // Of the part's samples facing the camera, the share where the depth image saw past them
   // (perception/verification.hpp); 0 where not checked.
   double free_space_violation = 0;
+  // The share of those samples something nearer hides (a part under another); 0 where not checked.
+  double covered = 0;
 };
 
 struct GraspCandidate {

@@ -553,8 +553,11 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     FreeSpaceOptions fso;
     fso.tolerance_mm = po.free_space_tolerance_mm;
     fso.max_violation = po.max_free_space_violation;
-    for (auto& p : result.objects)
-      p.free_space_violation = freeSpaceCheck(model, p.camera_T_part, *cloud, rays->intrinsics, fso).violation();
+    for (auto& p : result.objects) {
+      const FreeSpaceResult check = freeSpaceCheck(model, p.camera_T_part, *cloud, rays->intrinsics, fso);
+      p.free_space_violation = check.violation();
+      p.covered = check.covered();
+    }
     const size_t before = result.objects.size();
     std::erase_if(result.objects, [&](const PerceivedPart& p) { return p.free_space_violation > fso.max_violation; });
     if (result.objects.size() < before)
@@ -581,6 +584,7 @@ void Pipeline::finishWithGrasps(PerceptionResult& result, const PartModel& model
   go.finger_width_mm = options_.gripper.finger_width_mm;
   go.finger_thickness_mm = options_.gripper.finger_thickness_mm;
   go.order = po.grasp_order;
+  go.max_covered = po.max_covered;
   go.camera_T_bin = camera_T_bin;
   go.bin_inner_mm = bin_inner;
   auto grasps = selectGrasps(result.objects, model, scene, base_T_camera, go);
@@ -605,7 +609,9 @@ void Pipeline::finishWithGrasps(PerceptionResult& result, const PartModel& model
   if (result.objects.empty())
     result.reason = none_reason;
   else if (result.grasps.empty())
-    result.reason = "parts found but every grasp collides or leaves the approach cone";
+    result.reason = grasps.rejected_covered == static_cast<int>(result.objects.size())
+                        ? "parts found but every one lies under another"
+                        : "parts found but every grasp collides, leaves the approach cone or is on a covered part";
 }
 
 }  // namespace picker::perception

@@ -938,6 +938,10 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
   onTwoThreads(objects.size(), [&](size_t i) {
     GraspResult& out = per_object[i];
     const PerceivedPart& obj = objects[i];
+    if (obj.covered > o.max_covered) {
+      ++out.rejected_covered;
+      return;
+    }
     for (const auto& g : model.grasps) {
       std::vector<Pose> trials;
       const int spins = model.symmetry == Symmetry::kRotationalZ ? o.spins : 1;
@@ -973,6 +977,7 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
     r.grasps.insert(r.grasps.end(), po.grasps.begin(), po.grasps.end());
     r.rejected_cone += po.rejected_cone;
     r.rejected_collision += po.rejected_collision;
+    r.rejected_covered += po.rejected_covered;
   }
   if (o.order == "most_visible") {
     std::stable_sort(r.grasps.begin(), r.grasps.end(), [&](const GraspCandidate& a, const GraspCandidate& b) {

@@ -46,10 +46,15 @@ NearestPointGrid buildNearestPointGrid(const Cloud& points, double cell_mm, doub
 class SupportCells {
  public:
   template <typename PointT>
-  SupportCells(const pcl::PointCloud<PointT>& points, double radius_mm) : radius_(radius_mm) {
+  SupportCells(const pcl::PointCloud<PointT>& cloud, double radius_mm) : radius_(radius_mm) {
+    // Points without data (an organized cloud's NaNs) are no support.
+    std::vector<Eigen::Vector3f> points;
+    points.reserve(cloud.size());
+    for (const auto& p : cloud.points)
+      if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z)) points.push_back(p.getVector3fMap());
     if (points.empty()) return;
-    Eigen::Vector3f lo = points.points[0].getVector3fMap(), hi = lo;
-    for (const auto& p : points.points) lo = lo.cwiseMin(p.getVector3fMap()), hi = hi.cwiseMax(p.getVector3fMap());
+    Eigen::Vector3f lo = points[0], hi = lo;
+    for (const auto& p : points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
     // At least the radius wide (never under it after rounding), and few enough for any scene.
     constexpr double kMaxCells = 4e6;
     const Eigen::Vector3d extent = (hi - lo).cast<double>() + Eigen::Vector3d::Constant(2 * radius_mm);
@@ -60,11 +65,11 @@ class SupportCells {
     size_ = (((hi - origin_) / cell_).array().floor().cast<int>() + 3).matrix();
     start_.assign(static_cast<size_t>(size_.prod()) + 1, 0);
     std::vector<size_t> cell_of(points.size());
-    for (size_t i = 0; i < points.size(); ++i) ++start_[(cell_of[i] = cellIndex(cellOf(points.points[i].getVector3fMap()))) + 1];
+    for (size_t i = 0; i < points.size(); ++i) ++start_[(cell_of[i] = cellIndex(cellOf(points[i]))) + 1];
     for (size_t c = 1; c < start_.size(); ++c) start_[c] += start_[c - 1];
     xyz_.resize(points.size());
     std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
-    for (size_t i = 0; i < points.size(); ++i) xyz_[fill[cell_of[i]]++] = points.points[i].getVector3fMap();
+    for (size_t i = 0; i < points.size(); ++i) xyz_[fill[cell_of[i]]++] = points[i];
   }
   bool anyWithin(const Eigen::Vector3f& q) const {
     if (xyz_.empty()) return false;
@@ -230,10 +235,14 @@ struct GraspOptions {
   std::optional<Pose> camera_T_bin;
   Eigen::Vector2d bin_inner_mm{0, 0};
   int spins = 24;  // trial spins about a symmetric part's axis
+  // A part more of whose camera-facing side than this something else hides is not grasped: it lies
+  // under another (PerceivedPart::covered). 1: every part.
+  double max_covered = 1.0;
 };
 
 struct GraspResult : StageTime {
   std::vector<GraspCandidate> grasps;
+  int rejected_covered = 0;  // parts not tried: something lies on them
   int rejected_collision = 0, rejected_cone = 0;
 };
 

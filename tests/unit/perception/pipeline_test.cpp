@@ -470,5 +470,43 @@ TEST(FreeSpace, TheTruePosePassesAndASlidOneDoesNot) {
   EXPECT_EQ(freeSpaceCheck(model.value(), camera_T_part, small, f.intrinsics, o).facing, 0u);
 }
 
+// A bobbin with another lying across it: the lower one is covered, and not grasped; the upper one
+// is not covered, and is.
+TEST(FreeSpace, APartUnderAnotherIsCoveredAndNotGrasped) {
+  const auto c = station();
+  sim::SimCell cell(c);
+  const auto lying = [&](double yaw_deg, double z) {
+    sim::SimPart p;
+    p.type = 0;
+    p.base_T_part = c.bin.base_T_bin * poseFromXyzRpyDeg({0, 0, z}, {90, 0, yaw_deg});
+    return p;
+  };
+  cell.setParts({lying(0, 60.5), lying(90, 181.5)});
+  const auto frame = cell.render(true, 2);
+  DepthFrame f;
+  f.intrinsics = c.camera.intrinsics;
+  f.depth = frame.depth;
+  auto cloud = cloudFromDepth(f, {});
+  ASSERT_TRUE(cloud);
+  auto model = buildPartModel(c.parts[0], 3.0);
+  ASSERT_TRUE(model) << model.error().message;
+  const auto parts = cell.parts();
+  ASSERT_EQ(parts.size(), 2u);
+  std::vector<PerceivedPart> found(2);
+  for (size_t i = 0; i < 2; ++i) {
+    found[i].camera_T_part = c.camera.base_T_camera.inverse() * parts[i].base_T_part;
+    found[i].symmetric = true;
+    found[i].covered = freeSpaceCheck(model.value(), found[i].camera_T_part, *cloud->cloud, f.intrinsics, {}).covered();
+  }
+  EXPECT_GT(found[0].covered, 0.1);
+  EXPECT_LT(found[1].covered, c.perception.max_covered);
+  GraspOptions go;
+  go.max_covered = c.perception.max_covered;
+  const GraspResult g = selectGrasps(found, model.value(), *cloud->cloud, c.camera.base_T_camera, go);
+  EXPECT_EQ(g.rejected_covered, 1);
+  ASSERT_FALSE(g.grasps.empty());
+  for (const auto& grasp : g.grasps) EXPECT_EQ(grasp.object, 1);
+}
+
 }  // namespace
 }  // namespace picker::perception
