@@ -293,6 +293,9 @@ void readCycle(MapReader m, CycleConfig& c) {
   c.lift_mm = m.number("lift_mm", 150, 0, 2000, "mm", "lift after grasping");
   c.target_count = m.integer("target_count", 0, 0, 1000000, "parts", "parts to place; 0 until the bin is empty");
   c.max_retries = m.integer("max_retries", 3, 0, 100, "", "grasp candidates tried per cycle after the first");
+  c.failed_grasp_radius_mm = m.number("failed_grasp_radius_mm", 20, 0, 1000, "mm",
+                                      "a grasp that failed is not tried again this near where it failed until a part "
+                                      "has been picked; 0: off");
   c.step_timeout_ms = m.number("step_timeout_ms", 15000, 10, 600000, "ms", "timeout of each cycle step");
   c.empty_scans_before_suspend =
       m.integer("empty_scans_before_suspend", 2, 1, 100, "scans", "empty scans that mean the bin is empty");

@@ -236,6 +236,9 @@ struct CycleConfig {
   double lift_mm = 150.0;
   int target_count = 0;  // 0 = until the bin is empty
   int max_retries = 3;
+  // A grasp that failed is not tried again within this of where it failed until a part has been
+  // picked (the heap has changed); 0: every scan's grasps are tried as they come.
+  double failed_grasp_radius_mm = 20.0;
   double step_timeout_ms = 15000.0;
   double empty_scans_before_suspend = 2;
 };

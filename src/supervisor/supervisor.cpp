@@ -1,5 +1,6 @@
 #include "supervisor/supervisor.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -340,6 +341,7 @@ void Supervisor::runState() {
       }
       placed_this_run_ = 0;
       empty_scans_ = 0;
+      failed_at_.clear();
       step_ = Step::kScan;
       cycle_active_ = false;
       scan_.reset();
@@ -603,6 +605,13 @@ bool Supervisor::runCycleStep() {
         counters_.parts_seen = static_cast<int>(scan_->result->objects.size());
       }
       const auto& grasps = scan_->result->grasps;
+      // Candidates where a grasp already failed are passed over (the part is still there, as it was).
+      const double radius = config_.cycle.failed_grasp_radius_mm;
+      while (radius > 0 && candidate_ < grasps.size() &&
+             std::any_of(failed_at_.begin(), failed_at_.end(), [&](const Eigen::Vector3d& at) {
+               return (grasps[candidate_].base_T_grasp.translation() - at).norm() < radius;
+             }))
+        ++candidate_;
       if (candidate_ >= grasps.size() ||
           attempts_this_cycle_ > config_.cycle.max_retries) {
         if (cycle_active_) {
@@ -676,6 +685,7 @@ bool Supervisor::runCycleStep() {
       if (gripper_status_.state == GripperState::kHolding) {
         counters_.last_grasp = current_grasp_.base_T_grasp;
         counters_.last_score = current_grasp_.score;
+        failed_at_.clear();  // the bin has changed
         startMove(liftedBy(current_grasp_.base_T_grasp, config_.cycle.lift_mm), 1.0, Step::kLift);
         return true;
       }
@@ -698,6 +708,7 @@ bool Supervisor::runCycleStep() {
       return true;
     case Step::kMissRetreat:
       if (!moveDone(StopReason::kRobotTimeout)) return false;
+      failed_at_.push_back(current_grasp_.base_T_grasp.translation());
       ++candidate_;
       ++attempts_this_cycle_;
       step_ = Step::kChoose;

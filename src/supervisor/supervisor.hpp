@@ -139,6 +139,8 @@ class Supervisor {
   std::optional<ScanOutcome> scan_;  // latest finished scan, not yet used
   size_t candidate_ = 0;
   int attempts_this_cycle_ = 0;
+  // Where grasps failed (base frame) since the last part was picked: not tried there again.
+  std::vector<Eigen::Vector3d> failed_at_;
   int empty_scans_ = 0;
   TimePoint cycle_start_{};
   bool cycle_active_ = false;

@@ -223,6 +223,35 @@ TEST_F(SupervisorTest, FailedGraspRetriesTheNextCandidateAndCounts) {
   EXPECT_EQ(archive->reasons.back(), "no parts found");
 }
 
+// A grasp that failed is not tried again at the same place until a part has been picked: every
+// scan finding the same part where the gripper closed on nothing would otherwise try it for ever.
+// With nothing else left, the station asks for help (NoGraspablePart), not a loop of misses.
+TEST_F(SupervisorTest, AFailedGraspIsNotRepeatedAtTheSamePlace) {
+  build();
+  perception->after = test::FakePerception::parts(1);  // every scan: the same part, the same grasp
+  gripper->outcomes = {false, false, false, false, false, false, false, false};
+  toIdle();
+  plcCommand(2);  // Start
+  ASSERT_TRUE(reach(State::kSuspended, 20000)) << packml::name(sup->state());
+  EXPECT_EQ(sup->counters().parts_failed, 1u);
+  EXPECT_EQ(gripper->closes, 1);
+  const auto s = status();
+  EXPECT_EQ(s.input[plc::ir::kStopReason], static_cast<uint16_t>(StopReason::kNoGraspablePart));
+}
+
+// A picked part changes the heap: the places that failed before are tried again.
+TEST_F(SupervisorTest, APickForgetsTheFailedPlaces) {
+  build();
+  perception->script = {test::FakePerception::parts(2), test::FakePerception::parts(2)};
+  gripper->outcomes = {false, true, true};  // first grasp misses, second holds; then the first again
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kSuspended, 20000)) << packml::name(sup->state());
+  EXPECT_EQ(sup->counters().parts_failed, 1u);
+  EXPECT_EQ(sup->counters().parts_placed, 2u);
+  EXPECT_EQ(gripper->closes, 3);
+}
+
 TEST_F(SupervisorTest, RetriesStopAtTheLimit) {
   build();
   perception->script = {test::FakePerception::parts(6)};
