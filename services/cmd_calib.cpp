@@ -22,12 +22,7 @@
 #include "services/cli.hpp"
 #include "sim/sim_cell.hpp"
 
-namespace picker::cli {
-namespace {
-
-using namespace picker::calibration;
-
-constexpr const char* kUsage =
+const char* const picker::cli::kCalibUsage =
     "usage: picker calib intrinsics --images 'DIR/*.jpg' --board 9x6 --square-mm 25 --out FILE.yaml\n"
     "           [--target chessboard|charuco] [--marker-mm M] [--dictionary DICT_5X5_100]\n"
     "           [--fix-aspect-ratio] [--fix-principal-point] [--zero-tangential] [--rational-model]\n"
@@ -42,6 +37,10 @@ constexpr const char* kUsage =
     "       picker calib sim-capture --out DIR [--poses N] [--seed N] [--config station.yaml]\n"
     "  Robot poses: x y z in mm and rx ry rz in degrees (fixed-axis XYZ), or a 4x4 matrix.\n";
 
+namespace picker::cli {
+namespace {
+using namespace picker::calibration;
+
 int fail(const std::string& what) {
   std::fprintf(stderr, "picker calib: %s\n", what.c_str());
   return 1;
@@ -49,7 +48,7 @@ int fail(const std::string& what) {
 
 int usage(const std::string& what) {
   if (!what.empty()) std::fprintf(stderr, "picker calib: %s\n", what.c_str());
-  std::fputs(kUsage, stderr);
+  std::fputs(kCalibUsage, stderr);
   return 2;
 }
 

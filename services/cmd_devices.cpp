@@ -25,15 +25,21 @@ nlohmann::json poseJson(const geometry_msgs_msg_dds__Pose_& m) {
 
 }  // namespace
 
+const char* const kRecordUsage =
+    "usage: picker record --out FILE.oni [--uri URI] [--frames N] [--width W --height H] [--fps F]\n"
+    "                     [--ir] [--config station.yaml]\n"
+    "  records depth (and IR with --ir) from an OpenNI2 device; the device and mode default to\n"
+    "  the configuration's camera.openni2 section, else the first device found\n";
+
+const char* const kTelemetryUsage =
+    "usage: picker telemetry [--domain N] [--station NAME] [--count N] [--timeout-s S]\n"
+    "  prints each station's telemetry from the DDS topic rt/picker/telemetry as one JSON line;\n"
+    "  --count N stops after N samples, --timeout-s S fails (exit 1) when none came in S seconds\n";
+
 int record(const Args& args) {
   ArgParser a(args, {"--ir"});
   if (!a.error().empty() || !a.has("--out")) {
-    std::fprintf(stderr,
-                 "usage: picker record --out FILE.oni [--uri URI] [--frames N] [--width W --height H] [--fps F]\n"
-                 "                     [--ir] [--config station.yaml]\n"
-                 "  records depth (and IR with --ir) from an OpenNI2 device; the device and mode default to\n"
-                 "  the configuration's camera.openni2 section, else the first device found%s%s\n",
-                 a.error().empty() ? "" : ": ", a.error().c_str());
+    std::fprintf(stderr, "%s%s\n", kRecordUsage, a.error().c_str());
     return 2;
   }
   OpenNi2CameraConfig c;
@@ -85,11 +91,7 @@ int telemetry(const Args& args) {
     return 2;
   }
   if (!a.error().empty() || domain < 0 || domain > 232 || count < 0 || timeout_s < 0) {
-    std::fprintf(stderr,
-                 "usage: picker telemetry [--domain N] [--station NAME] [--count N] [--timeout-s S]\n"
-                 "  prints each station's telemetry from %s as one JSON line; --count N stops after N\n"
-                 "  samples, --timeout-s S fails (exit 1) when none came in S seconds\n",
-                 kTelemetryTopic);
+    std::fputs(kTelemetryUsage, stderr);
     return 2;
   }
   auto p = dds::createParticipant(domain, "picker telemetry");

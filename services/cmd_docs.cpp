@@ -29,6 +29,8 @@ std::string packmlMarkdown() {
 
 }  // namespace
 
+const char* const kDocsUsage = "usage: picker docs plc | packml | config [station.yaml]\n";
+
 int docs(const Args& args) {
   const std::string what = args.empty() ? "" : args[0];
   if (what == "plc") {
@@ -65,7 +67,7 @@ int docs(const Args& args) {
     }
     return 0;
   }
-  std::fprintf(stderr, "usage: picker docs plc | packml | config [station.yaml]\n");
+  std::fputs(kDocsUsage, stderr);
   return 2;
 }
 

@@ -19,11 +19,15 @@
 namespace picker::cli {
 namespace {
 
-const char* kUsage =
+}  // namespace
+
+const char* const kPerceiveUsage =
     "usage: picker perceive (--depth FILE.png --camera CAMERA.yaml | --cloud FILE.pcd|ply)\n"
     "                       --part FILE.ply|stl|obj|pcd [--unit mm|m] [--config station.yaml]\n"
     "                       [--json FILE] [--image FILE.png] [--symmetric] [--verbose]\n"
     "  --verbose: each cluster's registration figures on stderr\n";
+
+namespace {
 
 std::string extension(const std::string& path) {
   std::string e = std::filesystem::path(path).extension().string();
@@ -63,7 +67,7 @@ int perceive(const Args& args) {
   ArgParser a(args, {"--symmetric", "--verbose"});
   if (a.has("--verbose")) log::setMinimumLevel(log::Level::kDebug);
   if (!a.error().empty() || (!a.has("--depth") && !a.has("--cloud")) || !a.has("--part")) {
-    std::fprintf(stderr, "picker perceive: %s\n%s", a.error().empty() ? "missing arguments" : a.error().c_str(), kUsage);
+    std::fprintf(stderr, "picker perceive: %s\n%s", a.error().empty() ? "missing arguments" : a.error().c_str(), kPerceiveUsage);
     return 2;
   }
   const std::string unit = a.get("--unit", "mm");
@@ -140,7 +144,7 @@ int perceive(const Args& args) {
   DepthFrame frame;
   if (a.has("--depth")) {
     if (!a.has("--camera")) {
-      std::fprintf(stderr, "picker perceive: --depth needs --camera CAMERA.yaml\n%s", kUsage);
+      std::fprintf(stderr, "picker perceive: --depth needs --camera CAMERA.yaml\n%s", kPerceiveUsage);
       return 2;
     }
     auto k = readCameraYaml(a.get("--camera"));

@@ -282,6 +282,10 @@ int status(const ArgParser& a) {
 }
 }  // namespace
 
+const char* const kPlcUsage =
+    "usage: picker plc demo [--host H] [--port P] [--unit U] [--timeout S] [--count N]\n"
+    "       picker plc status [--host H] [--port P] [--unit U]\n";
+
 int plc(const Args& args) {
   ArgParser a(args, {});
   if (!a.error().empty()) {
@@ -296,9 +300,7 @@ int plc(const Args& args) {
     std::fprintf(stderr, "picker plc: bad argument: %s\n", e.what());
     return 2;
   }
-  std::fprintf(stderr,
-               "usage: picker plc demo [--host H] [--port P] [--unit U] [--timeout S] [--count N]\n"
-               "       picker plc status [--host H] [--port P] [--unit U]\n");
+  std::fputs(kPlcUsage, stderr);
   return 2;
 }
 

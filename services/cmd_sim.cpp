@@ -12,14 +12,15 @@
 
 namespace picker::cli {
 
+const char* const kSimUsage =
+    "usage: picker sim scene --out DIR [--seed N] [--scenario separated|stacked|pile] [--count N]\n"
+    "                        [--part INDEX] [--config station.yaml]\n";
+
 int sim(const Args& args) {
   ArgParser a(args, {});
   const std::string what = a.positional().empty() ? "" : a.positional()[0];
   if (what != "scene" || !a.error().empty() || !a.has("--out")) {
-    std::fprintf(stderr,
-                 "usage: picker sim scene --out DIR [--seed N] [--scenario separated|stacked|pile] [--count N]\n"
-                 "                        [--part INDEX] [--config station.yaml]\n%s\n",
-                 a.error().c_str());
+    std::fprintf(stderr, "%s%s\n", kSimUsage, a.error().c_str());
     return 2;
   }
   auto config = loadStationConfig(a.get("--config", PICKER_DEFAULT_CONFIG));

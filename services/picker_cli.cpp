@@ -1,4 +1,5 @@
 // picker: the station's command-line tool (perceive, sim, plc, calib, record, telemetry, docs).
+#include <algorithm>
 #include <cstdio>
 #include <string>
 
@@ -56,6 +57,17 @@ int main(int argc, char** argv) {
   }
   const std::string cmd = argv[1];
   const Args args(argv + 2, argv + argc);
+  // COMMAND --help (or -h) anywhere: the command's usage on stdout.
+  const std::pair<const char*, const char*> usages[] = {
+      {"perceive", kPerceiveUsage}, {"sim", kSimUsage},       {"plc", kPlcUsage},
+      {"docs", kDocsUsage},         {"calib", kCalibUsage},   {"record", kRecordUsage},
+      {"telemetry", kTelemetryUsage}};
+  if (std::any_of(args.begin(), args.end(), [](const std::string& a) { return a == "--help" || a == "-h"; }))
+    for (const auto& [name, text] : usages)
+      if (cmd == name) {
+        std::fputs(text, stdout);
+        return 0;
+      }
   if (cmd == "perceive") return perceive(args);
   if (cmd == "sim") return sim(args);
   if (cmd == "plc") return plc(args);
