@@ -222,6 +222,11 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   result.timing_ms["voxel"] = voxel.elapsed_ms;
   roi = voxel.cloud;
   if (roi->size() < 50) {
+    // A configured bin always shows its floor or its contents: no depths there is a camera that
+    // cannot see it (covered, or the bin's pose or the calibration wrong), never an empty bin.
+    if (options_.bin)
+      return Error{"no depth data inside the configured bin (" + std::to_string(roi->size()) +
+                   " points): check the camera's view, bin.base_T_bin and the calibration"};
     result.reason = "no depth data in the region of interest";
     result.timing_ms["total"] = msSince(t0);
     return result;

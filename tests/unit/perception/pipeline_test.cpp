@@ -434,6 +434,11 @@ TEST(Pipeline, BadInputIsAnError) {
   EXPECT_NE(r.error().message.find("512x424"), std::string::npos) << r.error().message;
   f.depth.assign(512 * 424, 0);
   EXPECT_FALSE(pipeline.value()->perceive(f, c.camera.base_T_camera, 7));
+  // No depth at all inside the configured bin: the camera cannot see it, which is not "empty".
+  auto blind = pipeline.value()->perceive(f, c.camera.base_T_camera, 0);
+  ASSERT_FALSE(blind);
+  EXPECT_NE(blind.error().message.find("no depth data inside the configured bin"), std::string::npos)
+      << blind.error().message;
 }
 
 // The free-space check on a rendered bobbin: its true pose is not contradicted; slid along its
