@@ -1,5 +1,6 @@
 // The whole pipeline on rendered bins: every part found where the simulator put it, with grasps.
 #include <functional>
+#include <limits>
 
 #include <gtest/gtest.h>
 
@@ -439,6 +440,39 @@ TEST(Pipeline, BadInputIsAnError) {
   ASSERT_FALSE(blind);
   EXPECT_NE(blind.error().message.find("no depth data inside the configured bin"), std::string::npos)
       << blind.error().message;
+}
+
+// The height map on a synthetic cloud, camera 1 m above the bin floor looking down: a 40 x 40 mm
+// block 15 mm high covers its area; points lower than empty_height_mm, outside the map and
+// without data do not count.
+TEST(BinOccupancy, CoversWhatStandsAboveTheFloor) {
+  const Pose camera_T_bin = poseFromXyzRpyDeg({0, 0, 1000}, {180, 0, 0});
+  Cloud cloud;
+  const auto add = [&](double x, double y, double z_above_floor) {  // bin frame
+    const Eigen::Vector3d c = camera_T_bin * Eigen::Vector3d(x, y, z_above_floor);
+    Point p;
+    p.getVector3fMap() = c.cast<float>();
+    cloud.push_back(p);
+  };
+  for (double x = -200; x < 200; x += 2)
+    for (double y = -150; y < 150; y += 2) {
+      const bool block = x >= 0 && x < 40 && y >= 0 && y < 40;
+      add(x, y, block ? 15.0 : ((static_cast<int>(x + y) % 3) - 1) * 2.0);  // floor with +-2 mm noise
+    }
+  for (double x = 300; x < 340; x += 2) add(x, 0, 50);  // beyond the map
+  Point nan;
+  nan.x = nan.y = nan.z = std::numeric_limits<float>::quiet_NaN();
+  cloud.push_back(nan);
+  OccupancyOptions o;
+  o.camera_T_bin = camera_T_bin;
+  o.half_size_mm = {250, 200};
+  o.min_height_mm = 10;
+  o.cell_mm = 5;
+  const OccupancyResult r = binOccupancy(cloud, binFloorPlane(camera_T_bin), o);
+  EXPECT_NEAR(r.occupied_area_mm2, 1600, 300);
+  EXPECT_NEAR(r.max_height_mm, 15, 0.01);
+  o.min_height_mm = 20;  // the block is lower than that
+  EXPECT_EQ(binOccupancy(cloud, binFloorPlane(camera_T_bin), o).occupied_cells, 0);
 }
 
 // The free-space check on a rendered bobbin: its true pose is not contradicted; slid along its
