@@ -284,7 +284,8 @@ int status(const ArgParser& a) {
 
 const char* const kPlcUsage =
     "usage: picker plc demo [--host H] [--port P] [--unit U] [--timeout S] [--count N]\n"
-    "       picker plc status [--host H] [--port P] [--unit U]\n";
+    "                       [--word-order abcd|cdab] [--connect-wait S]\n"
+    "       picker plc status [--host H] [--port P] [--unit U] [--word-order abcd|cdab]\n";
 
 int plc(const Args& args) {
   ArgParser a(args, {});

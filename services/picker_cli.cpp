@@ -1,5 +1,6 @@
 // picker: the station's command-line tool (perceive, sim, plc, calib, record, telemetry, docs).
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <string>
 
@@ -62,12 +63,28 @@ int main(int argc, char** argv) {
       {"perceive", kPerceiveUsage}, {"sim", kSimUsage},       {"plc", kPlcUsage},
       {"docs", kDocsUsage},         {"calib", kCalibUsage},   {"record", kRecordUsage},
       {"telemetry", kTelemetryUsage}};
-  if (std::any_of(args.begin(), args.end(), [](const std::string& a) { return a == "--help" || a == "-h"; }))
-    for (const auto& [name, text] : usages)
-      if (cmd == name) {
-        std::fputs(text, stdout);
-        return 0;
+  const bool help = std::any_of(args.begin(), args.end(), [](const std::string& a) { return a == "--help" || a == "-h"; });
+  for (const auto& [name, text] : usages) {
+    if (cmd != name) continue;
+    if (help) {
+      std::fputs(text, stdout);
+      return 0;
+    }
+    // The usage names every option a command takes: any other is a mistake, not something to ignore.
+    const std::string usage_text = text;
+    for (const auto& a : args) {
+      if (a.rfind("--", 0) != 0) continue;
+      bool named = false;
+      for (size_t at = usage_text.find(a); at != std::string::npos && !named; at = usage_text.find(a, at + 1)) {
+        const size_t end = at + a.size();
+        named = end == usage_text.size() || !(std::isalnum(static_cast<unsigned char>(usage_text[end])) || usage_text[end] == '-');
       }
+      if (!named) {
+        std::fprintf(stderr, "picker %s: unknown option %s\n%s", name, a.c_str(), text);
+        return 2;
+      }
+    }
+  }
   if (cmd == "perceive") return perceive(args);
   if (cmd == "sim") return sim(args);
   if (cmd == "plc") return plc(args);

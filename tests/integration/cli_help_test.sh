@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Every command answers --help (and -h) with its usage on stdout and exit 0, wherever the flag
-# stands; a call it cannot run prints the usage on stderr and exits 2.
+# stands; a call it cannot run, or an option its usage does not name, prints the usage on stderr
+# and exits 2.
 set -u
 build=${PICKER_BUILD_DIR:?}
 pass=0; failed=0
@@ -25,6 +26,10 @@ check 2 stderr "usage: picker perceive" "$build/picker" perceive
 check 2 stderr "usage: picker sim scene" "$build/picker" sim
 check 2 stderr "usage: picker plc demo" "$build/picker" plc
 check 2 stderr "usage: picker COMMAND" "$build/picker" frobnicate
+check 2 stderr "unknown option --dept" "$build/picker" perceive --dept x.png --part x.ply
+check 2 stderr "unknown option --seeed" "$build/picker" sim scene --out /tmp/never --seeed 3
+check 2 stderr "unknown option --por" "$build/picker" plc status --por 1502
+check 2 stderr "unknown option --out-dir" "$build/picker" sim scene --out-dir /tmp/never
 rm -f /tmp/cli_help_err.$$
 echo "$pass passed, $failed failed"
 [ "$failed" = 0 ]
