@@ -16,13 +16,14 @@ namespace {
 volatile std::sig_atomic_t g_signal = 0;
 void onSignal(int s) { g_signal = s; }
 
-void usage() {
-  std::puts(
+// On stdout for --help, on stderr for a bad call.
+void usage(std::FILE* to = stderr) {
+  std::fputs(
       "usage: picker-robot-sim --config FILE [--time-scale X] [--period-ms MS]\n"
       "  --config FILE    station configuration: robot limits, home, robot.dds domain, namespace\n"
       "                   and deadline\n"
       "  --time-scale X   simulated seconds per real second (default: the file's sim.time_scale)\n"
-      "  --period-ms MS   robot state period (default 20)");
+      "  --period-ms MS   robot state period (default 20)\n", to);
 }
 }  // namespace
 
@@ -37,7 +38,7 @@ int main(int argc, char** argv) {
       else if (a == "--time-scale" && i + 1 < argc) time_scale = std::stod(argv[++i]);
       else if (a == "--period-ms" && i + 1 < argc) period_ms = std::stod(argv[++i]);
       else if (a == "--help" || a == "-h") {
-        usage();
+        usage(stdout);
         return 0;
       } else if (a == "--version") {
         std::puts("picker-robot-sim " PICKER_VERSION);

@@ -18,12 +18,13 @@ namespace {
 volatile std::sig_atomic_t g_signal = 0;
 void onSignal(int s) { g_signal = s; }
 
-void usage() {
-  std::puts(
+// On stdout for --help, on stderr for a bad call.
+void usage(std::FILE* to = stderr) {
+  std::fputs(
       "usage: pickerd --config FILE [--check] [--verbose]\n"
       "  --config FILE  station configuration (station.yaml)\n"
       "  --check        validate the configuration and exit (0 valid, 2 invalid)\n"
-      "  --verbose      debug log lines");
+      "  --verbose      debug log lines\n", to);
 }
 }  // namespace
 
@@ -40,7 +41,7 @@ int main(int argc, char** argv) {
     } else if (a == "--verbose") {
       log::setMinimumLevel(log::Level::kDebug);
     } else if (a == "--help" || a == "-h") {
-      usage();
+      usage(stdout);
       return 0;
     } else if (a == "--version") {
       std::puts("pickerd " PICKER_VERSION);

@@ -30,6 +30,8 @@ check 2 stderr "unknown option --dept" "$build/picker" perceive --dept x.png --p
 check 2 stderr "unknown option --seeed" "$build/picker" sim scene --out /tmp/never --seeed 3
 check 2 stderr "unknown option --por" "$build/picker" plc status --por 1502
 check 2 stderr "unknown option --out-dir" "$build/picker" sim scene --out-dir /tmp/never
+check 2 stderr "usage: pickerd" "$build/pickerd" --confg station.yaml
+check 2 stderr "usage: picker-robot-sim" "$build/picker-robot-sim" --bogus
 rm -f /tmp/cli_help_err.$$
 echo "$pass passed, $failed failed"
 [ "$failed" = 0 ]
