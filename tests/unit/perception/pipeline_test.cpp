@@ -353,6 +353,14 @@ Expected<PerceptionResult> perceiveScene(sim::SimCell& cell, Pipeline& pipeline,
   return pipeline.perceive(f, c.camera.base_T_camera, part);
 }
 
+// The cell's frame (noise seed frame_seed) as the organized cloud perception builds from it.
+Expected<CloudResult> renderedCloud(sim::SimCell& cell, const StationConfig& c, uint64_t frame_seed, DepthFrame& f) {
+  const auto frame = cell.render(true, frame_seed);
+  f.intrinsics = c.camera.intrinsics;
+  f.depth = frame.depth;
+  return cloudFromDepth(f, {});
+}
+
 // A heap that hides the floor: the bin's floor is the configured one, never looked for, so the
 // heap is seen as contents and its parts are found (a floor fit found nothing here, and the bin
 // was reported empty).
@@ -400,11 +408,8 @@ TEST(BinFloor, RefinesAFloorTheCalibrationMisplaces) {
   const auto c = station();
   sim::SimCell cell(c);
   cell.generate("separated", 0, 0, 1);
-  const auto frame = cell.render(true, 1);
   DepthFrame f;
-  f.intrinsics = c.camera.intrinsics;
-  f.depth = frame.depth;
-  auto cloud = cloudFromDepth(f, {});
+  auto cloud = renderedCloud(cell, c, 1, f);
   ASSERT_TRUE(cloud);
   const Pose camera_T_bin = c.camera.base_T_camera.inverse() * c.bin.base_T_bin;
   FloorOptions o;
@@ -482,11 +487,8 @@ TEST(FreeSpace, TheTruePosePassesAndASlidOneDoesNot) {
   sim::SimCell cell(c);
   cell.generate("separated", 1, 0, 4);
   ASSERT_EQ(cell.partsInBin(), 1);
-  const auto frame = cell.render(true, 4);
   DepthFrame f;
-  f.intrinsics = c.camera.intrinsics;
-  f.depth = frame.depth;
-  auto cloud = cloudFromDepth(f, {});
+  auto cloud = renderedCloud(cell, c, 4, f);
   ASSERT_TRUE(cloud);
   auto model = buildPartModel(c.parts[0], 3.0);
   ASSERT_TRUE(model) << model.error().message;
@@ -521,11 +523,8 @@ TEST(FreeSpace, APartUnderAnotherIsCoveredAndNotGrasped) {
     return p;
   };
   cell.setParts({lying(0, 60.5), lying(90, 181.5)});
-  const auto frame = cell.render(true, 2);
   DepthFrame f;
-  f.intrinsics = c.camera.intrinsics;
-  f.depth = frame.depth;
-  auto cloud = cloudFromDepth(f, {});
+  auto cloud = renderedCloud(cell, c, 2, f);
   ASSERT_TRUE(cloud);
   auto model = buildPartModel(c.parts[0], 3.0);
   ASSERT_TRUE(model) << model.error().message;
