@@ -621,27 +621,34 @@ bool Supervisor::runCycleStep() {
         }
         // Empty is what the bin's depths say; recognition finding nothing in an occupied bin is
         // its own reason, never "empty".
-        const bool nothing = scan_->result->objects.empty();
-        const bool unrecognized = nothing && scan_->result->contents == BinContents::kOccupied;
-        const StopReason why = !nothing      ? StopReason::kNoGraspablePart
-                               : unrecognized ? StopReason::kContentsNotRecognized
-                                              : StopReason::kBinEmpty;
+        struct NothingToPick {
+          StopReason why;
+          Warning warning;
+          const char* saved_as;
+          const char* said;
+        };
+        static const NothingToPick kNoneGraspable{StopReason::kNoGraspablePart, Warning::kNothingFound,
+                                                  "no graspable part", "scan found parts but no graspable one"};
+        static const NothingToPick kUnrecognized{StopReason::kContentsNotRecognized, Warning::kContentsNotRecognized,
+                                                 "contents not recognized",
+                                                 "scan saw contents in the bin but recognized no part"};
+        static const NothingToPick kEmpty{StopReason::kBinEmpty, Warning::kNothingFound, "no parts found",
+                                          "scan found no parts"};
+        const PerceptionResult& r = *scan_->result;
+        const bool unrecognized = r.objects.empty() && r.contents == BinContents::kOccupied;
+        const NothingToPick& nothing = !r.objects.empty() ? kNoneGraspable : unrecognized ? kUnrecognized : kEmpty;
         ++empty_scans_;
-        warning_ = unrecognized ? Warning::kContentsNotRecognized : Warning::kNothingFound;
-        saveScan(!nothing ? "no graspable part" : unrecognized ? "contents not recognized" : "no parts found");
-        log::info(kLog, std::string(!nothing      ? "scan found parts but no graspable one"
-                                    : unrecognized ? "scan saw contents in the bin but recognized no part"
-                                                   : "scan found no parts") +
-                            (unrecognized ? " (" + std::to_string(static_cast<int>(scan_->result->occupied_area_mm2)) +
-                                                " mm2 covered, up to " +
-                                                std::to_string(static_cast<int>(scan_->result->heap_height_mm)) +
-                                                " mm above the floor)"
+        warning_ = nothing.warning;
+        saveScan(nothing.saved_as);
+        log::info(kLog, std::string(nothing.said) +
+                            (unrecognized ? " (" + std::to_string(static_cast<int>(r.occupied_area_mm2)) + " mm2 covered, up to " +
+                                                std::to_string(static_cast<int>(r.heap_height_mm)) + " mm above the floor)"
                                           : "") +
-                            (scan_->result->reason.empty() ? "" : ": " + scan_->result->reason));
+                            (r.reason.empty() ? "" : ": " + r.reason));
         scan_.reset();
         if (empty_scans_ >= config_.cycle.empty_scans_before_suspend) {
           empty_scans_ = 0;
-          stop_reason_ = why;
+          stop_reason_ = nothing.why;
           log::info(kLog, std::string("suspending: ") + text(stop_reason_));
           enter(State::kSuspending);
           return false;
