@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <chrono>
 
+#include "core/guarded.hpp"
 #include "core/log.hpp"
 
 namespace picker {
@@ -21,7 +22,13 @@ ModbusRemoteIo::~ModbusRemoteIo() { disconnect(); }
 Status ModbusRemoteIo::connect() {
   if (!thread_.joinable()) {
     quit_ = false;
-    thread_ = std::thread([this] { run(); });
+    thread_ = std::thread([this] {
+      // After an exception: the coupler reads as lost, and the poller starts again.
+      while (!quit_ && !runGuarded("dio", "remote I/O poller", [this] { run(); })) {
+        connected_ = false;
+        std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      }
+    });
   }
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(1);
   while (std::chrono::steady_clock::now() < deadline) {

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <functional>
 
+#include "core/guarded.hpp"
 #include "core/log.hpp"
 #include "io/gripper/canopen_protocol.hpp"
 
@@ -127,7 +128,13 @@ Status CanopenGripper::connect() {
   }
   const uint64_t boots = boot_ups_;  // the receive thread is not running here
   running_ = true;
-  rx_ = std::thread([this] { receiveLoop(); });
+  rx_ = std::thread([this] {
+    if (runGuarded("gripper", "can receive thread", [this] { receiveLoop(); })) return;
+    std::lock_guard<std::mutex> lock(mutex_);  // as a lost bus: faulted until the next connect
+    bus_gone_ = true;
+    connected_ = false;
+    changed_.notify_all();
+  });
   const uint8_t node = static_cast<uint8_t>(config_.can.node_id);
   if (auto s = bus_->send(makeCanFrame(co::kNmt, {co::kNmtResetCommunication, node})); !s)
     return Error{"gripper (can): " + s.error().message};

@@ -3,6 +3,7 @@
 #include <deque>
 #include <mutex>
 
+#include "core/guarded.hpp"
 #include "core/log.hpp"
 #include "io/dds/dds_link.hpp"
 #include "motion/dds_robot.hpp"
@@ -138,7 +139,7 @@ Status RobotLinkServer::start() {
   if (!w) return w.error();
   d.writer = std::move(w.value());
   d.running = true;
-  d.thread = std::thread([&d] { d.loop(); });
+  d.thread = std::thread([&d] { runGuarded("robot-link", "robot link server", [&d] { d.loop(); }); });
   return success();
 }
 

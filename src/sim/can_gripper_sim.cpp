@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "core/guarded.hpp"
 #include "io/gripper/canopen_protocol.hpp"
 
 namespace picker::sim {
@@ -26,7 +27,7 @@ CanGripperSim::~CanGripperSim() { stop(); }
 void CanGripperSim::start() {
   if (running_) return;
   running_ = true;
-  thread_ = std::thread([this] { loop(); });
+  thread_ = std::thread([this] { runGuarded("sim", "CAN gripper simulator", [this] { loop(); }); });
 }
 
 void CanGripperSim::stop() {

@@ -28,6 +28,7 @@ const std::vector<StopReasonInfo>& allStopReasons() {
       {StopReason::kNoGraspablePart, "parts seen but none graspable"},
       {StopReason::kRobotLost, "robot lost (no state from the robot)"},
       {StopReason::kContentsNotRecognized, "bin not empty but no part recognized (scan saved; check the part recipe)"},
+      {StopReason::kInternalError, "internal error: an exception in the station software (text in the fault log)"},
   };
   return v;
 }

@@ -34,6 +34,7 @@ enum class StopReason : uint16_t {
   kNoGraspablePart = 21,
   kRobotLost = 22,
   kContentsNotRecognized = 23,
+  kInternalError = 24,
 };
 
 enum class Warning : uint16_t {

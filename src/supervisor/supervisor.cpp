@@ -166,13 +166,41 @@ void Supervisor::abortFor(StopReason code, const std::string& component, const s
 }
 
 void Supervisor::tick() {
-  const TimePoint now = clock_.now();
-  last_tick_ = now;
-  handlePlc();
-  handleDio();
-  checkDevices();
-  runState();
+  last_tick_ = clock_.now();
+  // Nothing a device or a component throws may end the daemon: it stops the station instead.
+  // Each step on its own, so that a throwing device read does not also skip the state machine.
+  const auto guarded = [this](auto&& step) {
+    try {
+      step();
+    } catch (const std::exception& e) {
+      internalError(e.what());
+    } catch (...) {
+      internalError("unknown exception");
+    }
+  };
+  guarded([this] { handlePlc(); });
+  guarded([this] { handleDio(); });
+  guarded([this] { checkDevices(); });
+  guarded([this] { runState(); });
   publish();
+}
+
+void Supervisor::internalError(const std::string& what) {
+  const bool repeat = stop_reason_ == StopReason::kInternalError &&
+                      (state_ == State::kAborting || state_ == State::kAborted) && what == last_internal_error_;
+  last_internal_error_ = what;
+  if (repeat) return;  // the same exception every tick is one fault, not a flood
+  try {
+    abortFor(StopReason::kInternalError, "supervisor", "exception: " + what);
+  } catch (const std::exception& e) {  // robot->stop() threw too: Aborting without it
+    log::error(kLog, std::string("stopping the robot failed: ") + e.what());
+    state_ = State::kAborting;
+    phase_ = 0;
+  } catch (...) {
+    log::error(kLog, "stopping the robot failed: unknown exception");
+    state_ = State::kAborting;
+    phase_ = 0;
+  }
 }
 
 void Supervisor::handlePlc() {
@@ -308,6 +336,9 @@ void Supervisor::handleDio() {
 }
 
 void Supervisor::checkDevices() {
+  // A status that cannot be read (the call throws) leaves no status: not connected, not moving.
+  robot_status_ = RobotStatus{};
+  gripper_status_ = GripperStatus{};
   robot_status_ = devices_.robot->status();
   gripper_status_ = devices_.gripper->status();
   camera_ok_ = devices_.camera->connected();
@@ -408,6 +439,16 @@ void Supervisor::runState() {
   }
 }
 
+Status Supervisor::checkAllDevices() {
+  if (auto s = devices_.camera->connected() ? success() : devices_.camera->connect(); !s)
+    return Error{"camera: " + s.error().message};
+  if (auto s = devices_.robot->connect(); !s) return Error{"robot: " + s.error().message};
+  if (auto s = devices_.gripper->connect(); !s) return Error{"gripper: " + s.error().message};
+  if (devices_.dio)
+    if (auto s = devices_.dio->connect(); !s) return Error{"dio: " + s.error().message};
+  return success();
+}
+
 void Supervisor::runResetting() {
   const TimePoint now = clock_.now();
   switch (phase_) {
@@ -415,13 +456,13 @@ void Supervisor::runResetting() {
       if (connect_job_.valid() && !ready(connect_job_)) return;  // an earlier check still runs
       if (scanRunning()) return;
       connect_job_ = std::async(std::launch::async, [this]() -> Status {
-        if (auto s = devices_.camera->connected() ? success() : devices_.camera->connect(); !s)
-          return Error{"camera: " + s.error().message};
-        if (auto s = devices_.robot->connect(); !s) return Error{"robot: " + s.error().message};
-        if (auto s = devices_.gripper->connect(); !s) return Error{"gripper: " + s.error().message};
-        if (devices_.dio)
-          if (auto s = devices_.dio->connect(); !s) return Error{"dio: " + s.error().message};
-        return success();
+        try {
+          return checkAllDevices();
+        } catch (const std::exception& e) {
+          return Error{std::string("exception: ") + e.what()};
+        } catch (...) {
+          return Error{"unknown exception"};
+        }
       });
       phase_ = 1;
       phase_deadline_ = now + fromMs(config_.cycle.step_timeout_ms);
@@ -479,13 +520,27 @@ void Supervisor::startScan() {
   scan_job_ = std::async(std::launch::async, [this, base_T_camera, part]() {
     ScanOutcome out;
     const auto t0 = std::chrono::steady_clock::now();
-    auto frame = devices_.camera->capture();
-    if (!frame) {
-      out.capture_error = frame.error().message;
+    try {
+      auto frame = devices_.camera->capture();
+      if (!frame) {
+        out.capture_error = frame.error().message;
+        return out;
+      }
+      out.frame = std::move(frame.value());
+    } catch (const std::exception& e) {
+      out.capture_error = std::string("camera: exception in capture: ") + e.what();
+      return out;
+    } catch (...) {
+      out.capture_error = "camera: unknown exception in capture";
       return out;
     }
-    out.frame = std::move(frame.value());
-    out.result = devices_.perception->perceive(out.frame, base_T_camera, part);
+    try {
+      out.result = devices_.perception->perceive(out.frame, base_T_camera, part);
+    } catch (const std::exception& e) {
+      out.result = Error{std::string("exception: ") + e.what()};
+    } catch (...) {
+      out.result = Error{"unknown exception"};
+    }
     out.wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return out;
   });

@@ -89,6 +89,8 @@ class Supervisor {
   void complete();
   void fault(StopReason code, const std::string& component, const std::string& text);
   void abortFor(StopReason code, const std::string& component, const std::string& text);
+  void internalError(const std::string& what);
+  Status checkAllDevices();
 
   void handlePlc();
   void handleDio();
@@ -137,6 +139,7 @@ class Supervisor {
   bool move_issued_ = false;
   std::future<ScanOutcome> scan_job_;
   std::optional<ScanOutcome> scan_;  // latest finished scan, not yet used
+  std::string last_internal_error_;
   size_t candidate_ = 0;
   int attempts_this_cycle_ = 0;
   // Where grasps failed (base frame) since the last part was picked: not tried there again.

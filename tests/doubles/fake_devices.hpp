@@ -3,6 +3,7 @@
 // the test advances.
 #include <deque>
 #include <mutex>
+#include <stdexcept>
 #include <vector>
 
 #include "camera/camera.hpp"
@@ -26,6 +27,7 @@ class FakeCamera : public Camera {
   bool connected() const override { return connected_; }
   Expected<DepthFrame> capture() override {
     ++captures;
+    if (throw_on_capture) throw std::runtime_error("scripted camera exception");
     if (!connected_) return Error{"camera: not connected"};
     DepthFrame f;
     f.intrinsics.width = 4;
@@ -36,6 +38,7 @@ class FakeCamera : public Camera {
   std::atomic<bool> connected_{false};
   std::atomic<int> captures{0};
   bool refuse_connect = false;
+  std::atomic<bool> throw_on_capture{false};
 };
 
 // Moves take `move_s` of the clock; stop() halts at once.
@@ -43,6 +46,7 @@ class FakeRobot : public Robot {
  public:
   explicit FakeRobot(const Clock& c) : clock_(c) {}
   Status connect() override {
+    if (throw_on_connect) throw std::runtime_error("scripted robot connect exception");
     connected_ = true;
     return success();
   }
@@ -62,6 +66,7 @@ class FakeRobot : public Robot {
   }
   RobotStatus status() override {
     std::lock_guard<std::mutex> l(m_);
+    if (throw_on_status) throw std::logic_error("scripted robot status exception");
     RobotStatus s;
     s.connected = connected_;
     s.moving = clock_.now() < until_;
@@ -80,6 +85,8 @@ class FakeRobot : public Robot {
   int stops = 0;
   double move_s = 0.5;
   bool never_finish = false;  // moves from now on never end (until stop())
+  std::atomic<bool> throw_on_connect{false};
+  bool throw_on_status = false;
   std::string fault;
   Pose pose_ = Pose::Identity();
   TimePoint until_{};
@@ -133,6 +140,7 @@ class FakePerception : public Perception {
     std::lock_guard<std::mutex> l(m_);
     ++scans;
     if (fail) return Error{"perception: scripted failure"};
+    if (throw_exception) throw std::runtime_error("scripted perception exception");
     if (script.empty()) return after;
     auto r = script.front();
     script.pop_front();
@@ -156,6 +164,7 @@ class FakePerception : public Perception {
   PerceptionResult after;  // every scan once the script is done
   std::atomic<int> scans{0};
   bool fail = false;
+  bool throw_exception = false;
 };
 
 class FakeArchive : public ScanArchive {

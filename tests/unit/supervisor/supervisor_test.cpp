@@ -372,6 +372,62 @@ TEST_F(SupervisorTest, PerceptionErrorAborts) {
   EXPECT_EQ(sup->stopReason(), StopReason::kPerceptionFailed);
 }
 
+// An exception in a worker or in a device call stops the station with a reason; the supervisor
+// goes on ticking and a Reset recovers once the cause is gone.
+TEST_F(SupervisorTest, AnExceptionInPerceptionAbortsWithItsText) {
+  build();
+  perception->throw_exception = true;
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kAborted));
+  EXPECT_EQ(sup->stopReason(), StopReason::kPerceptionFailed);
+  EXPECT_NE(sup->faults().entries().back().text.find("scripted perception exception"), std::string::npos);
+  perception->throw_exception = false;
+  sup->command(Command::kClear);
+  ASSERT_TRUE(reach(State::kStopped));
+  toIdle();
+}
+
+TEST_F(SupervisorTest, AnExceptionInCaptureIsACameraFault) {
+  build();
+  toIdle();
+  camera->throw_on_capture = true;
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kAborted));
+  EXPECT_EQ(sup->stopReason(), StopReason::kCameraTimeout);
+  EXPECT_EQ(sup->faults().entries().back().component, "camera");
+  EXPECT_NE(sup->faults().entries().back().text.find("scripted camera exception"), std::string::npos);
+}
+
+TEST_F(SupervisorTest, AnExceptionInTheDeviceCheckFailsTheReset) {
+  build();
+  robot->throw_on_connect = true;
+  ASSERT_EQ(sup->command(Command::kReset), CommandResult::kAccepted);
+  ASSERT_TRUE(reach(State::kAborted));
+  EXPECT_EQ(sup->stopReason(), StopReason::kDeviceCheckFailed);
+  EXPECT_NE(sup->faults().entries().back().text.find("scripted robot connect exception"), std::string::npos);
+}
+
+TEST_F(SupervisorTest, AnExceptionInTheTickIsAnInternalErrorAndTheTickGoesOn) {
+  build();
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kExecute));
+  robot->throw_on_status = true;
+  ASSERT_TRUE(reach(State::kAborted, 50));
+  EXPECT_EQ(sup->stopReason(), StopReason::kInternalError);
+  const size_t logged = sup->faults().entries().size();
+  EXPECT_NE(sup->faults().entries().back().text.find("scripted robot status exception"), std::string::npos);
+  for (int i = 0; i < 20; ++i) sup->tick();  // the same exception every tick: logged once
+  EXPECT_EQ(sup->faults().entries().size(), logged);
+  EXPECT_EQ(sup->state(), State::kAborted);
+  EXPECT_EQ(status().input[plc::ir::kStopReason], static_cast<uint16_t>(StopReason::kInternalError));
+  robot->throw_on_status = false;
+  sup->command(Command::kClear);
+  ASSERT_TRUE(reach(State::kStopped));
+  toIdle();
+}
+
 TEST_F(SupervisorTest, EstopOpeningAbortsAndClearWaitsForIt) {
   build();
   toIdle();
