@@ -28,8 +28,11 @@ pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 pkg_check_modules(OPENNI2 REQUIRED IMPORTED_TARGET libopenni2)
 find_package(CycloneDDS REQUIRED)
 
-# Project code is warning-clean; third-party headers are included as system headers.
-set(PICKER_WARNINGS -Wall -Wextra -Werror)
+# Project code is warning-clean; third-party headers are included as system headers. Warnings stop
+# the build only where asked (scripts/build, hence the tests and CI): a packager's or a user's newer
+# compiler may warn where GCC 12 does not, and that must not stop their build.
+option(PICKER_WERROR "treat compiler warnings in picker's code as errors" OFF)
+set(PICKER_WARNINGS -Wall -Wextra $<$<BOOL:${PICKER_WERROR}>:-Werror>)
 # Hardening as Debian builds its packages (PIE is GCC's default here).
 add_compile_options(-fstack-protector-strong $<$<NOT:$<CONFIG:Debug>>:-D_FORTIFY_SOURCE=2>)
 add_link_options(-Wl,-z,relro -Wl,-z,now)
@@ -78,7 +81,11 @@ picker_library(picker_perception
 target_include_directories(picker_perception SYSTEM PUBLIC ${PCL_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(picker_perception PUBLIC ${PCL_DEFINITIONS})
 # GCC 12 reports a false array-bounds error inside Eigen's SSE loads of Vector3f (GCC PR 106247).
-target_compile_options(picker_perception PRIVATE -Wno-array-bounds)
+# At -O3 it also reports use-after-free in PCL 1.13's TransformationEstimationSVD: the debug-only
+# loss line (transformation_estimation_svd.hpp:222, `cloud_tgt_demean - R * cloud_src_demean`)
+# multiplies a 3x3 by a 4xN matrix. The code runs only at PCL's L_DEBUG verbosity, which picker
+# never sets; no expression of ours is involved.
+target_compile_options(picker_perception PRIVATE -Wno-array-bounds $<$<CONFIG:Release>:-Wno-use-after-free>)
 
 # Camera backends over real devices and recordings (the simulated camera lives in picker_sim).
 picker_library(picker_camera
