@@ -65,6 +65,10 @@ plc:
   heartbeat_timeout_ms: 1000
   heartbeat_loss_action: hold
   word_order: abcd
+  # Who may connect (empty: anyone) and whose writes, the commands, are taken (empty: this machine
+  # only). Commissioning: name the PLC, e.g. writers: [192.168.10.20] or [192.168.10.0/24].
+  allow_clients: []
+  writers: []
 
 # Part recipes (PartId indexes this list). Part frame = mesh frame; z is the bobbin axis.
 # Grasp frames: z is the approach direction, x the fingers' closing axis, origin between the tips.

@@ -14,7 +14,7 @@ function(picker_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
 
-picker_test(core_test SOURCES unit/core/config_test.cpp unit/core/pose_test.cpp unit/core/mesh_test.cpp unit/core/log_test.cpp
+picker_test(core_test SOURCES unit/core/config_test.cpp unit/core/ipv4_net_test.cpp unit/core/pose_test.cpp unit/core/mesh_test.cpp unit/core/log_test.cpp
             DEPS picker_core)
 picker_test(supervisor_test SOURCES unit/supervisor/packml_test.cpp unit/supervisor/supervisor_test.cpp
             DEPS picker_supervisor)

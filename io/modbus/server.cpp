@@ -13,8 +13,13 @@
 #include <cerrno>
 #include <chrono>
 #include <cstring>
+#include <optional>
 #include <vector>
+#include <stdexcept>
+#include <thread>
 
+#include "core/guarded.hpp"
+#include "core/ipv4_net.hpp"
 #include "core/log.hpp"
 
 namespace picker::plc {
@@ -26,6 +31,7 @@ struct Connection {
   int fd = -1;
   std::string peer;
   bool may_write = true;
+  bool write_refusal_logged = false;
   std::vector<uint8_t> buffer;
   SteadyClock::time_point last_activity;
   SteadyClock::time_point partial_since;
@@ -42,8 +48,15 @@ struct ModbusContext {
   }
 };
 
-bool listed(const std::vector<std::string>& list, const std::string& peer) {
-  return std::find(list.begin(), list.end(), peer) != list.end();
+std::vector<Ipv4Net> nets(const std::vector<std::string>& texts) {
+  std::vector<Ipv4Net> out;
+  for (const auto& t : texts)
+    if (auto n = parseIpv4Net(t)) out.push_back(*n);  // the config loader has refused the rest
+  return out;
+}
+
+bool listed(const std::vector<Ipv4Net>& list, uint32_t peer) {
+  return std::any_of(list.begin(), list.end(), [&](const Ipv4Net& n) { return n.contains(peer); });
 }
 }  // namespace
 
@@ -61,6 +74,8 @@ ModbusServer::ModbusServer(const PlcConfig& config, PlcImage& image, WriteLimits
     : config_(config), image_(image), impl_(std::make_unique<Impl>()) {
   validator_.unit_id = config.unit_id;
   validator_.limits = limits;
+  allowed_ = nets(config.allow_clients);
+  writers_ = config.writers.empty() ? std::vector<Ipv4Net>{*parseIpv4Net("127.0.0.0/8")} : nets(config.writers);
 }
 
 ModbusServer::~ModbusServer() { stop(); }
@@ -96,7 +111,19 @@ void ModbusServer::stop() {
   if (thread_.joinable()) thread_.join();
 }
 
+// The serving loop again after an exception, with every connection closed: the PLC reconnects.
 void ModbusServer::run() {
+  while (!quit_) {
+    if (runGuarded(kLog, "PLC server", [this] { serve(); })) break;
+    ++stats_.restarts;
+    for (auto& c : impl_->connections) ::close(c.fd);
+    impl_->connections.clear();
+    stats_.open = 0;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+}
+
+void ModbusServer::serve() {
   auto& m = impl_->modbus;
   auto& conns = impl_->connections;
   const auto byte_timeout = std::chrono::duration<double, std::milli>(config_.byte_timeout_ms);
@@ -123,10 +150,7 @@ void ModbusServer::run() {
     fds.push_back({impl_->listen_fd, POLLIN, 0});
     for (const auto& c : conns) fds.push_back({c.fd, POLLIN, 0});
     const int ready = ::poll(fds.data(), fds.size(), 20);
-    if (ready < 0 && errno != EINTR) {
-      log::error(kLog, std::string("poll: ") + std::strerror(errno));
-      break;
-    }
+    if (ready < 0 && errno != EINTR) throw std::runtime_error(std::string("poll: ") + std::strerror(errno));
     const auto now = SteadyClock::now();
 
     // Read every connection first (indices stay valid), then handle drops.
@@ -173,6 +197,13 @@ void ModbusServer::run() {
           ++stats_.ignored;
         } else if (rc.verdict == Verdict::kException) {
           ++stats_.exceptions;
+          if (rc.writes && !c.may_write) {
+            ++stats_.refused_writes;
+            if (!c.write_refusal_logged)
+              log::warn(kLog, "write refused from " + c.peer + ": not in plc.writers" +
+                                  (config_.writers.empty() ? " (empty: this machine only)" : ""));
+            c.write_refusal_logged = true;
+          }
           modbus_reply_exception(m.ctx, frame, rc.exception);
         } else {
           modbus_reply(m.ctx, frame, static_cast<int>(fc.length), m.map);
@@ -214,25 +245,40 @@ void ModbusServer::run() {
         char ip[INET_ADDRSTRLEN] = {0};
         ::inet_ntop(AF_INET, &peer.sin_addr, ip, sizeof ip);
         const std::string who = ip;
-        if (!config_.allow_clients.empty() && !listed(config_.allow_clients, who)) {
-          log::warn(kLog, "refused connection from " + who + ": not in plc.allow_clients");
+        const uint32_t peer_address = ntohl(peer.sin_addr.s_addr);
+        const auto refuse = [&](const std::string& why) {
+          log::warn(kLog, "refused connection from " + who + ": " + why);
           ++stats_.refused;  // before the close: a peer that sees EOF may read the count at once
           ::close(fd);
+        };
+        if (!allowed_.empty() && !listed(allowed_, peer_address)) {
+          refuse("not in plc.allow_clients");
           continue;
         }
+        const bool writer = listed(writers_, peer_address);
         if (static_cast<int>(conns.size()) >= config_.max_clients) {
-          // Make room: the longest-idle connection goes.
-          size_t oldest = 0;
-          for (size_t i = 1; i < conns.size(); ++i)
-            if (conns[i].last_activity < conns[oldest].last_activity) oldest = i;
-          drop(oldest, stats_.dropped_idle, "client limit reached, longest idle");
+          // Make room: the longest-idle reader goes. A writer is never dropped for a reader, so a
+          // poller storm cannot lock the PLC out; a writer may replace the longest-idle writer
+          // (most often its own connection, half-open after a cable pull).
+          std::optional<size_t> oldest;
+          for (int pass = 0; pass < (writer ? 2 : 1) && !oldest; ++pass)
+            for (size_t i = 0; i < conns.size(); ++i)
+              if (conns[i].may_write == (pass == 1) &&
+                  (!oldest || conns[i].last_activity < conns[*oldest].last_activity))
+                oldest = i;
+          if (!oldest) {
+            refuse("client limit reached (plc.max_clients " + std::to_string(config_.max_clients) +
+                   "), every connection is a writer's");
+            continue;
+          }
+          drop(*oldest, stats_.dropped_idle, "client limit reached, longest idle");
         }
         const int one = 1;
         ::setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
         Connection c;
         c.fd = fd;
         c.peer = who;
-        c.may_write = config_.writers.empty() || listed(config_.writers, who);
+        c.may_write = writer;
         c.last_activity = now;
         conns.push_back(std::move(c));
         ++stats_.accepted;

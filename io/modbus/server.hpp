@@ -6,9 +6,11 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "core/config.hpp"
 #include "core/error.hpp"
+#include "core/ipv4_net.hpp"
 #include "io/modbus/frame_validator.hpp"
 #include "io/modbus/plc_image.hpp"
 
@@ -16,7 +18,7 @@ namespace picker::plc {
 
 struct ServerStats {
   std::atomic<uint64_t> accepted{0}, refused{0}, dropped_broken{0}, dropped_idle{0}, dropped_partial{0},
-      closed{0}, requests{0}, exceptions{0}, ignored{0};
+      closed{0}, requests{0}, exceptions{0}, ignored{0}, refused_writes{0}, restarts{0};
   std::atomic<int> open{0};
 };
 
@@ -36,9 +38,11 @@ class ModbusServer {
  private:
   struct Impl;
   void run();
+  void serve();
   PlcConfig config_;
   PlcImage& image_;
   ValidatorConfig validator_;
+  std::vector<Ipv4Net> allowed_, writers_;
   std::unique_ptr<Impl> impl_;
   std::thread thread_;
   std::atomic<bool> quit_{false};

@@ -3,6 +3,7 @@
 #include <fstream>
 
 #include "core/config_reader.hpp"
+#include "core/ipv4_net.hpp"
 
 namespace picker {
 namespace {
@@ -222,8 +223,14 @@ void readPlc(MapReader m, PlcConfig& p) {
   p.word_order = m.choice("word_order", "abcd", {"abcd", "cdab"}, "32-bit word order") == "abcd"
                      ? WordOrder::kAbcd
                      : WordOrder::kCdab;
-  p.allow_clients = m.textList("allow_clients", "client IPv4 addresses allowed; empty: any");
-  p.writers = m.textList("writers", "addresses allowed to write; empty: any allowed client");
+  const auto address = [](const std::string& t) { return t != "any" && parseIpv4Net(t).has_value(); };
+  const auto address_or_any = [](const std::string& t) { return parseIpv4Net(t).has_value(); };
+  p.allow_clients = m.textList("allow_clients", "clients that may connect; empty: any", address,
+                               "IPv4 addresses or networks (192.168.10.20, 192.168.10.0/24)");
+  p.writers = m.textList("writers",
+                         "clients whose writes (commands) are taken; empty: this machine only (127.0.0.0/8). "
+                         "Commissioning: name the PLC",
+                         address_or_any, "IPv4 addresses or networks, or any");
   m.finish();
 }
 

@@ -187,8 +187,8 @@ struct PlcConfig {
   double heartbeat_timeout_ms = 1000.0;  // 0 disables the PLC heartbeat watchdog
   HeartbeatLossAction heartbeat_loss_action = HeartbeatLossAction::kHold;
   WordOrder word_order = WordOrder::kAbcd;
-  std::vector<std::string> allow_clients;  // empty: any
-  std::vector<std::string> writers;        // empty: any allowed client may write
+  std::vector<std::string> allow_clients;  // addresses or networks; empty: any
+  std::vector<std::string> writers;        // addresses, networks or "any"; empty: loopback only
 };
 
 struct GraspConfig {

@@ -160,14 +160,17 @@ std::string MapReader::filePath(const std::string& key, const std::string& def, 
   return full;
 }
 
-std::vector<std::string> MapReader::textList(const std::string& key, const char* meaning) {
-  record(key, "list of text", "", "[]", "any", meaning);
+std::vector<std::string> MapReader::textList(const std::string& key, const char* meaning,
+                                            const std::function<bool(const std::string&)>& valid,
+                                            const char* allowed) {
+  record(key, "list of text", "", "[]", allowed, meaning);
   YAML::Node n = lookup(key);
   std::vector<std::string> out;
   if (!n.IsDefined() || n.IsNull()) return out;
   if (!n.IsSequence()) fail(n, key, describe(n), "a list of text values");
   for (const auto& e : n) {
     if (!e.IsScalar()) fail(e, key, describe(e), "a list of text values");
+    if (valid && !valid(e.Scalar())) fail(e, key, "\"" + e.Scalar() + "\"", allowed);
     out.push_back(e.Scalar());
   }
   return out;

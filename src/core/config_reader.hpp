@@ -4,6 +4,7 @@
 // and what is allowed.
 #include <yaml-cpp/yaml.h>
 
+#include <functional>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -42,7 +43,10 @@ class MapReader {
   // A file path relative to the config file's folder; checked readable when non-empty.
   std::string filePath(const std::string& key, const std::string& def, bool required,
                        const char* meaning);
-  std::vector<std::string> textList(const std::string& key, const char* meaning);
+  // Each entry, where `valid` is given, must pass it; `allowed` says what passes.
+  std::vector<std::string> textList(const std::string& key, const char* meaning,
+                                    const std::function<bool(const std::string&)>& valid = {},
+                                    const char* allowed = "any");
   std::vector<double> numberList(const std::string& key, size_t count,
                                  const std::vector<double>& def, double lo, double hi,
                                  const char* unit, const char* meaning);

@@ -19,6 +19,8 @@ check() {  # name, sed expression, expected message fragment
 check unknown-key 's/  tick_ms: 5/  tick_msec: 5/' "station.tick_msec: found an unknown key"
 check wrong-type 's/  port: 1502/  port: fast/' 'plc.port: found "fast"; allowed: an integer in [1, 65535]'
 check out-of-range 's/  max_speed_mm_s: 1000/  max_speed_mm_s: 99999/' 'robot.max_speed_mm_s: found "99999"; allowed: a number in [1, 5000]'
+check bad-writer 's/  writers: \[\]/  writers: [127.0.0.1, 192.168.10.300]/' 'plc.writers: found "192.168.10.300"; allowed: IPv4 addresses or networks, or any'
+check bad-network 's|  allow_clients: \[\]|  allow_clients: [10.0.0.0/33]|' 'plc.allow_clients: found "10.0.0.0/33"'
 check bad-mesh 's|models/cube_block.ply|models/nope.ply|' 'parts[2].mesh: found "models/nope.ply"'
 out=$("$build/pickerd" --config "$dir/missing.yaml" 2>&1); rc=$?
 if [ "$rc" = 2 ] && echo "$out" | grep -q "missing.yaml: cannot open"; then pass=$((pass + 1)); else failed=$((failed + 1)); echo "FAIL missing-file: $out"; fi

@@ -105,6 +105,49 @@ grep -q "stopped in state" "$work/log" || fail "no clean-stop line"
 grep -q "STOPPING=1" "$work/notify.log" || fail "no STOPPING=1"
 echo "notify: $(sort "$work/notify.log" | uniq -c | tr -s ' ' | tr '\n' ';')"
 
+echo "--- the installed conffile takes commands from this machine only, until plc.writers names the PLC"
+# Two network namespaces joined by a veth pair: the station at 10.231.0.1, a PLC at 10.231.0.2.
+st=pkst$$; pl=pkpl$$
+cleanup_net() { ip netns del "$st" 2>/dev/null || true; ip netns del "$pl" 2>/dev/null || true; }
+trap 'cleanup_net; cleanup' EXIT
+ip netns add "$st" && ip netns add "$pl" || fail "ip netns add (network namespaces)"
+ip link add "v$st" netns "$st" type veth peer name "v$pl" netns "$pl" || fail "ip link add veth"
+ip -n "$st" addr add 10.231.0.1/30 dev "v$st"; ip -n "$pl" addr add 10.231.0.2/30 dev "v$pl"
+for n in "$st" "$pl"; do ip -n "$n" link set lo up; done
+ip -n "$st" link set "v$st" up; ip -n "$pl" link set "v$pl" up
+from() { local ns=$1 host=$2; shift 2; ip netns exec "$ns" mbpoll -m tcp -a 1 -p 502 -0 -1 "$@" "$host"; }
+# Reset, CmdSeq 1, Production into holding registers 0..2.
+reset_from() { ip netns exec "$1" mbpoll -m tcp -a 1 -p 502 -0 -1 -t 4 -r 0 "$2" 1 1 1; }
+state_from() { from "$1" "$2" -t 3 -r 0 -c 1 | sed -n 's/^\[[0-9]*\]:[[:space:]]*//p'; }
+serve() {  # config file: the installed pickerd in the station's namespace
+  ip netns exec "$st" /usr/sbin/pickerd --config "$1" > "$work/log" 2>&1 &
+  pid=$!
+  for _ in $(seq 1 100); do from "$pl" 10.231.0.1 -t 3 -r 0 -c 1 > /dev/null 2>&1 && break; sleep 0.1; done
+}
+grep -q "^  writers: \[\]" /etc/picker/station.yaml || fail "the installed conffile does not say plc.writers: []"
+grep -q "^  bind_address: 0.0.0.0" /etc/picker/station.yaml || fail "the installed conffile does not listen on every interface"
+serve /etc/picker/station.yaml
+[ "$(state_from "$pl" 10.231.0.1)" = 2 ] || fail "a read from the network does not work"
+if reset_from "$pl" 10.231.0.1 > "$work/refused" 2>&1; then fail "a write from 10.231.0.2 was taken"; fi
+grep -q "Illegal function" "$work/refused" || fail "the refused write got no exception 01: $(tail -n 2 "$work/refused")"
+sleep 0.3
+[ "$(state_from "$pl" 10.231.0.1)" = 2 ] || fail "a refused write changed the state"
+grep -q "write refused from 10.231.0.2: not in plc.writers" "$work/log" || fail "no log line for the refused write"
+reset_from "$st" 127.0.0.1 > /dev/null || fail "a write from the station itself was refused"
+for _ in $(seq 1 100); do [ "$(state_from "$pl" 10.231.0.1)" = 4 ] && break; sleep 0.1; done
+[ "$(state_from "$pl" 10.231.0.1)" = 4 ] || fail "Reset from the station itself did not reach Idle"
+kill -TERM "$pid"; wait "$pid" || fail "SIGTERM: exit status $?"; pid=
+# Commissioning, as docs/packaging.md says it: name the PLC.
+sed 's/^  writers: \[\]/  writers: [10.231.0.2]/' /etc/picker/station.yaml > "$work/commissioned.yaml"
+chmod 0644 "$work/commissioned.yaml"
+serve "$work/commissioned.yaml"
+reset_from "$pl" 10.231.0.1 > /dev/null || fail "a write from the named PLC was refused"
+for _ in $(seq 1 100); do [ "$(state_from "$pl" 10.231.0.1)" = 4 ] && break; sleep 0.1; done
+[ "$(state_from "$pl" 10.231.0.1)" = 4 ] || fail "Reset from the named PLC did not reach Idle"
+kill -TERM "$pid"; wait "$pid" || fail "SIGTERM: exit status $?"; pid=
+cleanup_net
+echo "refused from the network, taken from this machine and, once named, from the PLC"
+
 echo "--- conffile kept on reinstall and upgrade"
 sed -i 's/  name: sim-cell-1/  name: edited-cell/' /etc/picker/station.yaml
 apt-get install -y -q --reinstall "$deb" > "$work/apt.log" 2>&1 || { cat "$work/apt.log"; fail "reinstall"; }

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <functional>
 #include <thread>
+#include <vector>
 
 #include "io/modbus/server.hpp"
 
@@ -45,6 +46,41 @@ class ServerTest : public ::testing::Test {
     EXPECT_EQ(modbus_connect(ctx), 0) << modbus_strerror(errno);
     clients_.push_back(ctx);
     return ctx;
+  }
+  // A raw connection from a loopback address of our choice (all of 127.0.0.0/8 is this host).
+  int rawFrom(const char* source) {
+    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in s{};
+    s.sin_family = AF_INET;
+    ::inet_pton(AF_INET, source, &s.sin_addr);
+    EXPECT_EQ(::bind(fd, reinterpret_cast<sockaddr*>(&s), sizeof s), 0) << source;
+    sockaddr_in a{};
+    a.sin_family = AF_INET;
+    a.sin_port = htons(static_cast<uint16_t>(server_->port()));
+    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    EXPECT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
+    timeval tv{1, 0};
+    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+    fds_.push_back(fd);
+    return fd;
+  }
+  // Function code of the reply to one request on `fd` (0x80 set: an exception), -1 for none.
+  static int ask(int fd, std::vector<uint8_t> pdu) {
+    std::vector<uint8_t> f = {0, 7, 0, 0, 0, static_cast<uint8_t>(pdu.size() + 1), 1};
+    f.insert(f.end(), pdu.begin(), pdu.end());
+    if (::send(fd, f.data(), f.size(), MSG_NOSIGNAL) != static_cast<ssize_t>(f.size())) return -1;
+    uint8_t reply[260];
+    const ssize_t n = ::recv(fd, reply, sizeof reply, 0);
+    return n >= 8 ? reply[7] : -1;
+  }
+  static int readOne(int fd) { return ask(fd, {4, 0, 0, 0, 1}); }
+  static int writeHeartbeat(int fd) {
+    return ask(fd, {6, 0, static_cast<uint8_t>(hr::kPlcHeartbeat), 0, 9});
+  }
+  void waitOpen(int n) {
+    for (int i = 0; i < 200 && server_->stats().open.load() != n; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    ASSERT_EQ(server_->stats().open.load(), n);
   }
   int raw() {
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
@@ -207,6 +243,55 @@ TEST_F(ServerTest, SingleWriterRuleRefusesOtherWriters) {
   EXPECT_EQ(errno, EMBXILFUN);
   uint16_t r;
   EXPECT_EQ(modbus_read_input_registers(cl, 0, 1, &r), 1);
+}
+
+// Empty plc.writers: only this machine may write; a listed network may; reads are open to all.
+TEST_F(ServerTest, WritersAreLoopbackByDefaultAndMayBeNetworks) {
+  PlcConfig c;
+  c.writers = {"127.0.0.0/30"};
+  start(c);
+  const int inside = rawFrom("127.0.0.2");
+  const int outside = rawFrom("127.0.0.9");
+  EXPECT_EQ(writeHeartbeat(inside), 6);
+  EXPECT_EQ(writeHeartbeat(outside), 0x86);
+  EXPECT_EQ(readOne(outside), 4);
+  EXPECT_EQ(server_->stats().refused_writes.load(), 1u);
+}
+
+TEST_F(ServerTest, AWriterIsNeverDroppedToMakeRoomForAReader) {
+  PlcConfig c;
+  c.max_clients = 2;
+  c.writers = {"127.0.0.1"};
+  start(c);
+  const int plc = rawFrom("127.0.0.1");
+  ASSERT_EQ(readOne(plc), 4);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the writer is the longest idle
+  const int reader1 = rawFrom("127.0.0.2");
+  ASSERT_EQ(readOne(reader1), 4);
+  const int reader2 = rawFrom("127.0.0.3");  // full: reader1 goes, not the idler writer
+  ASSERT_EQ(readOne(reader2), 4);
+  char b;
+  EXPECT_EQ(::recv(reader1, &b, 1, 0), 0);
+  EXPECT_EQ(writeHeartbeat(plc), 6);
+  waitOpen(2);
+}
+
+TEST_F(ServerTest, AReaderIsRefusedWhenEveryConnectionIsAWriter) {
+  PlcConfig c;
+  c.max_clients = 1;
+  c.writers = {"127.0.0.1"};
+  start(c);
+  const int plc = rawFrom("127.0.0.1");
+  ASSERT_EQ(readOne(plc), 4);
+  const int reader = rawFrom("127.0.0.2");
+  char b;
+  EXPECT_EQ(::recv(reader, &b, 1, 0), 0);
+  EXPECT_EQ(server_->stats().refused.load(), 1u);
+  EXPECT_EQ(writeHeartbeat(plc), 6);
+  // A second writer's connection replaces the first (a PLC reconnecting after a cable pull).
+  const int again = rawFrom("127.0.0.1");
+  EXPECT_EQ(writeHeartbeat(again), 6);
+  EXPECT_EQ(::recv(plc, &b, 1, 0), 0);
 }
 
 TEST_F(ServerTest, AllowListRefusesConnections) {
