@@ -1,5 +1,7 @@
 // pickerd: the station. Runs the supervisor and the PLC server in the foreground; logs one line
-// per state change and per cycle; SIGTERM or SIGINT goes through Stopping and exits 0.
+// per state change and per cycle; SIGTERM or SIGINT goes through Stopping and exits 0. SIGHUP
+// (systemctl reload, sent by the package on upgrade) asks for a restart that waits for Stopped,
+// so that no cycle is cut short: pickerd then exits with kExitRestart and systemd starts it again.
 #include <csignal>
 #include <cstdio>
 #include <cstring>
@@ -16,7 +18,11 @@
 
 namespace {
 volatile std::sig_atomic_t g_signal = 0;
+volatile std::sig_atomic_t g_restart = 0;
 void onSignal(int s) { g_signal = s; }
+void onHangup(int) { g_restart = 1; }
+// pickerd.service: RestartForceExitStatus and SuccessExitStatus name it (EX_TEMPFAIL).
+constexpr int kExitRestart = 75;
 
 // On stdout for --help, on stderr for a bad call.
 void usage(std::FILE* to = stderr) {
@@ -24,7 +30,9 @@ void usage(std::FILE* to = stderr) {
       "usage: pickerd --config FILE [--check] [--verbose]\n"
       "  --config FILE  station configuration (station.yaml)\n"
       "  --check        validate the configuration and exit (0 valid, 2 invalid)\n"
-      "  --verbose      debug log lines\n", to);
+      "  --verbose      debug log lines\n"
+      "signals: SIGTERM, SIGINT stop (the current motion step finishes) and exit 0;\n"
+      "  SIGHUP exits 75 the next time the station is Stopped (a restart after an upgrade)\n", to);
 }
 }  // namespace
 
@@ -93,6 +101,7 @@ int main(int argc, char** argv) {
   }
   std::signal(SIGTERM, onSignal);
   std::signal(SIGINT, onSignal);
+  std::signal(SIGHUP, onHangup);
   std::signal(SIGPIPE, SIG_IGN);
   sdNotify("READY=1\nSTATUS=Stopped, ready for Reset");
   if (!config->camera.calibration_file.empty())
@@ -104,7 +113,20 @@ int main(int argc, char** argv) {
   auto next = std::chrono::steady_clock::now();
   auto last_watchdog = next;
   auto shutdown_deadline = std::chrono::steady_clock::time_point::max();
+  bool restart_announced = false;
   while (true) {
+    if (g_restart && !restart_announced) {
+      restart_announced = true;
+      log::info("pickerd", "restart requested (SIGHUP): it happens when the station is next Stopped");
+      sdNotify("STATUS=restart pending: waits for Stopped");
+    }
+    if (g_restart && supervisor.state() == packml::State::kStopped && !g_signal) {
+      log::info("pickerd", std::string("restarting as requested: Stopped, ") +
+                               std::to_string(supervisor.counters().parts_placed) + " parts placed");
+      sdNotify("STOPPING=1");
+      server.stop();
+      return kExitRestart;
+    }
     if (g_signal && shutdown_deadline == std::chrono::steady_clock::time_point::max()) {
       log::info("pickerd", std::string("signal ") + strsignal(g_signal) + ": stopping");
       sdNotify("STOPPING=1");

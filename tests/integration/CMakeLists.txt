@@ -24,3 +24,5 @@ add_test(NAME integration.perceive_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/
 set_tests_properties(integration.perceive_cli PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300)
 add_test(NAME integration.cli_help COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_help_test.sh)
 set_tests_properties(integration.cli_help PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}")
+add_test(NAME integration.reload COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reload_test.sh)
+set_tests_properties(integration.reload PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 120 RESOURCE_LOCK pickerd)
