@@ -67,7 +67,7 @@ picker_library(picker_sim
 target_include_directories(picker_sim SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 picker_library(picker_supervisor
-  SOURCES src/supervisor/packml.cpp src/supervisor/faults.cpp src/supervisor/supervisor.cpp
+  SOURCES src/supervisor/packml.cpp src/supervisor/faults.cpp src/supervisor/fault_matrix.cpp src/supervisor/supervisor.cpp
           io/modbus/register_map.cpp
   DEPS picker_core)
 

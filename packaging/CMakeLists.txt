@@ -34,7 +34,7 @@ install(FILES ${PROJECT_SOURCE_DIR}/services/pickerd.service DESTINATION /lib/sy
 # Documentation: the generated references, the Debian copyright and changelog (gzip -9n).
 set(PICKER_DOC_DIR ${CMAKE_INSTALL_DATADIR}/doc/picker)
 install(FILES ${PROJECT_SOURCE_DIR}/README.md ${PROJECT_SOURCE_DIR}/docs/plc-interface.md
-              ${PROJECT_SOURCE_DIR}/docs/packml.md ${PROJECT_SOURCE_DIR}/docs/configuration.md
+              ${PROJECT_SOURCE_DIR}/docs/packml.md ${PROJECT_SOURCE_DIR}/docs/faults.md ${PROJECT_SOURCE_DIR}/docs/configuration.md
               ${PROJECT_SOURCE_DIR}/docs/packaging.md ${PROJECT_SOURCE_DIR}/docs/calibration.md
               ${PROJECT_SOURCE_DIR}/docs/robot-link.md ${PROJECT_SOURCE_DIR}/docs/devices.md
               ${CMAKE_CURRENT_SOURCE_DIR}/debian/copyright

@@ -1,4 +1,4 @@
-// picker docs plc | packml | config: the docs generated from the tables in code.
+// picker docs plc | packml | faults | config: the docs generated from the tables in code.
 #include <cstdio>
 #include <regex>
 #include <set>
@@ -8,6 +8,7 @@
 #include "core/config_reader.hpp"
 #include "io/modbus/register_map.hpp"
 #include "services/cli.hpp"
+#include "supervisor/fault_matrix.hpp"
 #include "supervisor/packml.hpp"
 
 namespace picker::cli {
@@ -29,7 +30,7 @@ std::string packmlMarkdown() {
 
 }  // namespace
 
-const char* const kDocsUsage = "usage: picker docs plc | packml | config [station.yaml]\n";
+const char* const kDocsUsage = "usage: picker docs plc | packml | faults | config [station.yaml]\n";
 
 int docs(const Args& args) {
   const std::string what = args.empty() ? "" : args[0];
@@ -39,6 +40,10 @@ int docs(const Args& args) {
   }
   if (what == "packml") {
     std::fputs(packmlMarkdown().c_str(), stdout);
+    return 0;
+  }
+  if (what == "faults") {
+    std::fputs(faultMatrixMarkdown().c_str(), stdout);
     return 0;
   }
   if (what == "config") {

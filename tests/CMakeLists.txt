@@ -18,6 +18,8 @@ picker_test(core_test SOURCES unit/core/config_test.cpp unit/core/ipv4_net_test.
             DEPS picker_core)
 picker_test(supervisor_test SOURCES unit/supervisor/packml_test.cpp unit/supervisor/supervisor_test.cpp
             DEPS picker_supervisor)
+picker_test(fault_matrix_test SOURCES unit/supervisor/fault_matrix_test.cpp
+            DEPS picker_supervisor picker_modbus picker_dds)
 picker_test(modbus_test SOURCES unit/modbus/word_codec_test.cpp unit/modbus/frame_validator_test.cpp
             unit/modbus/server_test.cpp unit/dio/modbus_remote_io_test.cpp DEPS picker_modbus)
 picker_test(sim_test SOURCES unit/sim/renderer_test.cpp unit/sim/sim_cell_test.cpp unit/sim/sim_robot_test.cpp

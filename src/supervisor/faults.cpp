@@ -29,6 +29,7 @@ const std::vector<StopReasonInfo>& allStopReasons() {
       {StopReason::kRobotLost, "robot lost (no state from the robot)"},
       {StopReason::kContentsNotRecognized, "bin not empty but no part recognized (scan saved; check the part recipe)"},
       {StopReason::kInternalError, "internal error: an exception in the station software (text in the fault log)"},
+      {StopReason::kCameraFault, "camera fault: a malformed depth image (its size or intrinsics)"},
   };
   return v;
 }

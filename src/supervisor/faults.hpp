@@ -35,6 +35,7 @@ enum class StopReason : uint16_t {
   kRobotLost = 22,
   kContentsNotRecognized = 23,
   kInternalError = 24,
+  kCameraFault = 25,
 };
 
 enum class Warning : uint16_t {

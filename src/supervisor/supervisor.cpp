@@ -36,6 +36,25 @@ Pose liftedBy(const Pose& p, double mm) {
   out.translation().z() += mm;
   return out;
 }
+
+// Why a frame cannot be a depth image, or empty when it can be one.
+std::string malformedFrame(const DepthFrame& f) {
+  const auto& k = f.intrinsics;
+  if (k.width <= 0 || k.height <= 0)
+    return "malformed frame: " + std::to_string(k.width) + " x " + std::to_string(k.height) + " pixels";
+  const size_t pixels = static_cast<size_t>(k.width) * static_cast<size_t>(k.height);
+  if (f.depth.size() != pixels)
+    return "malformed frame: " + std::to_string(f.depth.size()) + " depth values for " + std::to_string(k.width) +
+           " x " + std::to_string(k.height) + " pixels";
+  if (!std::isfinite(k.fx) || !std::isfinite(k.fy) || k.fx <= 0 || k.fy <= 0 || !std::isfinite(k.cx) ||
+      !std::isfinite(k.cy))
+    return "malformed frame: focal length or principal point not finite and positive";
+  if (!f.intensity.empty() && f.intensity.size() != pixels)
+    return "malformed frame: " + std::to_string(f.intensity.size()) + " intensity values for " +
+           std::to_string(pixels) + " pixels";
+  return {};
+}
+
 }  // namespace
 
 Supervisor::Supervisor(const StationConfig& config, Devices devices, const Clock& clock,
@@ -182,7 +201,18 @@ void Supervisor::tick() {
   guarded([this] { handleDio(); });
   guarded([this] { checkDevices(); });
   guarded([this] { runState(); });
+  settleAttempt();
   publish();
+}
+
+// An attempt a stop or fault ended is failed unless the gripper reports it holds the part: then
+// PartInGripper says so and the attempt stays open until the part leaves the gripper.
+void Supervisor::settleAttempt() {
+  if (!attempt_open_ || (state_ != State::kAborted && state_ != State::kStopped)) return;
+  if (gripper_status_.state == GripperState::kHolding) return;
+  ++counters_.parts_failed;
+  attempt_open_ = false;
+  log::warn(kLog, "the grasp attempt a stop or fault ended counts as failed: the gripper does not hold the part");
 }
 
 void Supervisor::internalError(const std::string& what) {
@@ -351,6 +381,8 @@ void Supervisor::checkDevices() {
   else if (!robot_status_.connected) abortFor(StopReason::kRobotLost, "robot",
                                                    robot_status_.fault.empty() ? "robot disconnected" : robot_status_.fault);
   else if (!robot_status_.fault.empty()) abortFor(StopReason::kRobotFault, "robot", robot_status_.fault);
+  else if (!robot_status_.base_T_tcp.matrix().allFinite())
+    abortFor(StopReason::kRobotFault, "robot", "the robot reports a non-finite TCP pose");
   else if (!gripper_status_.connected) abortFor(StopReason::kGripperFault, "gripper", "gripper disconnected");
   else if (!gripper_status_.fault.empty()) abortFor(StopReason::kGripperFault, "gripper", gripper_status_.fault);
   else if (devices_.dio && !devices_.dio->connected()) abortFor(StopReason::kDioLost, "dio", "digital I/O disconnected");
@@ -376,6 +408,8 @@ void Supervisor::runState() {
       step_ = Step::kScan;
       cycle_active_ = false;
       scan_.reset();
+      // A scan from before the stop or abort is stale: the bin may have changed since.
+      if (ready(scan_job_)) scan_job_.get();
       log::info(kLog, "cycle armed: part " + config_.parts[static_cast<size_t>(part_id_)].name +
                           ", target " + (target_count_ ? std::to_string(target_count_) : std::string("until empty")) +
                           ", place slot " + std::to_string(place_slot_));
@@ -517,16 +551,23 @@ void Supervisor::startScan() {
   if (scan_job_.valid()) return;  // one at a time
   const Pose base_T_camera = config_.camera.base_T_camera;
   const int part = part_id_;
-  scan_job_ = std::async(std::launch::async, [this, base_T_camera, part]() {
+  *scan_capturing_ = true;
+  scan_job_ = std::async(std::launch::async, [this, base_T_camera, part, capturing = scan_capturing_]() {
     ScanOutcome out;
     const auto t0 = std::chrono::steady_clock::now();
     try {
       auto frame = devices_.camera->capture();
+      *capturing = false;
       if (!frame) {
         out.capture_error = frame.error().message;
         return out;
       }
       out.frame = std::move(frame.value());
+      if (const std::string bad = malformedFrame(out.frame); !bad.empty()) {
+        out.capture_error = "camera: " + bad;
+        out.malformed = true;
+        return out;
+      }
     } catch (const std::exception& e) {
       out.capture_error = std::string("camera: exception in capture: ") + e.what();
       return out;
@@ -594,6 +635,7 @@ void Supervisor::saveScan(const std::string& reason) {
 
 void Supervisor::failedAttempt(const std::string& why) {
   ++counters_.parts_failed;
+  attempt_open_ = false;
   warning_ = Warning::kGraspFailed;
   log::warn(kLog, "grasp failed (" + why + ") at " + poseText(current_grasp_.base_T_grasp));
   saveScan("grasp failed: " + why);
@@ -603,10 +645,6 @@ void Supervisor::finishCycle(bool placed) {
   const TimePoint now = clock_.now();
   ++counters_.cycles;
   counters_.last_cycle_ms = toMs(now - cycle_start_);
-  if (placed) {
-    ++counters_.parts_placed;
-    ++placed_this_run_;
-  }
   std::ostringstream s;
   s.precision(2);
   s << std::fixed << "cycle " << counters_.cycles << ": " << (placed ? "placed" : "gave up") << " in "
@@ -640,7 +678,12 @@ bool Supervisor::runCycleStep() {
           return false;
         }
         if (!ready(scan_job_)) {
-          if (now > scan_deadline_) abortFor(StopReason::kPerceptionTimeout, "perception", "scan timed out");
+          if (now > scan_deadline_) {
+            if (*scan_capturing_)
+              abortFor(StopReason::kCameraTimeout, "camera", "capture did not return");
+            else
+              abortFor(StopReason::kPerceptionTimeout, "perception", "scan timed out");
+          }
           return false;
         }
         scan_ = scan_job_.get();
@@ -648,7 +691,10 @@ bool Supervisor::runCycleStep() {
         attempts_this_cycle_ = 0;
         if (!scan_->capture_error.empty()) {
           const bool lost = !devices_.camera->connected();
-          abortFor(lost ? StopReason::kCameraLost : StopReason::kCameraTimeout, "camera", scan_->capture_error);
+          abortFor(scan_->malformed ? StopReason::kCameraFault
+                   : lost           ? StopReason::kCameraLost
+                                    : StopReason::kCameraTimeout,
+                   "camera", scan_->capture_error);
           return false;
         }
         counters_.last_perception_ms = scan_->wall_ms;
@@ -728,6 +774,8 @@ bool Supervisor::runCycleStep() {
       return true;
     case Step::kDescend:
       if (!moveDone(StopReason::kRobotTimeout)) return false;
+      ++counters_.grasp_attempts;
+      attempt_open_ = true;
       if (const Status s = devices_.gripper->close(); !s) {
         abortFor(StopReason::kGripperFault, "gripper", s.error().message);
         return false;
@@ -778,6 +826,8 @@ bool Supervisor::runCycleStep() {
     case Step::kLift: {
       if (!moveDone(StopReason::kRobotTimeout)) return false;
       if (gripper_status_.state != GripperState::kHolding) {
+        ++counters_.parts_failed;
+        attempt_open_ = false;
         abortFor(StopReason::kPartLost, "gripper", "part lost while lifting");
         return false;
       }
@@ -807,6 +857,10 @@ bool Supervisor::runCycleStep() {
         if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "release timed out");
         return false;
       }
+      // Placed once it is out of the gripper at the place pose, whatever happens on the way back.
+      ++counters_.parts_placed;
+      ++placed_this_run_;
+      attempt_open_ = false;
       startMove(liftedBy(config_.cycle.place_poses[static_cast<size_t>(place_slot_)], config_.cycle.approach_mm),
                 1.0, Step::kRetreat);
       return true;

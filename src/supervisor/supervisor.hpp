@@ -35,7 +35,10 @@ struct Devices {
 
 struct Counters {
   uint32_t parts_placed = 0;
-  uint32_t parts_failed = 0;  // failed grasp attempts
+  uint32_t parts_failed = 0;  // failed grasp attempts: missed, lost, or ended by a fault with the gripper empty
+  // Gripper closes on a part commanded. placed + failed = attempts, plus one while the gripper
+  // still holds the part of an attempt a stop or fault ended (PartInGripper).
+  uint32_t grasp_attempts = 0;
   uint32_t cycles = 0;
   std::array<double, packml::kStateCount + 1> state_time_s{};  // index = state number
   double last_cycle_ms = 0;
@@ -82,6 +85,7 @@ class Supervisor {
     Expected<PerceptionResult> result = Error{"not run"};
     DepthFrame frame;
     std::string capture_error;
+    bool malformed = false;  // the camera answered, with a frame that cannot be a depth image
     double wall_ms = 0;
   };
 
@@ -90,6 +94,7 @@ class Supervisor {
   void fault(StopReason code, const std::string& component, const std::string& text);
   void abortFor(StopReason code, const std::string& component, const std::string& text);
   void internalError(const std::string& what);
+  void settleAttempt();
   Status checkAllDevices();
 
   void handlePlc();
@@ -140,6 +145,8 @@ class Supervisor {
   std::future<ScanOutcome> scan_job_;
   std::optional<ScanOutcome> scan_;  // latest finished scan, not yet used
   std::string last_internal_error_;
+  std::shared_ptr<std::atomic<bool>> scan_capturing_ = std::make_shared<std::atomic<bool>>(false);
+  bool attempt_open_ = false;  // a grasp attempt neither placed nor failed yet
   size_t candidate_ = 0;
   int attempts_this_cycle_ = 0;
   // Where grasps failed (base frame) since the last part was picked: not tried there again.

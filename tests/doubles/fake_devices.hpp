@@ -1,9 +1,13 @@
 #pragma once
 // Test doubles of the device interfaces (tests only): scripted, observable, driven by a clock
 // the test advances.
+#include <atomic>
+#include <chrono>
+#include <cmath>
 #include <deque>
 #include <mutex>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 #include "camera/camera.hpp"
@@ -27,18 +31,23 @@ class FakeCamera : public Camera {
   bool connected() const override { return connected_; }
   Expected<DepthFrame> capture() override {
     ++captures;
+    while (hang) std::this_thread::sleep_for(std::chrono::milliseconds(1));
     if (throw_on_capture) throw std::runtime_error("scripted camera exception");
+    if (drop_on_capture) connected_ = false;
     if (!connected_) return Error{"camera: not connected"};
     DepthFrame f;
     f.intrinsics.width = 4;
     f.intrinsics.height = 2;
-    f.depth.assign(8, 1000);
+    f.depth.assign(malformed ? 7 : 8, 1000);
     return f;
   }
   std::atomic<bool> connected_{false};
   std::atomic<int> captures{0};
   bool refuse_connect = false;
   std::atomic<bool> throw_on_capture{false};
+  std::atomic<bool> hang{false};             // a capture blocks while set
+  std::atomic<bool> drop_on_capture{false};  // the camera vanishes in the next capture
+  std::atomic<bool> malformed{false};        // 7 depth values for 4 x 2 pixels
 };
 
 // Moves take `move_s` of the clock; stop() halts at once.
@@ -47,6 +56,7 @@ class FakeRobot : public Robot {
   explicit FakeRobot(const Clock& c) : clock_(c) {}
   Status connect() override {
     if (throw_on_connect) throw std::runtime_error("scripted robot connect exception");
+    if (refuse_connect) return Error{"robot: refused"};
     connected_ = true;
     return success();
   }
@@ -71,6 +81,7 @@ class FakeRobot : public Robot {
     s.connected = connected_;
     s.moving = clock_.now() < until_;
     s.base_T_tcp = pose_;
+    if (nan_pose) s.base_T_tcp.translation().x() = std::nan("");
     s.fault = fault;
     return s;
   }
@@ -87,6 +98,8 @@ class FakeRobot : public Robot {
   bool never_finish = false;  // moves from now on never end (until stop())
   std::atomic<bool> throw_on_connect{false};
   bool throw_on_status = false;
+  std::atomic<bool> refuse_connect{false};
+  bool nan_pose = false;
   std::string fault;
   Pose pose_ = Pose::Identity();
   TimePoint until_{};
@@ -97,6 +110,7 @@ class FakeGripper : public Gripper {
  public:
   explicit FakeGripper(const Clock& c) : clock_(c) {}
   Status connect() override {
+    if (refuse_connect) return Error{"gripper: refused"};
     connected_ = true;
     return success();
   }
@@ -115,13 +129,13 @@ class FakeGripper : public Gripper {
       outcomes.pop_front();
     }
     target_ = ok ? GripperState::kHolding : GripperState::kClosedEmpty;
-    until_ = clock_.now() + fromMs(close_s * 1000);
+    until_ = never_finish ? TimePoint::max() : clock_.now() + fromMs(close_s * 1000);
     return success();
   }
   GripperStatus status() override {
     GripperStatus s;
     s.connected = connected_;
-    s.state = clock_.now() < until_ ? GripperState::kMoving : target_;
+    s.state = !connected_ ? GripperState::kUnknown : clock_.now() < until_ ? GripperState::kMoving : target_;
     return s;
   }
   const Clock& clock_;
@@ -129,6 +143,8 @@ class FakeGripper : public Gripper {
   int opens = 0, closes = 0;
   double close_s = 0.2;
   std::deque<bool> outcomes;  // front: next close
+  std::atomic<bool> refuse_connect{false};
+  bool never_finish = false;  // closes from now on never end
   GripperState target_ = GripperState::kUnknown;
   TimePoint until_{};
 };
@@ -179,6 +195,7 @@ class FakeArchive : public ScanArchive {
 class FakeDio : public DigitalIo {
  public:
   Status connect() override {
+    if (refuse_connect) return Error{"dio: refused"};
     connected_ = true;
     return success();
   }
@@ -202,7 +219,8 @@ class FakeDio : public DigitalIo {
   }
   mutable std::mutex m_;
   std::array<bool, 16> in{}, out{};
-  bool connected_ = false;
+  std::atomic<bool> connected_{false};
+  std::atomic<bool> refuse_connect{false};
 };
 
 }  // namespace picker::test

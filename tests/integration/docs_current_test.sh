@@ -5,7 +5,7 @@ set -u
 build=${PICKER_BUILD_DIR:?}
 cd "$PICKER_SOURCE_DIR"
 pass=0; failed=0
-for pair in "plc:docs/plc-interface.md" "packml:docs/packml.md" "config:docs/configuration.md"; do
+for pair in "plc:docs/plc-interface.md" "packml:docs/packml.md" "faults:docs/faults.md" "config:docs/configuration.md"; do
   what=${pair%%:*}; file=${pair#*:}
   if diff -u "$file" <("$build/picker" docs "$what") > /dev/null; then
     pass=$((pass + 1))

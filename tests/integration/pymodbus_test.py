@@ -36,7 +36,7 @@ class PickerdOverPymodbus(unittest.TestCase):
             self.assertEqual(plc.gripper(2, 3), 1)
             # Parts are counted.
             deadline = time.time() + 60
-            while time.time() < deadline and u32(plc.ir(), 7) < 2:
+            while time.time() < deadline and (u32(plc.ir(), 7) < 2 or u32(plc.ir(), 11) < 2):
                 plc.heartbeat()
                 time.sleep(0.05)
             regs = plc.ir()

@@ -1,0 +1,104 @@
+#include "supervisor/fault_matrix.hpp"
+
+#include <sstream>
+
+namespace picker {
+
+const std::vector<FaultCase>& faultMatrix() {
+  using packml::State;
+  using B = FaultBound;
+  using R = StopReason;
+  static const char* kClearReset = "Clear (Aborted to Stopped), then Reset: the device check connects again";
+  static const std::vector<FaultCase> m = {
+      {"camera.connect", "camera", "fails to connect", "at Reset", State::kAborted, R::kDeviceCheckFailed,
+       B::kStepTimeout, kClearReset},
+      {"camera.timeout", "camera", "stops answering: a capture never returns", "during a scan", State::kAborted,
+       R::kCameraTimeout, B::kScanTimeout, "once the capture returns: Clear, then Reset"},
+      {"camera.drop", "camera", "drops mid-operation", "during a scan", State::kAborted, R::kCameraLost, B::kTick,
+       kClearReset},
+      {"camera.garbage", "camera", "answers garbage: a depth image of the wrong size", "during a scan",
+       State::kAborted, R::kCameraFault, B::kTick, "Clear, then Reset"},
+      {"robot.connect", "robot", "fails to connect", "at Reset", State::kAborted, R::kDeviceCheckFailed,
+       B::kStepTimeout, kClearReset},
+      {"robot.timeout", "robot", "stops answering: a move never ends", "during a move", State::kAborted,
+       R::kRobotTimeout, B::kMoveTimeout, "Clear (the robot is told to stop), then Reset homes it"},
+      {"robot.drop", "robot", "drops mid-operation", "during a move", State::kAborted, R::kRobotLost, B::kTick,
+       kClearReset},
+      {"robot.fault", "robot", "reports a fault (protective stop)", "during a move", State::kAborted,
+       R::kRobotFault, B::kTick, "Clear asks the robot to clear its fault, then Reset"},
+      {"robot.garbage", "robot", "answers garbage: a NaN pose", "in Execute", State::kAborted, R::kRobotFault,
+       B::kTick, "once the robot reports a finite pose: Clear, then Reset"},
+      {"robot.part_in_gripper", "robot", "drops mid-operation while the gripper holds a part",
+       "carrying a part", State::kAborted, R::kRobotLost, B::kTick,
+       "PartInGripper stays 1 and the gripper stays closed; Clear, then Reset (Warning 2, part held) keeps "
+       "it closed until the PLC opens it with GripperCmd"},
+      {"gripper.connect", "gripper", "fails to connect", "at Reset", State::kAborted, R::kDeviceCheckFailed,
+       B::kStepTimeout, kClearReset},
+      {"gripper.timeout", "gripper", "stops answering: a close never ends", "during a grasp", State::kAborted,
+       R::kGripperTimeout, B::kGripperTimeout, "Clear, then Reset opens it"},
+      {"gripper.drop", "gripper", "drops mid-operation", "during a grasp", State::kAborted, R::kGripperFault,
+       B::kTick, kClearReset},
+      {"dio.connect", "DIO coupler", "fails to connect", "at Reset", State::kAborted, R::kDeviceCheckFailed,
+       B::kStepTimeout, kClearReset},
+      {"dio.drop", "DIO coupler", "drops mid-operation", "in Execute", State::kAborted, R::kDioLost, B::kTick,
+       kClearReset},
+      {"plc.heartbeat", "PLC link", "stops answering: the heartbeat stops", "in Execute", State::kHeld,
+       R::kPlcHeartbeatLost, B::kHeartbeatTimeout,
+       "plc.heartbeat_loss_action (hold, the default; stop or abort): the heartbeat again, then Unhold"},
+      {"plc.garbage", "PLC link", "answers garbage: a corrupt Modbus frame", "in Execute", State::kExecute,
+       R::kNone, B::kTick, "none needed: that connection is closed and the station runs on"},
+      {"dds.connect", "DDS robot link", "fails to connect: no robot answers", "at Reset", State::kAborted,
+       R::kDeviceCheckFailed, B::kStepTimeout, kClearReset},
+      {"dds.silence", "DDS robot link", "stops answering: no robot state within the deadline", "in Execute",
+       State::kAborted, R::kRobotLost, B::kRobotDeadline, "once the robot publishes again: Clear, then Reset"},
+  };
+  return m;
+}
+
+const char* text(FaultBound b) {
+  switch (b) {
+    case FaultBound::kTick: return "the next tick";
+    case FaultBound::kStepTimeout: return "`cycle.step_timeout_ms`";
+    case FaultBound::kScanTimeout: return "`perception.timeout_ms` + `camera.capture_timeout_ms`";
+    case FaultBound::kMoveTimeout: return "`robot.move_timeout_ms`";
+    case FaultBound::kGripperTimeout: return "`gripper.command_timeout_ms`";
+    case FaultBound::kHeartbeatTimeout: return "`plc.heartbeat_timeout_ms`";
+    case FaultBound::kRobotDeadline: return "`robot.dds.deadline_ms`";
+  }
+  return "?";
+}
+
+double boundMs(FaultBound b, const StationConfig& c) {
+  switch (b) {
+    case FaultBound::kTick: return c.tick_ms;
+    case FaultBound::kStepTimeout: return c.cycle.step_timeout_ms;
+    case FaultBound::kScanTimeout: return c.perception.timeout_ms + c.camera.capture_timeout_ms;
+    case FaultBound::kMoveTimeout: return c.robot.move_timeout_ms;
+    case FaultBound::kGripperTimeout: return c.gripper.command_timeout_ms;
+    case FaultBound::kHeartbeatTimeout: return c.plc.heartbeat_timeout_ms;
+    case FaultBound::kRobotDeadline: return c.robot.dds.deadline_ms;
+  }
+  return 0;
+}
+
+std::string faultMatrixMarkdown() {
+  std::ostringstream o;
+  o << "# Fault matrix\n\nGenerated by `picker docs faults` from the table in `src/supervisor/fault_matrix.cpp`;\n"
+    << "`tests/unit/supervisor/fault_matrix_test.cpp` injects every row and checks it. Do not edit by hand.\n\n"
+    << "Every row also holds, and is checked: no crash; the StopReason with its fault-log entry;\n"
+    << "recovery without restarting pickerd, placing parts again; the counters consistent\n"
+    << "(PartsPlaced + PartsFailed = grasp attempts, plus one while PartInGripper is 1); a part in the\n"
+    << "gripper is never released by the fault (PartInGripper stays 1 until the PLC opens the gripper).\n"
+    << "Times are in station time (`station.time_scale` shortens them in the simulator), except the\n"
+    << "PLC heartbeat and the DDS deadline, which are wall clock.\n\n"
+    << "| id | device | fault | when | state | StopReason | within | recovery |\n|---|---|---|---|---|---|---|---|\n";
+  for (const auto& f : faultMatrix())
+    o << "| `" << f.id << "` | " << f.device << " | " << f.fault << " | " << f.when << " | "
+      << packml::name(f.state) << " | " << static_cast<int>(f.reason) << " " << text(f.reason) << " | "
+      << text(f.within) << " | " << f.recovery << " |\n";
+  o << "\nThe Modbus server's own answers to bad frames (exception codes, dropped connections, byte and\n"
+    << "idle timeouts) are in docs/plc-interface.md.\n";
+  return o.str();
+}
+
+}  // namespace picker
