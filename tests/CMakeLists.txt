@@ -39,9 +39,18 @@ picker_test(devices_test SOURCES unit/devices/file_camera_test.cpp unit/devices/
 add_subdirectory(integration)
 add_subdirectory(bench)
 
-# The Modbus request fuzzer, bounded: 60 s in CI.
-add_test(NAME fuzz.modbus_request COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh 60)
-set_tests_properties(fuzz.modbus_request PROPERTIES ENVIRONMENT "PICKER_SOURCE_DIR=${PROJECT_SOURCE_DIR}" TIMEOUT 300)
+# Fuzzing, 60 s in all in CI: the Modbus request path and the YAML loaders of our own explore; the
+# loaders over OpenCV, PCL and assimp replay their corpus (every past finding) only, because those
+# libraries have known findings of their own (tests/fuzz/KNOWN.md) that a short run finds or not
+# by chance.
+foreach(pair "modbus_request:40" "config:10" "camera_yaml:10" "calibration:0" "mesh:0" "depth:0")
+  string(REPLACE ":" ";" pair "${pair}")
+  list(GET pair 0 target)
+  list(GET pair 1 seconds)
+  add_test(NAME fuzz.${target} COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/run.sh ${target} ${seconds})
+  set_tests_properties(fuzz.${target} PROPERTIES ENVIRONMENT "PICKER_SOURCE_DIR=${PROJECT_SOURCE_DIR}" TIMEOUT 600
+                       RESOURCE_LOCK fuzz)
+endforeach()
 
 # The PLC server's hostile-client tests under valgrind: no leak, no invalid access.
 find_program(VALGRIND valgrind)

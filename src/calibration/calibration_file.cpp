@@ -91,6 +91,8 @@ Expected<CalibrationFile> readCalibrationFile(const std::string& path) {
     if (!fs["rms_mm"].empty()) c.rms_mm = static_cast<double>(fs["rms_mm"]);
   } catch (const cv::Exception& e) {
     return Error{path + ": not a readable calibration file: " + e.what()};
+  } catch (const std::exception& e) {  // OpenCV's parser lets others through (found by fuzzing)
+    return Error{path + ": not a readable calibration file: " + e.what()};
   }
   return c;
 }

@@ -7,8 +7,11 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <sstream>
 #include <thread>
 
 #include "core/camera_yaml.hpp"
@@ -57,7 +60,7 @@ Expected<DepthFrame> readDepthImageFrame(const std::string& path, const CameraIn
   cv::Mat img;
   try {
     img = cv::imread(path, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
-  } catch (const cv::Exception& e) {
+  } catch (const std::exception& e) {  // cv::Exception, or what a codec lets through
     return Error{path + ": " + e.what()};
   }
   if (img.empty()) return Error{path + ": cannot read the depth image"};
@@ -87,10 +90,95 @@ Expected<DepthFrame> readDepthImageFrame(const std::string& path, const CameraIn
   return f;
 }
 
+namespace {
+// PCL 1.13's PCDReader reads past its buffers on some malformed bodies (found by fuzzing: an
+// ASCII line with fewer values than the header's fields). The body is checked against the header
+// first: every ASCII line holds one number per field, a binary body is as long as it says.
+Status checkPcdBody(const std::string& path, pcl::PCDReader& reader) {
+  // PCL sizes its buffers from the header before it reads a byte of the body (found by fuzzing: a
+  // negative SIZE): field sizes are 1, 2, 4 or 8 and no count is larger than the file.
+  {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return Error{path + ": cannot open the PCD file"};
+    in.seekg(0, std::ios::end);
+    const auto file_size = static_cast<uint64_t>(in.tellg());
+    in.seekg(0);
+    std::string line;
+    for (int n = 0; n < 64 && std::getline(in, line); ++n) {
+      std::istringstream words(line);
+      std::string key, kind;
+      words >> key;
+      if (key == "DATA" && (words >> kind) && (kind == "ascii" || kind == "binary" || kind == "binary_compressed"))
+        break;  // the body starts here
+      if (key == "SIZE" || key == "COUNT") {
+        for (std::string w; words >> w;)
+          if (key == "SIZE" ? (w != "1" && w != "2" && w != "4" && w != "8")
+                            : (w.empty() || w.size() > 6 || w.find_first_not_of("0123456789") != std::string::npos || w == "0"))
+            return Error{path + ": PCD header " + key + " '" + w.substr(0, 20) + "' is not a field " +
+                         (key == "SIZE" ? "size (1, 2, 4 or 8)" : "count")};
+        continue;
+      }
+      if (key != "WIDTH" && key != "HEIGHT" && key != "POINTS") continue;
+      uint64_t v = 0;
+      if (!(words >> v) || v > file_size)
+        return Error{path + ": PCD header " + key + " is not a count this file can hold"};
+    }
+  }
+  pcl::PCLPointCloud2 header;
+  Eigen::Vector4f origin;
+  Eigen::Quaternionf orientation;
+  int version = 0, data_type = 0;
+  unsigned int data_idx = 0;
+  if (reader.readHeader(path, header, origin, orientation, version, data_type, data_idx) < 0)
+    return Error{path + ": not a readable PCD header"};
+  size_t values = 0;
+  for (const auto& f : header.fields) values += f.count;
+  const uint64_t points = static_cast<uint64_t>(header.width) * header.height;
+  if (header.fields.empty() || points == 0) return Error{path + ": the PCD header names no fields or no points"};
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error{path + ": cannot open the PCD file"};
+  in.seekg(0, std::ios::end);
+  const uint64_t file_size = static_cast<uint64_t>(in.tellg());
+  if (data_type == 1) {
+    if (data_idx + points * header.point_step > file_size)
+      return Error{path + ": the binary body is shorter than " + std::to_string(points) + " points"};
+    return success();
+  }
+  if (data_type != 0) return success();  // binary_compressed: PCL checks its sizes itself
+  in.seekg(data_idx);  // the first byte after the DATA line
+  std::string line;
+  uint64_t n = 0;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty()) continue;
+    std::istringstream words(line);
+    size_t count = 0;
+    for (std::string w; words >> w; ++count) {
+      char* end = nullptr;
+      std::strtod(w.c_str(), &end);
+      if (end == w.c_str() || *end != '\0')
+        return Error{path + ": ASCII point " + std::to_string(n) + " has '" + w.substr(0, 20) + "', not a number"};
+    }
+    if (count != values)
+      return Error{path + ": ASCII point " + std::to_string(n) + " has " + std::to_string(count) + " values, the header " +
+                   std::to_string(values)};
+    ++n;
+  }
+  if (n != points)
+    return Error{path + ": " + std::to_string(n) + " ASCII points, the header says " + std::to_string(points)};
+  return success();
+}
+}  // namespace
+
 Expected<DepthFrame> readPcdFrame(const std::string& path, const CameraIntrinsics* given) {
   pcl::PointCloud<pcl::PointXYZ> cloud;
   pcl::PCDReader reader;
-  if (reader.read(path, cloud) < 0) return Error{path + ": cannot read the PCD file"};
+  try {  // PCL's header parser throws on some malformed headers (found by fuzzing)
+    if (auto s = checkPcdBody(path, reader); !s) return Error{s.error().message};
+    if (reader.read(path, cloud) < 0) return Error{path + ": cannot read the PCD file"};
+  } catch (const std::exception& e) {
+    return Error{path + ": not a readable PCD file: " + e.what()};
+  }
   const double unit_mm = given ? given->depth_unit_mm : 1.0;
   auto counts = [&](double z_m) {
     const double c = std::round(z_m * 1000.0 / unit_mm);

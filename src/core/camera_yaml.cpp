@@ -16,6 +16,8 @@ Expected<CameraIntrinsics> readCameraYaml(const std::string& path) {
     return Error{path + ": cannot open the camera file"};
   } catch (const YAML::Exception& e) {
     return Error{path + ":" + std::to_string(e.mark.line + 1) + ": not valid YAML: " + e.msg};
+  } catch (const std::exception& e) {
+    return Error{path + ": " + e.what()};
   }
   config::ReadContext ctx{path, nullptr};
   try {
@@ -40,6 +42,8 @@ Expected<CameraIntrinsics> readCameraYaml(const std::string& path) {
     return k;
   } catch (const config::ConfigError& e) {
     return Error{e.what()};
+  } catch (const std::exception& e) {
+    return Error{path + ": " + e.what()};
   }
 }
 

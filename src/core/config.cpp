@@ -330,6 +330,8 @@ Expected<StationConfig> parseStationConfig(const std::string& path,
     } catch (const YAML::Exception& e) {
       return Error{path + ":" + std::to_string(e.mark.line + 1) + ":" +
                    std::to_string(e.mark.column + 1) + ": not valid YAML: " + e.msg};
+    } catch (const std::exception& e) {
+      return Error{path + ": " + e.what()};
     }
   }
   try {
@@ -378,6 +380,8 @@ Expected<StationConfig> parseStationConfig(const std::string& path,
     return c;
   } catch (const config::ConfigError& e) {
     return Error{e.what()};
+  } catch (const std::exception& e) {
+    return Error{path + ": " + e.what()};
   }
 }
 

@@ -4,8 +4,16 @@
 #include <assimp/scene.h>
 
 #include <assimp/Importer.hpp>
+#include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <random>
+#include <vector>
+#include <string>
+#include <sstream>
+#include <set>
 
 namespace picker {
 
@@ -27,11 +35,61 @@ Eigen::Vector3f TriangleMesh::maxCorner() const {
   return m;
 }
 
+namespace {
+// assimp 5.2's PLY reader never returns on some malformed headers (found by fuzzing: a header
+// without end_header, end_header run into a property line). The header is checked here first,
+// line by line against the forms the PLY format defines.
+Status checkPlyHeader(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  if (ext != ".ply") return success();
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Error{path + ": cannot open the mesh"};
+  static const std::set<std::string> kTypes = {"char",  "uchar",  "short", "ushort",  "int",     "uint",
+                                               "float", "double", "int8",  "uint8",   "int16",   "uint16",
+                                               "int32", "uint32", "float32", "float64"};
+  const auto bad = [&](int line, const std::string& why) {
+    return Error{path + ":" + std::to_string(line) + ": PLY header: " + why};
+  };
+  std::string line;
+  for (int n = 1; n <= 1000 && std::getline(in, line); ++n) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (std::any_of(line.begin(), line.end(), [](unsigned char c) { return c != '\t' && (c < 0x20 || c > 0x7e); }))
+      return bad(n, "a character that is not printable ASCII");
+    std::istringstream words(line);
+    std::vector<std::string> w;
+    for (std::string t; words >> t;) w.push_back(t);
+    if (n == 1) {
+      if (w.size() != 1 || w[0] != "ply") return bad(n, "not a PLY file (it does not start with 'ply')");
+      continue;
+    }
+    if (w.empty()) return bad(n, "an empty line");
+    const auto number = [](const std::string& t) { return !t.empty() && t.find_first_not_of("0123456789") == std::string::npos; };
+    if (w[0] == "end_header" && w.size() == 1) return success();
+    if (w[0] == "comment" || w[0] == "obj_info") continue;
+    if (w[0] == "format" && w.size() == 3 &&
+        (w[1] == "ascii" || w[1] == "binary_little_endian" || w[1] == "binary_big_endian"))
+      continue;
+    if (w[0] == "element" && w.size() == 3 && number(w[2]) && w[2].size() < 10) continue;
+    if (w[0] == "property" && w.size() == 3 && kTypes.count(w[1])) continue;
+    if (w[0] == "property" && w.size() == 5 && w[1] == "list" && kTypes.count(w[2]) && kTypes.count(w[3])) continue;
+    return bad(n, "'" + line + "' is none of format, comment, obj_info, element, property, end_header");
+  }
+  return Error{path + ": PLY header has no end_header line"};
+}
+}  // namespace
+
 Expected<TriangleMesh> loadMesh(const std::string& path, double scale) {
+  if (auto s = checkPlyHeader(path); !s) return Error{s.error().message};
   Assimp::Importer importer;
   // No pre-transform surprises: the part frame is the file's frame.
-  const aiScene* scene = importer.ReadFile(
-      path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices);
+  const aiScene* scene = nullptr;
+  try {
+    scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices |
+                                        aiProcess_PreTransformVertices);
+  } catch (const std::exception& e) {
+    return Error{path + ": cannot read mesh: " + e.what()};
+  }
   if (!scene || !scene->mRootNode) return Error{path + ": cannot read mesh: " + importer.GetErrorString()};
   TriangleMesh out;
   for (unsigned m = 0; m < scene->mNumMeshes; ++m) {
@@ -39,12 +97,19 @@ Expected<TriangleMesh> loadMesh(const std::string& path, double scale) {
     const auto base = static_cast<uint32_t>(out.vertices.size());
     for (unsigned i = 0; i < mesh->mNumVertices; ++i) {
       const aiVector3D& v = mesh->mVertices[i];
+      if (!std::isfinite(v.x) || !std::isfinite(v.y) || !std::isfinite(v.z))
+        return Error{path + ": vertex " + std::to_string(i) + " is not a finite point"};
       out.vertices.emplace_back(static_cast<float>(v.x * scale), static_cast<float>(v.y * scale),
                                 static_cast<float>(v.z * scale));
     }
     for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
       const aiFace& face = mesh->mFaces[f];
       if (face.mNumIndices != 3) continue;  // points and lines carry no surface
+      // assimp passes a malformed file's indices through (found by fuzzing).
+      for (unsigned k = 0; k < 3; ++k)
+        if (face.mIndices[k] >= mesh->mNumVertices)
+          return Error{path + ": face " + std::to_string(f) + " refers to vertex " + std::to_string(face.mIndices[k]) +
+                       " of " + std::to_string(mesh->mNumVertices)};
       out.triangles.push_back({base + face.mIndices[0], base + face.mIndices[1], base + face.mIndices[2]});
     }
   }

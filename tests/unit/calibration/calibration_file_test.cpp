@@ -26,6 +26,16 @@ CalibrationFile sample() {
   return c;
 }
 
+// Found by the calibration fuzzer (tests/fuzz): OpenCV's FileStorage threw a std::exception that
+// is not a cv::Exception out of the loader, and the process ended.
+TEST(CalibrationFile, WhatOpenCvThrowsOnAMalformedFileIsItsError) {
+  const std::string path = PICKER_SOURCE_DIR "/tests/fuzz/regressions/calibration_exception_in_filestorage.yml";
+  auto c = readCalibrationFile(path);
+  if (!c) {
+    EXPECT_NE(c.error().message.find(path), std::string::npos) << c.error().message;
+  }
+}
+
 TEST(CalibrationFile, RoundTripsThroughOpenCvYaml) {
   TempDir dir;
   const std::string path = (dir.path / "cal.yaml").string();

@@ -1,6 +1,8 @@
 // The shipped part meshes: readable, closed and outward-facing (positive volume), sizes as stated.
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include "core/mesh.hpp"
 
 namespace picker {
@@ -32,6 +34,23 @@ TEST(Mesh, MissingFileIsAnError) {
   auto m = loadMesh("/nonexistent/part.stl");
   ASSERT_FALSE(m);
   EXPECT_NE(m.error().message.find("/nonexistent/part.stl"), std::string::npos);
+}
+
+// Found by the mesh fuzzer (tests/fuzz): assimp never returns on these PLY headers.
+TEST(Mesh, MalformedPlyHeadersAreErrorsNotHangs) {
+  for (const char* name : {"mesh_ply_without_end_header.ply", "mesh_ply_end_header_in_a_property.ply"}) {
+    auto m = loadMesh(std::string(PICKER_SOURCE_DIR "/tests/fuzz/regressions/") + name);
+    ASSERT_FALSE(m) << name;
+    EXPECT_NE(m.error().message.find("PLY header"), std::string::npos) << m.error().message;
+  }
+}
+
+TEST(Mesh, AFileNamedPlyThatIsNotPlyIsAnError) {
+  const std::string path = ::testing::TempDir() + "not_a_mesh.ply";
+  { std::ofstream(path) << "solid cube\nendsolid cube\n"; }
+  auto m = loadMesh(path);
+  ASSERT_FALSE(m);
+  EXPECT_NE(m.error().message.find("not a PLY file"), std::string::npos) << m.error().message;
 }
 
 TEST(Mesh, SurfaceSampleIsEvenAndOnTheSurface) {

@@ -140,6 +140,41 @@ TEST(FileCamera, RefusesWhatItCannotReplayAndSaysWhy) {
   EXPECT_NE(unorganized.error().message.find("not organized"), std::string::npos);
 }
 
+// Found by the depth fuzzer (tests/fuzz): PCL read past its buffers on an ASCII line short of values.
+TEST(FileCamera, APcdWhoseBodyDisagreesWithItsHeaderIsAnError) {
+  CameraIntrinsics k = primeSense();
+  auto short_line = readPcdFrame(PICKER_SOURCE_DIR "/tests/fuzz/regressions/depth_pcd_ascii_line_short_of_values.pcd", &k);
+  ASSERT_FALSE(short_line);
+  EXPECT_NE(short_line.error().message.find("depth_pcd_ascii_line_short_of_values.pcd"), std::string::npos);
+  TempDir dir;
+  const auto write = [&](const std::string& name, const std::string& body) {
+    std::ofstream((dir.path / name).string()) << "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
+                                                 "COUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 2\n"
+                                              << body;
+    return (dir.path / name).string();
+  };
+  auto few = readPcdFrame(write("few.pcd", "DATA ascii\n1 2 1000\n"), &k);
+  ASSERT_FALSE(few);
+  EXPECT_NE(few.error().message.find("1 ASCII points, the header says 2"), std::string::npos) << few.error().message;
+  auto binary = readPcdFrame(write("short.pcd", "DATA binary\n0123456789"), &k);
+  ASSERT_FALSE(binary);
+  EXPECT_NE(binary.error().message.find("binary body is shorter"), std::string::npos) << binary.error().message;
+  { std::ofstream((dir.path / "empty.pcd").string()); }
+  auto empty = readPcdFrame((dir.path / "empty.pcd").string(), &k);  // PCL itself crashed on it
+  ASSERT_FALSE(empty);
+  EXPECT_NE(empty.error().message.find("no fields or no points"), std::string::npos) << empty.error().message;
+  // PCL sized a buffer from this header's negative SIZE.
+  auto negative = readPcdFrame(PICKER_SOURCE_DIR "/tests/fuzz/regressions/depth_pcd_negative_field_size.pcd", &k);
+  ASSERT_FALSE(negative);
+  EXPECT_NE(negative.error().message.find("SIZE '-6404'"), std::string::npos) << negative.error().message;
+  // PCL's header parser threw out of the loader on this one.
+  auto throws = readPcdFrame(PICKER_SOURCE_DIR "/tests/fuzz/regressions/depth_pcd_header_parser_throws.pcd", &k);
+  ASSERT_FALSE(throws);
+  EXPECT_NE(throws.error().message.find("depth_pcd_header_parser_throws.pcd"), std::string::npos);
+  auto fine = readPcdFrame(write("fine.pcd", "DATA ascii\n10 20 1000\nnan nan nan\n"), &k);
+  EXPECT_TRUE(fine) << fine.error().message;
+}
+
 // Any file name reads (`picker perceive --depth scan.png`); only a name with "depth" in it has an
 // intensity sibling to look for (a name without one threw std::out_of_range and aborted).
 TEST(FileCamera, ReadsADepthImageWhateverItsName) {

@@ -1,0 +1,2 @@
+station: {name: x}
+parts: []
