@@ -89,6 +89,8 @@ Expected<Station> buildStation(const StationConfig& config) {
     s.devices.gripper = std::make_unique<sim::SimGripper>(g, config.cycle, *s.clock, s.cell, sim_robot);
   }
 
+  if (s.cell) s.devices.bin = std::make_unique<sim::SimBinExchange>(config.sim, s.cell);
+
   auto pipeline = perception::Pipeline::create(perception::pipelineOptionsFrom(config), config.parts);
   if (!pipeline) return Error{"perception: " + pipeline.error().message};
   s.pipeline = pipeline.value().get();

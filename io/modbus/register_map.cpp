@@ -40,6 +40,7 @@ const std::vector<Entry>& registerMap() {
       {T::kInputRegister, ir::kPartIdCurrent, 1, K::kU16, "PartIdCurrent", "part (recipe) in force"},
       {T::kInputRegister, ir::kLastGraspPose, 12, K::kF32x6, "LastGraspPose", "float32 x, y, z (mm), rx, ry, rz (degrees, fixed-axis XYZ), robot base frame"},
       {T::kInputRegister, ir::kLastScore, 1, K::kU16, "LastScore", "score of the last grasped part, 0..1000"},
+      {T::kInputRegister, ir::kBinsExchanged, 2, K::kU32, "BinsExchanged", "BinExchanged coils taken since pickerd started"},
 
       {T::kCoil, coil::kReset, 1, K::kBit, "Reset", "write 1: PackML Reset; cleared when handled"},
       {T::kCoil, coil::kStart, 1, K::kBit, "Start", "write 1: Start"},
@@ -50,6 +51,8 @@ const std::vector<Entry>& registerMap() {
       {T::kCoil, coil::kUnsuspend, 1, K::kBit, "Unsuspend", "write 1: Unsuspend"},
       {T::kCoil, coil::kAbort, 1, K::kBit, "Abort", "write 1: Abort"},
       {T::kCoil, coil::kClear, 1, K::kBit, "Clear", "write 1: Clear"},
+      {T::kCoil, coil::kBinExchanged, 1, K::kBit, "BinExchanged",
+       "write 1 when a full bin is in place: counted in BinsExchanged; in Suspended it also unsuspends. Taken while the robot is still (as GripperSeq), else ignored with a log line"},
       {T::kCoil, coil::kGripperOpen, 1, K::kBit, "GripperOpen", "write 1: open the gripper (robot still only)"},
       {T::kCoil, coil::kGripperClose, 1, K::kBit, "GripperClose", "write 1: close the gripper (robot still only)"},
 

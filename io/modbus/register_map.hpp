@@ -34,13 +34,13 @@ constexpr int kStateCurrent = 0, kUnitModeCurrent = 1, kCmdAck = 2, kCmdResult =
               kStopReason = 4, kWarning = 5, kHeartbeat = 6, kPartsPlaced = 7, kPartsFailed = 9,
               kCycles = 11, kPartsSeen = 13, kCycleTimeMs = 14, kPerceptionTimeMs = 15,
               kGripperState = 16, kGripperAck = 17, kGripperResult = 18, kPartIdCurrent = 19,
-              kLastGraspPose = 20, kLastScore = 32;
-constexpr int kCount = 33;
+              kLastGraspPose = 20, kLastScore = 32, kBinsExchanged = 33;
+constexpr int kCount = 35;
 }  // namespace ir
 
 namespace coil {
 constexpr int kReset = 0, kStart = 1, kStop = 2, kHold = 3, kUnhold = 4, kSuspend = 5,
-              kUnsuspend = 6, kAbort = 7, kClear = 8, kGripperOpen = 16, kGripperClose = 17;
+              kUnsuspend = 6, kAbort = 7, kClear = 8, kBinExchanged = 9, kGripperOpen = 16, kGripperClose = 17;
 constexpr int kCount = 18;
 }  // namespace coil
 

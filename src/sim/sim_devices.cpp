@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "core/log.hpp"
+
 namespace picker::sim {
 namespace {
 // One profile for translation and rotation: a rotation of 1 rad counts as kMmPerRad of travel.
@@ -193,6 +195,14 @@ GripperStatus SimGripper::status() {
   s.state = fault_.empty() ? state_ : GripperState::kFault;
   s.fault = fault_;
   return s;
+}
+
+void SimBinExchange::exchanged() {
+  ++exchanges_;
+  const uint64_t seed = config_.seed + 7919ull * static_cast<uint64_t>(exchanges_);
+  const SceneReport r = cell_->generate(config_.scenario, config_.part_count, config_.part_index, seed);
+  log::info("sim", "bin exchanged: " + std::to_string(cell_->partsInBin()) + " parts, seed " + std::to_string(seed) +
+                       ", settled in " + std::to_string(static_cast<int>(r.settle_wall_ms)) + " ms");
 }
 
 SimCamera::SimCamera(const CameraConfig& config, const Clock& clock, std::shared_ptr<SimCell> cell)

@@ -12,6 +12,7 @@
 #include "io/gripper/gripper.hpp"
 #include "motion/robot.hpp"
 #include "sim/sim_cell.hpp"
+#include "supervisor/bin_exchange.hpp"
 
 namespace picker::sim {
 
@@ -84,6 +85,20 @@ class SimCamera final : public Camera {
   FaultInjector faults_;
   std::atomic<bool> connected_{false};
   uint64_t sequence_ = 0;
+};
+
+// The bin exchange the PLC reports, done in the simulated cell: a new bin of `sim.part_count`
+// parts as `sim.scenario` drops them, each exchange from its own seed.
+class SimBinExchange final : public BinExchange {
+ public:
+  SimBinExchange(const SimCellConfig& config, std::shared_ptr<SimCell> cell) : config_(config), cell_(std::move(cell)) {}
+  void exchanged() override;
+  int exchanges() const { return exchanges_; }
+
+ private:
+  SimCellConfig config_;
+  std::shared_ptr<SimCell> cell_;
+  int exchanges_ = 0;
 };
 
 // In-memory lines. E-stop (normally closed) reads closed until a test or operator opens it.

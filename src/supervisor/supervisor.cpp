@@ -157,6 +157,19 @@ CommandResult Supervisor::gripperCommand(int cmd) {
   return CommandResult::kAccepted;
 }
 
+// The robot is out of the bin only while it is still, and no scan may see the bin change.
+void Supervisor::binExchanged() {
+  if (!packml::robotStill(state_) || scanRunning()) {
+    log::warn(kLog, std::string("BinExchanged ignored in ") + packml::name(state_) +
+                        (scanRunning() ? " during a scan" : ": the robot may be in the bin"));
+    return;
+  }
+  ++counters_.bins_exchanged;
+  log::info(kLog, "bin exchanged (" + std::to_string(counters_.bins_exchanged) + " so far)");
+  if (devices_.bin) devices_.bin->exchanged();
+  if (state_ == State::kSuspended) command(Command::kUnsuspend);
+}
+
 void Supervisor::requestShutdown() {
   if (shutdown_requested_) return;
   shutdown_requested_ = true;
@@ -284,6 +297,10 @@ void Supervisor::handlePlc() {
       command(cmd);
       coils_handled_ |= 1u << bit;
     }
+  }
+  if (c.coils & (1u << plc::coil::kBinExchanged)) {
+    coils_handled_ |= 1u << plc::coil::kBinExchanged;
+    binExchanged();
   }
   if (c.coils & (1u << plc::coil::kGripperOpen)) {
     gripper_result_ = gripperCommand(1);
@@ -888,6 +905,7 @@ void Supervisor::publish() {
   r[plc::ir::kHeartbeat] = static_cast<uint16_t>(real_ms / 100);
   plc::encodeU32(counters_.parts_placed, wo, &r[plc::ir::kPartsPlaced]);
   plc::encodeU32(counters_.parts_failed, wo, &r[plc::ir::kPartsFailed]);
+  plc::encodeU32(counters_.bins_exchanged, wo, &r[plc::ir::kBinsExchanged]);
   plc::encodeU32(counters_.cycles, wo, &r[plc::ir::kCycles]);
   r[plc::ir::kPartsSeen] = static_cast<uint16_t>(counters_.parts_seen);
   r[plc::ir::kCycleTimeMs] = static_cast<uint16_t>(std::min(65535.0, counters_.last_cycle_ms));

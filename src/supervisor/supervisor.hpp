@@ -18,6 +18,7 @@
 #include "io/modbus/plc_image.hpp"
 #include "motion/robot.hpp"
 #include "perception/perception.hpp"
+#include "supervisor/bin_exchange.hpp"
 #include "supervisor/faults.hpp"
 #include "supervisor/packml.hpp"
 #include "supervisor/scan_archive.hpp"
@@ -31,6 +32,7 @@ struct Devices {
   std::unique_ptr<DigitalIo> dio;
   std::unique_ptr<Perception> perception;
   std::unique_ptr<ScanArchive> archive;  // may be null: no scans saved
+  std::unique_ptr<BinExchange> bin;      // may be null: the PLC's own business
 };
 
 struct Counters {
@@ -39,6 +41,7 @@ struct Counters {
   // Gripper closes on a part commanded. placed + failed = attempts, plus one while the gripper
   // still holds the part of an attempt a stop or fault ended (PartInGripper).
   uint32_t grasp_attempts = 0;
+  uint32_t bins_exchanged = 0;  // BinExchanged coils taken
   uint32_t cycles = 0;
   std::array<double, packml::kStateCount + 1> state_time_s{};  // index = state number
   double last_cycle_ms = 0;
@@ -95,6 +98,7 @@ class Supervisor {
   void abortFor(StopReason code, const std::string& component, const std::string& text);
   void internalError(const std::string& what);
   void settleAttempt();
+  void binExchanged();
   Status checkAllDevices();
 
   void handlePlc();

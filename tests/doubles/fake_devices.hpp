@@ -16,6 +16,7 @@
 #include "io/gripper/gripper.hpp"
 #include "motion/robot.hpp"
 #include "perception/perception.hpp"
+#include "supervisor/bin_exchange.hpp"
 #include "supervisor/scan_archive.hpp"
 
 namespace picker::test {
@@ -181,6 +182,12 @@ class FakePerception : public Perception {
   std::atomic<int> scans{0};
   bool fail = false;
   bool throw_exception = false;
+};
+
+class FakeBinExchange : public BinExchange {
+ public:
+  void exchanged() override { ++exchanges; }
+  int exchanges = 0;
 };
 
 class FakeArchive : public ScanArchive {

@@ -41,6 +41,9 @@ class SupervisorTest : public ::testing::Test {
     auto perception = std::make_unique<test::FakePerception>();
     auto dio = std::make_unique<test::FakeDio>();
     auto archive = std::make_unique<test::FakeArchive>();
+    auto bin = std::make_unique<test::FakeBinExchange>();
+    this->bin = bin.get();
+    d.bin = std::move(bin);
     this->archive = archive.get();
     d.archive = std::move(archive);
     dio->set(3, true);  // E-stop closed
@@ -97,6 +100,7 @@ class SupervisorTest : public ::testing::Test {
   test::FakePerception* perception = nullptr;
   test::FakeDio* dio = nullptr;
   test::FakeArchive* archive = nullptr;
+  test::FakeBinExchange* bin = nullptr;
   uint16_t seq_ = 0;
 };
 

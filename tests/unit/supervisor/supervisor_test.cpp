@@ -61,6 +61,29 @@ TEST_F(SupervisorTest, PicksUntilTheBinIsEmptyThenSuspends) {
   EXPECT_TRUE(robot->targets.back().isApprox(config_.robot.home));
 }
 
+// The PLC exchanges the bin and says so: counted, the exchange device hears it, the station picks
+// on. While the robot moves the coil is ignored.
+TEST_F(SupervisorTest, BinExchangedRefillsCountsAndUnsuspends) {
+  build();
+  perception->script = {test::FakePerception::parts(1)};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(tickUntil([&] { return robot->status().moving && gripper->closes == 0; }));
+  image.setCoil(plc::coil::kBinExchanged, true);
+  sup->tick();
+  EXPECT_EQ(sup->counters().bins_exchanged, 0u);
+  EXPECT_EQ(bin->exchanges, 0);
+  ASSERT_TRUE(reach(State::kSuspended, 20000)) << packml::name(sup->state());
+  ASSERT_EQ(sup->stopReason(), StopReason::kBinEmpty);
+  perception->script = {test::FakePerception::parts(2), test::FakePerception::parts(1)};
+  image.setCoil(plc::coil::kBinExchanged, true);
+  ASSERT_TRUE(reach(State::kExecute, 100)) << packml::name(sup->state());
+  EXPECT_EQ(sup->counters().bins_exchanged, 1u);
+  EXPECT_EQ(bin->exchanges, 1);
+  EXPECT_EQ(plc::decodeU32(&status().input[plc::ir::kBinsExchanged], WordOrder::kAbcd), 1u);
+  ASSERT_TRUE(tickUntil([&] { return sup->counters().parts_placed == 3; }, 20000));
+}
+
 // The three ways a scan leaves nothing to pick, as the PLC reads them: the bin's depths show it
 // empty; they show contents but recognition finds no part; parts are found but none graspable.
 struct NothingToPick {
