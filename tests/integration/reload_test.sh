@@ -6,14 +6,7 @@ build=${PICKER_BUILD_DIR:?}
 dir=$(mktemp -d)
 pid=
 trap '[ -n "$pid" ] && kill $pid 2>/dev/null; rm -rf "$dir"' EXIT
-port=$(/usr/bin/python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1",0)); print(s.getsockname()[1])')
-cp -r "$PICKER_SOURCE_DIR/firmware_cfg/models" "$dir/"
-sed -e "s/  port: 1502/  port: $port/" -e "s|/var/tmp/picker/scans|$dir/scans|" \
-    -e "s/  heartbeat_timeout_ms: 1000/  heartbeat_timeout_ms: 0/" \
-    "$PICKER_SOURCE_DIR/firmware_cfg/station.yaml" > "$dir/station.yaml"
-mb() { mbpoll -m tcp -a 1 -p "$port" -0 -1 "$@" 127.0.0.1; }
-mbw() { local ref=$1; shift; mbpoll -m tcp -a 1 -p "$port" -0 -1 -t 4 -r "$ref" 127.0.0.1 "$@"; }
-ir() { mb -t 3 -r "$1" -c 1 | sed -n 's/^\[[0-9]*\]:[[:space:]]*//p'; }
+. "$(dirname "$0")/pickerd_env.sh"
 fail() { echo "FAIL: $*"; tail -n 20 "$dir/log"; exit 1; }
 wait_state() {
   for _ in $(seq 1 300); do [ "$(ir 0)" = "$1" ] && return 0; sleep 0.1; done

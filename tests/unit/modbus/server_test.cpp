@@ -82,18 +82,7 @@ class ServerTest : public ::testing::Test {
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     ASSERT_EQ(server_->stats().open.load(), n);
   }
-  int raw() {
-    const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
-    sockaddr_in a{};
-    a.sin_family = AF_INET;
-    a.sin_port = htons(static_cast<uint16_t>(server_->port()));
-    a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-    EXPECT_EQ(::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
-    timeval tv{1, 0};
-    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-    fds_.push_back(fd);
-    return fd;
-  }
+  int raw() { return rawFrom("127.0.0.1"); }
   void TearDown() override {
     for (auto* c : clients_) {
       modbus_close(c);
