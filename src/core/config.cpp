@@ -91,7 +91,7 @@ void readCamera(MapReader m, CameraConfig& c) {
     z.seed = static_cast<uint64_t>(n.integer("seed", 1, 0, 2147483647, "", "sim: noise seed"));
     n.finish();
   }
-  c.capture_timeout_ms = m.number("capture_timeout_ms", 2000, 10, 60000, "ms", "capture step timeout");
+  c.capture_timeout_ms = m.number("capture_timeout_ms", 2000, 10, 60000, "ms", "capture step timeout; with perception.timeout_ms, a scan's budget (wall clock)");
   c.fault = readFault(m.map("fault"));
   m.finish();
 }
@@ -146,7 +146,7 @@ void readPerception(MapReader m, PerceptionConfig& p) {
                            "under another and is not grasped (depth images only); 1: off");
   p.grasp_order = m.choice("grasp_order", "topmost", {"topmost", "most_visible"}, "grasp priority");
   p.approach_cone_deg = m.number("approach_cone_deg", 35, 0, 90, "deg", "allowed approach tilt from vertical");
-  p.timeout_ms = m.number("timeout_ms", 10000, 10, 600000, "ms", "perception step timeout");
+  p.timeout_ms = m.number("timeout_ms", 10000, 10, 600000, "ms", "perception step timeout; with camera.capture_timeout_ms, a scan's budget (wall clock, whatever sim.time_scale)");
   m.finish();
 }
 

@@ -59,7 +59,7 @@ const char* text(FaultBound b) {
   switch (b) {
     case FaultBound::kTick: return "the next tick";
     case FaultBound::kStepTimeout: return "`cycle.step_timeout_ms`";
-    case FaultBound::kScanTimeout: return "`perception.timeout_ms` + `camera.capture_timeout_ms`";
+    case FaultBound::kScanTimeout: return "`perception.timeout_ms` + `camera.capture_timeout_ms` (wall clock)";
     case FaultBound::kMoveTimeout: return "`robot.move_timeout_ms`";
     case FaultBound::kGripperTimeout: return "`gripper.command_timeout_ms`";
     case FaultBound::kHeartbeatTimeout: return "`plc.heartbeat_timeout_ms`";
@@ -89,8 +89,8 @@ std::string faultMatrixMarkdown() {
     << "recovery without restarting pickerd, placing parts again; the counters consistent\n"
     << "(PartsPlaced + PartsFailed = grasp attempts, plus one while PartInGripper is 1); a part in the\n"
     << "gripper is never released by the fault (PartInGripper stays 1 until the PLC opens the gripper).\n"
-    << "Times are in station time (`station.time_scale` shortens them in the simulator), except the\n"
-    << "PLC heartbeat and the DDS deadline, which are wall clock.\n\n"
+    << "Times are in station time (`sim.time_scale` shortens them in the simulator), except the scan's,\n"
+    << "the PLC heartbeat's and the DDS deadline's, which are wall clock.\n\n"
     << "| id | device | fault | when | state | StopReason | within | recovery |\n|---|---|---|---|---|---|---|---|\n";
   for (const auto& f : faultMatrix())
     o << "| `" << f.id << "` | " << f.device << " | " << f.fault << " | " << f.when << " | "

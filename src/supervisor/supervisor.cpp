@@ -602,7 +602,11 @@ void Supervisor::startScan() {
     out.wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return out;
   });
-  scan_deadline_ = clock_.now() + fromMs(config_.perception.timeout_ms + config_.camera.capture_timeout_ms);
+  // On the wall clock: capture and perception take CPU time, which the simulator's time_scale
+  // does not shorten.
+  scan_deadline_ = std::chrono::steady_clock::now() +
+                   std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double, std::milli>(
+                       config_.perception.timeout_ms + config_.camera.capture_timeout_ms));
 }
 
 void Supervisor::startMove(const Pose& target, double speed, Step next) {
@@ -695,7 +699,7 @@ bool Supervisor::runCycleStep() {
           return false;
         }
         if (!ready(scan_job_)) {
-          if (now > scan_deadline_) {
+          if (std::chrono::steady_clock::now() > scan_deadline_) {
             if (*scan_capturing_)
               abortFor(StopReason::kCameraTimeout, "camera", "capture did not return");
             else

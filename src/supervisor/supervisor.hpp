@@ -4,6 +4,7 @@
 // gripper calls return at once and are polled.
 #include <array>
 #include <atomic>
+#include <chrono>
 #include <future>
 #include <memory>
 #include <optional>
@@ -144,7 +145,7 @@ class Supervisor {
   std::optional<Pose> pending_move_;
   double pending_speed_ = 1.0;
   TimePoint step_deadline_{};
-  TimePoint scan_deadline_{};
+  std::chrono::steady_clock::time_point scan_deadline_{};
   bool move_issued_ = false;
   std::future<ScanOutcome> scan_job_;
   std::optional<ScanOutcome> scan_;  // latest finished scan, not yet used

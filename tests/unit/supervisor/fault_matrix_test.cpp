@@ -200,7 +200,8 @@ TEST_P(FaultMatrix, ReachesTheDocumentedStateInTimeAndRecovers) {
   }
   EXPECT_EQ(sup->stopReason(), f.reason) << f.id << ": " << text(sup->stopReason());
   const double slack_ms = 1000;
-  const bool wall = f.within == FaultBound::kHeartbeatTimeout || f.within == FaultBound::kRobotDeadline;
+  const bool wall = f.within == FaultBound::kHeartbeatTimeout || f.within == FaultBound::kRobotDeadline ||
+                    f.within == FaultBound::kScanTimeout;
   const double took_ms = wall ? std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0).count()
                               : toMs(clock_.now() - t0);
   if (f.state != State::kExecute) {
