@@ -79,7 +79,9 @@ TEST(Request, OversizeQuantitiesGetException3) {
 }
 
 TEST(Request, AddressesBeyondTheMapGetException2) {
-  EXPECT_EQ(check(frame(1, {0x04, 0, 30, 0, 4})).exception, 2);
+  // The last input register and one past it.
+  EXPECT_EQ(check(frame(1, {0x04, 0, static_cast<uint8_t>(ir::kCount - 1), 0, 2})).exception, 2);
+  EXPECT_EQ(check(frame(1, {0x04, 0, static_cast<uint8_t>(ir::kCount - 1), 0, 1})).exception, 0);
   EXPECT_EQ(check(frame(1, {0x03, 0, 9, 0, 1})).exception, 2);
   EXPECT_EQ(check(frame(1, {0x05, 0, 12, 0xFF, 0})).exception, 2);  // unmapped coil
 }
