@@ -52,7 +52,7 @@ const std::vector<Entry>& registerMap() {
       {T::kCoil, coil::kAbort, 1, K::kBit, "Abort", "write 1: Abort"},
       {T::kCoil, coil::kClear, 1, K::kBit, "Clear", "write 1: Clear"},
       {T::kCoil, coil::kBinExchanged, 1, K::kBit, "BinExchanged",
-       "write 1 when a full bin is in place: counted in BinsExchanged; in Suspended it also unsuspends. Taken while the robot is still (as GripperSeq), else ignored with a log line"},
+       "write 1 when a full bin is in place: counted in BinsExchanged; in Suspended it also unsuspends. Taken in Suspended, Stopped, Idle, Aborted and Complete, not during a scan; else ignored with a log line"},
       {T::kCoil, coil::kGripperOpen, 1, K::kBit, "GripperOpen", "write 1: open the gripper (robot still only)"},
       {T::kCoil, coil::kGripperClose, 1, K::kBit, "GripperClose", "write 1: close the gripper (robot still only)"},
 

@@ -96,19 +96,22 @@ namespace {
 // first: every ASCII line holds one number per field, a binary body is as long as it says.
 Status checkPcdBody(const std::string& path, pcl::PCDReader& reader) {
   // PCL sizes its buffers from the header before it reads a byte of the body (found by fuzzing: a
-  // negative SIZE): field sizes are 1, 2, 4 or 8 and no count is larger than the file.
+  // negative SIZE): field sizes are 1, 2, 4 or 8, and no count is larger than the file's bytes (a
+  // compressed body, which may hold many more points than bytes, than 2^28).
   {
     std::ifstream in(path, std::ios::binary);
     if (!in) return Error{path + ": cannot open the PCD file"};
     in.seekg(0, std::ios::end);
     const auto file_size = static_cast<uint64_t>(in.tellg());
     in.seekg(0);
-    std::string line;
+    std::string line, data_kind;
+    std::vector<std::pair<std::string, uint64_t>> counts;
     for (int n = 0; n < 64 && std::getline(in, line); ++n) {
       std::istringstream words(line);
-      std::string key, kind;
+      std::string key;
       words >> key;
-      if (key == "DATA" && (words >> kind) && (kind == "ascii" || kind == "binary" || kind == "binary_compressed"))
+      if (key == "DATA" && (words >> data_kind) &&
+          (data_kind == "ascii" || data_kind == "binary" || data_kind == "binary_compressed"))
         break;  // the body starts here
       if (key == "SIZE" || key == "COUNT") {
         for (std::string w; words >> w;)
@@ -120,9 +123,12 @@ Status checkPcdBody(const std::string& path, pcl::PCDReader& reader) {
       }
       if (key != "WIDTH" && key != "HEIGHT" && key != "POINTS") continue;
       uint64_t v = 0;
-      if (!(words >> v) || v > file_size)
-        return Error{path + ": PCD header " + key + " is not a count this file can hold"};
+      if (!(words >> v)) return Error{path + ": PCD header " + key + " is not a count"};
+      counts.emplace_back(key, v);
     }
+    const uint64_t limit = data_kind == "binary_compressed" ? (uint64_t{1} << 28) : file_size;
+    for (const auto& [key, v] : counts)
+      if (v > limit) return Error{path + ": PCD header " + key + " " + std::to_string(v) + " is more than this file can hold"};
   }
   pcl::PCLPointCloud2 header;
   Eigen::Vector4f origin;

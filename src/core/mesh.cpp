@@ -54,8 +54,7 @@ Status checkPlyHeader(const std::string& path) {
   std::string line;
   for (int n = 1; n <= 1000 && std::getline(in, line); ++n) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
-    if (std::any_of(line.begin(), line.end(), [](unsigned char c) { return c != '\t' && (c < 0x20 || c > 0x7e); }))
-      return bad(n, "a character that is not printable ASCII");
+    if (n == 1 && line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // a UTF-8 byte-order mark
     std::istringstream words(line);
     std::vector<std::string> w;
     for (std::string t; words >> t;) w.push_back(t);
@@ -63,10 +62,12 @@ Status checkPlyHeader(const std::string& path) {
       if (w.size() != 1 || w[0] != "ply") return bad(n, "not a PLY file (it does not start with 'ply')");
       continue;
     }
-    if (w.empty()) return bad(n, "an empty line");
+    if (!w.empty() && (w[0] == "comment" || w[0] == "obj_info")) continue;  // free text, any bytes
+    if (w.empty()) continue;  // a blank line
+    if (std::any_of(line.begin(), line.end(), [](unsigned char c) { return c != '\t' && (c < 0x20 || c > 0x7e); }))
+      return bad(n, "a character that is not printable ASCII");
     const auto number = [](const std::string& t) { return !t.empty() && t.find_first_not_of("0123456789") == std::string::npos; };
     if (w[0] == "end_header" && w.size() == 1) return success();
-    if (w[0] == "comment" || w[0] == "obj_info") continue;
     if (w[0] == "format" && w.size() == 3 &&
         (w[1] == "ascii" || w[1] == "binary_little_endian" || w[1] == "binary_big_endian"))
       continue;

@@ -157,13 +157,19 @@ CommandResult Supervisor::gripperCommand(int cmd) {
   return CommandResult::kAccepted;
 }
 
-// The robot is out of the bin only while it is still, and no scan may see the bin change.
+// Taken only outside a cycle (Held is inside one: its grasp would be for the old bin), never
+// during a scan; whatever was seen of the old bin is forgotten.
 void Supervisor::binExchanged() {
-  if (!packml::robotStill(state_) || scanRunning()) {
+  const bool outside_cycle = state_ == State::kSuspended || state_ == State::kStopped || state_ == State::kIdle ||
+                             state_ == State::kAborted || state_ == State::kComplete;
+  if (!outside_cycle || scanRunning()) {
     log::warn(kLog, std::string("BinExchanged ignored in ") + packml::name(state_) +
-                        (scanRunning() ? " during a scan" : ": the robot may be in the bin"));
+                        (scanRunning() ? " during a scan" : ": a cycle is under way"));
     return;
   }
+  scan_.reset();
+  if (ready(scan_job_)) scan_job_.get();
+  failed_at_.clear();
   ++counters_.bins_exchanged;
   log::info(kLog, "bin exchanged (" + std::to_string(counters_.bins_exchanged) + " so far)");
   if (devices_.bin) devices_.bin->exchanged();
@@ -221,8 +227,12 @@ void Supervisor::tick() {
 // An attempt a stop or fault ended is failed unless the gripper reports it holds the part: then
 // PartInGripper says so and the attempt stays open until the part leaves the gripper.
 void Supervisor::settleAttempt() {
-  if (!attempt_open_ || (state_ != State::kAborted && state_ != State::kStopped)) return;
+  if (!attempt_open_ || (state_ != State::kAborted && state_ != State::kStopped && state_ != State::kIdle)) return;
+  // A close under way may still end holding the part, unless the gripper itself failed (a close
+  // that timed out is a failed grasp); an unknown state (the gripper lost) may not.
+  const bool gripper_failed = stop_reason_ == StopReason::kGripperTimeout || stop_reason_ == StopReason::kGripperFault;
   if (gripper_status_.state == GripperState::kHolding) return;
+  if (gripper_status_.state == GripperState::kMoving && !gripper_failed) return;
   ++counters_.parts_failed;
   attempt_open_ = false;
   log::warn(kLog, "the grasp attempt a stop or fault ended counts as failed: the gripper does not hold the part");
@@ -302,13 +312,14 @@ void Supervisor::handlePlc() {
     coils_handled_ |= 1u << plc::coil::kBinExchanged;
     binExchanged();
   }
+  // Handled before the call: a call that throws is not repeated every tick.
   if (c.coils & (1u << plc::coil::kGripperOpen)) {
-    gripper_result_ = gripperCommand(1);
     coils_handled_ |= 1u << plc::coil::kGripperOpen;
+    gripper_result_ = gripperCommand(1);
   }
   if (c.coils & (1u << plc::coil::kGripperClose)) {
-    gripper_result_ = gripperCommand(2);
     coils_handled_ |= 1u << plc::coil::kGripperClose;
+    gripper_result_ = gripperCommand(2);
   }
   // Heartbeat watchdog, on the wall clock: the PLC lives in real time.
   if (c.heartbeat_changes != heartbeat_changes_seen_) {
@@ -795,6 +806,10 @@ bool Supervisor::runCycleStep() {
       return true;
     case Step::kDescend:
       if (!moveDone(StopReason::kRobotTimeout)) return false;
+      if (attempt_open_) {  // a part held since before a Reset: it was never placed by the station
+        ++counters_.parts_failed;
+        log::warn(kLog, "a grasp attempt left open since before the last Reset counts as failed");
+      }
       ++counters_.grasp_attempts;
       attempt_open_ = true;
       if (const Status s = devices_.gripper->close(); !s) {

@@ -110,7 +110,10 @@ echo "--- the installed conffile takes commands from this machine only, until pl
 st=pkst$$; pl=pkpl$$
 cleanup_net() { ip netns del "$st" 2>/dev/null || true; ip netns del "$pl" 2>/dev/null || true; }
 trap 'cleanup_net; cleanup' EXIT
-ip netns add "$st" && ip netns add "$pl" || fail "ip netns add (network namespaces)"
+if ! { ip netns add "$st" && ip netns add "$pl"; } 2>/dev/null; then
+  echo "SKIP this section: no network namespaces here (ip netns add needs CAP_SYS_ADMIN)"
+  cleanup_net
+else
 ip link add "v$st" netns "$st" type veth peer name "v$pl" netns "$pl" || fail "ip link add veth"
 ip -n "$st" addr add 10.231.0.1/30 dev "v$st"; ip -n "$pl" addr add 10.231.0.2/30 dev "v$pl"
 for n in "$st" "$pl"; do ip -n "$n" link set lo up; done
@@ -147,6 +150,7 @@ for _ in $(seq 1 100); do [ "$(state_from "$pl" 10.231.0.1)" = 4 ] && break; sle
 kill -TERM "$pid"; wait "$pid" || fail "SIGTERM: exit status $?"; pid=
 cleanup_net
 echo "refused from the network, taken from this machine and, once named, from the PLC"
+fi
 
 echo "--- conffile kept on reinstall and upgrade"
 sed -i 's/  name: sim-cell-1/  name: edited-cell/' /etc/picker/station.yaml

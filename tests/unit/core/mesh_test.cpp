@@ -45,6 +45,20 @@ TEST(Mesh, MalformedPlyHeadersAreErrorsNotHangs) {
   }
 }
 
+TEST(Mesh, AValidPlyWithFreeTextCommentsAndCrlfLoads) {
+  const std::string path = ::testing::TempDir() + "commented.ply";
+  {
+    std::ofstream f(path, std::ios::binary);
+    f << "ply\r\nformat ascii 1.0\r\ncomment made by \xC3\xA9quipe\r\nobj_info \xE2\x9C\x93\r\n"
+         "element vertex 3\r\nproperty float x\r\nproperty float y\r\nproperty float z\r\n"
+         "element face 1\r\nproperty list uint8 int32 vertex_indices\r\nend_header\r\n"
+         "0 0 0\r\n1 0 0\r\n0 1 0\r\n3 0 1 2\r\n";
+  }
+  auto m = loadMesh(path);
+  ASSERT_TRUE(m) << m.error().message;
+  EXPECT_EQ(m->triangles.size(), 1u);
+}
+
 TEST(Mesh, AFileNamedPlyThatIsNotPlyIsAnError) {
   const std::string path = ::testing::TempDir() + "not_a_mesh.ply";
   { std::ofstream(path) << "solid cube\nendsolid cube\n"; }

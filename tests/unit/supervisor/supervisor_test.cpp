@@ -61,6 +61,38 @@ TEST_F(SupervisorTest, PicksUntilTheBinIsEmptyThenSuspends) {
   EXPECT_TRUE(robot->targets.back().isApprox(config_.robot.home));
 }
 
+// Held is inside a cycle: its grasp is for the bin as it was, so an exchange is not taken there.
+TEST_F(SupervisorTest, BinExchangedIsIgnoredInHeld) {
+  build();
+  perception->script = {test::FakePerception::parts(3)};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kExecute));
+  sup->command(Command::kHold);
+  ASSERT_TRUE(reach(State::kHeld));
+  image.setCoil(plc::coil::kBinExchanged, true);
+  for (int i = 0; i < 5; ++i) sup->tick();
+  EXPECT_EQ(sup->counters().bins_exchanged, 0u);
+  EXPECT_EQ(bin->exchanges, 0);
+}
+
+// A Stop while the gripper closes: the close ends holding the part, which is reported, not
+// counted failed.
+TEST_F(SupervisorTest, AStopDuringTheCloseKeepsTheCountsWithThePartHeld) {
+  build();
+  perception->script = {test::FakePerception::parts(3)};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(tickUntil([&] { return gripper->closes == 1; }));
+  sup->command(Command::kStop);
+  ASSERT_TRUE(reach(State::kStopped));
+  ASSERT_TRUE(tickUntil([&] { return gripper->status().state == GripperState::kHolding; }));
+  tickUntil([] { return false; }, 10);
+  const Counters& k = sup->counters();
+  EXPECT_TRUE(status().discrete & (1u << plc::di::kPartInGripper));
+  EXPECT_EQ(k.parts_placed + k.parts_failed + 1, k.grasp_attempts);
+}
+
 // The PLC exchanges the bin and says so: counted, the exchange device hears it, the station picks
 // on. While the robot moves the coil is ignored.
 TEST_F(SupervisorTest, BinExchangedRefillsCountsAndUnsuspends) {
