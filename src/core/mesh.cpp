@@ -83,11 +83,13 @@ Status checkPlyHeader(const std::string& path) {
 Expected<TriangleMesh> loadMesh(const std::string& path, double scale) {
   if (auto s = checkPlyHeader(path); !s) return Error{s.error().message};
   Assimp::Importer importer;
-  // No pre-transform surprises: the part frame is the file's frame.
+  // No pre-transform surprises: the part frame is the file's frame. The validation step runs
+  // before the others: without it, a face that names a vertex past the file's last one reaches
+  // assimp's own post-processing, which reads out of bounds.
   const aiScene* scene = nullptr;
   try {
-    scene = importer.ReadFile(path, aiProcess_Triangulate | aiProcess_JoinIdenticalVertices |
-                                        aiProcess_PreTransformVertices);
+    scene = importer.ReadFile(path, aiProcess_ValidateDataStructure | aiProcess_Triangulate |
+                                        aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices);
   } catch (const std::exception& e) {
     return Error{path + ": cannot read mesh: " + e.what()};
   }

@@ -45,6 +45,32 @@ TEST(Mesh, MalformedPlyHeadersAreErrorsNotHangs) {
   }
 }
 
+// Found by the mesh fuzzer: a face that names a vertex past the last one crashed assimp's own
+// post-processing before the mesh came back.
+TEST(Mesh, AFaceNamingAVertexPastTheLastIsAnErrorNotACrash) {
+  auto m = loadMesh(PICKER_SOURCE_DIR "/tests/fuzz/regressions/mesh_ply_face_index_past_the_vertices.ply");
+  ASSERT_FALSE(m);
+  EXPECT_NE(m.error().message.find("mesh_ply_face_index_past_the_vertices.ply: cannot read mesh: Validation failed"),
+            std::string::npos)
+      << m.error().message;
+  EXPECT_NE(m.error().message.find("out of range"), std::string::npos) << m.error().message;
+}
+
+// assimp's validation step (asked for against the crash above) must pass what the three formats
+// write for a plain triangle.
+TEST(Mesh, APlainTriangleLoadsFromStlAndObj) {
+  const std::string stl = ::testing::TempDir() + "triangle.stl", obj = ::testing::TempDir() + "triangle.obj";
+  std::ofstream(stl) << "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 10 0 0\nvertex 0 10 0\n"
+                        "endloop\nendfacet\nendsolid t\n";
+  std::ofstream(obj) << "v 0 0 0\nv 10 0 0\nv 0 10 0\nf 1 2 3\n";
+  for (const auto& path : {stl, obj}) {
+    auto m = loadMesh(path);
+    ASSERT_TRUE(m) << path << ": " << m.error().message;
+    EXPECT_EQ(m->triangles.size(), 1u) << path;
+    EXPECT_EQ(m->vertices.size(), 3u) << path;
+  }
+}
+
 TEST(Mesh, AValidPlyWithFreeTextCommentsAndCrlfLoads) {
   const std::string path = ::testing::TempDir() + "commented.ply";
   {
