@@ -57,7 +57,7 @@ picker_library(picker_devices
 # The DDS robot link: IDL types compiled by idlc at build time, the RAII layer, both ends.
 idlc_generate(TARGET picker_msgs FILES io/dds/picker_msgs.idl DEFAULT_EXTENSIBILITY final)
 picker_library(picker_dds
-  SOURCES io/dds/dds_link.cpp src/motion/dds_robot.cpp src/motion/robot_link_server.cpp
+  SOURCES io/dds/dds_link.cpp src/motion/robot_link_messages.cpp src/motion/dds_robot.cpp src/motion/robot_link_server.cpp
   DEPS picker_core picker_msgs CycloneDDS::ddsc)
 
 picker_library(picker_sim

@@ -39,11 +39,11 @@ picker_test(devices_test SOURCES unit/devices/file_camera_test.cpp unit/devices/
 add_subdirectory(integration)
 add_subdirectory(bench)
 
-# Fuzzing, 60 s in all in CI: the Modbus request path and the YAML loaders of our own explore; the
-# loaders over OpenCV, PCL and assimp replay their corpus (every past finding) only, because those
-# libraries have known findings of their own (tests/fuzz/KNOWN.md) that a short run finds or not
-# by chance.
-foreach(pair "modbus_request:40" "config:10" "camera_yaml:10" "calibration:0" "mesh:0" "depth:0")
+# Fuzzing, 60 s in all in CI: the Modbus request path, the YAML loaders of our own and the DDS
+# samples explore; the loaders over OpenCV, PCL and assimp replay their corpus (every past finding)
+# only: OpenCV's FileStorage has a known hang (tests/fuzz/KNOWN.md) that a short run finds or not
+# by chance, and their long runs are for the note (docs/benchmarks.md).
+foreach(pair "modbus_request:30" "config:10" "camera_yaml:10" "dds:10" "calibration:0" "mesh:0" "depth:0")
   string(REPLACE ":" ";" pair "${pair}")
   list(GET pair 0 target)
   list(GET pair 1 seconds)

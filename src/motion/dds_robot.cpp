@@ -4,6 +4,7 @@
 
 #include "core/log.hpp"
 #include "io/dds/dds_link.hpp"
+#include "motion/robot_link_messages.hpp"
 
 namespace picker {
 
@@ -24,21 +25,30 @@ struct DdsRobot::Impl {
   TimePoint last_state{};
   Pose tcp = Pose::Identity();
   uint32_t last_request_id = 0;
-  uint8_t motion_status = 0;
+  LinkMotionStatus motion_status = LinkMotionStatus::kIdle;
   bool tool_closed = false;
   std::string fault;
+  // Why the last robot state was refused (a NaN pose, an unknown status): a fault until clearFault.
+  std::string malformed;
 
-  // Drains the reader into the cached state; notes a loss.
+  // Drains the reader into the cached state; notes a loss. A malformed state leaves the cached one
+  // as it was and faults the robot: the station never moves on a pose it cannot trust.
   void poll() {
     if (!reader) return;
     auto n = dds::takeEach<picker_msgs_msg_dds__RobotState_>(reader, [&](const picker_msgs_msg_dds__RobotState_& s) {
-      tcp = dds::fromMsg(s.tcp.pose);
-      last_request_id = s.last_request_id;
-      motion_status = s.motion_status;
-      tool_closed = s.tool_closed;
-      fault = s.fault ? s.fault : "";
-      have_state = true;
       last_state = clock.now();
+      auto st = decodeRobotState(s);
+      if (!st) {
+        if (malformed.empty()) log::error("robot", "dds: " + st.error().message);
+        malformed = st.error().message;
+        return;
+      }
+      tcp = st->base_T_tcp;
+      last_request_id = st->last_request_id;
+      motion_status = st->motion_status;
+      tool_closed = st->tool_closed;
+      fault = st->fault;
+      have_state = true;
     });
     if (!n) {
       markLost("robot (dds): " + n.error().message);
@@ -109,6 +119,7 @@ Status DdsRobot::connect() {
   if (!r) return Error{"robot (dds): " + r.error().message};
   d.reader = std::move(r.value());
   d.have_state = false;
+  d.malformed.clear();
   const TimePoint until = d.clock.now() + fromMs(d.config.dds.connect_timeout_ms);
   while (d.clock.now() < until) {
     d.poll();
@@ -117,6 +128,8 @@ Status DdsRobot::connect() {
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
     lock.lock();
   }
+  if (!d.have_state && !d.malformed.empty())
+    return Error{"robot (dds): every robot state on " + d.topics.robot_state + " was refused: " + d.malformed};
   if (!d.have_state) {
     const int policy = dds::incompatibleQosPolicy(d.reader);
     if (policy != 0)
@@ -130,6 +143,9 @@ Status DdsRobot::connect() {
                  std::to_string(d.config.dds.domain_id) + ") within " +
                  std::to_string(static_cast<int>(d.config.dds.connect_timeout_ms)) + " ms"};
   }
+  // The good state that connected is the latest: a bad one before it (a bridge's zeroed first
+  // sample) does not fault the robot it found.
+  d.malformed.clear();
   d.pending_id = d.last_request_id;
   d.next_id = std::max(d.next_id, d.last_request_id);
   d.connected = true;
@@ -149,7 +165,11 @@ Status DdsRobot::moveThrough(const std::vector<Pose>& waypoints, double speed_fr
   d.poll();
   if (!d.connected) return Error{d.lost.empty() ? "robot (dds): not connected" : d.lost};
   if (!d.fault.empty()) return Error{"robot (dds): in fault: " + d.fault};
+  if (!d.malformed.empty()) return Error{"robot (dds): malformed " + d.malformed};
   if (waypoints.empty()) return Error{"robot (dds): a move needs at least one waypoint"};
+  if (waypoints.size() > kMaxLinkWaypoints)
+    return Error{"robot (dds): " + std::to_string(waypoints.size()) + " waypoints in one move, the link carries at most " +
+                 std::to_string(kMaxLinkWaypoints)};
   uint32_t id = 0;
   if (auto s = d.send(0, waypoints, std::clamp(speed_fraction, 0.01, 1.0), &id); !s) return s;
   d.pending_id = id;
@@ -180,8 +200,9 @@ RobotStatus DdsRobot::status() {
     return s;
   }
   s.fault = d.fault;
-  if (s.fault.empty() && d.motion_status == 3) s.fault = "robot (dds): the robot reports a fault";
-  s.moving = d.last_request_id != d.pending_id || d.motion_status == 1;
+  if (s.fault.empty() && !d.malformed.empty()) s.fault = "robot (dds): malformed " + d.malformed;
+  if (s.fault.empty() && d.motion_status == LinkMotionStatus::kFault) s.fault = "robot (dds): the robot reports a fault";
+  s.moving = d.last_request_id != d.pending_id || d.motion_status == LinkMotionStatus::kMoving;
   return s;
 }
 
@@ -198,6 +219,7 @@ Status DdsRobot::clearFault() {
     if (auto s = connect(); !s) return s;
   {
     std::lock_guard<std::mutex> lock(d.mutex);
+    d.malformed.clear();
     uint32_t id = 0;
     if (auto s = d.send(2, {}, 1.0, &id); !s) return s;
     d.pending_id = id;
@@ -208,8 +230,8 @@ Status DdsRobot::clearFault() {
       std::lock_guard<std::mutex> lock(d.mutex);
       d.poll();
       if (d.last_request_id == d.pending_id) {
-        if (d.fault.empty() && d.motion_status != 3) return success();
-        return Error{"robot (dds): fault not cleared: " + d.fault};
+        if (d.fault.empty() && d.malformed.empty() && d.motion_status != LinkMotionStatus::kFault) return success();
+        return Error{"robot (dds): fault not cleared: " + (d.fault.empty() ? d.malformed : d.fault)};
       }
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(5));

@@ -7,12 +7,9 @@
 #include "core/log.hpp"
 #include "io/dds/dds_link.hpp"
 #include "motion/dds_robot.hpp"
+#include "motion/robot_link_messages.hpp"
 
 namespace picker {
-namespace {
-enum Kind : uint8_t { kMove = 0, kStop = 1, kClearFault = 2, kToolOpen = 3, kToolClose = 4 };
-enum MotionStatus : uint8_t { kIdle = 0, kMoving = 1, kDone = 2, kFault = 3, kStopped = 4 };
-}  // namespace
 
 struct RobotLinkServer::Impl {
   RobotLinkServerOptions options;
@@ -26,7 +23,7 @@ struct RobotLinkServer::Impl {
   std::deque<Pose> queue;
   double speed = 1.0;
   uint32_t active_id = 0, last_id = 0;
-  uint8_t motion = kIdle;
+  LinkMotionStatus motion = LinkMotionStatus::kIdle;
   bool tool_closed = false;
   std::string fault;
 
@@ -34,35 +31,40 @@ struct RobotLinkServer::Impl {
 
   void handle(const picker_msgs_msg_dds__MotionRequest_& m) {
     ++handled;
-    switch (m.kind) {
-      case kMove:
-        queue.clear();
-        for (uint32_t i = 0; i < m.waypoints._length; ++i) queue.push_back(dds::fromMsg(m.waypoints._buffer[i]));
-        speed = m.speed_fraction;
-        active_id = m.id;
-        if (auto s = robot.moveTo(queue.front(), speed); !s) return failed(m.id, s.error().message);
+    auto decoded = decodeMotionRequest(m);
+    if (!decoded) {
+      // Whoever sent it meant something this end cannot tell: a move under way stops too.
+      robot.stop();
+      return failed(m.id, decoded.error().message);
+    }
+    LinkRequest& r = decoded.value();
+    switch (r.kind) {
+      case LinkRequestKind::kMove:
+        queue.assign(r.waypoints.begin(), r.waypoints.end());
+        speed = r.speed_fraction;
+        active_id = r.id;
+        if (auto s = robot.moveTo(queue.front(), speed); !s) return failed(r.id, s.error().message);
         queue.pop_front();
-        motion = kMoving;
+        motion = LinkMotionStatus::kMoving;
         break;
-      case kStop:
+      case LinkRequestKind::kStop:
         robot.stop();
         queue.clear();
         active_id = 0;
-        last_id = m.id;
-        motion = kStopped;
+        last_id = r.id;
+        motion = LinkMotionStatus::kStopped;
         break;
-      case kClearFault:
-        if (auto s = robot.clearFault(); !s) return failed(m.id, s.error().message);
+      case LinkRequestKind::kClearFault:
+        if (auto s = robot.clearFault(); !s) return failed(r.id, s.error().message);
         fault.clear();
-        last_id = m.id;
-        motion = kIdle;
+        last_id = r.id;
+        motion = LinkMotionStatus::kIdle;
         break;
-      case kToolOpen:
-      case kToolClose:
-        tool_closed = m.kind == kToolClose;
-        last_id = m.id;
+      case LinkRequestKind::kToolOpen:
+      case LinkRequestKind::kToolClose:
+        tool_closed = r.kind == LinkRequestKind::kToolClose;
+        last_id = r.id;
         break;
-      default: failed(m.id, "unknown request kind " + std::to_string(m.kind)); break;
     }
   }
 
@@ -70,17 +72,17 @@ struct RobotLinkServer::Impl {
     queue.clear();
     active_id = 0;
     last_id = id;
-    motion = kFault;
+    motion = LinkMotionStatus::kFault;
     fault = why;
     log::error("robot-link", why);
   }
 
   void advance(const RobotStatus& st) {
     if (!st.fault.empty()) {
-      if (motion != kFault) failed(active_id ? active_id : last_id, st.fault);
+      if (motion != LinkMotionStatus::kFault) failed(active_id ? active_id : last_id, st.fault);
       return;
     }
-    if (motion != kMoving || st.moving) return;
+    if (motion != LinkMotionStatus::kMoving || st.moving) return;
     if (!queue.empty()) {
       if (auto s = robot.moveTo(queue.front(), speed); !s) return failed(active_id, s.error().message);
       queue.pop_front();
@@ -88,7 +90,7 @@ struct RobotLinkServer::Impl {
     }
     last_id = active_id;
     active_id = 0;
-    motion = kDone;
+    motion = LinkMotionStatus::kDone;
   }
 
   void publish(const RobotStatus& st) {
@@ -98,7 +100,7 @@ struct RobotLinkServer::Impl {
     s.tcp.header = s.header;
     s.tcp.pose = dds::toMsg(st.base_T_tcp);
     s.last_request_id = last_id;
-    s.motion_status = motion;
+    s.motion_status = static_cast<uint8_t>(motion);
     s.tool_closed = tool_closed;
     s.fault = const_cast<char*>(fault.c_str());
     dds::write(writer, &s, topics.robot_state);

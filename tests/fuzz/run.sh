@@ -2,8 +2,10 @@
 # Builds one fuzz target with clang (libFuzzer, AddressSanitizer, UndefinedBehaviorSanitizer) and
 # runs it for a bounded time from its committed seed corpus (corpus/TARGET). New inputs go to a
 # temporary folder; the committed corpus is never changed. Exit status: non-zero on any finding.
-#   run.sh TARGET SECONDS     TARGET: modbus_request config camera_yaml calibration mesh depth
+#   run.sh TARGET SECONDS     TARGET: modbus_request config camera_yaml calibration mesh depth dds
 # SECONDS 0 runs the committed corpus once (every past finding among it) and nothing more.
+# PICKER_FUZZ_FLAGS adds libFuzzer flags: a long run over a target with a known third-party finding
+# (KNOWN.md) goes on past it with "-fork=1 -ignore_timeouts=1".
 set -euo pipefail
 src=${PICKER_SOURCE_DIR:?}
 target=${1:?target}
@@ -48,10 +50,18 @@ case "$target" in
     loader 5 src/camera/file_camera.cpp src/core/camera_yaml.cpp src/core/config_reader.cpp \
       -- -lpcl_io -lpcl_common -lopencv_core -lopencv_imgcodecs -lyaml-cpp
     max_len=20000 ;;
+  dds)
+    idlc -x final -o "$work" "$src/io/dds/picker_msgs.idl"
+    clang -O1 -g -fsanitize=address,undefined -c "$work/picker_msgs.c" -I"$work" -o "$work/picker_msgs.o"
+    "${cxx[@]}" -I"$work" "$src/tests/fuzz/dds_fuzzer.cpp" "$src/src/motion/robot_link_messages.cpp" \
+      "$work/picker_msgs.o" -lddsc -o "$work/fuzzer"
+    max_len=2000 ;;
   *) echo "run.sh: unknown target '$target'" >&2; exit 2 ;;
 esac
 mkdir -p "$work/corpus"
 if [ "$seconds" = 0 ]; then extra+=(-runs=0); fi
+read -r -a flags <<< "${PICKER_FUZZ_FLAGS:-}"
+extra+=("${flags[@]}")
 LSAN_OPTIONS="suppressions=$src/tests/fuzz/lsan.supp:print_suppressions=0" \
   PICKER_SOURCE_DIR="$src" PICKER_FUZZ_DIR="$work/files" "$work/fuzzer" -max_total_time="$seconds" -max_len="$max_len" \
   -print_final_stats=1 -rss_limit_mb=4096 -timeout=20 "${extra[@]}" -artifact_prefix="$work/" "$work/corpus" "$src/tests/fuzz/corpus/$target" > "$work/log" 2>&1 || {

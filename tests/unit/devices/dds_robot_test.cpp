@@ -5,9 +5,11 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <limits>
 #include <thread>
 
 #include "io/dds/dds_link.hpp"
+#include "motion/robot_link_messages.hpp"
 #include "motion/robot_link_server.hpp"
 #include "sim/sim_devices.hpp"
 
@@ -197,6 +199,165 @@ TEST(DdsRobot, AWriterOfferingTooLongADeadlineIsNamed) {
   auto s = robot.connect();
   ASSERT_FALSE(s);
   EXPECT_NE(s.error().message.find("deadline; it must offer at most 200 ms"), std::string::npos) << s.error().message;
+}
+
+geometry_msgs_msg_dds__Pose_ rosPose(double x, double y, double z, double qx, double qy, double qz, double qw) {
+  geometry_msgs_msg_dds__Pose_ m{};
+  m.position = {x, y, z};
+  m.orientation = {qx, qy, qz, qw};
+  return m;
+}
+
+picker_msgs_msg_dds__MotionRequest_ moveRequest(geometry_msgs_msg_dds__Pose_* poses, uint32_t n, double speed) {
+  picker_msgs_msg_dds__MotionRequest_ m{};
+  m.header.frame_id = const_cast<char*>("base");
+  m.id = 41;
+  m.kind = 0;
+  m.waypoints._buffer = poses;
+  m.waypoints._length = m.waypoints._maximum = n;
+  m.speed_fraction = speed;
+  return m;
+}
+
+TEST(RobotLinkMessages, AMoveIsDecodedInMillimetresWithItsSpeed) {
+  geometry_msgs_msg_dds__Pose_ poses[2] = {rosPose(0.4, -0.1, 0.3, 1, 0, 0, 0), rosPose(0.5, 0, 0.25, 0, 0, 0, 1)};
+  auto r = decodeMotionRequest(moveRequest(poses, 2, 0.5));
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->id, 41u);
+  EXPECT_EQ(r->kind, LinkRequestKind::kMove);
+  ASSERT_EQ(r->waypoints.size(), 2u);
+  EXPECT_LT((r->waypoints[0].translation() - Eigen::Vector3d(400, -100, 300)).norm(), 1e-9);
+  EXPECT_NEAR(r->waypoints[0].linear()(1, 1), -1.0, 1e-12) << "180 deg about x";
+  EXPECT_DOUBLE_EQ(r->speed_fraction, 0.5);
+}
+
+TEST(RobotLinkMessages, WhatNoRobotShouldActOnIsRefusedWithTheFieldNamed) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double inf = std::numeric_limits<double>::infinity();
+  struct Case {
+    geometry_msgs_msg_dds__Pose_ pose;
+    uint32_t n;
+    double speed;
+    std::string says;
+  };
+  const std::vector<Case> cases = {
+      {rosPose(0.4, 0, 0.3, 0, 0, 0, 1), 0, 0.5, "a move names no waypoint"},
+      {rosPose(nan, 0, 0.3, 0, 0, 0, 1), 1, 0.5, "waypoint 0: position is not finite"},
+      {rosPose(0.4, 0, inf, 0, 0, 0, 1), 1, 0.5, "waypoint 0: position is not finite"},
+      {rosPose(1e6, 0, 0.3, 0, 0, 0, 1), 1, 0.5, "m from the base"},
+      {rosPose(0.4, 0, 0.3, 0, 0, 0, 0), 1, 0.5, "not a unit quaternion (norm 0.000000)"},
+      {rosPose(0.4, 0, 0.3, 0, 0, 0, 2), 1, 0.5, "not a unit quaternion"},
+      {rosPose(0.4, 0, 0.3, 0, nan, 0, 1), 1, 0.5, "orientation is not finite"},
+      {rosPose(0.4, 0, 0.3, 0, 0, 0, 1), 1, 0.0, "speed_fraction 0.000000 is not in (0, 1]"},
+      {rosPose(0.4, 0, 0.3, 0, 0, 0, 1), 1, 1.5, "is not in (0, 1]"},
+      {rosPose(0.4, 0, 0.3, 0, 0, 0, 1), 1, nan, "is not in (0, 1]"},
+  };
+  for (const auto& c : cases) {
+    auto pose = c.pose;
+    auto r = decodeMotionRequest(moveRequest(&pose, c.n, c.speed));
+    ASSERT_FALSE(r) << c.says;
+    EXPECT_NE(r.error().message.find("motion request 41: "), std::string::npos) << r.error().message;
+    EXPECT_NE(r.error().message.find(c.says), std::string::npos) << r.error().message;
+  }
+  std::vector<geometry_msgs_msg_dds__Pose_> many(kMaxLinkWaypoints + 1, rosPose(0.4, 0, 0.3, 0, 0, 0, 1));
+  EXPECT_FALSE(decodeMotionRequest(moveRequest(many.data(), static_cast<uint32_t>(many.size()), 0.5)));
+  auto unknown = moveRequest(nullptr, 0, 1.0);
+  unknown.kind = 9;
+  auto u = decodeMotionRequest(unknown);
+  ASSERT_FALSE(u);
+  EXPECT_NE(u.error().message.find("unknown kind 9"), std::string::npos);
+  auto stop = moveRequest(nullptr, 0, 0.0);
+  stop.kind = 1;
+  EXPECT_TRUE(decodeMotionRequest(stop)) << "a stop needs no waypoint and no speed";
+}
+
+TEST(RobotLinkMessages, ARobotStateWithANanPoseOrAnUnknownStatusIsRefused) {
+  picker_msgs_msg_dds__RobotState_ s{};
+  s.tcp.pose = rosPose(0.3, 0, 0.5, 1, 0, 0, 0);
+  s.motion_status = 2;
+  s.fault = const_cast<char*>("");
+  ASSERT_TRUE(decodeRobotState(s));
+  s.motion_status = 5;
+  auto bad = decodeRobotState(s);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("unknown motion_status 5"), std::string::npos);
+  s.motion_status = 1;
+  s.tcp.pose.position.y = std::numeric_limits<double>::quiet_NaN();
+  bad = decodeRobotState(s);
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("robot state: tcp: position is not finite"), std::string::npos);
+}
+
+// A raw writer on one of the link's topics, as a misbehaving peer on the network would have.
+struct Peer {
+  dds::Entity participant, writer;
+  // The station's state reader requests a deadline: a writer must offer one to be matched.
+  Peer(const RobotConfig& c, const dds_topic_descriptor_t* type, const std::string& topic) {
+    participant = std::move(dds::createParticipant(c.dds.domain_id, "peer").value());
+    writer = std::move(
+        dds::createWriter(participant, type, topic, {.reliable = true, .depth = 16, .deadline_ms = c.dds.deadline_ms / 2})
+            .value());
+  }
+};
+
+TEST(DdsRobot, AMalformedRobotStateFaultsTheRobotUntilClearFault) {
+  Link link;
+  DdsRobot robot(link.config);
+  ASSERT_TRUE(robot.connect());
+  Peer peer(link.config, &picker_msgs_msg_dds__RobotState__desc, robotLinkTopics(link.config.dds.ns).robot_state);
+  link.server->setSilent(true);  // so that the peer's state is the last one
+  std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  picker_msgs_msg_dds__RobotState_ s{};
+  s.header.frame_id = const_cast<char*>("base");
+  s.tcp.header = s.header;
+  s.tcp.pose = rosPose(std::numeric_limits<double>::quiet_NaN(), 0, 0.5, 1, 0, 0, 0);
+  s.fault = const_cast<char*>("");
+  ASSERT_TRUE(dds::write(peer.writer, &s, "robot_state"));
+  RobotStatus st;
+  for (int i = 0; i < 40 && st.fault.empty(); ++i) {
+    st = robot.status();
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  EXPECT_TRUE(st.connected);
+  EXPECT_NE(st.fault.find("robot (dds): malformed robot state: tcp: position is not finite"), std::string::npos)
+      << st.fault;
+  EXPECT_TRUE(st.base_T_tcp.matrix().allFinite()) << "the last good pose stands";
+  EXPECT_FALSE(robot.moveTo(link.config.home, 1.0)) << "no moves on a state it cannot trust";
+  link.server->setSilent(false);
+  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+  EXPECT_FALSE(robot.status().fault.empty()) << "good states after a bad one do not clear the fault";
+  ASSERT_TRUE(robot.clearFault());
+  EXPECT_TRUE(robot.status().fault.empty());
+}
+
+TEST(RobotLinkServer, AMoveWithNoWaypointOrANanTargetIsRefusedAndTheRobotStaysPut) {
+  Link link;
+  DdsRobot robot(link.config);
+  ASSERT_TRUE(robot.connect());
+  const Pose before = robot.status().base_T_tcp;
+  Peer peer(link.config, &picker_msgs_msg_dds__MotionRequest__desc, robotLinkTopics(link.config.dds.ns).motion_request);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));  // matched
+  const uint64_t handled = link.server->requestsHandled();
+  auto none = moveRequest(nullptr, 0, 0.5);
+  ASSERT_TRUE(dds::write(peer.writer, &none, "motion_request"));
+  RobotStatus st;
+  for (int i = 0; i < 200 && st.fault.empty(); ++i) {
+    st = robot.status();
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_NE(st.fault.find("motion request 41: a move names no waypoint"), std::string::npos) << st.fault;
+  ASSERT_TRUE(robot.clearFault());
+  auto nan_pose = rosPose(std::numeric_limits<double>::quiet_NaN(), 0, 0.3, 0, 0, 0, 1);
+  auto bad = moveRequest(&nan_pose, 1, 0.5);
+  ASSERT_TRUE(dds::write(peer.writer, &bad, "motion_request"));
+  st = {};
+  for (int i = 0; i < 200 && st.fault.empty(); ++i) {
+    st = robot.status();
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EXPECT_NE(st.fault.find("waypoint 0: position is not finite"), std::string::npos) << st.fault;
+  EXPECT_GE(link.server->requestsHandled(), handled + 2);
+  EXPECT_LT((robot.status().base_T_tcp.translation() - before.translation()).norm(), 1e-6) << "the robot never moved";
 }
 
 }  // namespace
