@@ -51,6 +51,9 @@ const std::vector<FaultCase>& faultMatrix() {
        R::kDeviceCheckFailed, B::kStepTimeout, kClearReset},
       {"dds.silence", "DDS robot link", "stops answering: no robot state within the deadline", "in Execute",
        State::kAborted, R::kRobotLost, B::kRobotDeadline, "once the robot publishes again: Clear, then Reset"},
+      {"dds.garbage", "DDS robot link", "answers garbage: a robot state with a NaN pose", "in Execute", State::kAborted,
+       R::kRobotFault, B::kTick,
+       "Clear (later good states alone do not clear it), then Reset"},
   };
   return m;
 }

@@ -7,9 +7,11 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <limits>
 #include <map>
 #include <set>
 
+#include "io/dds/dds_link.hpp"
 #include "io/modbus/server.hpp"
 #include "motion/dds_robot.hpp"
 #include "motion/robot_link_server.hpp"
@@ -82,6 +84,31 @@ class FaultMatrix : public SupervisorTest, public ::testing::WithParamInterface<
     ASSERT_TRUE(link_->start());
   }
 
+  // Another writer on the robot's state topic publishes a state with a NaN pose while the robot's
+  // own is silent, so that it is the last one the station takes on its next tick; then the robot
+  // publishes good states again, which must not clear the fault.
+  void publishMalformedState() {
+    if (!peer_writer_) {
+      peer_participant_ = std::move(dds::createParticipant(config_.robot.dds.domain_id, "peer").value());
+      peer_writer_ = std::move(dds::createWriter(peer_participant_, &picker_msgs_msg_dds__RobotState__desc,
+                                                 robotLinkTopics(config_.robot.dds.ns).robot_state,
+                                                 {.reliable = true, .depth = 1, .deadline_ms = config_.robot.dds.deadline_ms / 2})
+                                   .value());
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));  // matched
+    }
+    link_->setSilent(true);
+    std::this_thread::sleep_for(std::chrono::milliseconds(60));
+    picker_msgs_msg_dds__RobotState_ s{};
+    s.header.frame_id = const_cast<char*>("base");
+    s.tcp.header = s.header;
+    s.tcp.pose = dds::toMsg(Pose::Identity());
+    s.tcp.pose.position.x = std::numeric_limits<double>::quiet_NaN();
+    s.fault = const_cast<char*>("");
+    ASSERT_TRUE(dds::write(peer_writer_, &s, "robot_state"));
+    sup->tick();
+    link_->setSilent(false);
+  }
+
   // A connection to the station's Modbus server that sends a frame no Modbus client would.
   bool corruptFrameIsDropped() {
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
@@ -121,10 +148,12 @@ class FaultMatrix : public SupervisorTest, public ::testing::WithParamInterface<
         {"plc.garbage", {At::kExecute, [&] { EXPECT_TRUE(corruptFrameIsDropped()); }, [] {}}},
         {"dds.connect", {At::kReset, [] {}, [&] { startLinkServer(); }}},
         {"dds.silence", {At::kExecute, [&] { link_->setSilent(true); }, [&] { link_->setSilent(false); }}},
+        {"dds.garbage", {At::kExecute, [&] { publishMalformedState(); }, [] {}}},
     };
   }
 
   std::unique_ptr<RobotLinkServer> link_;
+  dds::Entity peer_participant_, peer_writer_;
   std::unique_ptr<plc::ModbusServer> server_;
   bool beating_ = true;
   uint16_t beat_ = 0;
@@ -134,7 +163,7 @@ TEST(FaultMatrixTable, EveryRowHasAnInjectionAndAUniqueId) {
   std::set<std::string> ids;
   for (const auto& f : faultMatrix()) EXPECT_TRUE(ids.insert(f.id).second) << f.id;
   // The injections are listed in the fixture; a row without one fails its own case below.
-  EXPECT_GE(ids.size(), 19u);
+  EXPECT_GE(ids.size(), 20u);
 }
 
 TEST_P(FaultMatrix, ReachesTheDocumentedStateInTimeAndRecovers) {
@@ -145,7 +174,7 @@ TEST_P(FaultMatrix, ReachesTheDocumentedStateInTimeAndRecovers) {
   if (isDds(f.id)) station_robot = std::make_unique<DdsRobot>(c.robot);
   build(c, std::move(station_robot));
   perception->after = test::FakePerception::parts(3);  // a bin that never empties
-  if (f.id == std::string("dds.silence")) startLinkServer();
+  if (f.id == std::string("dds.silence") || f.id == std::string("dds.garbage")) startLinkServer();
   if (f.id == std::string("plc.garbage")) {
     PlcConfig p = c.plc;
     p.port = 0;
