@@ -880,6 +880,13 @@ bool Supervisor::runCycleStep() {
       return true;
     case Step::kPlace:
       if (!moveDone(StopReason::kRobotTimeout)) return false;
+      // Not placed unless it arrived: it may have slipped, or the PLC opened the gripper in Held.
+      if (gripper_status_.state != GripperState::kHolding) {
+        ++counters_.parts_failed;
+        attempt_open_ = false;
+        abortFor(StopReason::kPartLost, "gripper", "part lost while carrying it to the place pose");
+        return false;
+      }
       if (const Status s = devices_.gripper->open(); !s) {
         abortFor(StopReason::kGripperFault, "gripper", s.error().message);
         return false;

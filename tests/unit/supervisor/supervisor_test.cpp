@@ -293,6 +293,32 @@ TEST_F(SupervisorTest, HoldWaitsForTheWaypointAndUnholdResumes) {
   EXPECT_EQ(sup->counters().parts_placed, 1u);
 }
 
+// The PLC opens the gripper in Held while a part is carried: on Unhold the station does not go on to
+// "place" an empty gripper and count it placed; the part is lost, counted failed, and said so.
+TEST_F(SupervisorTest, APartReleasedInHeldIsLostNotPlaced) {
+  build();
+  perception->script = {test::FakePerception::parts(3)};
+  toIdle();
+  sup->command(Command::kStart);
+  // Targets: home at Reset, approach, descend, lift, then above the place pose: past the lift.
+  ASSERT_TRUE(tickUntil([&] {
+    return gripper->status().state == GripperState::kHolding && robot->status().moving && robot->targets.size() >= 5;
+  }));
+  sup->command(Command::kHold);
+  ASSERT_TRUE(reach(State::kHeld));
+  ASSERT_EQ(sup->gripperCommand(1), CommandResult::kAccepted);
+  ASSERT_TRUE(tickUntil([&] { return gripper->status().state == GripperState::kOpen; }));
+  sup->command(Command::kUnhold);
+  ASSERT_TRUE(reach(State::kAborted, 20000)) << packml::name(sup->state());
+  EXPECT_EQ(sup->stopReason(), StopReason::kPartLost);
+  EXPECT_NE(sup->faults().entries().back().text.find("carrying it to the place pose"), std::string::npos)
+      << sup->faults().entries().back().text;
+  const Counters& k = sup->counters();
+  EXPECT_EQ(k.parts_placed, 0u);
+  EXPECT_EQ(k.parts_failed, 1u);
+  EXPECT_EQ(k.grasp_attempts, 1u);
+}
+
 TEST_F(SupervisorTest, CameraLostAborts) {
   build();
   perception->script = {test::FakePerception::parts(3)};
