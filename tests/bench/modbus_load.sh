@@ -5,7 +5,12 @@
 # Usage: tests/bench/modbus_load.sh [requests-per-client]   (from the repository root, after a build)
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
-tools=$root/../shared/tools/modbus-load
+# The yardstick is not part of this repository: name where it is with PICKER_MODBUS_LOAD_TOOLS.
+tools=${PICKER_MODBUS_LOAD_TOOLS:-$root/../shared/tools/modbus-load}
+if [ ! -f "$tools/server.c" ] || [ ! -f "$tools/loadclient.c" ]; then
+  echo "modbus_load.sh: no server.c and loadclient.c in $tools (set PICKER_MODBUS_LOAD_TOOLS to the yardstick's folder)" >&2
+  exit 2
+fi
 reqs=${1:-20000}
 work=$(mktemp -d)
 trap 'kill $(jobs -p) 2>/dev/null || true; rm -rf "$work"' EXIT
