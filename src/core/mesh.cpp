@@ -85,11 +85,13 @@ Expected<TriangleMesh> loadMesh(const std::string& path, double scale) {
   Assimp::Importer importer;
   // No pre-transform surprises: the part frame is the file's frame. The validation step runs
   // before the others: without it, a face that names a vertex past the file's last one reaches
-  // assimp's own post-processing, which reads out of bounds.
+  // assimp's own post-processing, which reads out of bounds. Polygons are split below, not by
+  // aiProcess_Triangulate: Debian's assimp keeps its assertions, and one in that step aborts the
+  // process on a malformed file.
   const aiScene* scene = nullptr;
   try {
-    scene = importer.ReadFile(path, aiProcess_ValidateDataStructure | aiProcess_Triangulate |
-                                        aiProcess_JoinIdenticalVertices | aiProcess_PreTransformVertices);
+    scene = importer.ReadFile(path, aiProcess_ValidateDataStructure | aiProcess_JoinIdenticalVertices |
+                                        aiProcess_PreTransformVertices);
   } catch (const std::exception& e) {
     return Error{path + ": cannot read mesh: " + e.what()};
   }
@@ -107,13 +109,16 @@ Expected<TriangleMesh> loadMesh(const std::string& path, double scale) {
     }
     for (unsigned f = 0; f < mesh->mNumFaces; ++f) {
       const aiFace& face = mesh->mFaces[f];
-      if (face.mNumIndices != 3) continue;  // points and lines carry no surface
+      if (face.mNumIndices < 3) continue;  // points and lines carry no surface
       // assimp passes a malformed file's indices through (found by fuzzing).
-      for (unsigned k = 0; k < 3; ++k)
+      for (unsigned k = 0; k < face.mNumIndices; ++k)
         if (face.mIndices[k] >= mesh->mNumVertices)
           return Error{path + ": face " + std::to_string(f) + " refers to vertex " + std::to_string(face.mIndices[k]) +
                        " of " + std::to_string(mesh->mNumVertices)};
-      out.triangles.push_back({base + face.mIndices[0], base + face.mIndices[1], base + face.mIndices[2]});
+      // A polygon as a fan from its first corner: exact for the convex faces (quads, n-gons of a
+      // cylinder's caps) that part models are made of.
+      for (unsigned k = 1; k + 1 < face.mNumIndices; ++k)
+        out.triangles.push_back({base + face.mIndices[0], base + face.mIndices[k], base + face.mIndices[k + 1]});
     }
   }
   if (out.triangles.empty()) return Error{path + ": mesh has no triangles"};

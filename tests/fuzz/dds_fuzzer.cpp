@@ -45,10 +45,14 @@ bool deserialize(const dds_topic_descriptor_t& type, const uint8_t* data, size_t
   char* bytes = static_cast<char*>(std::malloc(size > 0 ? size : 1));
   if (size > 0) std::memcpy(bytes, data, size);
   uint32_t actual = 0;
-  const bool accepted =
+  bool accepted =
       dds_stream_normalize_data(bytes, &actual, static_cast<uint32_t>(size), bswap, xcdr, type.m_ops) != nullptr;
+  // Cyclone 0.10.2 accepts some XCDR2 samples whose sequence header under-reports its length and
+  // then says they are longer than the bytes it was given (KNOWN.md, known/); reading one would
+  // read past the input. That finding is Cyclone's: such a sample is not read here, so that the run
+  // goes on to what the decoders make of the rest.
+  if (accepted && actual > size) accepted = false;
   if (accepted) {
-    check(actual <= size);
     dds_istream_t is;
     dds_istream_init(&is, actual, bytes, xcdr);
     dds_stream_read(&is, static_cast<char*>(sample), type.m_ops);

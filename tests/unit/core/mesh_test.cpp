@@ -71,6 +71,26 @@ TEST(Mesh, APlainTriangleLoadsFromStlAndObj) {
   }
 }
 
+// Found by the mesh fuzzer: assimp's triangulation step aborts the process on an assertion for this
+// file; the loader splits polygons itself and never asks for that step.
+TEST(Mesh, AFileThatTripsAssimpsTriangulationIsAnErrorNotAnAbort) {
+  auto m = loadMesh(PICKER_SOURCE_DIR "/tests/fuzz/regressions/mesh_ply_triangulate_assertion.ply");
+  EXPECT_FALSE(m);
+}
+
+TEST(Mesh, AQuadAndAPentagonAreSplitIntoFans) {
+  const std::string obj = ::testing::TempDir() + "polygons.obj";
+  std::ofstream(obj) << "v 0 0 0\nv 10 0 0\nv 10 10 0\nv 0 10 0\nv 5 15 0\nv 0 0 5\n"
+                        "f 1 2 3 4\nf 1 2 3 5 4\nl 1 6\n";
+  auto m = loadMesh(obj);
+  ASSERT_TRUE(m) << m.error().message;
+  ASSERT_EQ(m->triangles.size(), 5u) << "2 from the quad, 3 from the pentagon, none from the line";
+  double area = 0;
+  for (const auto& t : m->triangles)
+    area += 0.5 * (m->vertices[t[1]] - m->vertices[t[0]]).cross(m->vertices[t[2]] - m->vertices[t[0]]).norm();
+  EXPECT_NEAR(area, 100.0 + 125.0, 1e-3) << "the quad's 100 mm2 and the pentagon's 125 mm2, covered once";
+}
+
 TEST(Mesh, AValidPlyWithFreeTextCommentsAndCrlfLoads) {
   const std::string path = ::testing::TempDir() + "commented.ply";
   {
