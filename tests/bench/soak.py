@@ -2,7 +2,8 @@
 """Soak: pickerd on the simulated cell for PICKS picks on the accelerated clock, as a PLC runs it.
 
 The PLC side: a writer that beats the heartbeat, sends Reset and Start, exchanges the bin (coil
-BinExchanged) each time the station suspends with the bin empty, and every HOLD_EVERY picks sends
+BinExchanged) each time the station suspends with the bin empty (or with parts it cannot pick,
+counted apart), and every HOLD_EVERY picks sends
 Hold and Unhold; four pollers read every status register meanwhile. It prints the resident memory
 and open descriptors of pickerd at the first mark and at the end, every command written against
 every command acknowledged, the scan archive against diagnostics.max_scans, and the command-to-
@@ -25,6 +26,11 @@ from plc_client import Plc, u32, UNIT, IDLE, EXECUTE, HELD, SUSPENDED, RESET, ST
 UNHOLD = 5
 BIN_EXCHANGED_COIL = 9
 BIN_EMPTY = 3
+# A bin the station cannot finish: parts seen but none graspable, or contents not recognized. A PLC
+# has it exchanged (or shaken) as it would an empty one; the soak counts these apart.
+NO_GRASPABLE_PART = 21
+CONTENTS_NOT_RECOGNIZED = 23
+STALL_S = 120  # no pick for this long in Execute or Suspended is a failure, not a wait
 HOLD_EVERY = 50
 MAX_SCANS = 20
 
@@ -85,6 +91,8 @@ def main():
         t.start()
     t_start = time.monotonic()
     exchanges = 0
+    unfinished = {NO_GRASPABLE_PART: 0, CONTENTS_NOT_RECOGNIZED: 0}
+    last_pick_at, last_placed = time.monotonic(), -1
     mark = min(1000, max(1, a.picks // 10))
     first = last = None
     next_hold = HOLD_EVERY
@@ -99,7 +107,14 @@ def main():
                 first = (placed, proc_figures(pid))
             if placed >= a.picks:
                 break
-            if regs[0] == SUSPENDED and regs[4] == BIN_EMPTY:
+            if placed != last_placed:
+                last_pick_at, last_placed = time.monotonic(), placed
+            elif time.monotonic() - last_pick_at > STALL_S:
+                raise SystemExit("no pick for %d s: state %d, StopReason %d:\n%s"
+                                 % (STALL_S, regs[0], regs[4], s.text()[-3000:]))
+            if regs[0] == SUSPENDED and regs[4] in (BIN_EMPTY, NO_GRASPABLE_PART, CONTENTS_NOT_RECOGNIZED):
+                if regs[4] in unfinished:
+                    unfinished[regs[4]] += 1
                 plc.c.write_coil(BIN_EXCHANGED_COIL, True, slave=UNIT)
                 exchanges += 1
                 deadline = time.time() + 30
@@ -130,6 +145,8 @@ def main():
     read_errors = sum(c[1] for c in counts)
     print("soak: %d picks placed, %d failed, %d bins exchanged (%d written), %.0f s wall, %.2f s per pick"
           % (last[0], failed, bins, exchanges, wall, wall / max(1, last[0])))
+    print("bins left with parts in them: %d with none graspable (StopReason 21), %d not recognized (23)"
+          % (unfinished[NO_GRASPABLE_PART], unfinished[CONTENTS_NOT_RECOGNIZED]))
     print("memory: RSS %d kB at pick %d, %d kB at pick %d (%+d kB); open fds %d, %d (%+d)"
           % (first[1][0], first[0], last[1][0], last[0], last[1][0] - first[1][0], first[1][1], last[1][1],
              last[1][1] - first[1][1]))
