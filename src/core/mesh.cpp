@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -36,10 +37,99 @@ Eigen::Vector3f TriangleMesh::maxCorner() const {
 }
 
 namespace {
+
+struct PlyProperty {
+  bool list = false;
+  std::string count_type, type;  // count_type for a list only
+  std::string name;
+};
+struct PlyElement {
+  std::string name;
+  uint64_t count = 0;
+  std::vector<PlyProperty> properties;
+};
+
+size_t plyTypeSize(const std::string& t) {
+  if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+  if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+  if (t == "double" || t == "float64") return 8;
+  return 4;
+}
+bool plyFloat(const std::string& t) { return t == "float" || t == "double" || t == "float32" || t == "float64"; }
+
+// assimp 5.2's PLY reader trusts what the body says (found by fuzzing): it reserves what a list's
+// count says before reading it (a "uchar" count of 2e9 made it take 19 GB), and reads past a short
+// body. The body is walked here against the header first: every value present, every list count
+// within its type and what is left of the file, every vertex index below the vertex count.
+Status checkPlyBody(std::istream& in, const std::string& format, const std::vector<PlyElement>& elements,
+                    const std::string& path) {
+  const auto bad = [&](const PlyElement& e, uint64_t i, const std::string& why) {
+    return Error{path + ": PLY body: " + e.name + " " + std::to_string(i) + ": " + why};
+  };
+  const bool ascii = format == "ascii";
+  const bool swap = format == "binary_big_endian";
+  const auto here = in.tellg();
+  in.seekg(0, std::ios::end);
+  const auto end = in.tellg();
+  in.seekg(here);
+  uint64_t vertices = 0;
+  for (const auto& e : elements)
+    if (e.name == "vertex") vertices = e.count;
+  // One value of type t: as a double (integers exactly up to 2^53), false when the body ends.
+  const auto value = [&](const std::string& t, double* v) -> bool {
+    if (ascii) {
+      std::string token;
+      if (!(in >> token)) return false;
+      char* stop = nullptr;
+      *v = std::strtod(token.c_str(), &stop);
+      return stop && *stop == '\0';
+    }
+    unsigned char b[8] = {0};
+    const size_t n = plyTypeSize(t);
+    if (!in.read(reinterpret_cast<char*>(b), static_cast<std::streamsize>(n))) return false;
+    if (swap) std::reverse(b, b + n);
+    if (t == "float" || t == "float32") { float f; std::memcpy(&f, b, 4); *v = f; }
+    else if (t == "double" || t == "float64") { std::memcpy(v, b, 8); }
+    else {
+      const bool is_signed = t == "char" || t == "int8" || t == "short" || t == "int16" || t == "int" || t == "int32";
+      uint64_t u = 0;
+      std::memcpy(&u, b, n);
+      if (is_signed && n < 8 && (u >> (8 * n - 1)) & 1) *v = static_cast<double>(static_cast<int64_t>(u | (~0ull << (8 * n))));
+      else *v = static_cast<double>(u);
+    }
+    return true;
+  };
+  for (const auto& e : elements) {
+    for (uint64_t i = 0; i < e.count; ++i) {
+      for (const auto& p : e.properties) {
+        double v = 0;
+        if (!p.list) {
+          if (!value(p.type, &v)) return bad(e, i, "the body ends or is not a number at property " + p.name);
+          continue;
+        }
+        if (!value(p.count_type, &v)) return bad(e, i, "the body ends or is not a number at list " + p.name);
+        const double max_count = plyTypeSize(p.count_type) == 1 ? 255.0 : plyTypeSize(p.count_type) == 2 ? 65535.0 : 4294967295.0;
+        const double left = static_cast<double>(end - in.tellg());
+        if (!(v >= 0 && v <= max_count && v == std::floor(v)) || v * (ascii ? 1.0 : static_cast<double>(plyTypeSize(p.type))) > left)
+          return bad(e, i, "list " + p.name + " counts " + std::to_string(v) + " values, more than its " + p.count_type +
+                               " count or the rest of the file holds");
+        const bool indices = e.name == "face" && (p.name == "vertex_indices" || p.name == "vertex_index");
+        for (uint64_t k = 0; k < static_cast<uint64_t>(v); ++k) {
+          double x = 0;
+          if (!value(p.type, &x)) return bad(e, i, "the body ends or is not a number in list " + p.name);
+          if (indices && !(x >= 0 && x < static_cast<double>(vertices)))
+            return bad(e, i, "refers to vertex " + std::to_string(x) + " of " + std::to_string(vertices));
+        }
+      }
+    }
+  }
+  return success();
+}
+
 // assimp 5.2's PLY reader never returns on some malformed headers (found by fuzzing: a header
 // without end_header, end_header run into a property line). The header is checked here first,
-// line by line against the forms the PLY format defines.
-Status checkPlyHeader(const std::string& path) {
+// line by line against the forms the PLY format defines, and then the body against it.
+Status checkPly(const std::string& path) {
   std::string ext = std::filesystem::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
   if (ext != ".ply") return success();
@@ -51,6 +141,8 @@ Status checkPlyHeader(const std::string& path) {
   const auto bad = [&](int line, const std::string& why) {
     return Error{path + ":" + std::to_string(line) + ": PLY header: " + why};
   };
+  std::string format;
+  std::vector<PlyElement> elements;
   std::string line;
   for (int n = 1; n <= 1000 && std::getline(in, line); ++n) {
     if (!line.empty() && line.back() == '\r') line.pop_back();
@@ -67,13 +159,28 @@ Status checkPlyHeader(const std::string& path) {
     if (std::any_of(line.begin(), line.end(), [](unsigned char c) { return c != '\t' && (c < 0x20 || c > 0x7e); }))
       return bad(n, "a character that is not printable ASCII");
     const auto number = [](const std::string& t) { return !t.empty() && t.find_first_not_of("0123456789") == std::string::npos; };
-    if (w[0] == "end_header" && w.size() == 1) return success();
+    if (w[0] == "end_header" && w.size() == 1) {
+      if (format.empty()) return bad(n, "no format line");
+      return checkPlyBody(in, format, elements, path);
+    }
     if (w[0] == "format" && w.size() == 3 &&
-        (w[1] == "ascii" || w[1] == "binary_little_endian" || w[1] == "binary_big_endian"))
+        (w[1] == "ascii" || w[1] == "binary_little_endian" || w[1] == "binary_big_endian")) {
+      format = w[1];
       continue;
-    if (w[0] == "element" && w.size() == 3 && number(w[2]) && w[2].size() < 10) continue;
-    if (w[0] == "property" && w.size() == 3 && kTypes.count(w[1])) continue;
-    if (w[0] == "property" && w.size() == 5 && w[1] == "list" && kTypes.count(w[2]) && kTypes.count(w[3])) continue;
+    }
+    if (w[0] == "element" && w.size() == 3 && number(w[2]) && w[2].size() < 10) {
+      elements.push_back({w[1], std::stoull(w[2]), {}});
+      continue;
+    }
+    if (w[0] == "property" && !elements.empty() && w.size() == 3 && kTypes.count(w[1])) {
+      elements.back().properties.push_back({false, "", w[1], w[2]});
+      continue;
+    }
+    if (w[0] == "property" && !elements.empty() && w.size() == 5 && w[1] == "list" && kTypes.count(w[2]) &&
+        kTypes.count(w[3]) && !plyFloat(w[2])) {
+      elements.back().properties.push_back({true, w[2], w[3], w[4]});
+      continue;
+    }
     return bad(n, "'" + line + "' is none of format, comment, obj_info, element, property, end_header");
   }
   return Error{path + ": PLY header has no end_header line"};
@@ -81,7 +188,7 @@ Status checkPlyHeader(const std::string& path) {
 }  // namespace
 
 Expected<TriangleMesh> loadMesh(const std::string& path, double scale) {
-  if (auto s = checkPlyHeader(path); !s) return Error{s.error().message};
+  if (auto s = checkPly(path); !s) return Error{s.error().message};
   Assimp::Importer importer;
   // No pre-transform surprises: the part frame is the file's frame. The validation step runs
   // before the others: without it, a face that names a vertex past the file's last one reaches

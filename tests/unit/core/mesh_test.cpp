@@ -50,10 +50,59 @@ TEST(Mesh, MalformedPlyHeadersAreErrorsNotHangs) {
 TEST(Mesh, AFaceNamingAVertexPastTheLastIsAnErrorNotACrash) {
   auto m = loadMesh(PICKER_SOURCE_DIR "/tests/fuzz/regressions/mesh_ply_face_index_past_the_vertices.ply");
   ASSERT_FALSE(m);
-  EXPECT_NE(m.error().message.find("mesh_ply_face_index_past_the_vertices.ply: cannot read mesh: Validation failed"),
-            std::string::npos)
+  EXPECT_NE(m.error().message.find("mesh_ply_face_index_past_the_vertices.ply: PLY body: vertex 0"), std::string::npos)
       << m.error().message;
-  EXPECT_NE(m.error().message.find("out of range"), std::string::npos) << m.error().message;
+}
+
+// What the PLY body says is checked against its header before assimp reads it (found by fuzzing:
+// a list count that made assimp reserve 19 GB). Each file: one face after three vertices.
+TEST(Mesh, APlyBodyThatDisagreesWithItsHeaderIsAnErrorBeforeAssimpReadsIt) {
+  const std::string head = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                           "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+                           "0 0 0\n1 0 0\n0 1 0\n";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"3000000000 0 1 2\n", "face 0: list vertex_indices counts 3000000000"},
+      {"3 0 1 7\n", "face 0: refers to vertex 7.000000 of 3"},
+      {"3 0 1\n", "face 0: the body ends"},
+      {"", "face 0: the body ends"},
+  };
+  for (const auto& [body, says] : cases) {
+    const std::string path = ::testing::TempDir() + "body.ply";
+    std::ofstream(path, std::ios::binary) << head << body;
+    auto m = loadMesh(path);
+    ASSERT_FALSE(m) << body;
+    EXPECT_NE(m.error().message.find("PLY body: " + says), std::string::npos) << m.error().message;
+  }
+  auto m19 = loadMesh(PICKER_SOURCE_DIR "/tests/fuzz/regressions/mesh_ply_list_count_takes_19_gb.ply");
+  EXPECT_FALSE(m19);
+  // Binary: a uint count of 4e9 values in a file of a few bytes.
+  const std::string path = ::testing::TempDir() + "binary.ply";
+  {
+    std::ofstream f(path, std::ios::binary);
+    f << "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+         "property float z\nelement face 1\nproperty list uint int vertex_indices\nend_header\n";
+    const float v[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    f.write(reinterpret_cast<const char*>(v), sizeof v);
+    const uint32_t count = 4000000000u;
+    f.write(reinterpret_cast<const char*>(&count), 4);
+  }
+  auto b = loadMesh(path);
+  ASSERT_FALSE(b);
+  EXPECT_NE(b.error().message.find("list vertex_indices counts 4000000000"), std::string::npos) << b.error().message;
+  {
+    std::ofstream f(path, std::ios::binary);
+    f << "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+         "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
+    const float v[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    f.write(reinterpret_cast<const char*>(v), sizeof v);
+    const uint8_t n = 3;
+    const int32_t idx[3] = {0, 1, 2};
+    f.write(reinterpret_cast<const char*>(&n), 1);
+    f.write(reinterpret_cast<const char*>(idx), sizeof idx);
+  }
+  auto good = loadMesh(path);
+  ASSERT_TRUE(good) << good.error().message;
+  EXPECT_EQ(good->triangles.size(), 1u);
 }
 
 // assimp's validation step (asked for against the crash above) must pass what the three formats
