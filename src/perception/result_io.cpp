@@ -25,6 +25,10 @@ nlohmann::json resultToJson(const PerceptionResult& r) {
     j["points"] = o.points;
     j["converged"] = o.converged;
     j["symmetric"] = o.symmetric;
+    // Why a found part is or is not picked: the shares of its camera-facing samples the image
+    // contradicts (free space) and hides (a part under another).
+    j["free_space_violation"] = o.free_space_violation;
+    j["covered"] = o.covered;
     out["objects"].push_back(j);
   }
   out["grasps"] = json::array();

@@ -10,6 +10,7 @@ namespace {
 
 constexpr double kMinFacingCos = 0.3;  // samples facing the camera within about 72 deg
 constexpr int kNeighbourhood = 2;       // pixels each way around a sample's
+constexpr int kOwnReach = 3;            // pixels each way in which the part may hide itself
 
 // A camera-frame point's pixel, with the camera's lens distortion (the Brown-Conrady model).
 bool project(const CameraIntrinsics& k, const Eigen::Vector3f& p, int& u, int& v) {
@@ -88,8 +89,17 @@ FreeSpaceResult freeSpaceCheck(const PartModel& model, const Pose& camera_T_part
     const float measured = around(s.u, s.v, image_at);
     if (!std::isfinite(measured)) continue;
     ++r.facing;
-    // Hidden: the sample's own pixel sees something nearer.
-    if (image_at(s.u, s.v) < s.range - o.tolerance_mm) ++r.occluded;
+    // Hidden: the sample's own pixel sees something nearer, and nearer than the part itself comes
+    // anywhere a few pixels around. Where the part's own face lies next to the sample (the top rim
+    // above a flank seen obliquely), a pose a pixel or two off puts that face over the sample: the
+    // part hiding itself is no part lying on it.
+    const float seen_there = image_at(s.u, s.v);
+    if (seen_there < s.range - o.tolerance_mm) {
+      float own_near = std::numeric_limits<float>::infinity();
+      for (int dv = -kOwnReach; dv <= kOwnReach; ++dv)
+        for (int du = -kOwnReach; du <= kOwnReach; ++du) own_near = std::min(own_near, part_at(s.u + du, s.v + dv));
+      if (seen_there < own_near - o.tolerance_mm) ++r.occluded;
+    }
     if (measured > s.range + o.tolerance_mm) ++r.contradicted;
     else if (measured >= s.range - o.tolerance_mm) ++r.supported;
   }

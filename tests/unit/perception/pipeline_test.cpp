@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "core/config.hpp"
+#include "core/mesh.hpp"
 #include "perception/pipeline.hpp"
 #include "perception/verification.hpp"
 #include "sim/sim_cell.hpp"
@@ -544,6 +545,42 @@ TEST(FreeSpace, APartUnderAnotherIsCoveredAndNotGrasped) {
   EXPECT_EQ(g.rejected_covered, 1);
   ASSERT_FALSE(g.grasps.empty());
   for (const auto& grasp : g.grasps) EXPECT_EQ(grasp.object, 1);
+}
+
+// A bobbin left standing near a corner of the bin, 60 mm from the walls, the last of a bin (what the 10,000-pick soak ended
+// bins with): seen obliquely, the pose a pixel off puts its own rim over its flank, which is the
+// part hiding itself, not a part lying on it. It is found, not covered, and grasped.
+TEST(FreeSpace, ABobbinStandingInACornerIsNotUnderAnother) {
+  const auto c = station();
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline) << pipeline.error().message;
+  auto mesh = loadMesh(c.parts[0].mesh_path);
+  ASSERT_TRUE(mesh) << mesh.error().message;
+  const double radius = std::max(mesh->maxCorner().x(), mesh->maxCorner().y());
+  const double half_x = c.bin.inner_size_mm[0] / 2, half_y = c.bin.inner_size_mm[1] / 2;
+  int corners = 0;
+  for (const Eigen::Vector2d& corner : {Eigen::Vector2d(1, 1), Eigen::Vector2d(-1, 1), Eigen::Vector2d(1, -1),
+                                       Eigen::Vector2d(-1, -1)}) {
+    sim::SimCell cell(c);
+    sim::SimPart p;
+    p.type = 0;
+    p.base_T_part = c.bin.base_T_bin * poseFromXyzRpyDeg({corner.x() * (half_x - radius - 60), corner.y() * (half_y - radius - 60),
+                                                          -mesh->minCorner().z() + 0.5},
+                                                         {0, 0, 0});
+    cell.setParts({p});
+    cell.computeVisibility();
+    const auto frame = cell.render(true, 7 + static_cast<uint64_t>(corners));
+    DepthFrame f;
+    f.intrinsics = c.camera.intrinsics;
+    f.depth = frame.depth;
+    auto r = pipeline.value()->perceive(f, c.camera.base_T_camera, 0);
+    ASSERT_TRUE(r) << r.error().message;
+    ASSERT_EQ(r->objects.size(), 1u) << "corner " << corner.transpose();
+    EXPECT_LT(r->objects[0].covered, c.perception.max_covered) << "corner " << corner.transpose();
+    EXPECT_FALSE(r->grasps.empty()) << "corner " << corner.transpose() << ": " << r->reason;
+    ++corners;
+  }
+  EXPECT_EQ(corners, 4);
 }
 
 }  // namespace
