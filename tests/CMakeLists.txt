@@ -52,11 +52,16 @@ foreach(pair "modbus_request:30" "config:10" "camera_yaml:10" "dds:10" "calibrat
                        RESOURCE_LOCK fuzz)
 endforeach()
 
-# The PLC server's hostile-client tests under valgrind: no leak, no invalid access.
+# The PLC server's hostile-client tests and the fault matrix under valgrind.
 find_program(VALGRIND valgrind)
 if(VALGRIND)
   add_test(NAME valgrind.modbus_server
            COMMAND ${VALGRIND} --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,indirect
                    $<TARGET_FILE:modbus_test> --gtest_filter=ServerTest.*:ModbusRemoteIo.*)
   set_tests_properties(valgrind.modbus_server PROPERTIES TIMEOUT 600)
+  # Every row of the fault matrix: no leak, no invalid access, in any fault or its recovery.
+  add_test(NAME valgrind.fault_matrix
+           COMMAND ${VALGRIND} --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,indirect
+                   $<TARGET_FILE:fault_matrix_test>)
+  set_tests_properties(valgrind.fault_matrix PROPERTIES TIMEOUT 900)
 endif()

@@ -49,6 +49,13 @@ StationConfig matrixConfig() {
 
 bool isDds(const std::string& id) { return id.rfind("dds.", 0) == 0; }
 
+}  // namespace
+
+// gtest names a failing row by its id, not by the struct's bytes (its padding is uninitialised).
+void PrintTo(const FaultCase& f, std::ostream* os) { *os << f.id; }
+
+namespace {
+
 class FaultMatrix : public SupervisorTest, public ::testing::WithParamInterface<FaultCase> {
  protected:
   struct Injection {
