@@ -196,8 +196,7 @@ Evidence readPixels(const Cloud& cloud, const PixelRays& rays, const FaceView& v
       // depth. A mixed pixel hangs alone between the face and what lies behind; the sensor mixes
       // a pixel that sees the nearer surface at its edge (as cloudFromDepth's repair takes it), so
       // one beside the face (two neighbours on its plane), where no side is seen, is the face's.
-      // Cube blocks, 20 bins: 0.81 / 0.66 -> 0.70 / 0.61 mm with them, the far edges no longer
-      // eaten away.
+      // Keeping those on the face stops its far edges being eaten away.
       int agree = 0, beside = 0;
       for (int dw = -1; dw <= 1; ++dw)
         for (int du = -1; du <= 1; ++du) {

@@ -45,8 +45,7 @@ struct FaceFitOptions {
   bool fit_plane = false;
   int passes = 4;  // reading the pixels and fitting, alternately, at most this often
   // The depths measured on the sides the camera sees steeply weigh in too: where each side's plane
-  // lies holds the part towards the camera, and its turn, better than the outline alone (cube
-  // blocks, 20 bins: 0.70 / 0.61 -> 0.48 / 0.55 mm, 1.21 / 1.30 -> 1.12 / 1.28 deg).
+  // lies holds the part towards the camera, and its turn, better than the outline alone.
   bool side_depths = true;
   // A fit that moves the pose farther than this is not kept (a neighbour's face in the same plane
   // beside it, say): the pose stays as registration left it. Registration leaves blocks up to
@@ -76,7 +75,7 @@ FaceFitResult fitFace(const Cloud& organized, const PixelRays& rays, const std::
 // max_tilt_deg of the floor's plane and every corner of it within contact_mm of the plane, the
 // part is turned about the centre of its face towards the camera (the one the camera measures) to
 // lie flat. The floor's plane, fitted to thousands of points, holds the tilt far better than the
-// part's own few hundred (cube blocks, 20 bins: tilt 0.41 -> 0.06 deg).
+// part's own few hundred.
 struct FloorRestOptions {
   double contact_mm = 2.0;
   double max_tilt_deg = 3.0;

@@ -363,10 +363,9 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     cl.min_points = po.min_cluster_points;
     // A bobbin's flank seen at 70-80 deg comes as rows of points about 7 mm apart, which the 6 mm
     // clustering leaves as groups too small to keep; they hold its radius, and so a tapered
-    // part's place along its axis. They join the nearest cluster within 10 mm. Tower bobbins, 20
-    // bins: 1.06 / 1.54 -> 1.00 / 1.35 mm, stacked recall 100 -> 99.4 %; cheese bobbin 0.87 / 0.95 ->
-    // 0.90 / 0.92 mm; clustering 5 ms more. Not for the cube: 1.29 / 1.30 -> 1.20 / 1.21 mm, but 3
-    // false positives in 20 stacked bins instead of 2 (at 7 or 8 mm too).
+    // part's place along its axis. They join the nearest cluster within 10 mm. Not for the cube:
+    // its position came out a little better, but stacked bins gave more false positives (at 7 or
+    // 8 mm too).
     if (model.symmetry == Symmetry::kRotationalZ) cl.attach_mm = 10.0;
     clusters = above_image ? organizedClusters(*above_image, cl) : euclideanClusters(*clean.cloud, cl);
   }
@@ -395,13 +394,10 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   ro.floor = plane.coefficients;
   ro.contact_mm = po.floor_contact_mm;
   // A cluster whose best coarse guess scores under 0.6 is hardly ever explained after the fine
-  // stage (tower bobbins, 4 bins: the lowest accepted came from 0.59 on a first try, 0.67 on a
-  // second), so none runs: over 20 bins of each part the same detections as without the limit;
-  // tower p50 287 -> 232 ms separated, 275 -> 223 stacked.
+  // stage, so none runs: the detections stay the same and the fine stage's time is saved.
   ro.min_coarse_quality = 0.6;
-  // Coverage from the whole scene, not the cluster alone. Tower bobbins, 20 bins, with the
-  // standing guesses on the floor: recall 99.4 -> 100 % separated and stacked, no false positives
-  // (without those guesses: 98.3 -> 98.9 % separated with a false positive, 98.9 -> 99.4 % stacked).
+  // Coverage from the whole scene, not the cluster alone: it finds more tower bobbins, separated
+  // and stacked, with or without the standing guesses on the floor.
   const auto tr = Clock::now();  // registration's time includes the scene's cells
   ro.scene_support = std::make_shared<const SupportCells>(*clean.cloud, supportRadiusMm(ro.inlier_mm));
   // A cluster the first pass cannot explain gets a second, with the floor's axis guesses added
@@ -468,8 +464,8 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   {
     // Pieces no pose explains may be one part come apart (a standing tower's grazing flank leaves
     // gaps wider than the clustering distance): unexplained whole clusters within the part's radius
-    // of one another are tried together. Tower bobbins, 20 bins: separated 97.2 -> 98.3 %, stacked
-    // 98.3 -> 98.9 %, no false positives; the cheese bobbin and the cube unchanged.
+    // of one another are tried together. It finds more tower bobbins without false positives and
+    // leaves the cheese bobbin and the cube as they were.
     std::vector<Cloud::Ptr> failed;
     for (size_t i = 0; i < per_cluster.size(); ++i)
       if (per_cluster[i].size() == 1 && !per_cluster[i][0].accepted) failed.push_back(clusters.clusters[i]);
@@ -515,8 +511,8 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   result.timing_ms["registration"] = msSince(tr);
   if (po.face_fit && !model.faces.empty() && rays && organized) {
     // A block's top against its outline in the image, and its sides against their depths
-    // (perception/face_fit.hpp). Cube blocks, 20 bins: position 1.24 / 1.27 -> 0.48 / 0.55 mm,
-    // axis 2.11 / 2.35 -> 1.12 / 1.28 deg.
+    // (perception/face_fit.hpp): it holds a block's position and axis far better than
+    // registration alone.
     const auto tf = Clock::now();
     const FaceFitOptions fo;
     std::vector<FaceFitResult> fits(result.objects.size());
@@ -542,8 +538,8 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     result.timing_ms["face_fit"] = msSince(tf);
   }
   if (po.floor_rest_mm > 0 && !model.faces.empty()) {
-    // A block on the floor lies flat on it: the floor's plane holds its tilt (cube blocks, 20
-    // bins: tilt 0.41 -> 0.06 deg, axis 1.12 / 1.28 -> 0.97 / 1.16 deg).
+    // A block on the floor lies flat on it: the floor's plane holds its tilt, and so its axis,
+    // better than the block's own points.
     FloorRestOptions fro;
     fro.contact_mm = po.floor_rest_mm;
     for (auto& p : result.objects) {

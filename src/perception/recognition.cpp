@@ -194,12 +194,11 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
                     : lls;
   // On a smooth surface sampled every 3 mm, pairs with the nearest samples hold the pose where the
   // samples happen to lie (ICP's lock-in); in the final stage a symmetric part's pairs take the foot
-  // point on the sample's tangent plane instead. Tower and cheese bobbins, 5 bins: position 1.41 ->
-  // 1.17 and 1.23 -> 1.11 mm, axis 0.34 -> 0.27 and 0.30 -> 0.23 deg; the cube's sharp edges came
-  // out worse (axis 2.21 -> 2.42 deg), so it keeps the samples. The foot is as far from its sample
-  // as the pairing distance lets it be: held to 3 mm, the 4 % of points with no sample that near
-  // paired with the bare sample and made the objective lumpy along a tower's axis (20 bins: cheese
-  // 0.94 / 0.96 -> 0.85 / 0.94 mm, tower 1.14 / 1.57 -> 1.08 / 1.54 mm, the same detections).
+  // point on the sample's tangent plane instead, which holds the bobbins' position and axis
+  // better. The cube's sharp edges made its axis worse that way, so it keeps the samples. The foot
+  // is as far from its sample as the pairing distance lets it be: held to 3 mm, the points with no
+  // sample that near paired with the bare sample and made the objective lumpy along a tower's
+  // axis.
   const bool to_foot = metric == Metric::kPointToPoint && model.symmetry == Symmetry::kRotationalZ;
   Cloud src, tgt;
   src.reserve(c.points->size());
@@ -210,7 +209,7 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
     const float max_d2 = static_cast<float>(corr * corr);
     const bool precise = corr < 6.0;  // the final, tight stage; the loose ones only need to get close
     // The tight stage pairs with the twice-dense samples when the model has them: with the steps
-    // below, tower bobbins 20 bins 0.93 / 1.28 -> 0.86 / 1.17 mm, cheese 0.88 / 0.99 -> 0.85 / 0.92.
+    // below, they hold the bobbins' position better than the 3 mm samples.
     const bool dense = precise && model.dense_grid;
     const NearestPointGrid& grid = dense ? *model.dense_grid : *model.grid;
     const Cloud& samples = dense ? *model.dense : *model.points;
@@ -782,8 +781,8 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     hyps.push_back({p, scorePose(quick, model, p, true)});
     // A standing guess that the loose ICP (30 mm pairs, 10 steps) tips over also stays as placed,
     // so that the standing guesses below (slid along the axis, rested on the floor) start from it.
-    // Cheese bobbins, 20 bins, with perception.flying_pixel_mm 10: 99.4 / 99.4 -> 100 / 100 %
-    // (a standing bobbin turned 24 deg, no guess left near 0.6); the defaults the same.
+    // With perception.flying_pixel_mm 10 it finds a standing cheese bobbin that the loose ICP
+    // turned until no guess was left near the coarse limit; with the defaults it changes nothing.
     if (o.up && standing(placed, o.up->normalized()) && !standing(p, o.up->normalized()))
       hyps.push_back({placed, scorePose(quick, model, placed, true)});
   }
@@ -822,8 +821,8 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
       // A standing part rests on something, most often the floor, and its top alone cannot say
       // how tall the part below it is: the best standing guess each way up also starts on the
       // floor, and is put back there after its coarse ICP (which slides it along the flank).
-      // Tower bobbins, 20 bins: separated 98.3 -> 99.4 %, stacked 98.9 -> 99.4 %, no false
-      // positives (all misses were towers standing narrow end up, seen by their top alone).
+      // It finds more tower bobbins, separated and stacked, without false positives (the misses
+      // were towers standing narrow end up, seen by their top alone).
       const Eigen::Vector3d floor_up = o.floor->head<3>().normalized();
       const auto onFloor = [&](Pose p) {
         const double along = p.linear().col(2).dot(floor_up);

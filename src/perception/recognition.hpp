@@ -111,8 +111,8 @@ double supportRadiusMm(double inlier_mm);
 
 // Guesses are placed so that the visible side's centroid meets the cluster's: that visible side is
 // worked out from the 3 mm samples through z-buffer cells this wide, so that every cell of a
-// surface facing the camera holds a sample and the far side cannot show through (3 mm cells: tower
-// bobbins, 20 bins, 0.86 / 1.17 -> 0.84 / 1.02 mm, 7-8 ms more; cheese and cube the same).
+// surface facing the camera holds a sample and the far side cannot show through (3 mm cells placed
+// tower bobbins worse; the cheese bobbin and the cube came out the same).
 inline constexpr double kPlacementZBufferCellMm = 4.0;
 
 // Contact with the floor (RegistrationOptions::contact_mm): the samples within kContactBandMm of
@@ -166,7 +166,7 @@ struct RegistrationOptions {
   // With the floor: a pose whose lowest point comes less than this above it (or sinks into it)
   // in the tight stage rests on it: its lowest samples then pair with the floor, so that a slide
   // the seen points leave free (a lying tower along its upper flank) is held by the contact.
-  // Tower bobbins, 20 bins: 0.81 / 1.05 -> 0.64 / 0.71 mm. 0: no contact.
+  // It holds a lying tower bobbin's position better. 0: no contact.
   double contact_mm = 3.0;
   // Coarse hypotheses are scored at twice inlier_mm: when the best one's quality (fitness times
   // half of one plus coverage) is below this, no fine stage runs and the cluster is not explained.
