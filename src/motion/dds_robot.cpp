@@ -74,14 +74,14 @@ struct DdsRobot::Impl {
     log::error("robot", why);
   }
 
-  Status send(uint8_t kind, const std::vector<Pose>& waypoints, double speed, uint32_t* id_out) {
+  Status send(LinkRequestKind kind, const std::vector<Pose>& waypoints, double speed, uint32_t* id_out) {
     std::vector<geometry_msgs_msg_dds__Pose_> poses;
     for (const auto& p : waypoints) poses.push_back(dds::toMsg(p));
     picker_msgs_msg_dds__MotionRequest_ m{};
     m.header.stamp = dds::nowStamp();
     m.header.frame_id = const_cast<char*>("base");
     m.id = ++next_id;
-    m.kind = kind;
+    m.kind = static_cast<uint8_t>(kind);
     m.waypoints._buffer = poses.data();
     m.waypoints._length = m.waypoints._maximum = static_cast<uint32_t>(poses.size());
     m.waypoints._release = false;
@@ -171,7 +171,7 @@ Status DdsRobot::moveThrough(const std::vector<Pose>& waypoints, double speed_fr
     return Error{"robot (dds): " + std::to_string(waypoints.size()) + " waypoints in one move, the link carries at most " +
                  std::to_string(kMaxLinkWaypoints)};
   uint32_t id = 0;
-  if (auto s = d.send(0, waypoints, std::clamp(speed_fraction, 0.01, 1.0), &id); !s) return s;
+  if (auto s = d.send(LinkRequestKind::kMove, waypoints, std::clamp(speed_fraction, 0.01, 1.0), &id); !s) return s;
   d.pending_id = id;
   return success();
 }
@@ -185,7 +185,7 @@ void DdsRobot::stop() {
   auto& d = *impl_;
   if (!d.writer) return;
   uint32_t id = 0;
-  if (d.send(1, {}, 1.0, &id)) d.pending_id = id;
+  if (d.send(LinkRequestKind::kStop, {}, 1.0, &id)) d.pending_id = id;
 }
 
 RobotStatus DdsRobot::status() {
@@ -221,7 +221,7 @@ Status DdsRobot::clearFault() {
     std::lock_guard<std::mutex> lock(d.mutex);
     d.malformed.clear();
     uint32_t id = 0;
-    if (auto s = d.send(2, {}, 1.0, &id); !s) return s;
+    if (auto s = d.send(LinkRequestKind::kClearFault, {}, 1.0, &id); !s) return s;
     d.pending_id = id;
   }
   const TimePoint until = d.clock.now() + fromMs(1000);
@@ -244,7 +244,7 @@ Status DdsRobot::setTool(bool closed) {
   auto& d = *impl_;
   if (!d.connected) return Error{"robot (dds): not connected"};
   uint32_t id = 0;
-  if (auto s = d.send(closed ? 4 : 3, {}, 1.0, &id); !s) return s;
+  if (auto s = d.send(closed ? LinkRequestKind::kToolClose : LinkRequestKind::kToolOpen, {}, 1.0, &id); !s) return s;
   d.pending_id = id;
   return success();
 }
