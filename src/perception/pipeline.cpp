@@ -14,6 +14,10 @@ namespace picker::perception {
 namespace {
 using Clock = std::chrono::steady_clock;
 
+// How far from its nearest cluster a group of a rotational part's flank points may lie and still
+// join it (see the clustering below).
+constexpr double kFlankAttachMm = 10.0;
+
 // The region of interest in a configured bin: its inner volume, inside its walls less the margin,
 // from below its floor (a calibration a little off, and the floor's own depths for its refinement)
 // to roi_above_rim_mm above its walls' top.
@@ -366,7 +370,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     // part's place along its axis. They join the nearest cluster within 10 mm. Not for the cube:
     // its position came out a little better, but stacked bins gave more false positives (at 7 or
     // 8 mm too).
-    if (model.symmetry == Symmetry::kRotationalZ) cl.attach_mm = 10.0;
+    if (model.symmetry == Symmetry::kRotationalZ) cl.attach_mm = kFlankAttachMm;
     clusters = above_image ? organizedClusters(*above_image, cl) : euclideanClusters(*clean.cloud, cl);
   }
   result.timing_ms["clustering"] = clusters.elapsed_ms;
@@ -456,57 +460,102 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
         register_or_split(a, depth + 1, out);
         register_or_split(b, depth + 1, out);
       };
-  // Clusters are independent: register them on two threads (the model's grid is read-only).
-  std::vector<std::vector<Registered>> per_cluster(clusters.clusters.size());
-  onTwoThreads(clusters.clusters.size(), [&](size_t i) { register_or_split(clusters.clusters[i], 0, per_cluster[i]); });
-  std::vector<Registered> registered;
-  for (auto& pc : per_cluster) registered.insert(registered.end(), pc.begin(), pc.end());
-  {
-    // Pieces no pose explains may be one part come apart (a standing tower's grazing flank leaves
-    // gaps wider than the clustering distance): unexplained whole clusters within the part's radius
-    // of one another are tried together. It finds more tower bobbins without false positives and
-    // leaves the cheese bobbin and the cube as they were.
-    std::vector<Cloud::Ptr> failed;
-    for (size_t i = 0; i < per_cluster.size(); ++i)
-      if (per_cluster[i].size() == 1 && !per_cluster[i][0].accepted) failed.push_back(clusters.clusters[i]);
-    const std::vector<Cloud::Ptr> merged = piecesTogether(failed, model.radius_mm);
-    std::vector<Registered> tried(merged.size());
-    onTwoThreads(merged.size(), [&](size_t i) {
-      const RegistrationResult reg = register_one(*merged[i]);
-      tried[i] = {merged[i], reg, acceptable(reg)};
-    });
-    registered.insert(registered.end(), tried.begin(), tried.end());
-  }
-  for (const auto& [c, reg, accepted] : registered) {
-    if (log::enabled(log::Level::kDebug)) {  // a centroid and a line per cluster, only when they are read
-      Eigen::Vector4f cc;
-      pcl::compute3DCentroid(*c, cc);
-      log::debug("perception", "cluster of " + std::to_string(c->size()) + " points at (" + std::to_string(static_cast<int>(cc.x())) +
-                                   ", " + std::to_string(static_cast<int>(cc.y())) + ", " + std::to_string(static_cast<int>(cc.z())) +
-                                   ") mm: fitness " +
-                                   std::to_string(reg.fitness) + ", coverage " + std::to_string(reg.coverage) +
-                                   ", rmse " + std::to_string(reg.rmse_mm) + " mm, converged " +
-                                   std::to_string(reg.converged) + ", " + std::to_string(reg.hypotheses) +
-                                   " hypotheses, " + std::to_string(static_cast<int>(reg.elapsed_ms)) + " ms");
+  // One round over a set of clusters: each registered (split where no pose explains it, the
+  // unexplained ones near each other tried together) and the parts it finds added to the result.
+  // Returns how many parts are new.
+  std::vector<Cloud::Ptr> object_clusters;  // per found part: the cluster it was registered on
+  const auto recognize = [&](const std::vector<Cloud::Ptr>& round_clusters) {
+    size_t added = 0;
+    // Clusters are independent: register them on two threads (the model's grid is read-only).
+    std::vector<std::vector<Registered>> per_cluster(round_clusters.size());
+    onTwoThreads(round_clusters.size(), [&](size_t i) { register_or_split(round_clusters[i], 0, per_cluster[i]); });
+    std::vector<Registered> registered;
+    for (auto& pc : per_cluster) registered.insert(registered.end(), pc.begin(), pc.end());
+    {
+      // Pieces no pose explains may be one part come apart (a standing tower's grazing flank leaves
+      // gaps wider than the clustering distance): unexplained whole clusters within the part's radius
+      // of one another are tried together. It finds more tower bobbins without false positives and
+      // leaves the cheese bobbin and the cube as they were.
+      std::vector<Cloud::Ptr> failed;
+      for (size_t i = 0; i < per_cluster.size(); ++i)
+        if (per_cluster[i].size() == 1 && !per_cluster[i][0].accepted) failed.push_back(round_clusters[i]);
+      const std::vector<Cloud::Ptr> merged = piecesTogether(failed, model.radius_mm);
+      std::vector<Registered> tried(merged.size());
+      onTwoThreads(merged.size(), [&](size_t i) {
+        const RegistrationResult reg = register_one(*merged[i]);
+        tried[i] = {merged[i], reg, acceptable(reg)};
+      });
+      registered.insert(registered.end(), tried.begin(), tried.end());
     }
-    if (!accepted) continue;
-    PerceivedPart p;
-    p.camera_T_part = reg.camera_T_part;
-    p.fitness = reg.fitness;
-    p.rmse_mm = reg.rmse_mm;
-    p.points = static_cast<int>(c->size());
-    p.converged = reg.converged;
-    p.symmetric = model.symmetry == Symmetry::kRotationalZ;
-    p.score = std::clamp(poseQuality(reg.fitness, reg.coverage), 0.0, 1.0);
-    // Two halves of one part, or pieces tried together, may each find it; parts cannot overlap: the
-    // better stays.
-    const auto same = std::find_if(result.objects.begin(), result.objects.end(), [&](const PerceivedPart& o) {
-      return (o.camera_T_part.translation() - p.camera_T_part.translation()).norm() < model.radius_mm / 3;
-    });
-    if (same == result.objects.end())
-      result.objects.push_back(p);
-    else if (p.score > same->score)
-      *same = p;
+    for (const auto& [c, reg, accepted] : registered) {
+      if (log::enabled(log::Level::kDebug)) {  // a centroid and a line per cluster, only when they are read
+        Eigen::Vector4f cc;
+        pcl::compute3DCentroid(*c, cc);
+        log::debug("perception", "cluster of " + std::to_string(c->size()) + " points at (" + std::to_string(static_cast<int>(cc.x())) +
+                                     ", " + std::to_string(static_cast<int>(cc.y())) + ", " + std::to_string(static_cast<int>(cc.z())) +
+                                     ") mm: fitness " +
+                                     std::to_string(reg.fitness) + ", coverage " + std::to_string(reg.coverage) +
+                                     ", rmse " + std::to_string(reg.rmse_mm) + " mm, converged " +
+                                     std::to_string(reg.converged) + ", " + std::to_string(reg.hypotheses) +
+                                     " hypotheses, " + std::to_string(static_cast<int>(reg.elapsed_ms)) + " ms");
+      }
+      if (!accepted) continue;
+      PerceivedPart p;
+      p.camera_T_part = reg.camera_T_part;
+      p.fitness = reg.fitness;
+      p.rmse_mm = reg.rmse_mm;
+      p.points = static_cast<int>(c->size());
+      p.converged = reg.converged;
+      p.symmetric = model.symmetry == Symmetry::kRotationalZ;
+      p.score = std::clamp(poseQuality(reg.fitness, reg.coverage), 0.0, 1.0);
+      // Two halves of one part, or pieces tried together, may each find it; parts cannot overlap: the
+      // better stays.
+      const auto same = std::find_if(result.objects.begin(), result.objects.end(), [&](const PerceivedPart& o) {
+        return (o.camera_T_part.translation() - p.camera_T_part.translation()).norm() < model.radius_mm / 3;
+      });
+      if (same == result.objects.end()) {
+        result.objects.push_back(p);
+        object_clusters.push_back(c);
+        ++added;
+      } else if (p.score > same->score) {
+        *same = p;
+        object_clusters[static_cast<size_t>(same - result.objects.begin())] = c;
+      }
+    }
+    return added;
+  };
+  size_t found = recognize(clusters.clusters);
+  {
+    // Explaining away: touching parts come as one cluster, and one found in it leaves the others'
+    // points. Those no found part explains are clustered again and tried, for as long as a round
+    // finds new parts; clusters in which nothing was found are not tried twice.
+    ClusterOptions cl;
+    cl.tolerance_mm = po.cluster_tolerance_mm;
+    cl.min_points = po.min_cluster_points;
+    if (model.symmetry == Symmetry::kRotationalZ) cl.attach_mm = kFlankAttachMm;
+    std::vector<Cloud::Ptr> round_clusters = clusters.clusters;
+    for (int round = 0; round < options_.explain_rounds && found > 0 && !result.objects.empty(); ++round) {
+      Cloud surfaces;
+      for (const auto& o : result.objects) {
+        const Eigen::Affine3f t = o.camera_T_part.cast<float>();
+        for (const auto& q : model.points->points) {
+          pcl::PointNormal w;
+          w.getVector3fMap() = t * q.getVector3fMap();
+          surfaces.push_back(w);
+        }
+      }
+      const SupportCells explained(surfaces, options_.explained_mm);
+      Cloud::Ptr rest(new Cloud);
+      for (const auto& c : round_clusters) {
+        Cloud left;
+        for (const auto& q : c->points)
+          if (!explained.anyWithin(q.getVector3fMap())) left.push_back(q);
+        if (left.size() < c->size()) *rest += left;
+      }
+      if (rest->size() < static_cast<size_t>(po.min_cluster_points)) break;
+      round_clusters = euclideanClusters(*rest, cl).clusters;
+      found = recognize(round_clusters);
+    }
   }
   result.timing_ms["registration"] = msSince(tr);
   if (po.face_fit && !model.faces.empty() && rays && organized) {
@@ -554,11 +603,56 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     FreeSpaceOptions fso;
     fso.tolerance_mm = po.free_space_tolerance_mm;
     fso.max_violation = po.max_free_space_violation;
-    for (auto& p : result.objects) {
-      const FreeSpaceResult check = freeSpaceCheck(model, p.camera_T_part, *cloud, rays->intrinsics, fso);
+    // A rotational part's pose is least certain along its axis (a lying tower's flank barely
+    // changes as it slides): one that the image contradicts in places is also tried slid along
+    // it, each slide refined on its cluster, and the least contradicted that explains the cluster
+    // about as well stays.
+    // The slides may explain the cluster a little worse: the pose slid under a neighbour's edge
+    // explains points of that neighbour.
+    constexpr double kSlideQualityLoss = 0.05;
+    constexpr size_t kSlidesRefined = 3;
+    const bool slides = model.symmetry == Symmetry::kRotationalZ && options_.axial_slide_mm > 0 &&
+                        options_.axial_slide_step_mm > 0 && object_clusters.size() == result.objects.size();
+    onTwoThreads(result.objects.size(), [&](size_t k) {
+      PerceivedPart& p = result.objects[k];
+      FreeSpaceResult check = freeSpaceCheck(model, p.camera_T_part, *cloud, rays->intrinsics, fso);
+      if (slides && check.violation() > 0) {
+        // The slides the image contradicts less, as slid (a few millimetres off on a taper are
+        // far within the tolerance), are refined: the kSlidesRefined least contradicted, the
+        // shorter slide first among equals.
+        std::vector<std::pair<double, Pose>> slid;
+        for (double d = options_.axial_slide_step_mm; d <= options_.axial_slide_mm + 1e-9; d += options_.axial_slide_step_mm)
+          for (double sign : {-1.0, 1.0}) {
+            Pose q = p.camera_T_part;
+            q.translation() += sign * d * q.linear().col(2);
+            const double v = freeSpaceCheck(model, q, *cloud, rays->intrinsics, fso).violation();
+            if (v < check.violation()) slid.emplace_back(v, q);
+          }
+        std::stable_sort(slid.begin(), slid.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+        std::vector<Pose> starts;
+        for (size_t i = 0; i < std::min(slid.size(), kSlidesRefined); ++i) starts.push_back(slid[i].second);
+        for (const auto& alt : refineOnCluster(*object_clusters[k], model, starts, ro)) {
+          const double q = poseQuality(alt.fitness, alt.coverage);
+          if (!acceptable(alt) || q < p.score - kSlideQualityLoss) continue;
+          const FreeSpaceResult c = freeSpaceCheck(model, alt.camera_T_part, *cloud, rays->intrinsics, fso);
+          if (c.violation() >= check.violation()) continue;
+          check = c;
+          p.camera_T_part = alt.camera_T_part;
+          p.fitness = alt.fitness;
+          p.rmse_mm = alt.rmse_mm;
+          p.score = std::clamp(q, 0.0, 1.0);
+        }
+      }
       p.free_space_violation = check.violation();
       p.covered = check.covered();
-    }
+      if (p.free_space_violation > fso.max_violation && log::enabled(log::Level::kDebug)) {
+        const Eigen::Vector3d t = p.camera_T_part.translation();
+        log::debug("perception", "found pose at (" + std::to_string(static_cast<int>(t.x())) + ", " +
+                                     std::to_string(static_cast<int>(t.y())) + ", " + std::to_string(static_cast<int>(t.z())) +
+                                     ") mm rejected: the depth image saw past " + std::to_string(p.free_space_violation) +
+                                     " of its visible side");
+      }
+    });
     const size_t before = result.objects.size();
     std::erase_if(result.objects, [&](const PerceivedPart& p) { return p.free_space_violation > fso.max_violation; });
     if (result.objects.size() < before)

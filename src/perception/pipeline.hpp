@@ -19,6 +19,14 @@ struct PipelineOptions {
   double approach_mm = 100.0;
   std::optional<BinConfig> bin;  // absent: the bin is found in the image
   double model_spacing_mm = 3.0;
+  // Explaining away: rounds of clustering again the points that no found part explains (within
+  // explained_mm of its surface), while a round finds new parts.
+  int explain_rounds = 2;
+  double explained_mm = 6.0;
+  // A rotational part's pose that the depth image contradicts anywhere is also tried slid along
+  // its axis, in steps of axial_slide_step_mm up to axial_slide_mm either way. 0: not tried.
+  double axial_slide_mm = 30.0;
+  double axial_slide_step_mm = 5.0;
 };
 
 PipelineOptions pipelineOptionsFrom(const StationConfig& config);

@@ -674,16 +674,73 @@ Pose canonicalSpin(const Pose& camera_T_part) {
   return out;
 }
 
+namespace {
+// The fine stage from one start: point-to-point with a shrinking pairing distance, optionally a
+// point-to-plane last stage. Empty when the pose sinks the part through the floor.
+struct Fine {
+  Pose pose;
+  Score score;
+  bool converged = false;
+};
+double sinksMm(const PartModel& model, const RegistrationOptions& o, const Pose& camera_T_part) {
+  if (!o.floor) return 0.0;
+  const Eigen::Vector3d n = o.floor->head<3>();
+  const double norm = n.norm();
+  double lowest = INFINITY;
+  for (const auto& q : model.sparse->points)
+    lowest = std::min(lowest, (n.dot(camera_T_part * q.getVector3fMap().cast<double>()) + (*o.floor)[3]) / norm);
+  return -lowest;
+}
+std::optional<Fine> fineStage(const ClusterData& source, const PartModel& model, const Pose& start,
+                              const RegistrationOptions& o) {
+  const std::optional<Contact> contact = Contact::of(o);
+  Fine f;
+  f.pose = refine(source, model, start,
+                  {std::max(o.max_correspondence_mm * 2, 12.0), o.max_correspondence_mm, o.max_correspondence_mm / 2},
+                  o.iterations, Metric::kPointToPoint, &f.converged, o.accelerate, contact ? &*contact : nullptr);
+  if (f.converged && o.point_to_plane)
+    f.pose = refine(source, model, f.pose, {o.max_correspondence_mm / 2}, o.iterations, Metric::kPointToPlane, &f.converged);
+  if (sinksMm(model, o, f.pose) > o.floor_tolerance_mm) return std::nullopt;
+  f.score = scorePose(source, model, f.pose, false);
+  return f;
+}
+ClusterData sourceOf(const Cloud& cluster, const RegistrationOptions& o) {
+  Cloud::Ptr src(new Cloud);
+  const size_t step = std::max<size_t>(1, cluster.size() / static_cast<size_t>(o.max_source_points));
+  for (size_t i = 0; i < cluster.size(); i += step) src->push_back(cluster.points[i]);
+  return ClusterData(src, o.inlier_mm, o.scene_support);
+}
+}  // namespace
+
+std::vector<RegistrationResult> refineOnCluster(const Cloud& cluster, const PartModel& model, const std::vector<Pose>& starts,
+                                                const RegistrationOptions& o) {
+  const ClusterData source = sourceOf(cluster, o);
+  std::vector<RegistrationResult> out;
+  for (const auto& start : starts) {
+    const auto t0 = Clock::now();
+    RegistrationResult r;
+    if (const auto f = fineStage(source, model, start, o)) {
+      r.camera_T_part = model.symmetry == Symmetry::kRotationalZ ? canonicalSpin(f->pose) : f->pose;
+      r.fitness = f->score.fitness;
+      r.coverage = f->score.coverage;
+      r.rmse_mm = f->score.rmse;
+      r.converged = f->converged;
+    }
+    r.hypotheses = 1;
+    r.elapsed_ms = msSince(t0);
+    out.push_back(r);
+  }
+  return out;
+}
+
 RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model, const RegistrationOptions& o) {
   const auto t0 = Clock::now();
   RegistrationResult r;
   // A subsample of the cluster drives ICP; every point scores.
-  Cloud::Ptr src(new Cloud), quick_pts(new Cloud);
-  const size_t step = std::max<size_t>(1, cluster.size() / static_cast<size_t>(o.max_source_points));
-  for (size_t i = 0; i < cluster.size(); i += step) src->push_back(cluster.points[i]);
+  Cloud::Ptr quick_pts(new Cloud);
   const size_t qstep = std::max<size_t>(1, cluster.size() / 150);
   for (size_t i = 0; i < cluster.size(); i += qstep) quick_pts->push_back(cluster.points[i]);
-  const ClusterData source(src, o.inlier_mm, o.scene_support);
+  const ClusterData source = sourceOf(cluster, o);
   const ClusterData quick(quick_pts, o.inlier_mm * 2);  // quick ranks at twice the distance, on its own points
 
   std::vector<Eigen::Vector3d> pts, normals;
@@ -718,8 +775,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
       Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
       for (const auto& n : normals) S += n * n.transpose();
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(S);
-      candidates.push_back(es.eigenvectors().col(0));
-      candidates.push_back(es.eigenvectors().col(2));
+      for (int k = 0; k < 3; ++k) candidates.push_back(es.eigenvectors().col(k));
     }
     // Each axis both ways, unless the part is the same end for end (then the flip is the same pose).
     std::vector<Eigen::Vector3d> distinct;
@@ -790,15 +846,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   const auto by_score = [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); };
   std::sort(hyps.begin(), hyps.end(), by_score);
   // How far a pose sinks the part into the floor (the sparse copy is enough at millimetres).
-  const auto sinks_mm = [&](const Pose& camera_T_part) {
-    if (!o.floor) return 0.0;
-    const Eigen::Vector3d n = o.floor->head<3>();
-    const double norm = n.norm();
-    double lowest = INFINITY;
-    for (const auto& q : model.sparse->points)
-      lowest = std::min(lowest, (n.dot(camera_T_part * q.getVector3fMap().cast<double>()) + (*o.floor)[3]) / norm);
-    return -lowest;
-  };
+  const auto sinks_mm = [&](const Pose& camera_T_part) { return sinksMm(model, o, camera_T_part); };
   if (model.symmetry == Symmetry::kRotationalZ && o.up) {
     // A standing part's flank is seen at grazing incidence: along its axis only its top holds
     // the pose, and a placement a little off slides to a false minimum (a tower bobbin's taper
@@ -864,20 +912,13 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   bool kept = false;
   const std::optional<Contact> contact = Contact::of(o);
   for (size_t i = 0; i < std::min(refine_count, hyps.size()); ++i) {
-    bool conv = false;
-    // Point-to-point with a shrinking pairing distance; optionally a point-to-plane last stage.
-    Pose p = refine(source, model, hyps[i].pose,
-                    {std::max(o.max_correspondence_mm * 2, 12.0), o.max_correspondence_mm, o.max_correspondence_mm / 2},
-                    o.iterations, Metric::kPointToPoint, &conv, o.accelerate, contact ? &*contact : nullptr);
-    if (conv && o.point_to_plane)
-      p = refine(source, model, p, {o.max_correspondence_mm / 2}, o.iterations, Metric::kPointToPlane, &conv);
-    if (sinks_mm(p) > o.floor_tolerance_mm) continue;
-    const Score s = scorePose(source, model, p, false);
-    if (!kept || better(s, best_score)) {
+    const auto f = fineStage(source, model, hyps[i].pose, o);
+    if (!f) continue;
+    if (!kept || better(f->score, best_score)) {
       kept = true;
-      best_score = s;
-      r.camera_T_part = p;
-      r.converged = conv;
+      best_score = f->score;
+      r.camera_T_part = f->pose;
+      r.converged = f->converged;
     }
   }
   if (kept && model.end_symmetric) {

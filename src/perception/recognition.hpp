@@ -221,6 +221,11 @@ Cloud::Ptr visibleSide(const Cloud& model_points, const Pose& camera_T_part, dou
 Pose canonicalSpin(const Pose& camera_T_part);
 
 RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model, const RegistrationOptions& o);
+// Each start refined on the cluster by registerCluster's fine stage and scored as it scores: the
+// alternatives to a found pose (slid along its axis) on the same figures. A start refined through
+// the floor comes back unconverged with fitness 0.
+std::vector<RegistrationResult> refineOnCluster(const Cloud& cluster, const PartModel& model, const std::vector<Pose>& starts,
+                                                const RegistrationOptions& o);
 
 struct GraspOptions {
   double approach_cone_deg = 35.0;

@@ -384,6 +384,53 @@ TEST(Pipeline, AHeapThatHidesTheFloorIsContentsWithPartsFound) {
   }
 }
 
+// Touching parts in a heap come as one cluster: the points that the parts found in it do not
+// explain are clustered and tried again (explaining away), and a lying bobbin whose pose the image
+// contradicts at one end is tried slid along its axis. Over three heaps of 20 cheese bobbins each
+// finds parts the step before missed, and neither adds a false positive.
+TEST(Pipeline, ExplainingAwayAndAxialSlidesFindMoreOfAHeap) {
+  const auto c = heap();
+  constexpr int kCheese = 1;  // heap.yaml's parts
+  const PipelineOptions defaults = pipelineOptionsFrom(c);
+  struct Variant {
+    int rounds;
+    double slide_mm;
+    std::unique_ptr<Pipeline> pipeline;
+    Match total;
+  };
+  std::vector<Variant> variants;
+  for (const auto& [rounds, slide] : {std::pair{0, 0.0}, std::pair{defaults.explain_rounds, 0.0},
+                                      std::pair{defaults.explain_rounds, defaults.axial_slide_mm}}) {
+    PipelineOptions o = defaults;
+    o.explain_rounds = rounds;
+    o.axial_slide_mm = slide;
+    auto pipeline = Pipeline::create(o, c.parts);
+    ASSERT_TRUE(pipeline) << pipeline.error().message;
+    variants.push_back({rounds, slide, std::move(pipeline.value()), {}});
+  }
+  sim::SimCell cell(c);
+  for (uint64_t seed : {7000, 7001, 7002}) {
+    cell.generate("pile", c.sim.part_count, kCheese, seed);
+    for (auto& v : variants) {
+      auto r = perceiveScene(cell, *v.pipeline, c, kCheese, seed);
+      ASSERT_TRUE(r) << r.error().message;
+      const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+      v.total.found += m.found;
+      v.total.false_positives += m.false_positives;
+      v.total.max_position_mm = std::max(v.total.max_position_mm, m.max_position_mm);
+    }
+  }
+  const Match &plain = variants[0].total, &explained = variants[1].total, &slid = variants[2].total;
+  std::printf("found (false positives): plain %d (%d), explaining away %d (%d), and axial slides %d (%d)\n",
+              plain.found, plain.false_positives, explained.found, explained.false_positives, slid.found,
+              slid.false_positives);
+  EXPECT_GT(explained.found, plain.found);
+  EXPECT_GT(slid.found, explained.found);
+  EXPECT_LE(explained.false_positives, plain.false_positives);
+  EXPECT_LE(slid.false_positives, plain.false_positives);
+  EXPECT_LE(slid.max_position_mm, 5.0);
+}
+
 // One part is contents, whatever recognition makes of it: with a recipe that cannot match it
 // (a cube recognized as a cheese bobbin), the bin is occupied, not empty.
 TEST(Pipeline, OnePartUnrecognizedIsStillContents) {
