@@ -528,13 +528,16 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   {
     // Explaining away: touching parts come as one cluster, and one found in it leaves the others'
     // points. Those no found part explains are clustered again and tried, for as long as a round
-    // finds new parts; clusters in which nothing was found are not tried twice.
+    // finds new parts; clusters in which nothing was found are not tried twice. Rotational parts
+    // only: in heaps of cubes it found more and more false positives (what is left beside a found
+    // cube is a rim of its neighbours' faces, which a cube pose explains).
     ClusterOptions cl;
     cl.tolerance_mm = po.cluster_tolerance_mm;
     cl.min_points = po.min_cluster_points;
     if (model.symmetry == Symmetry::kRotationalZ) cl.attach_mm = kFlankAttachMm;
     std::vector<Cloud::Ptr> round_clusters = clusters.clusters;
-    for (int round = 0; round < options_.explain_rounds && found > 0 && !result.objects.empty(); ++round) {
+    const int rounds = model.symmetry == Symmetry::kRotationalZ ? options_.explain_rounds : 0;
+    for (int round = 0; round < rounds && found > 0 && !result.objects.empty(); ++round) {
       Cloud surfaces;
       for (const auto& o : result.objects) {
         const Eigen::Affine3f t = o.camera_T_part.cast<float>();

@@ -19,8 +19,8 @@ struct PipelineOptions {
   double approach_mm = 100.0;
   std::optional<BinConfig> bin;  // absent: the bin is found in the image
   double model_spacing_mm = 3.0;
-  // Explaining away: rounds of clustering again the points that no found part explains (within
-  // explained_mm of its surface), while a round finds new parts.
+  // Explaining away (rotational parts): rounds of clustering again the points that no found part
+  // explains (within explained_mm of its surface), while a round finds new parts.
   int explain_rounds = 2;
   double explained_mm = 6.0;
   // A rotational part's pose that the depth image contradicts anywhere is also tried slid along
