@@ -38,8 +38,14 @@ robot:
   home: {position_mm: [250, -450, 450], rpy_deg: [180, 0, 0]}
   move_timeout_ms: 15000
 
+# A suction (or needle) pad: in a heap two fingers find no room between touching parts, a pad
+# needs only the part's top to be free. The parallel grasps below stay for gripper.kind parallel.
 gripper:
   backend: sim
+  kind: suction
+  pad_diameter_mm: 30
+  tool_length_mm: 150
+  seal_depth_mm: 6
   stroke_mm: 140
   finger_length_mm: 70
   finger_width_mm: 20
@@ -71,7 +77,9 @@ plc:
   writers: []
 
 # Part recipes (PartId indexes this list). Part frame = mesh frame; z is the bobbin axis.
-# Grasp frames: z is the approach direction, x the fingers' closing axis, origin between the tips.
+# Grasp frames: z is the approach direction. Parallel: x the fingers' closing axis, origin
+# between the tips. Suction: origin where the pad's centre meets the surface, z along its inward
+# normal (a tower's flank is tilted by its taper, 8.7 deg).
 parts:
   - name: tower_bobbin
     mesh: models/tower_bobbin.ply
@@ -81,6 +89,7 @@ parts:
       - {name: side, part_T_grasp: {position_mm: [0, 0, -10], rpy_deg: [90, 0, 0]}}  # at the centre of mass
       - {name: top, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [180, 0, 0]}}
       - {name: bottom, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [0, 0, 0]}}
+      - {name: flank, gripper: suction, part_T_grasp: {position_mm: [45, 0, -10], rpy_deg: [0, -98.7, 0]}}
   - name: cheese_bobbin
     mesh: models/cheese_bobbin.ply
     symmetry: rotational_z
@@ -89,6 +98,7 @@ parts:
       - {name: side, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [90, 0, 0]}}
       - {name: top, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [180, 0, 0]}}
       - {name: bottom, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [0, 0, 0]}}
+      - {name: flank, gripper: suction, part_T_grasp: {position_mm: [60, 0, 0], rpy_deg: [0, -90, 0]}}
   - name: cube_block
     mesh: models/cube_block.ply
     symmetry: none
@@ -100,6 +110,12 @@ parts:
       - {name: from_ny, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [-90, 0, 0]}}
       - {name: from_nx, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [0, 90, 0]}}
       - {name: from_px, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [0, -90, 0]}}
+      - {name: pad_pz, gripper: suction, part_T_grasp: {position_mm: [0, 0, 25], rpy_deg: [180, 0, 0]}}
+      - {name: pad_nz, gripper: suction, part_T_grasp: {position_mm: [0, 0, -25], rpy_deg: [0, 0, 0]}}
+      - {name: pad_py, gripper: suction, part_T_grasp: {position_mm: [0, 25, 0], rpy_deg: [90, 0, 0]}}
+      - {name: pad_ny, gripper: suction, part_T_grasp: {position_mm: [0, -25, 0], rpy_deg: [-90, 0, 0]}}
+      - {name: pad_px, gripper: suction, part_T_grasp: {position_mm: [25, 0, 0], rpy_deg: [0, -90, 0]}}
+      - {name: pad_nx, gripper: suction, part_T_grasp: {position_mm: [-25, 0, 0], rpy_deg: [0, 90, 0]}}
 
 bin:
   inner_size_mm: [600, 420]

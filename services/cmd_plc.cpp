@@ -172,13 +172,20 @@ int demo(const ArgParser& a) {
       return 1;
     }
   }
-  // Recipe: part 0, --count parts (0: until the bin is empty), slot 0.
+  // Recipe: part --part (an index into the station's parts), --count parts (0: until the bin is
+  // empty), slot 0.
+  const int part = std::stoi(a.get("--part", "0"));
+  if (part < 0 || part > 65535) {
+    std::fprintf(stderr, "picker plc demo: --part must be 0..65535\n");
+    return 2;
+  }
   const int count = std::stoi(a.get("--count", "0"));
   if (count < 0 || count > 65535) {
     std::fprintf(stderr, "picker plc demo: --count must be 0..65535\n");
     return 2;
   }
-  if (!c.writeRegisters(plc::hr::kPartId, {0, static_cast<uint16_t>(count), 0})) return fail("writing the recipe");
+  if (!c.writeRegisters(plc::hr::kPartId, {static_cast<uint16_t>(part), static_cast<uint16_t>(count), 0}))
+    return fail("writing the recipe");
   if (!command(packml::Command::kStart)) return 1;
 
   std::vector<double> cycle_s, perception_ms;
@@ -283,7 +290,7 @@ int status(const ArgParser& a) {
 }  // namespace
 
 const char* const kPlcUsage =
-    "usage: picker plc demo [--host H] [--port P] [--unit U] [--timeout S] [--count N]\n"
+    "usage: picker plc demo [--host H] [--port P] [--unit U] [--timeout S] [--part INDEX] [--count N]\n"
     "                       [--word-order abcd|cdab] [--connect-wait S]\n"
     "       picker plc status [--host H] [--port P] [--unit U] [--word-order abcd|cdab]\n";
 

@@ -1,5 +1,6 @@
 #include "core/config.hpp"
 
+#include <algorithm>
 #include <fstream>
 
 #include "core/config_reader.hpp"
@@ -183,12 +184,21 @@ void readGripper(MapReader m, GripperConfig& g) {
         c.number("sim_part_width_mm", 60, 0, 1000, "mm", "can sim: part width every close meets; 0 none");
     c.finish();
   }
+  g.kind = m.choice("kind", "parallel", {"parallel", "suction"},
+                    "parallel: two fingers; suction: a cup or needle pad sealing on the part's surface") == "suction"
+               ? GripperKind::kSuction
+               : GripperKind::kParallel;
   g.stroke_mm = m.number("stroke_mm", 140, 1, 1000, "mm", "finger gap when open");
   g.finger_length_mm = m.number("finger_length_mm", 70, 1, 500, "mm", "finger length below the TCP");
   g.finger_width_mm = m.number("finger_width_mm", 20, 1, 200, "mm", "finger width across the closing axis");
   g.finger_thickness_mm = m.number("finger_thickness_mm", 10, 1, 100, "mm", "finger thickness along the closing axis");
   g.close_time_ms = m.number("close_time_ms", 300, 1, 10000, "ms", "full close or open time");
-  g.tolerance_mm = m.number("tolerance_mm", 10, 0, 100, "mm", "allowed part offset between the fingers");
+  g.tolerance_mm = m.number("tolerance_mm", 10, 0, 100, "mm",
+                            "allowed part offset between the fingers (suction: centre of mass off the pad's axis)");
+  g.pad_diameter_mm = m.number("pad_diameter_mm", 40, 5, 300, "mm", "suction: the pad's diameter");
+  g.tool_length_mm = m.number("tool_length_mm", 150, 10, 1000, "mm", "suction: from the pad to the flange, the pad's width all along");
+  g.seal_depth_mm = m.number("seal_depth_mm", 6, 0.5, 50, "mm",
+                             "suction: how far the bellows give; the surface under the pad may be this far from flat");
   g.command_timeout_ms = m.number("command_timeout_ms", 3000, 10, 60000, "ms", "open/close timeout");
   g.fault = readFault(m.map("fault"));
   m.finish();
@@ -252,6 +262,10 @@ void readParts(MapReader& root, std::vector<PartConfig>& parts) {
       GraspConfig gc;
       gc.name = g.text("name", "grasp", "grasp name");
       gc.part_T_grasp = g.pose("part_T_grasp", Pose::Identity(), "grasp frame in the part frame");
+      gc.gripper = g.choice("gripper", "parallel", {"parallel", "suction"},
+                            "the gripper kind the grasp is for (suction: origin on the surface, z into it)") == "suction"
+                       ? GripperKind::kSuction
+                       : GripperKind::kParallel;
       g.finish();
       p.grasps.push_back(gc);
     }
@@ -370,6 +384,13 @@ Expected<StationConfig> parseStationConfig(const std::string& path,
     if (c.gripper.backend == "sim" && c.robot.backend != "sim")
       root.fail(YAML::Node(), "gripper.backend", "sim with robot backend " + c.robot.backend,
                 "can or dio (the simulated gripper moves simulated parts with the simulated robot)");
+    for (size_t i = 0; i < c.parts.size(); ++i) {
+      const auto& grasps = c.parts[i].grasps;
+      if (std::none_of(grasps.begin(), grasps.end(), [&](const GraspConfig& g) { return g.gripper == c.gripper.kind; }))
+        root.fail(YAML::Node(), "parts[" + std::to_string(i) + "].grasps",
+                  "no grasp for gripper.kind " + std::string(c.gripper.kind == GripperKind::kSuction ? "suction" : "parallel"),
+                  "at least one grasp with that gripper");
+    }
     if (c.gripper.backend == "dio") {
       if (!c.dio.outputs.count("valve_close"))
         root.fail(YAML::Node(), "dio.outputs.valve_close", "no channel", "a channel (gripper backend dio)");

@@ -148,15 +148,26 @@ struct CanGripperConfig {
   double sim_part_width_mm = 60.0;      // sim: width of the part every close meets; 0: none
 };
 
+// The gripper's kind: two fingers closing on the part, or a suction cup (or a needle pad) sealing
+// on its surface. A grasp frame names the kind it is for (GraspConfig::gripper).
+enum class GripperKind { kParallel, kSuction };
+
 struct GripperConfig {
   std::string backend = "sim";
+  GripperKind kind = GripperKind::kParallel;
   CanGripperConfig can;
   double stroke_mm = 140.0;  // fully open finger gap
   double finger_length_mm = 70.0;
   double finger_width_mm = 20.0;
   double finger_thickness_mm = 10.0;
   double close_time_ms = 300.0;
-  double tolerance_mm = 10.0;  // lateral slack a part may have between the fingers
+  double tolerance_mm = 10.0;  // lateral slack a part may have between the fingers (suction: off the pad's axis)
+  // kind suction: the pad's diameter, the tool's length from the pad to the flange (a cylinder of
+  // the pad's diameter), and how far the bellows give along the approach (the surface under the
+  // pad may lie this far from flat).
+  double pad_diameter_mm = 40.0;
+  double tool_length_mm = 150.0;
+  double seal_depth_mm = 6.0;
   double command_timeout_ms = 3000.0;
   FaultInjection fault;
 };
@@ -193,7 +204,10 @@ struct PlcConfig {
 
 struct GraspConfig {
   std::string name;
-  Pose part_T_grasp = Pose::Identity();  // grasp z: approach direction; x: finger closing axis
+  // grasp z: approach direction. Parallel: origin between the finger tips, x the closing axis.
+  // Suction: origin at the pad's centre on the part's surface.
+  Pose part_T_grasp = Pose::Identity();
+  GripperKind gripper = GripperKind::kParallel;  // the gripper kind this grasp is for
 };
 
 enum class Symmetry { kNone, kRotationalZ };

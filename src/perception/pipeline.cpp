@@ -677,6 +677,10 @@ void Pipeline::finishWithGrasps(PerceptionResult& result, const PartModel& model
   GraspOptions go;
   go.approach_cone_deg = po.approach_cone_deg;
   go.approach_mm = options_.approach_mm;
+  go.kind = options_.gripper.kind;
+  go.pad_diameter_mm = options_.gripper.pad_diameter_mm;
+  go.tool_length_mm = options_.gripper.tool_length_mm;
+  go.seal_depth_mm = options_.gripper.seal_depth_mm;
   go.stroke_mm = options_.gripper.stroke_mm;
   go.finger_length_mm = options_.gripper.finger_length_mm;
   go.finger_width_mm = options_.gripper.finger_width_mm;

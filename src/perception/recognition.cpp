@@ -973,6 +973,44 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
     return false;
   };
 
+  // Suction: the tool, a cylinder of the pad's width from seal_depth_mm behind the pad back to the
+  // approach start, must be clear of the scene, and the pad's disc must meet the seen surface.
+  const double pad_r = o.pad_diameter_mm / 2;
+  const auto padRing = [&](double r_max, const auto& each) {
+    for (double r = 0; r <= r_max + 1e-9; r += step) {
+      const int n = r < 1e-9 ? 1 : static_cast<int>(std::ceil(2 * M_PI * r / step));
+      for (int k = 0; k < n; ++k) {
+        const double a = 2 * M_PI * k / n;
+        if (!each(r * std::cos(a), r * std::sin(a))) return false;
+      }
+    }
+    return true;
+  };
+  const std::optional<SupportCells> surface =
+      o.kind == GripperKind::kSuction ? std::optional<SupportCells>(std::in_place, scene, o.seal_depth_mm) : std::nullopt;
+  const auto suctionBlocked = [&](const Pose& camera_T_grasp) {
+    const double z_far = -(o.tool_length_mm + o.approach_mm);
+    for (double z = z_far; z <= -(o.seal_depth_mm + o.clearance_mm) + 1e-9; z += step) {
+      const bool clear = padRing(pad_r, [&](double x, double y) {
+        const Eigen::Vector3d c = camera_T_grasp * Eigen::Vector3d(x, y, z);
+        if (o.camera_T_bin) {
+          const Eigen::Vector3d b = o.camera_T_bin->inverse() * c;
+          if (std::abs(b.x()) > o.bin_inner_mm.x() / 2 || std::abs(b.y()) > o.bin_inner_mm.y() / 2 || b.z() < 1.0)
+            return false;
+        }
+        return !occupied.anyWithin(c.cast<float>());
+      });
+      if (!clear) return true;
+    }
+    size_t on = 0, all = 0;
+    padRing(pad_r, [&](double x, double y) {
+      ++all;
+      on += surface->anyWithin((camera_T_grasp * Eigen::Vector3d(x, y, 0)).cast<float>());
+      return true;
+    });
+    return static_cast<double>(on) < o.min_seal * static_cast<double>(all);
+  };
+
   // Objects are independent: half on each core, merged in object order.
   std::vector<GraspResult> per_object(objects.size());
   onTwoThreads(objects.size(), [&](size_t i) {
@@ -983,6 +1021,7 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
       return;
     }
     for (const auto& g : model.grasps) {
+      if (g.gripper != o.kind) continue;
       std::vector<Pose> trials;
       const int spins = model.symmetry == Symmetry::kRotationalZ ? o.spins : 1;
       for (int s = 0; s < spins; ++s) {
@@ -998,7 +1037,7 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
           ++out.rejected_cone;
           break;  // sorted: the rest tilt more
         }
-        if (collides(camera_T_grasp)) {
+        if (o.kind == GripperKind::kSuction ? suctionBlocked(camera_T_grasp) : collides(camera_T_grasp)) {
           ++out.rejected_collision;
           continue;
         }

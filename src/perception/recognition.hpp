@@ -228,13 +228,20 @@ std::vector<RegistrationResult> refineOnCluster(const Cloud& cluster, const Part
                                                 const RegistrationOptions& o);
 
 struct GraspOptions {
+  GripperKind kind = GripperKind::kParallel;  // only the part's grasps for this kind are tried
   double approach_cone_deg = 35.0;
   double approach_mm = 100.0;
   double stroke_mm = 140.0;
   double finger_length_mm = 70.0;
   double finger_width_mm = 20.0;
   double finger_thickness_mm = 10.0;
-  double clearance_mm = 3.0;  // scene points this close to a finger count as a collision
+  double clearance_mm = 3.0;  // scene points this close to a finger (or the suction tool) count as a collision
+  // kind suction: the pad and the tool above it (GripperConfig). The pad seals where the scene
+  // shows the part's surface under at least min_seal of it, within seal_depth_mm of the pad.
+  double pad_diameter_mm = 40.0;
+  double tool_length_mm = 150.0;
+  double seal_depth_mm = 6.0;
+  double min_seal = 0.8;
   std::string order = "topmost";
   // Optional bin, camera frame: fingers must stay inside its inner walls and above its floor.
   std::optional<Pose> camera_T_bin;

@@ -4,6 +4,7 @@
 #include <LinearMath/btConvexHullComputer.h>
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <vector>
 
@@ -162,12 +163,17 @@ double Physics::maxPenetrationMm() const {
   return worst;
 }
 
-std::vector<int> Physics::partsOnTopOf(int id) const {
+std::vector<int> Physics::touchingAbove(int id, bool resting_only) const {
   std::vector<int> out;
   const auto it = impl_->parts.find(id);
   if (it == impl_->parts.end()) return out;
   const btRigidBody* self = it->second.get();
   auto& d = impl_->dispatcher;
+  // Resting on it: a contact whose normal is within kRestDeg of vertical with the other body on
+  // the upper side. A neighbour touching the flank (a normal near horizontal) pushes sideways and
+  // does not hold the part down.
+  constexpr double kRestDeg = 45.0;
+  const double min_up = std::cos(kRestDeg * M_PI / 180.0);
   for (int i = 0; i < d.getNumManifolds(); ++i) {
     const btPersistentManifold* m = d.getManifoldByIndexInternal(i);
     const btCollisionObject* a = m->getBody0();
@@ -176,10 +182,17 @@ std::vector<int> Physics::partsOnTopOf(int id) const {
     const btCollisionObject* other = a == self ? b : a;
     const int other_id = impl_->idOf(other);
     if (other_id < 0) continue;
-    bool touching = false;
-    for (int k = 0; k < m->getNumContacts(); ++k) touching |= m->getContactPoint(k).getDistance() < 0.001;
-    if (!touching) continue;
-    if (other->getWorldTransform().getOrigin().z() > self->getWorldTransform().getOrigin().z() + 0.005)
+    bool touching = false, rests = false;
+    for (int k = 0; k < m->getNumContacts(); ++k) {
+      const btManifoldPoint& p = m->getContactPoint(k);
+      if (p.getDistance() >= 0.001) continue;
+      touching = true;
+      // normalWorldOnB points from body 1 towards body 0: up towards the other when self is body 1.
+      const double up = (b == self ? 1.0 : -1.0) * p.m_normalWorldOnB.z();
+      rests |= up >= min_up;
+    }
+    if (resting_only ? rests
+                     : touching && other->getWorldTransform().getOrigin().z() > self->getWorldTransform().getOrigin().z() + 0.005)
       out.push_back(other_id);
   }
   return out;

@@ -34,11 +34,15 @@ class Physics {
   Pose pose(int id) const;
   bool exists(int id) const;
   SettleReport settle(double max_s = 5.0);
-  // Parts resting on part `id` (contacts whose other body lies higher): `id` is pinned under them.
-  std::vector<int> partsOnTopOf(int id) const;
+  // Parts touching part `id` whose centres lie higher: the heap's layers.
+  std::vector<int> partsOnTopOf(int id) const { return touchingAbove(id, false); }
+  // Parts resting on part `id` (a contact within 45 deg of vertical, the other body on the upper
+  // side): `id` is pinned under them. A neighbour against its flank is not.
+  std::vector<int> partsPinning(int id) const { return touchingAbove(id, true); }
   double maxPenetrationMm() const;
 
  private:
+  std::vector<int> touchingAbove(int id, bool resting_only) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -378,6 +378,7 @@ GraspReport SimCell::close(const Pose& base_T_tcp, double approach_mm) {
   settleIfNeeded();
   std::lock_guard<std::mutex> lock(mutex_);
   const auto& g = config_.gripper;
+  if (g.kind == GripperKind::kSuction) return closeSuction(base_T_tcp, approach_mm);
   const Pose tcp_T_base = base_T_tcp.inverse();
   const double s2 = g.stroke_mm / 2, th = g.finger_thickness_mm, w2 = g.finger_width_mm / 2;
   const double zmin = -(g.finger_length_mm + approach_mm);
@@ -436,7 +437,85 @@ GraspReport SimCell::close(const Pose& base_T_tcp, double approach_mm) {
                std::to_string(com.z()) + ") mm from the grasp point";
     return r;
   }
-  if (!physics_->partsOnTopOf(body_[static_cast<size_t>(best)]).empty()) {
+  if (!physics_->partsPinning(body_[static_cast<size_t>(best)]).empty()) {
+    r.outcome = GraspOutcome::kPinned;
+    return r;
+  }
+  r.outcome = GraspOutcome::kHolding;
+  parts_[static_cast<size_t>(best)].in_bin = false;
+  parts_[static_cast<size_t>(best)].held = true;
+  physics_->removePart(body_[static_cast<size_t>(best)]);
+  body_[static_cast<size_t>(best)] = -1;
+  held_ = best;
+  dirty_ = true;
+  ++version_;
+  return r;
+}
+
+// A suction pad (or needle pad) at base_T_tcp, z into the part: the tool above it must not hit
+// the bin or a part on the way in, and the pad holds the part whose surface lies under most of its
+// disc within the bellows' give, if that is most of the disc.
+GraspReport SimCell::closeSuction(const Pose& base_T_tcp, double approach_mm) {
+  const auto& g = config_.gripper;
+  const Pose tcp_T_base = base_T_tcp.inverse();
+  const double pad_r = g.pad_diameter_mm / 2, seal = g.seal_depth_mm;
+  const double z_far = -(g.tool_length_mm + approach_mm);
+  const auto inTool = [&](const Eigen::Vector3d& p) {
+    return p.head<2>().norm() <= pad_r && p.z() >= z_far && p.z() < -seal;
+  };
+  GraspReport r;
+  for (const auto& bp : bin_points_) {
+    if (inTool(tcp_T_base * bp.cast<double>())) {
+      r.outcome = GraspOutcome::kCollision;
+      r.detail = "the suction tool hits the bin or the floor";
+      return r;
+    }
+  }
+  // The pad's disc on a grid; a point of it seals on a part with a surface sample within
+  // kSealReachMm of it across and the bellows' give along the approach.
+  constexpr double kGridMm = 3.0, kSealReachMm = 4.0;
+  std::vector<Eigen::Vector2d> disc;
+  for (double x = -pad_r; x <= pad_r; x += kGridMm)
+    for (double y = -pad_r; y <= pad_r; y += kGridMm)
+      if (std::hypot(x, y) <= pad_r) disc.emplace_back(x, y);
+  int best = -1;
+  size_t best_sealed = 0;
+  for (size_t i = 0; i < parts_.size(); ++i) {
+    if (!parts_[i].in_bin) continue;
+    const Pose tcp_T_part = tcp_T_base * parts_[i].base_T_part;
+    std::vector<Eigen::Vector2d> near;
+    for (const auto& sp : samples_[static_cast<size_t>(parts_[i].type)].points) {
+      const Eigen::Vector3d p = tcp_T_part * sp.cast<double>();
+      if (inTool(p)) {
+        r.outcome = GraspOutcome::kCollision;
+        r.part = static_cast<int>(i);
+        r.detail = "the suction tool hits part " + std::to_string(i);
+        return r;
+      }
+      if (std::abs(p.z()) <= seal && p.head<2>().norm() <= pad_r + kSealReachMm) near.push_back(p.head<2>());
+    }
+    size_t sealed = 0;
+    for (const auto& d : disc)
+      sealed += std::any_of(near.begin(), near.end(), [&](const Eigen::Vector2d& q) { return (q - d).norm() <= kSealReachMm; });
+    if (sealed > best_sealed) best_sealed = sealed, best = static_cast<int>(i);
+  }
+  constexpr double kMinSeal = 0.8;  // of the disc: less leaks
+  if (best < 0 || static_cast<double>(best_sealed) < kMinSeal * static_cast<double>(disc.size())) {
+    r.outcome = GraspOutcome::kNoPart;
+    r.part = best;
+    r.detail = "the pad does not seal (" + std::to_string(best_sealed) + " of " + std::to_string(disc.size()) +
+               " points of its disc on a part)";
+    return r;
+  }
+  r.part = best;
+  const SimPart& part = parts_[static_cast<size_t>(best)];
+  const Eigen::Vector3d com = tcp_T_base * (part.base_T_part * part_com_[static_cast<size_t>(part.type)].cast<double>());
+  if (com.head<2>().norm() > g.tolerance_mm) {
+    r.outcome = GraspOutcome::kOffCentre;
+    r.detail = "centre of mass " + std::to_string(com.head<2>().norm()) + " mm off the pad's axis";
+    return r;
+  }
+  if (!physics_->partsPinning(body_[static_cast<size_t>(best)]).empty()) {
     r.outcome = GraspOutcome::kPinned;
     return r;
   }

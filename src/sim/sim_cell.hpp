@@ -63,7 +63,7 @@ class SimCell {
   void computeVisibility();  // per part: visible pixels / pixels when alone (for truth files)
 
   // Gripper physics: the fingers close at base_T_tcp (z: approach, x: closing axis), having
-  // descended along z from approach_mm back.
+  // descended along z from approach_mm back; a suction gripper's pad seals there instead.
   GraspReport close(const Pose& base_T_tcp, double approach_mm);
   void release();  // the held part is placed (leaves the cell)
   bool holding() const;
@@ -83,6 +83,7 @@ class SimCell {
 
  private:
   void rebuildPhysics();
+  GraspReport closeSuction(const Pose& base_T_tcp, double approach_mm);  // with mutex_ held
   SettleReport dropPile(int count, int type, std::mt19937_64& rng);
   int layersLocked() const;
   void buildBin();

@@ -188,6 +188,9 @@ GripperStatus SimGripper::status() {
     } else {
       last_ = cell_->close(robot_->tcp(), approach_mm_);
       state_ = last_.outcome == GraspOutcome::kHolding ? GripperState::kHolding : GripperState::kClosedEmpty;
+      if (state_ != GripperState::kHolding)  // the simulated physics' reason, for commissioning
+        log::info("sim", std::string("gripper closed empty: ") + name(last_.outcome) +
+                             (last_.detail.empty() ? "" : " (" + last_.detail + ")"));
     }
   }
   GripperStatus s;

@@ -2,6 +2,8 @@
 // message naming the file, line, key path, what was found and what is allowed.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -177,6 +179,24 @@ TEST_F(ConfigVariant, PneumaticGripperNeedsItsValveAndSensor) {
   auto c = loadStationConfig(variant("gripper:\n  backend: sim", "gripper:\n  backend: dio"));
   ASSERT_FALSE(c);
   EXPECT_NE(c.error().message.find("dio.outputs.valve_close"), std::string::npos) << c.error().message;
+}
+
+// A suction gripper needs each part to have a grasp for it: the shipped station's parts have
+// finger grasps only, and the error names the first part's grasps. heap.yaml's parts have both.
+TEST_F(ConfigVariant, SuctionGripperNeedsASuctionGraspOnEveryPart) {
+  auto c = loadStationConfig(variant("gripper:\n  backend: sim", "gripper:\n  backend: sim\n  kind: suction"));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("parts[0].grasps"), std::string::npos) << c.error().message;
+  EXPECT_NE(c.error().message.find("no grasp for gripper.kind suction"), std::string::npos) << c.error().message;
+  auto heap = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/heap.yaml");
+  ASSERT_TRUE(heap) << heap.error().message;
+  EXPECT_EQ(heap->gripper.kind, GripperKind::kSuction);
+  for (const auto& part : heap->parts) {
+    const auto n = std::count_if(part.grasps.begin(), part.grasps.end(),
+                                 [](const GraspConfig& g) { return g.gripper == GripperKind::kSuction; });
+    EXPECT_GE(n, 1) << part.name;
+    EXPECT_LT(static_cast<size_t>(n), part.grasps.size()) << part.name << ": its finger grasps stay";
+  }
 }
 
 }  // namespace

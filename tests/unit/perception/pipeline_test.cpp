@@ -431,6 +431,35 @@ TEST(Pipeline, ExplainingAwayAndAxialSlidesFindMoreOfAHeap) {
   EXPECT_LE(slid.max_position_mm, 5.0);
 }
 
+// In a heap a parallel gripper's fingers find little room between touching bobbins; heap.yaml's
+// suction pad needs only a part's top free. Over three heaps the pad has a grasp in each, more
+// grasps than the fingers in all, and the first grasp of each heap, closed in the simulated cell,
+// holds its part.
+TEST(Pipeline, ASuctionPadFindsGraspsInAHeapThatHold) {
+  const auto suction = heap();
+  ASSERT_EQ(suction.gripper.kind, GripperKind::kSuction);
+  StationConfig parallel = suction;
+  parallel.gripper.kind = GripperKind::kParallel;
+  auto pad = Pipeline::create(pipelineOptionsFrom(suction), suction.parts);
+  auto fingers = Pipeline::create(pipelineOptionsFrom(parallel), parallel.parts);
+  ASSERT_TRUE(pad && fingers);
+  sim::SimCell cell(suction);
+  size_t pad_grasps = 0, finger_grasps = 0;
+  for (uint64_t seed : {1, 2, 3}) {
+    cell.generate("pile", suction.sim.part_count, suction.sim.part_index, seed);
+    auto by_pad = perceiveScene(cell, *pad.value(), suction, suction.sim.part_index, seed);
+    auto by_fingers = perceiveScene(cell, *fingers.value(), parallel, parallel.sim.part_index, seed);
+    ASSERT_TRUE(by_pad && by_fingers);
+    pad_grasps += by_pad->grasps.size();
+    finger_grasps += by_fingers->grasps.size();
+    ASSERT_FALSE(by_pad->grasps.empty()) << "seed " << seed << ": " << by_pad->reason;
+    EXPECT_EQ(by_pad->grasps[0].name, "flank");
+    const sim::GraspReport r = cell.close(by_pad->grasps[0].base_T_grasp, suction.cycle.approach_mm);
+    EXPECT_EQ(r.outcome, sim::GraspOutcome::kHolding) << "seed " << seed << ": " << sim::name(r.outcome) << " " << r.detail;
+  }
+  EXPECT_GT(pad_grasps, finger_grasps);
+}
+
 // One part is contents, whatever recognition makes of it: with a recipe that cannot match it
 // (a cube recognized as a cheese bobbin), the bin is occupied, not empty.
 TEST(Pipeline, OnePartUnrecognizedIsStillContents) {

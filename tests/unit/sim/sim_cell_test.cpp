@@ -107,6 +107,64 @@ TEST(SimCell, NothingBetweenTheFingers) {
   EXPECT_EQ(r.outcome, GraspOutcome::kNoPart);
 }
 
+// The shipped cell with a suction pad (heap.yaml's gripper on station.yaml's bin).
+StationConfig suction() {
+  auto c = station();
+  c.gripper.kind = GripperKind::kSuction;
+  c.gripper.pad_diameter_mm = 30;
+  c.gripper.tool_length_mm = 150;
+  c.gripper.seal_depth_mm = 6;
+  return c;
+}
+
+// The pad straight down onto a bin point (the tool along base -z).
+Pose padAt(const StationConfig& c, const Eigen::Vector3d& bin_point) { return graspAt(c, bin_point); }
+
+// A lying cheese bobbin (120 mm across) held by the top of its flank; the pad's disc meets its
+// surface within the bellows' give though the flank curves away under it.
+TEST(SimCell, SuctionPadOnTheTopOfAFlankHolds) {
+  const auto c = suction();
+  SimCell cell(c);
+  cell.setParts({lying(c, 0, 0)});
+  const Eigen::Vector3d centre = c.bin.base_T_bin.inverse() * cell.parts()[0].base_T_part.translation();
+  const auto r = cell.close(padAt(c, centre + Eigen::Vector3d(0, 0, 60)), 80);
+  EXPECT_EQ(r.outcome, GraspOutcome::kHolding) << r.detail;
+  EXPECT_TRUE(cell.holding());
+}
+
+// The pad over the floor, or half over the part's edge, does not seal; a pad pressed through the
+// part is the tool hitting it; a pad far off the centre of mass lets it tip.
+TEST(SimCell, SuctionPadThatDoesNotSealOrHitsHoldsNothing) {
+  const auto c = suction();
+  SimCell cell(c);
+  cell.setParts({lying(c, 0, 0)});
+  const Eigen::Vector3d centre = c.bin.base_T_bin.inverse() * cell.parts()[0].base_T_part.translation();
+  auto r = cell.close(padAt(c, {300, 0, 60}), 80);
+  EXPECT_EQ(r.outcome, GraspOutcome::kNoPart) << r.detail;
+  EXPECT_NE(r.detail.find("does not seal"), std::string::npos) << r.detail;
+  r = cell.close(padAt(c, centre + Eigen::Vector3d(0, 25, 60)), 80);  // at the top's height, half beyond the curve
+  EXPECT_EQ(r.outcome, GraspOutcome::kNoPart) << r.detail;
+  r = cell.close(padAt(c, centre + Eigen::Vector3d(0, 0, 40)), 80);  // 20 mm into the part
+  EXPECT_EQ(r.outcome, GraspOutcome::kCollision) << r.detail;
+  EXPECT_EQ(r.part, 0);
+  r = cell.close(padAt(c, centre + Eigen::Vector3d(c.gripper.tolerance_mm + 30, 0, 60)), 80);  // along the axis
+  EXPECT_EQ(r.outcome, GraspOutcome::kOffCentre) << r.detail;
+  EXPECT_EQ(cell.partsInBin(), 1);
+}
+
+// The tool beside the pad is checked too: a neighbour standing higher than the part held blocks it.
+TEST(SimCell, SuctionToolHittingANeighbourFails) {
+  const auto c = suction();
+  SimCell cell(c);
+  SimPart high = lying(c, 0, 0);
+  high.base_T_part.translation() += c.bin.base_T_bin.linear() * Eigen::Vector3d(0, 0, 120);
+  cell.setParts({lying(c, 0, 0), high});  // the second lies on the first
+  const Eigen::Vector3d centre = c.bin.base_T_bin.inverse() * cell.parts()[0].base_T_part.translation();
+  const auto r = cell.close(padAt(c, centre + Eigen::Vector3d(0, 0, 60)), 80);
+  EXPECT_EQ(r.outcome, GraspOutcome::kCollision) << r.detail;
+  EXPECT_EQ(r.part, 1);
+}
+
 TEST(SimCell, StackedPileSettlesAtRestWithoutInterpenetration) {
   const auto c = station();
   SimCell cell(c);
@@ -191,12 +249,32 @@ TEST(Physics, PartOnTopPinsThePartBelow) {
   EXPECT_TRUE(r.at_rest);
   ASSERT_EQ(ph.partsOnTopOf(lower).size(), 1u);
   EXPECT_EQ(ph.partsOnTopOf(lower)[0], upper);
+  ASSERT_EQ(ph.partsPinning(lower).size(), 1u);
+  EXPECT_EQ(ph.partsPinning(lower)[0], upper);
   EXPECT_TRUE(ph.partsOnTopOf(upper).empty());
+  EXPECT_TRUE(ph.partsPinning(upper).empty());
   ph.removePart(upper);
   ph.settle(0.5);
   EXPECT_TRUE(ph.partsOnTopOf(lower).empty());
 }
 
+
+// A neighbour at rest against a part's side, higher than it, pushes sideways: the part is not
+// pinned, though the neighbour counts as a layer above it.
+TEST(Physics, ANeighbourAgainstTheSideDoesNotPin) {
+  const TriangleMesh cube = cube50();
+  Physics ph;
+  ph.addStaticBox({poseFromXyzRpyDeg({0, 0, -5}, {0, 0, 0}), {500, 500, 5}});
+  ph.addStaticBox({poseFromXyzRpyDeg({0, 0, 10}, {0, 0, 0}), {200, 200, 10}});  // a step 20 mm high
+  const int low = ph.addPart(cube, poseFromXyzRpyDeg({225, 0, 25}, {0, 0, 0}), 0.3);   // on the floor
+  const int high = ph.addPart(cube, poseFromXyzRpyDeg({175, 0, 45}, {0, 0, 0}), 0.3);  // on the step, against it
+  const auto r = ph.settle(2.0);
+  EXPECT_TRUE(r.at_rest);
+  EXPECT_GT(ph.pose(high).translation().z(), ph.pose(low).translation().z() + 10);
+  EXPECT_EQ(ph.partsOnTopOf(low), std::vector<int>{high});  // touching, and higher: a layer
+  EXPECT_TRUE(ph.partsPinning(low).empty());
+  EXPECT_TRUE(ph.partsPinning(high).empty());
+}
 
 // A part at rest touches what it rests on: the renderer draws the mesh where the physics put it,
 // so a collision margin around the hull would float every part above the floor and above the
