@@ -437,15 +437,21 @@ GraspReport SimCell::close(const Pose& base_T_tcp, double approach_mm) {
                std::to_string(com.z()) + ") mm from the grasp point";
     return r;
   }
-  if (!physics_->partsPinning(body_[static_cast<size_t>(best)]).empty()) {
+  return take(best, r);
+}
+
+// The gripper holds part `best` unless another rests on it: it leaves the bin and the physics.
+GraspReport SimCell::take(int best, GraspReport r) {
+  const auto k = static_cast<size_t>(best);
+  if (!physics_->partsPinning(body_[k]).empty()) {
     r.outcome = GraspOutcome::kPinned;
     return r;
   }
   r.outcome = GraspOutcome::kHolding;
-  parts_[static_cast<size_t>(best)].in_bin = false;
-  parts_[static_cast<size_t>(best)].held = true;
-  physics_->removePart(body_[static_cast<size_t>(best)]);
-  body_[static_cast<size_t>(best)] = -1;
+  parts_[k].in_bin = false;
+  parts_[k].held = true;
+  physics_->removePart(body_[k]);
+  body_[k] = -1;
   held_ = best;
   dirty_ = true;
   ++version_;
@@ -515,19 +521,7 @@ GraspReport SimCell::closeSuction(const Pose& base_T_tcp, double approach_mm) {
     r.detail = "centre of mass " + std::to_string(com.head<2>().norm()) + " mm off the pad's axis";
     return r;
   }
-  if (!physics_->partsPinning(body_[static_cast<size_t>(best)]).empty()) {
-    r.outcome = GraspOutcome::kPinned;
-    return r;
-  }
-  r.outcome = GraspOutcome::kHolding;
-  parts_[static_cast<size_t>(best)].in_bin = false;
-  parts_[static_cast<size_t>(best)].held = true;
-  physics_->removePart(body_[static_cast<size_t>(best)]);
-  body_[static_cast<size_t>(best)] = -1;
-  held_ = best;
-  dirty_ = true;
-  ++version_;
-  return r;
+  return take(best, r);
 }
 
 void SimCell::release() {

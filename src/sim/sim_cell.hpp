@@ -83,7 +83,9 @@ class SimCell {
 
  private:
   void rebuildPhysics();
-  GraspReport closeSuction(const Pose& base_T_tcp, double approach_mm);  // with mutex_ held
+  // With mutex_ held: the suction pad's close, and the last step of either (the part held, or pinned).
+  GraspReport closeSuction(const Pose& base_T_tcp, double approach_mm);
+  GraspReport take(int best, GraspReport r);
   SettleReport dropPile(int count, int type, std::mt19937_64& rng);
   int layersLocked() const;
   void buildBin();
