@@ -354,6 +354,15 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     result.timing_ms["total"] = msSince(t0);
     return result;
   }
+  ClusterOptions cl;
+  cl.tolerance_mm = po.cluster_tolerance_mm;
+  cl.min_points = po.min_cluster_points;
+  // A bobbin's flank seen at 70-80 deg comes as rows of points about 7 mm apart, which the 6 mm
+  // clustering leaves as groups too small to keep; they hold its radius, and so a tapered part's
+  // place along its axis. They join the nearest cluster within 10 mm. Not for the cube: its
+  // position came out a little better, but stacked bins gave more false positives (at 7 or 8 mm
+  // too).
+  if (model.symmetry == Symmetry::kRotationalZ) cl.attach_mm = kFlankAttachMm;
   ClusterResult clusters;
   if (po.segmentation == "region_growing") {
     RegionGrowingOptions rg;
@@ -362,15 +371,6 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     rg.min_points = po.min_cluster_points;
     clusters = regionGrowingClusters(*clean.cloud, rg);
   } else {
-    ClusterOptions cl;
-    cl.tolerance_mm = po.cluster_tolerance_mm;
-    cl.min_points = po.min_cluster_points;
-    // A bobbin's flank seen at 70-80 deg comes as rows of points about 7 mm apart, which the 6 mm
-    // clustering leaves as groups too small to keep; they hold its radius, and so a tapered
-    // part's place along its axis. They join the nearest cluster within 10 mm. Not for the cube:
-    // its position came out a little better, but stacked bins gave more false positives (at 7 or
-    // 8 mm too).
-    if (model.symmetry == Symmetry::kRotationalZ) cl.attach_mm = kFlankAttachMm;
     clusters = above_image ? organizedClusters(*above_image, cl) : euclideanClusters(*clean.cloud, cl);
   }
   result.timing_ms["clustering"] = clusters.elapsed_ms;
@@ -531,10 +531,6 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     // finds new parts; clusters in which nothing was found are not tried twice. Rotational parts
     // only: in heaps of cubes it found more and more false positives (what is left beside a found
     // cube is a rim of its neighbours' faces, which a cube pose explains).
-    ClusterOptions cl;
-    cl.tolerance_mm = po.cluster_tolerance_mm;
-    cl.min_points = po.min_cluster_points;
-    if (model.symmetry == Symmetry::kRotationalZ) cl.attach_mm = kFlankAttachMm;
     std::vector<Cloud::Ptr> round_clusters = clusters.clusters;
     const int rounds = model.symmetry == Symmetry::kRotationalZ ? options_.explain_rounds : 0;
     for (int round = 0; round < rounds && found > 0 && !result.objects.empty(); ++round) {

@@ -952,6 +952,14 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
   // Finger boxes (open), swept from the approach pose to the grasp, in the grasp frame.
   const double step = std::max(3.0, o.clearance_mm * 1.5);
   const SupportCells occupied(scene, step * 0.75 + o.clearance_mm);  // around a box sample: scene points
+  // A sample of the gripper (camera frame) outside the bin's inner walls, below its floor, or on the scene.
+  const auto blocked = [&](const Eigen::Vector3d& c) {
+    if (o.camera_T_bin) {
+      const Eigen::Vector3d b = o.camera_T_bin->inverse() * c;
+      if (std::abs(b.x()) > o.bin_inner_mm.x() / 2 || std::abs(b.y()) > o.bin_inner_mm.y() / 2 || b.z() < 1.0) return true;
+    }
+    return occupied.anyWithin(c.cast<float>());
+  };
   const auto collides = [&](const Pose& camera_T_grasp) {
     // Sample the swept boxes; query the scene around each sample.
     for (double side : {-1.0, 1.0}) {
@@ -959,13 +967,7 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
         for (double y = -w2; y <= w2 + 1e-9; y += step) {
           for (double x = s2; x <= s2 + th + 1e-9; x += step) {
             const Eigen::Vector3d g(side * x, y, z);
-            const Eigen::Vector3d c = camera_T_grasp * g;
-            if (o.camera_T_bin) {
-              const Eigen::Vector3d b = o.camera_T_bin->inverse() * c;
-              if (std::abs(b.x()) > o.bin_inner_mm.x() / 2 || std::abs(b.y()) > o.bin_inner_mm.y() / 2 || b.z() < 1.0)
-                return true;
-            }
-            if (occupied.anyWithin(c.cast<float>())) return true;
+            if (blocked(camera_T_grasp * g)) return true;
           }
         }
       }
@@ -991,15 +993,8 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
   const auto suctionBlocked = [&](const Pose& camera_T_grasp) {
     const double z_far = -(o.tool_length_mm + o.approach_mm);
     for (double z = z_far; z <= -(o.seal_depth_mm + o.clearance_mm) + 1e-9; z += step) {
-      const bool clear = padRing(pad_r, [&](double x, double y) {
-        const Eigen::Vector3d c = camera_T_grasp * Eigen::Vector3d(x, y, z);
-        if (o.camera_T_bin) {
-          const Eigen::Vector3d b = o.camera_T_bin->inverse() * c;
-          if (std::abs(b.x()) > o.bin_inner_mm.x() / 2 || std::abs(b.y()) > o.bin_inner_mm.y() / 2 || b.z() < 1.0)
-            return false;
-        }
-        return !occupied.anyWithin(c.cast<float>());
-      });
+      const bool clear =
+          padRing(pad_r, [&](double x, double y) { return !blocked(camera_T_grasp * Eigen::Vector3d(x, y, z)); });
       if (!clear) return true;
     }
     size_t on = 0, all = 0;

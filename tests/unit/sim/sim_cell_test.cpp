@@ -117,9 +117,6 @@ StationConfig suction() {
   return c;
 }
 
-// The pad straight down onto a bin point (the tool along base -z).
-Pose padAt(const StationConfig& c, const Eigen::Vector3d& bin_point) { return graspAt(c, bin_point); }
-
 // A lying cheese bobbin (120 mm across) held by the top of its flank; the pad's disc meets its
 // surface within the bellows' give though the flank curves away under it.
 TEST(SimCell, SuctionPadOnTheTopOfAFlankHolds) {
@@ -127,7 +124,7 @@ TEST(SimCell, SuctionPadOnTheTopOfAFlankHolds) {
   SimCell cell(c);
   cell.setParts({lying(c, 0, 0)});
   const Eigen::Vector3d centre = c.bin.base_T_bin.inverse() * cell.parts()[0].base_T_part.translation();
-  const auto r = cell.close(padAt(c, centre + Eigen::Vector3d(0, 0, 60)), 80);
+  const auto r = cell.close(graspAt(c, centre + Eigen::Vector3d(0, 0, 60)), 80);
   EXPECT_EQ(r.outcome, GraspOutcome::kHolding) << r.detail;
   EXPECT_TRUE(cell.holding());
 }
@@ -139,15 +136,15 @@ TEST(SimCell, SuctionPadThatDoesNotSealOrHitsHoldsNothing) {
   SimCell cell(c);
   cell.setParts({lying(c, 0, 0)});
   const Eigen::Vector3d centre = c.bin.base_T_bin.inverse() * cell.parts()[0].base_T_part.translation();
-  auto r = cell.close(padAt(c, {300, 0, 60}), 80);
+  auto r = cell.close(graspAt(c, {300, 0, 60}), 80);
   EXPECT_EQ(r.outcome, GraspOutcome::kNoPart) << r.detail;
   EXPECT_NE(r.detail.find("does not seal"), std::string::npos) << r.detail;
-  r = cell.close(padAt(c, centre + Eigen::Vector3d(0, 25, 60)), 80);  // at the top's height, half beyond the curve
+  r = cell.close(graspAt(c, centre + Eigen::Vector3d(0, 25, 60)), 80);  // at the top's height, half beyond the curve
   EXPECT_EQ(r.outcome, GraspOutcome::kNoPart) << r.detail;
-  r = cell.close(padAt(c, centre + Eigen::Vector3d(0, 0, 40)), 80);  // 20 mm into the part
+  r = cell.close(graspAt(c, centre + Eigen::Vector3d(0, 0, 40)), 80);  // 20 mm into the part
   EXPECT_EQ(r.outcome, GraspOutcome::kCollision) << r.detail;
   EXPECT_EQ(r.part, 0);
-  r = cell.close(padAt(c, centre + Eigen::Vector3d(c.gripper.tolerance_mm + 30, 0, 60)), 80);  // along the axis
+  r = cell.close(graspAt(c, centre + Eigen::Vector3d(c.gripper.tolerance_mm + 30, 0, 60)), 80);  // along the axis
   EXPECT_EQ(r.outcome, GraspOutcome::kOffCentre) << r.detail;
   EXPECT_EQ(cell.partsInBin(), 1);
 }
@@ -160,7 +157,7 @@ TEST(SimCell, SuctionToolHittingANeighbourFails) {
   high.base_T_part.translation() += c.bin.base_T_bin.linear() * Eigen::Vector3d(0, 0, 120);
   cell.setParts({lying(c, 0, 0), high});  // the second lies on the first
   const Eigen::Vector3d centre = c.bin.base_T_bin.inverse() * cell.parts()[0].base_T_part.translation();
-  const auto r = cell.close(padAt(c, centre + Eigen::Vector3d(0, 0, 60)), 80);
+  const auto r = cell.close(graspAt(c, centre + Eigen::Vector3d(0, 0, 60)), 80);
   EXPECT_EQ(r.outcome, GraspOutcome::kCollision) << r.detail;
   EXPECT_EQ(r.part, 1);
 }
