@@ -27,6 +27,9 @@ pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet)
 pkg_check_modules(MODBUS REQUIRED IMPORTED_TARGET libmodbus)
 pkg_check_modules(OPENNI2 REQUIRED IMPORTED_TARGET libopenni2)
 find_package(CycloneDDS REQUIRED)
+# Debian builds cpp-httplib as a library; its .pc file carries the feature macros its ABI needs.
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(LIBARCHIVE REQUIRED IMPORTED_TARGET libarchive)
 
 # Project code is warning-clean; third-party headers are included as system headers. Warnings stop
 # the build only where asked (scripts/build, hence the tests and CI): a packager's or a user's newer
@@ -109,10 +112,28 @@ picker_library(picker_services
   DEPS picker_sim picker_supervisor picker_perception picker_modbus picker_calibration picker_camera picker_devices
        picker_dds)
 
+# The web view (pickerd's HTTP threads), its pages compiled in.
+file(GLOB PICKER_WEB_ASSETS RELATIVE ${PROJECT_SOURCE_DIR}/services/web/assets CONFIGURE_DEPENDS
+     ${PROJECT_SOURCE_DIR}/services/web/assets/*)
+list(SORT PICKER_WEB_ASSETS)
+list(TRANSFORM PICKER_WEB_ASSETS PREPEND ${PROJECT_SOURCE_DIR}/services/web/assets/ OUTPUT_VARIABLE PICKER_WEB_ASSET_PATHS)
+add_custom_command(
+  OUTPUT ${PROJECT_BINARY_DIR}/generated/web_assets.cpp
+  COMMAND ${CMAKE_COMMAND} -DOUT=${PROJECT_BINARY_DIR}/generated/web_assets.cpp
+          -DROOT=${PROJECT_SOURCE_DIR}/services/web/assets "-DFILES=${PICKER_WEB_ASSETS}"
+          -P ${PROJECT_SOURCE_DIR}/services/web/embed_assets.cmake
+  DEPENDS ${PICKER_WEB_ASSET_PATHS} ${PROJECT_SOURCE_DIR}/services/web/embed_assets.cmake
+  COMMENT "Embedding the web view's pages" VERBATIM)
+picker_library(picker_web
+  SOURCES services/web/web_view.cpp ${PROJECT_BINARY_DIR}/generated/web_assets.cpp
+  DEPS picker_supervisor picker_perception picker_calibration PkgConfig::HTTPLIB PkgConfig::LIBARCHIVE
+       nlohmann_json::nlohmann_json)
+target_compile_definitions(picker_web PRIVATE PICKER_VERSION="${PROJECT_VERSION}")
+
 function(picker_executable name)
   add_executable(${name} ${ARGN})
   target_compile_options(${name} PRIVATE ${PICKER_WARNINGS})
-  target_link_libraries(${name} PRIVATE picker_services)
+  target_link_libraries(${name} PRIVATE picker_services picker_web)
   target_compile_definitions(${name} PRIVATE PICKER_VERSION="${PROJECT_VERSION}"
                                              PICKER_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/firmware_cfg/station.yaml")
 endfunction()

@@ -141,6 +141,13 @@ cycle:
   step_timeout_ms: 15000
   empty_scans_before_suspend: 2
 
+# The web view (docs/web.md): http://<bind_address>:<port>/. Commands from it need Maintenance or Manual
+# mode and the token in token_file.
+web:
+  enabled: true
+  bind_address: 127.0.0.1
+  port: 8080
+  token_file: /var/tmp/picker/web-token
 diagnostics:
   scan_folder: /var/tmp/picker/scans
   max_scans: 50

@@ -6,12 +6,14 @@ install(TARGETS pickerd RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
 install(TARGETS picker picker-robot-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # The installed station.yaml is the shipped simulated cell with installed paths: models from
-# /usr/share/picker, scans in the service's state folder, Modbus on port 502 on every interface.
+# /usr/share/picker, scans in the service's state folder, Modbus on port 502 and the web view on
+# port 8080, both on every interface; the web token that postinst creates.
 file(READ ${PROJECT_SOURCE_DIR}/firmware_cfg/station.yaml PICKER_STATION_YAML)
 foreach(pair "mesh: models/|mesh: /usr/share/picker/models/"
              "scan_folder: /var/tmp/picker/scans|scan_folder: /var/lib/picker/scans"
              "bind_address: 127.0.0.1|bind_address: 0.0.0.0"
              "port: 1502|port: 502"
+             "token_file: /var/tmp/picker/web-token|token_file: /var/lib/picker/web-token"
              "PLC on Modbus TCP 127.0.0.1:1502|PLC on Modbus TCP port 502")
   string(REPLACE "|" ";" pair "${pair}")
   list(GET pair 0 from)
@@ -37,6 +39,7 @@ install(FILES ${PROJECT_SOURCE_DIR}/README.md ${PROJECT_SOURCE_DIR}/docs/plc-int
               ${PROJECT_SOURCE_DIR}/docs/packml.md ${PROJECT_SOURCE_DIR}/docs/faults.md ${PROJECT_SOURCE_DIR}/docs/configuration.md
               ${PROJECT_SOURCE_DIR}/docs/packaging.md ${PROJECT_SOURCE_DIR}/docs/calibration.md
               ${PROJECT_SOURCE_DIR}/docs/robot-link.md ${PROJECT_SOURCE_DIR}/docs/devices.md
+              ${PROJECT_SOURCE_DIR}/docs/web.md ${PROJECT_SOURCE_DIR}/docs/web-api.md ${PROJECT_SOURCE_DIR}/docs/web-station.png
               ${CMAKE_CURRENT_SOURCE_DIR}/debian/copyright
         DESTINATION ${PICKER_DOC_DIR} PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
 

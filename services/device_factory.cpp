@@ -96,7 +96,7 @@ Expected<Station> buildStation(const StationConfig& config) {
   s.pipeline = pipeline.value().get();
   s.devices.archive = std::make_unique<perception::FolderScanArchive>(
       config.diagnostics.scan_folder, config.diagnostics.max_scans,
-      &s.pipeline->models()[static_cast<size_t>(config.sim.part_index)], config.gripper.stroke_mm);
+      &s.pipeline->models(), config.gripper.stroke_mm);
   s.devices.perception = std::move(pipeline.value());
   return s;
 }

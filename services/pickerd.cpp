@@ -14,6 +14,7 @@
 #include "services/device_factory.hpp"
 #include "services/sd_notify.hpp"
 #include "services/telemetry.hpp"
+#include "services/web/web_view.hpp"
 #include "supervisor/supervisor.hpp"
 
 namespace {
@@ -32,7 +33,26 @@ void usage(std::FILE* to = stderr) {
       "  --check        validate the configuration and exit (0 valid, 2 invalid)\n"
       "  --verbose      debug log lines\n"
       "signals: SIGTERM, SIGINT stop (the current motion step finishes) and exit 0;\n"
-      "  SIGHUP exits 75 the next time the station is Stopped (a restart after an upgrade)\n", to);
+      "  SIGHUP exits 75 the next time the station is Stopped (a restart after an upgrade)\n"
+      "serves: the PLC on plc.bind_address:plc.port (Modbus TCP); the web view and its JSON API on\n"
+      "  http://web.bind_address:web.port/ (docs/web.md, docs/web-api.md)\n", to);
+}
+// A command from the web view, on the supervisor's thread. The mode is checked again here: the
+// PLC may have switched to Production since the browser's request was checked.
+picker::web::CommandOutcome webCommand(picker::Supervisor& supervisor, picker::web::Command c) {
+  using namespace picker;
+  if (supervisor.unitMode() == packml::UnitMode::kProduction)
+    return {false, "refused in Production mode: the PLC commands the station (UnitMode register)"};
+  plc::CommandResult r = plc::CommandResult::kInvalidValue;
+  switch (c) {
+    case web::Command::kReset: r = supervisor.command(packml::Command::kReset); break;
+    case web::Command::kStart: r = supervisor.command(packml::Command::kStart); break;
+    case web::Command::kStop: r = supervisor.command(packml::Command::kStop); break;
+    case web::Command::kGripperOpen: r = supervisor.gripperCommand(1); break;
+    case web::Command::kGripperClose: r = supervisor.gripperCommand(2); break;
+  }
+  if (r == plc::CommandResult::kAccepted) return {true, ""};
+  return {false, std::string(web::name(c)) + " is not allowed in state " + packml::name(supervisor.state())};
 }
 }  // namespace
 
@@ -99,6 +119,16 @@ int main(int argc, char** argv) {
     log::info("pickerd", std::string("telemetry on DDS ") + kTelemetryTopic + ", domain " +
                              std::to_string(config->telemetry.domain_id));
   }
+  std::unique_ptr<web::WebView> webview;
+  if (config->web.enabled) {
+    auto w = web::WebView::start(config.value(), station->pipeline ? &station->pipeline->models() : nullptr);
+    if (!w) {
+      std::fprintf(stderr, "pickerd: %s\n", w.error().message.c_str());
+      return 1;
+    }
+    webview = std::move(w.value());
+    log::info("pickerd", "web view on http://" + config->web.bind_address + ":" + std::to_string(webview->port()) + "/");
+  }
   std::signal(SIGTERM, onSignal);
   std::signal(SIGINT, onSignal);
   std::signal(SIGHUP, onHangup);
@@ -114,6 +144,10 @@ int main(int argc, char** argv) {
   auto last_watchdog = next;
   auto shutdown_deadline = std::chrono::steady_clock::time_point::max();
   bool restart_announced = false;
+  constexpr auto kWebPeriod = std::chrono::milliseconds(50);
+  auto last_web = next - kWebPeriod;
+  packml::State web_state = supervisor.state();
+  packml::UnitMode web_mode = supervisor.unitMode();
   while (true) {
     if (g_restart && !restart_announced) {
       restart_announced = true;
@@ -135,6 +169,18 @@ int main(int argc, char** argv) {
     }
     supervisor.tick();
     if (telemetry) telemetry->maybePublish(supervisor);
+    if (webview) {
+      webview->takeCommands([&](web::Command c) { return webCommand(supervisor, c); });
+      // A page shows at most a few updates a second: a snapshot every kWebPeriod, and at once
+      // on a change of state or mode (the mode decides who may command), keeps the tick's share small.
+      const auto t = std::chrono::steady_clock::now();
+      if (t - last_web >= kWebPeriod || supervisor.state() != web_state || supervisor.unitMode() != web_mode) {
+        webview->publish(web::snapshotOf(supervisor));
+        last_web = t;
+        web_state = supervisor.state();
+        web_mode = supervisor.unitMode();
+      }
+    }
     if (supervisor.shutdownComplete()) break;
     const auto now = std::chrono::steady_clock::now();
     if (now > shutdown_deadline) {

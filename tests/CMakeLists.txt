@@ -31,6 +31,7 @@ picker_test(perception_test SOURCES unit/perception/reference_data_test.cpp unit
 picker_test(calibration_test SOURCES unit/calibration/hand_eye_test.cpp unit/calibration/intrinsics_test.cpp
             unit/calibration/pixel_to_world_test.cpp unit/calibration/calibration_file_test.cpp
             DEPS picker_calibration picker_sim)
+picker_test(web_test SOURCES unit/web/web_view_test.cpp DEPS picker_web)
 picker_test(devices_test SOURCES unit/devices/file_camera_test.cpp unit/devices/openni2_camera_test.cpp
             unit/devices/can_gripper_test.cpp unit/devices/dio_gripper_test.cpp unit/devices/dds_robot_test.cpp
             DEPS picker_camera picker_devices picker_dds picker_sim)

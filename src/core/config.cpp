@@ -1,5 +1,7 @@
 #include "core/config.hpp"
 
+#include <arpa/inet.h>
+
 #include <algorithm>
 #include <fstream>
 
@@ -323,6 +325,24 @@ void readCycle(MapReader m, CycleConfig& c) {
   m.finish();
 }
 
+void readWeb(MapReader m, WebConfig& w) {
+  const WebConfig d;
+  w.enabled = m.flag("enabled", d.enabled, "serve the web view (pages, JSON API, /metrics)");
+  w.bind_address = m.text("bind_address", d.bind_address, "listen address; 0.0.0.0 to reach it from the plant network");
+  in_addr parsed{};
+  if (inet_pton(AF_INET, w.bind_address.c_str(), &parsed) != 1)
+    m.fail(YAML::Node(), "bind_address", "'" + w.bind_address + "'", "an IPv4 address such as 127.0.0.1 or 0.0.0.0");
+  w.port = m.integer("port", d.port, 1, 65535, "", "TCP port of the web view");
+  w.token_file = m.text("token_file", d.token_file,
+                        "file holding the token for commands in Maintenance and Manual mode; missing: no web commands");
+  w.max_clients = m.integer("max_clients", d.max_clients, 4, 1024, "connections", "served at once");
+  w.max_streams = m.integer("max_streams", d.max_streams, 1, 1024, "streams", "live event streams at once");
+  if (w.max_streams >= w.max_clients)
+    m.fail(YAML::Node(), "max_streams", std::to_string(w.max_streams),
+           "fewer than web.max_clients (" + std::to_string(w.max_clients) + "), so that API calls are still served");
+  m.finish();
+}
+
 void readDiagnostics(MapReader m, DiagnosticsConfig& d) {
   d.scan_folder = m.text("scan_folder", "/var/lib/picker/scans", "where failed scans are saved");
   d.max_scans = m.integer("max_scans", 50, 0, 100000, "scans", "oldest removed beyond this");
@@ -381,6 +401,9 @@ Expected<StationConfig> parseStationConfig(const std::string& path,
       c.telemetry.period_ms = t.number("period_ms", 500, 10, 60000, "ms", "telemetry period");
       t.finish();
     }
+    readWeb(root.map("web"), c.web);
+    if (c.web.enabled && c.plc.backend == "modbus-tcp" && c.web.port == c.plc.port && c.web.bind_address == c.plc.bind_address)
+      root.fail(YAML::Node(), "web.port", std::to_string(c.web.port), "a port other than plc.port");
     if (c.gripper.backend == "sim" && c.robot.backend != "sim")
       root.fail(YAML::Node(), "gripper.backend", "sim with robot backend " + c.robot.backend,
                 "can or dio (the simulated gripper moves simulated parts with the simulated robot)");

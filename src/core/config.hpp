@@ -270,6 +270,17 @@ struct DiagnosticsConfig {
   int fault_log_size = 100;
 };
 
+// The commissioning and operator web view, served by pickerd on its own threads.
+struct WebConfig {
+  bool enabled = true;
+  std::string bind_address = "127.0.0.1";
+  int port = 8080;
+  // Holds the token that Maintenance and Manual mode commands must carry (postinst creates it).
+  std::string token_file = "/var/lib/picker/web-token";
+  int max_clients = 64;  // connections served at once; each live page holds one
+  int max_streams = 32;  // live event streams at once; more are answered 503
+};
+
 struct StationConfig {
   std::string source_file;
   std::string name = "picker";
@@ -286,6 +297,7 @@ struct StationConfig {
   CycleConfig cycle;
   DiagnosticsConfig diagnostics;
   TelemetryConfig telemetry;
+  WebConfig web;
 };
 
 // Reads and validates the whole file. The error names the file, the key path and line, what was

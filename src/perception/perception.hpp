@@ -33,6 +33,13 @@ struct GraspCandidate {
   double score = 0;
 };
 
+// A pose recognition found and verification threw out, kept so that a person can see why a part
+// in view was not taken.
+struct RejectedPose {
+  Pose camera_T_part = Pose::Identity();
+  std::string why;
+};
+
 // What the depth image shows inside a configured bin, whatever recognition made of it.
 enum class BinContents {
   kUnknown,   // no bin configured: only recognition speaks
@@ -43,6 +50,7 @@ enum class BinContents {
 struct PerceptionResult {
   std::vector<PerceivedPart> objects;  // ordered by grasp priority
   std::vector<GraspCandidate> grasps;  // ordered, first is best
+  std::vector<RejectedPose> rejected;
   std::map<std::string, double> timing_ms;
   std::string reason;  // why nothing was found, when nothing was
   BinContents contents = BinContents::kUnknown;

@@ -653,6 +653,11 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
       }
     });
     const size_t before = result.objects.size();
+    for (const auto& p : result.objects)
+      if (p.free_space_violation > fso.max_violation)
+        result.rejected.push_back({p.camera_T_part, "the depth image saw past " +
+                                                        std::to_string(static_cast<int>(std::lround(100 * p.free_space_violation))) +
+                                                        " % of its visible side"});
     std::erase_if(result.objects, [&](const PerceivedPart& p) { return p.free_space_violation > fso.max_violation; });
     if (result.objects.size() < before)
       log::debug("perception", std::to_string(before - result.objects.size()) +

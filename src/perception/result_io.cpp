@@ -45,6 +45,13 @@ nlohmann::json resultToJson(const PerceptionResult& r) {
   }
   out["timing_ms"] = json::object();
   for (const auto& [k, v] : r.timing_ms) out["timing_ms"][k] = v;
+  out["rejected"] = json::array();
+  for (const auto& x : r.rejected) {
+    json j;
+    poseJson(x.camera_T_part, j);
+    j["why"] = x.why;
+    out["rejected"].push_back(j);
+  }
   if (!r.reason.empty()) out["reason"] = r.reason;
   if (r.contents != BinContents::kUnknown) {
     // What the depth image shows in the configured bin, whatever recognition made of it.
@@ -113,6 +120,13 @@ void drawGrasp(cv::Mat& image, const CameraIntrinsics& k, const Pose& camera_T_g
 
 cv::Mat renderResult(const DepthFrame& frame, const PerceptionResult& r, const PartModel* model, double stroke_mm) {
   cv::Mat img = colorizeDepth(frame);
+  // Rejected poses first and in magenta, thin: the parts found are drawn over them.
+  for (const auto& x : r.rejected) {
+    if (model) drawPart(img, frame.intrinsics, *model->points, x.camera_T_part, cv::Scalar(255, 0, 255), false);
+    cv::Point2f o;
+    if (project(frame.intrinsics, x.camera_T_part.translation(), &o))
+      cv::putText(img, "x", o + cv::Point2f(-3, 4), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(255, 0, 255), 1, cv::LINE_AA);
+  }
   for (size_t i = 0; i < r.objects.size(); ++i) {
     if (model) drawPart(img, frame.intrinsics, *model->points, r.objects[i].camera_T_part, cv::Scalar(255, 255, 255), true);
     cv::Point2f o;

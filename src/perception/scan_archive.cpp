@@ -13,11 +13,12 @@
 namespace picker::perception {
 namespace fs = std::filesystem;
 
-FolderScanArchive::FolderScanArchive(std::string folder, int max_scans, const PartModel* model, double stroke_mm)
-    : folder_(std::move(folder)), max_scans_(max_scans), model_(model), stroke_mm_(stroke_mm) {}
+FolderScanArchive::FolderScanArchive(std::string folder, int max_scans, const std::vector<PartModel>* models,
+                                     double stroke_mm)
+    : folder_(std::move(folder)), max_scans_(max_scans), models_(models), stroke_mm_(stroke_mm) {}
 
 Expected<std::string> FolderScanArchive::save(const std::string& reason, const DepthFrame& frame,
-                                              const PerceptionResult* result) {
+                                              const PerceptionResult* result, int part_index) {
   if (max_scans_ <= 0) return Error{"scan saving disabled (diagnostics.max_scans is 0)"};
   std::error_code ec;
   fs::create_directories(folder_, ec);
@@ -40,7 +41,10 @@ Expected<std::string> FolderScanArchive::save(const std::string& reason, const D
   if (result) {
     std::ofstream j(dir / "result.json");
     j << resultToJson(*result).dump(2) << "\n";
-    cv::imwrite((dir / "annotated.png").string(), renderResult(frame, *result, model_, stroke_mm_));
+    const PartModel* model = models_ && part_index >= 0 && static_cast<size_t>(part_index) < models_->size()
+                                 ? &(*models_)[static_cast<size_t>(part_index)]
+                                 : nullptr;
+    cv::imwrite((dir / "annotated.png").string(), renderResult(frame, *result, model, stroke_mm_));
   }
   prune();
   return dir.string();

@@ -10,15 +10,16 @@ namespace picker::perception {
 
 class FolderScanArchive final : public ScanArchive {
  public:
-  FolderScanArchive(std::string folder, int max_scans, const PartModel* model, double stroke_mm);
+  // `models` (may be null: pictures without outlines) indexed as the config's parts.
+  FolderScanArchive(std::string folder, int max_scans, const std::vector<PartModel>* models, double stroke_mm);
   Expected<std::string> save(const std::string& reason, const DepthFrame& frame,
-                             const PerceptionResult* result) override;
+                             const PerceptionResult* result, int part_index) override;
 
  private:
   void prune();
   std::string folder_;
   int max_scans_;
-  const PartModel* model_;
+  const std::vector<PartModel>* models_;
   double stroke_mm_;
   uint64_t counter_ = 0;
 };

@@ -10,9 +10,10 @@ namespace picker {
 class ScanArchive {
  public:
   virtual ~ScanArchive() = default;
-  // Returns the folder written, or an error.
+  // Returns the folder written, or an error. `part_index` is the recipe the scan looked for (the
+  // model its picture is drawn with).
   virtual Expected<std::string> save(const std::string& reason, const DepthFrame& frame,
-                                     const PerceptionResult* result) = 0;
+                                     const PerceptionResult* result, int part_index) = 0;
 };
 
 }  // namespace picker

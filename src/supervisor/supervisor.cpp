@@ -582,6 +582,7 @@ void Supervisor::startScan() {
   *scan_capturing_ = true;
   scan_job_ = std::async(std::launch::async, [this, base_T_camera, part, capturing = scan_capturing_]() {
     ScanOutcome out;
+    out.part_index = part;
     const auto t0 = std::chrono::steady_clock::now();
     try {
       auto frame = devices_.camera->capture();
@@ -655,10 +656,28 @@ Pose Supervisor::withOffsetAlongApproach(const Pose& grasp, double mm) const {
   return p;
 }
 
+void Supervisor::recordScan(const ScanOutcome& s) {
+  auto r = std::make_shared<ScanRecord>();
+  r->id = last_scan_ ? last_scan_->id + 1 : 1;
+  r->time = std::chrono::system_clock::now();
+  r->part_index = s.part_index;
+  r->wall_ms = s.wall_ms;
+  if (!s.capture_error.empty()) {
+    r->error = s.capture_error;
+  } else {
+    r->frame = s.frame;
+    if (s.result)
+      r->result = s.result.value();
+    else
+      r->error = s.result.error().message;
+  }
+  last_scan_ = std::move(r);
+}
+
 void Supervisor::saveScan(const std::string& reason) {
   if (!devices_.archive || !scan_) return;
   const PerceptionResult* r = scan_->result ? &scan_->result.value() : nullptr;
-  auto folder = devices_.archive->save(reason, scan_->frame, r);
+  auto folder = devices_.archive->save(reason, scan_->frame, r, scan_->part_index);
   if (folder)
     log::warn(kLog, reason + ": scan saved in " + folder.value());
   else
@@ -719,6 +738,7 @@ bool Supervisor::runCycleStep() {
           return false;
         }
         scan_ = scan_job_.get();
+        recordScan(*scan_);
         candidate_ = 0;
         attempts_this_cycle_ = 0;
         if (!scan_->capture_error.empty()) {

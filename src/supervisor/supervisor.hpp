@@ -52,6 +52,18 @@ struct Counters {
   double last_score = 0;
 };
 
+// A finished scan as viewers see it (the web view's Last scan). Replaced by the next one, never
+// changed, so a viewer on another thread may keep it while the station goes on.
+struct ScanRecord {
+  uint64_t id = 0;  // 1, 2, ... since start
+  std::chrono::system_clock::time_point time;
+  int part_index = 0;  // the recipe it looked for
+  DepthFrame frame;    // empty where the capture failed
+  std::optional<PerceptionResult> result;
+  std::string error;  // the capture's or perception's, where one failed
+  double wall_ms = 0;
+};
+
 class Supervisor {
  public:
   Supervisor(const StationConfig& config, Devices devices, const Clock& clock,
@@ -78,7 +90,10 @@ class Supervisor {
   const FaultLog& faults() const { return fault_log_; }
   const Devices& devices() const { return devices_; }
   const RobotStatus& robotStatus() const { return robot_status_; }  // as of the last tick
+  const GripperStatus& gripperStatus() const { return gripper_status_; }  // as of the last tick
+  bool cameraConnected() const { return camera_ok_; }                     // as of the last tick
   int partId() const { return part_id_; }
+  std::shared_ptr<const ScanRecord> lastScan() const { return last_scan_; }  // null before the first
 
  private:
   enum class Step {
@@ -91,6 +106,7 @@ class Supervisor {
     std::string capture_error;
     bool malformed = false;  // the camera answered, with a frame that cannot be a depth image
     double wall_ms = 0;
+    int part_index = 0;
   };
 
   void enter(packml::State s);
@@ -116,6 +132,7 @@ class Supervisor {
   void finishCycle(bool placed);
   void failedAttempt(const std::string& why);
   void saveScan(const std::string& reason);
+  void recordScan(const ScanOutcome& s);
   void publish();
   Pose withOffsetAlongApproach(const Pose& grasp, double mm) const;
 
@@ -149,6 +166,7 @@ class Supervisor {
   bool move_issued_ = false;
   std::future<ScanOutcome> scan_job_;
   std::optional<ScanOutcome> scan_;  // latest finished scan, not yet used
+  std::shared_ptr<const ScanRecord> last_scan_;
   std::string last_internal_error_;
   std::shared_ptr<std::atomic<bool>> scan_capturing_ = std::make_shared<std::atomic<bool>>(false);
   bool attempt_open_ = false;  // a grasp attempt neither placed nor failed yet

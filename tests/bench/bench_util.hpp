@@ -40,6 +40,7 @@ class Pickerd {
     ss << in.rdbuf();
     std::string text = ss.str();
     replace(text, "  port: 1502", "  port: " + std::to_string(port));
+    replace(text, "  port: 8080", "  port: " + std::to_string(port + 1));  // the web view
     replace(text, "/var/tmp/picker/scans", (dir_ / "scans").string());
     replace(text, "  heartbeat_timeout_ms: 1000", "  heartbeat_timeout_ms: 0");
     if (!extra_sed.empty()) {

@@ -192,11 +192,14 @@ class FakeBinExchange : public BinExchange {
 
 class FakeArchive : public ScanArchive {
  public:
-  Expected<std::string> save(const std::string& reason, const DepthFrame&, const PerceptionResult*) override {
+  Expected<std::string> save(const std::string& reason, const DepthFrame&, const PerceptionResult*,
+                             int part_index) override {
     reasons.push_back(reason);
+    part_indices.push_back(part_index);
     return std::string("/tmp/scan-") + std::to_string(reasons.size());
   }
   std::vector<std::string> reasons;
+  std::vector<int> part_indices;
 };
 
 class FakeDio : public DigitalIo {

@@ -26,3 +26,6 @@ add_test(NAME integration.cli_help COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_
 set_tests_properties(integration.cli_help PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}")
 add_test(NAME integration.reload COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reload_test.sh)
 set_tests_properties(integration.reload PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 120 RESOURCE_LOCK pickerd)
+# The web view in headless chromium while the demo runs, and its commands against the station.
+add_test(NAME integration.web_browser COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/web_browser_test.py)
+set_tests_properties(integration.web_browser PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300 RESOURCE_LOCK pickerd)

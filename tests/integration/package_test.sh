@@ -62,6 +62,11 @@ apt-get install -y -q "$deb" > "$work/apt.log" 2>&1 || { cat "$work/apt.log"; fa
 getent passwd picker > /dev/null || fail "postinst created no user picker"
 [ "$(stat -c %U /var/lib/picker)" = picker ] || fail "/var/lib/picker not owned by picker"
 /usr/sbin/pickerd --config /etc/picker/station.yaml --check || fail "installed config invalid"
+[ "$(stat -c '%U %a' /var/lib/picker/web-token)" = "picker 600" ] || fail "web token: $(stat -c '%U %a' /var/lib/picker/web-token 2>&1)"
+token=$(cat /var/lib/picker/web-token)
+[ ${#token} -ge 32 ] || fail "web token only ${#token} characters"
+grep -q "$token" "$work/apt.log" && fail "postinst printed the web token"
+grep -q "^  token_file: /var/lib/picker/web-token" /etc/picker/station.yaml || fail "the installed conffile does not name the token"
 
 echo "--- systemd-analyze"
 systemd-analyze verify /lib/systemd/system/pickerd.service || fail "systemd-analyze verify"
@@ -90,6 +95,22 @@ mb() { mbpoll -m tcp -a 1 -p 502 -0 -1 "$@" 127.0.0.1; }
 ir() { mb -t 3 -r "$1" -c 1 | sed -n 's/^\[[0-9]*\]:[[:space:]]*//p'; }
 for _ in $(seq 1 100); do mb -t 3 -r 0 -c 1 > /dev/null 2>&1 && break; sleep 0.1; done
 [ "$(ir 0)" = 2 ] || fail "installed pickerd does not answer on port 502 in Stopped"
+# The web view, from the installed pages; in Production it refuses even the right token.
+web=$(/usr/bin/python3 - "$token" <<'PY'
+import json, sys, urllib.error, urllib.request
+status = json.load(urllib.request.urlopen("http://127.0.0.1:8080/api/v1/status", timeout=5))
+page = urllib.request.urlopen("http://127.0.0.1:8080/", timeout=5).read().decode()
+req = urllib.request.Request("http://127.0.0.1:8080/api/v1/command", data=b'{"command":"reset"}', method="POST",
+                             headers={"Authorization": "Bearer " + sys.argv[1]})
+try:
+    urllib.request.urlopen(req, timeout=5)
+    code = 200
+except urllib.error.HTTPError as e:
+    code = e.code
+print(status["state"]["name"], "packml" in page, code)
+PY
+) || fail "the web view does not answer on port 8080"
+[ "$web" = "Stopped True 403" ] || fail "web view: $web (expected: Stopped True 403)"
 mbpoll -m tcp -a 1 -p 502 -0 -1 -t 4 -r 0 127.0.0.1 1 1 1 > /dev/null || fail "write Reset"
 for _ in $(seq 1 100); do [ "$(ir 0)" = 4 ] && break; sleep 0.1; done
 [ "$(ir 0)" = 4 ] || fail "Reset did not reach Idle"

@@ -25,9 +25,12 @@ class Station:
     def __init__(self, replace=None):
         self.dir = tempfile.mkdtemp(prefix="picker-it-")
         self.port = free_port()
+        self.web_port = free_port()
         shutil.copytree(os.path.join(SOURCE, "firmware_cfg", "models"), os.path.join(self.dir, "models"))
         text = open(os.path.join(SOURCE, "firmware_cfg", "station.yaml")).read()
         text = text.replace("  port: 1502", "  port: %d" % self.port)
+        text = text.replace("  port: 8080", "  port: %d" % self.web_port)
+        text = text.replace("/var/tmp/picker/web-token", os.path.join(self.dir, "web-token"))
         text = text.replace("/var/tmp/picker/scans", os.path.join(self.dir, "scans"))
         for old, new in (replace or {}).items():
             assert old in text, old

@@ -199,5 +199,26 @@ TEST_F(ConfigVariant, SuctionGripperNeedsASuctionGraspOnEveryPart) {
   }
 }
 
+TEST_F(ConfigVariant, TheWebViewsSettingsAreChecked) {
+  auto ok = loadStationConfig(kStation);
+  ASSERT_TRUE(ok) << ok.error().message;
+  EXPECT_TRUE(ok->web.enabled);
+  EXPECT_EQ(ok->web.port, 8080);
+  EXPECT_EQ(ok->web.bind_address, "127.0.0.1");
+  auto bad_address = loadStationConfig(variant("web:\n  enabled: true\n  bind_address: 127.0.0.1", "web:\n  enabled: true\n  bind_address: localhost"));
+  ASSERT_FALSE(bad_address);
+  EXPECT_NE(bad_address.error().message.find("web.bind_address"), std::string::npos) << bad_address.error().message;
+  EXPECT_NE(bad_address.error().message.find("an IPv4 address"), std::string::npos) << bad_address.error().message;
+  auto same_port = loadStationConfig(variant("  port: 8080", "  port: 1502"));
+  ASSERT_FALSE(same_port);
+  EXPECT_NE(same_port.error().message.find("web.port"), std::string::npos) << same_port.error().message;
+  auto streams = loadStationConfig(variant("  port: 8080", "  port: 8080\n  max_clients: 8\n  max_streams: 8"));
+  ASSERT_FALSE(streams);
+  EXPECT_NE(streams.error().message.find("web.max_streams"), std::string::npos) << streams.error().message;
+  auto off = loadStationConfig(variant("web:\n  enabled: true", "web:\n  enabled: false"));
+  ASSERT_TRUE(off) << off.error().message;
+  EXPECT_FALSE(off->web.enabled);
+}
+
 }  // namespace
 }  // namespace picker

@@ -32,7 +32,7 @@ TEST(ScanArchive, WritesAFolderPerScanAndKeepsTheNewest) {
   r.reason = "no cluster matched the part model";
   std::vector<std::string> folders;
   for (int i = 0; i < 5; ++i) {
-    auto f = archive.save("grasp failed: test " + std::to_string(i), frame(), &r);
+    auto f = archive.save("grasp failed: test " + std::to_string(i), frame(), &r, 0);
     ASSERT_TRUE(f) << f.error().message;
     folders.push_back(f.value());
   }
@@ -59,7 +59,7 @@ TEST(ScanArchive, WritesAFolderPerScanAndKeepsTheNewest) {
 
 TEST(ScanArchive, ZeroScansMeansDisabled) {
   FolderScanArchive archive("/nonexistent/never", 0, nullptr, 140);
-  EXPECT_FALSE(archive.save("x", frame(), nullptr));
+  EXPECT_FALSE(archive.save("x", frame(), nullptr, 0));
 }
 
 TEST(ResultIo, JsonCarriesTheContract) {
@@ -75,6 +75,17 @@ TEST(ResultIo, JsonCarriesTheContract) {
   EXPECT_DOUBLE_EQ(j["objects"][0]["score"].get<double>(), 0.75);
   EXPECT_TRUE(j["grasps"].is_array());
   EXPECT_DOUBLE_EQ(j["timing_ms"]["total"].get<double>(), 12);
+  EXPECT_TRUE(j["rejected"].empty());
+}
+
+TEST(ResultIo, RejectedPosesSayWhy) {
+  PerceptionResult r;
+  r.rejected.push_back({poseFromXyzRpyDeg({5, 6, 950}, {0, 0, 0}), "the depth image saw past 40 % of its visible side"});
+  const auto j = resultToJson(r);
+  ASSERT_EQ(j["rejected"].size(), 1u);
+  EXPECT_DOUBLE_EQ(j["rejected"][0]["position_mm"][2].get<double>(), 950);
+  EXPECT_EQ(j["rejected"][0]["why"], "the depth image saw past 40 % of its visible side");
+  EXPECT_TRUE(j["objects"].empty());
 }
 
 }  // namespace
