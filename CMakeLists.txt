@@ -30,6 +30,7 @@ find_package(CycloneDDS REQUIRED)
 # Debian builds cpp-httplib as a library; its .pc file carries the feature macros its ABI needs.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 pkg_check_modules(LIBARCHIVE REQUIRED IMPORTED_TARGET libarchive)
+pkg_check_modules(LIBCRYPTO REQUIRED IMPORTED_TARGET libcrypto)
 
 # Project code is warning-clean; third-party headers are included as system headers. Warnings stop
 # the build only where asked (scripts/build, hence the tests and CI): a packager's or a user's newer
@@ -126,7 +127,7 @@ add_custom_command(
   COMMENT "Embedding the web view's pages" VERBATIM)
 picker_library(picker_web
   SOURCES services/web/web_view.cpp ${PROJECT_BINARY_DIR}/generated/web_assets.cpp
-  DEPS picker_supervisor picker_perception picker_calibration PkgConfig::HTTPLIB PkgConfig::LIBARCHIVE
+  DEPS picker_supervisor picker_perception picker_calibration PkgConfig::HTTPLIB PkgConfig::LIBARCHIVE PkgConfig::LIBCRYPTO
        nlohmann_json::nlohmann_json)
 target_compile_definitions(picker_web PRIVATE PICKER_VERSION="${PROJECT_VERSION}")
 

@@ -6,12 +6,12 @@ install(TARGETS pickerd RUNTIME DESTINATION ${CMAKE_INSTALL_SBINDIR})
 install(TARGETS picker picker-robot-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 
 # The installed station.yaml is the shipped simulated cell with installed paths: models from
-# /usr/share/picker, scans in the service's state folder, Modbus on port 502 and the web view on
-# port 8080, both on every interface; the web token that postinst creates.
+# /usr/share/picker, scans in the service's state folder, Modbus on port 502 on every interface, the
+# web view on this machine only until web.bind_address opens it, the web token postinst creates.
 file(READ ${PROJECT_SOURCE_DIR}/firmware_cfg/station.yaml PICKER_STATION_YAML)
 foreach(pair "mesh: models/|mesh: /usr/share/picker/models/"
              "scan_folder: /var/tmp/picker/scans|scan_folder: /var/lib/picker/scans"
-             "bind_address: 127.0.0.1|bind_address: 0.0.0.0"
+             "backend: modbus-tcp\n  bind_address: 127.0.0.1|backend: modbus-tcp\n  bind_address: 0.0.0.0"
              "port: 1502|port: 502"
              "token_file: /var/tmp/picker/web-token|token_file: /var/lib/picker/web-token"
              "PLC on Modbus TCP 127.0.0.1:1502|PLC on Modbus TCP port 502")

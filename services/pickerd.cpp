@@ -41,6 +41,7 @@ void usage(std::FILE* to = stderr) {
 // PLC may have switched to Production since the browser's request was checked.
 picker::web::CommandOutcome webCommand(picker::Supervisor& supervisor, picker::web::Command c) {
   using namespace picker;
+  constexpr int kGripperOpen = 1, kGripperClose = 2;  // GripperCmd's values (docs/plc-interface.md)
   if (supervisor.unitMode() == packml::UnitMode::kProduction)
     return {false, "refused in Production mode: the PLC commands the station (UnitMode register)"};
   plc::CommandResult r = plc::CommandResult::kInvalidValue;
@@ -48,8 +49,8 @@ picker::web::CommandOutcome webCommand(picker::Supervisor& supervisor, picker::w
     case web::Command::kReset: r = supervisor.command(packml::Command::kReset); break;
     case web::Command::kStart: r = supervisor.command(packml::Command::kStart); break;
     case web::Command::kStop: r = supervisor.command(packml::Command::kStop); break;
-    case web::Command::kGripperOpen: r = supervisor.gripperCommand(1); break;
-    case web::Command::kGripperClose: r = supervisor.gripperCommand(2); break;
+    case web::Command::kGripperOpen: r = supervisor.gripperCommand(kGripperOpen); break;
+    case web::Command::kGripperClose: r = supervisor.gripperCommand(kGripperClose); break;
   }
   if (r == plc::CommandResult::kAccepted) return {true, ""};
   return {false, std::string(web::name(c)) + " is not allowed in state " + packml::name(supervisor.state())};

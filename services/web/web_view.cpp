@@ -3,6 +3,8 @@
 #include <archive.h>
 #include <archive_entry.h>
 #include <httplib.h>
+#include <openssl/crypto.h>
+#include <openssl/sha.h>
 #include <sys/stat.h>
 #include <yaml-cpp/yaml.h>
 
@@ -38,6 +40,10 @@ constexpr size_t kHistory = 100;             // cycles kept for the charts
 constexpr auto kStreamPeriod = std::chrono::milliseconds(200);  // at most 5 events a second
 constexpr auto kStreamKeepAlive = std::chrono::seconds(10);
 constexpr std::chrono::seconds kIoTimeout{5};
+constexpr size_t kArchiveSlack = 64u << 10;   // a tar file's headers and padding
+constexpr size_t kArchivePerFile = 1024;
+constexpr std::string_view kBearer = "Bearer ";
+constexpr size_t kStampChars = 15;            // "20261220T054635" of a scan's folder name
 // The files of a saved scan (perception/scan_archive.hpp); nothing else in its folder is served.
 const std::vector<std::pair<std::string, std::string>> kScanFiles = {
     {"annotated.png", "image/png"}, {"depth.png", "image/png"}, {"camera.yaml", "text/plain"},
@@ -55,6 +61,9 @@ std::string isoTime(std::chrono::system_clock::time_point t) {
 }
 
 json code(int c, const char* text) { return {{"code", c}, {"text", text}}; }
+
+// Texts from devices and faults may hold bytes that are not UTF-8: they are replaced, never thrown.
+std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
 
 json statusJson(const StationSnapshot& s, const std::string& station, double uptime_s) {
   const auto& c = s.counters;
@@ -220,19 +229,74 @@ std::string readFile(const fs::path& p) {
   return std::string(std::istreambuf_iterator<char>(in), {});
 }
 
-// Constant time in the token's length: the answer's timing says nothing about how much matched.
+// Compared as SHA-256 digests in constant time: the answer's timing tells neither how much of a
+// guess matched nor how long the token is.
 bool sameToken(const std::string& a, const std::string& b) {
-  unsigned char diff = a.size() == b.size() ? 0 : 1;
-  for (size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ (i < b.size() ? b[i] : 0));
-  return diff == 0;
+  unsigned char da[SHA256_DIGEST_LENGTH], db[SHA256_DIGEST_LENGTH];
+  SHA256(reinterpret_cast<const unsigned char*>(a.data()), a.size(), da);
+  SHA256(reinterpret_cast<const unsigned char*>(b.data()), b.size(), db);
+  return CRYPTO_memcmp(da, db, sizeof da) == 0;
 }
 
 void sendError(httplib::Response& res, int status, const std::string& why) {
   res.status = status;
-  res.set_content(json{{"error", why}}.dump(), "application/json");
+  res.set_content(dump(json{{"error", why}}), "application/json");
 }
 
-void sendJson(httplib::Response& res, const json& j) { res.set_content(j.dump(), "application/json"); }
+void sendJson(httplib::Response& res, const json& j) { res.set_content(dump(j), "application/json"); }
+
+// cpp-httplib's ThreadPool queues every accepted connection without bound. This one holds at most
+// as many as it has workers: beyond that the listener waits before accepting more, and further
+// clients wait in the kernel's backlog, which costs pickerd no memory.
+class BoundedPool final : public httplib::TaskQueue {
+ public:
+  // `stopping`: once set, a connection is queued at once, so that the listener sees the server
+  // stop rather than wait for room.
+  BoundedPool(size_t workers, const std::atomic<bool>& stopping) : limit_(workers), stopping_(stopping) {
+    for (size_t i = 0; i < workers; ++i) threads_.emplace_back([this] { work(); });
+  }
+  ~BoundedPool() override = default;
+  void enqueue(std::function<void()> fn) override {
+    std::unique_lock<std::mutex> l(m_);
+    while (!room_.wait_for(l, kStopPoll, [&] { return jobs_.size() < limit_ || shutdown_ || stopping_.load(); })) {
+    }
+    jobs_.push_back(std::move(fn));
+    ready_.notify_one();
+  }
+  void shutdown() override {
+    {
+      std::lock_guard<std::mutex> l(m_);
+      shutdown_ = true;
+    }
+    ready_.notify_all();
+    room_.notify_all();
+    for (auto& t : threads_) t.join();
+  }
+
+ private:
+  void work() {
+    while (true) {
+      std::function<void()> fn;
+      {
+        std::unique_lock<std::mutex> l(m_);
+        ready_.wait(l, [&] { return !jobs_.empty() || shutdown_; });
+        if (jobs_.empty()) return;  // shut down and drained
+        fn = std::move(jobs_.front());
+        jobs_.pop_front();
+      }
+      room_.notify_one();
+      fn();
+    }
+  }
+  static constexpr std::chrono::milliseconds kStopPoll{100};
+  const size_t limit_;
+  const std::atomic<bool>& stopping_;
+  std::mutex m_;
+  std::condition_variable ready_, room_;
+  std::deque<std::function<void()>> jobs_;
+  std::vector<std::thread> threads_;
+  bool shutdown_ = false;
+};
 
 }  // namespace
 
@@ -264,7 +328,10 @@ StationSnapshot snapshotOf(const Supervisor& sup) {
       {"robot", r.connected && r.fault.empty(),
        !r.fault.empty() ? r.fault : !r.connected ? "not connected" : r.moving ? "moving" : "still"},
       {"gripper", g.connected && g.fault.empty(),
-       !g.fault.empty() ? g.fault : !g.connected ? "not connected" : (gs >= 0 && gs <= 5 ? kGripperStates[gs] : "?")},
+       !g.fault.empty()  ? g.fault
+       : !g.connected    ? "not connected"
+       : gs >= 0 && static_cast<size_t>(gs) < std::size(kGripperStates) ? kGripperStates[gs]
+                         : "?"},
   };
   s.faults.assign(sup.faults().entries().begin(), sup.faults().entries().end());
   s.last_scan = sup.lastScan();
@@ -293,10 +360,12 @@ struct WebView::Impl {
   };
   std::deque<Cycle> cycles;
   struct Pending {
+    uint64_t id;
     Command command;
     std::promise<CommandOutcome> answer;
   };
   std::deque<Pending> pending;
+  uint64_t next_command = 0;
 
   // The last scan's picture, drawn on a web thread once per scan.
   std::mutex picture_m;
@@ -313,7 +382,15 @@ struct WebView::Impl {
   }
   void routes();
   void command(const httplib::Request& req, httplib::Response& res);
+  // Per event stream: the snapshot version and the event last sent. A snapshot comes with every
+  // publish, an event only when what a page shows changed: a page redraws only then.
+  struct StreamSeen {
+    uint64_t version = 0;
+    std::string sent;
+    std::chrono::steady_clock::time_point at = std::chrono::steady_clock::now();
+  };
   void events(httplib::Response& res);
+  bool streamStep(StreamSeen& seen, httplib::DataSink& sink);
   void scanPicture(const httplib::Request& req, httplib::Response& res);
   void scanFile(const httplib::Request& req, httplib::Response& res);
   void scanArchive(const httplib::Request& req, httplib::Response& res);
@@ -352,26 +429,42 @@ void WebView::Impl::command(const httplib::Request& req, httplib::Response& res)
   if (token_file.empty() || ::stat(token_file.c_str(), &st) != 0)
     return sendError(res, 403, "web commands are off: no token file (web.token_file " +
                                    (token_file.empty() ? std::string("is empty") : token_file + " does not exist") + ")");
-  if (st.st_mode & (S_IRWXG | S_IRWXO))
-    return sendError(res, 403, "web commands are off: " + token_file + " is readable by others; chmod 600 it");
-  std::string token = readFile(token_file);
+  if (st.st_mode & (S_IRWXG | S_IRWXO)) {
+    char mode[8];
+    std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(st.st_mode & 07777));
+    return sendError(res, 403, "web commands are off: " + token_file + " has mode " + mode +
+                                   ", open to group or others; chmod 600 it");
+  }
+  std::ifstream in(token_file, std::ios::binary);
+  if (!in) return sendError(res, 403, "web commands are off: pickerd cannot read " + token_file);
+  std::string token(std::istreambuf_iterator<char>(in), {});
   while (!token.empty() && std::isspace(static_cast<unsigned char>(token.back()))) token.pop_back();
   if (token.empty()) return sendError(res, 403, "web commands are off: " + token_file + " is empty");
   const std::string auth = req.get_header_value("Authorization");
-  if (auth.rfind("Bearer ", 0) != 0)
+  if (auth.rfind(kBearer, 0) != 0)
     return sendError(res, 401, "no token: send the header 'Authorization: Bearer <token from " + token_file + ">'");
-  if (!sameToken(auth.substr(7), token)) return sendError(res, 401, "wrong token");
+  if (!sameToken(auth.substr(kBearer.size()), token)) return sendError(res, 401, "wrong token");
   if (copy().unit_mode == packml::UnitMode::kProduction)
     return sendError(res, 403, "refused in Production mode: the PLC commands the station (UnitMode register)");
 
   std::future<CommandOutcome> answer;
+  uint64_t id = 0;
   {
     std::lock_guard<std::mutex> l(m);
-    pending.push_back({c, {}});
+    if (stopping) return sendError(res, 503, "pickerd is stopping");
+    id = ++next_command;
+    pending.push_back({id, c, {}});
     answer = pending.back().answer.get_future();
   }
-  if (answer.wait_for(kCommandWait) != std::future_status::ready)
-    return sendError(res, 503, "the station did not take the command in time");
+  if (answer.wait_for(kCommandWait) != std::future_status::ready) {
+    // Withdrawn unless the supervisor's thread has it already: then its answer is the answer.
+    std::lock_guard<std::mutex> l(m);
+    const auto it = std::find_if(pending.begin(), pending.end(), [&](const Pending& p) { return p.id == id; });
+    if (it != pending.end()) {
+      pending.erase(it);
+      return sendError(res, 503, "the station did not take the command in time; it was withdrawn");
+    }
+  }
   const CommandOutcome out = answer.get();
   log::info(kLog, std::string("command ") + name(c) + " from " + req.remote_addr + ": " +
                       (out.accepted ? "accepted" : "refused, " + out.reason));
@@ -385,47 +478,52 @@ void WebView::Impl::events(httplib::Response& res) {
     return sendError(res, 503, "too many live pages (web.max_streams " + std::to_string(config->web.max_streams) + ")");
   }
   res.set_header("Cache-Control", "no-store");
-  // Per stream: the snapshot version and the event last sent. A snapshot comes every 50 ms, but
-  // an event only when what a page shows changed: a page redraws only then.
-  struct Seen {
-    uint64_t version = 0;
-    std::string sent;
-    std::chrono::steady_clock::time_point at = std::chrono::steady_clock::now();
-  };
-  auto seen = std::make_shared<Seen>();
+  auto seen = std::make_shared<StreamSeen>();
   res.set_chunked_content_provider(
       "text/event-stream",
       [this, seen](size_t, httplib::DataSink& sink) {
-        uint64_t v = 0;
-        StationSnapshot s;
-        {
-          std::unique_lock<std::mutex> l(m);
-          changed.wait_for(l, kStreamKeepAlive, [&] { return stopping.load() || version != seen->version; });
-          if (stopping) return false;
-          v = version;
-          if (v != seen->version) s = snapshot;
+        // cpp-httplib calls this outside its own try: nothing may leave it.
+        try {
+          return streamStep(*seen, sink);
+        } catch (const std::exception& e) {
+          log::error(kLog, std::string("event stream: ") + e.what());
+        } catch (...) {
+          log::error(kLog, "event stream: unknown exception");
         }
-        std::string out;
-        if (v != seen->version) {
-          json j = statusJson(s, config->name, 0);
-          j.erase("uptime_s");
-          std::string event = "event: status\ndata: " + j.dump() + "\n\n";
-          seen->version = v;
-          if (event != seen->sent) {
-            out = event;
-            seen->sent = std::move(event);
-          }
-        }
-        const auto now = std::chrono::steady_clock::now();
-        if (out.empty() && now - seen->at >= kStreamKeepAlive) out = ": keep-alive\n\n";
-        if (out.empty()) return !stopping.load();
-        seen->at = now;
-        if (!sink.write(out.data(), out.size())) return false;
-        // A page needs no more than a few updates a second; the rest would only cost the cores.
-        std::this_thread::sleep_for(kStreamPeriod);
-        return !stopping.load();
+        return false;
       },
       [this](bool) { streams.fetch_sub(1); });
+}
+
+bool WebView::Impl::streamStep(StreamSeen& seen, httplib::DataSink& sink) {
+  uint64_t v = 0;
+  StationSnapshot s;
+  {
+    std::unique_lock<std::mutex> l(m);
+    changed.wait_for(l, kStreamKeepAlive, [&] { return stopping || version != seen.version; });
+    if (stopping) return false;
+    v = version;
+    if (v != seen.version) s = snapshot;
+  }
+  std::string out;
+  if (v != seen.version) {
+    json j = statusJson(s, config->name, 0);
+    j.erase("uptime_s");
+    std::string event = "event: status\ndata: " + dump(j) + "\n\n";
+    seen.version = v;
+    if (event != seen.sent) {
+      out = event;
+      seen.sent = std::move(event);
+    }
+  }
+  const auto now = std::chrono::steady_clock::now();
+  if (out.empty() && now - seen.at >= kStreamKeepAlive) out = ": keep-alive\n\n";
+  if (out.empty()) return true;  // called again at once: it waits for the next snapshot
+  seen.at = now;
+  if (!sink.write(out.data(), out.size())) return false;
+  // A page needs no more than a few updates a second; the rest would only cost the cores.
+  std::this_thread::sleep_for(kStreamPeriod);
+  return true;
 }
 
 void WebView::Impl::scanPicture(const httplib::Request&, httplib::Response& res) {
@@ -463,9 +561,10 @@ void WebView::Impl::scanArchive(const httplib::Request& req, httplib::Response& 
   const std::string id = req.matches[1].str();
   const auto dir = scanFolder(id);
   if (!dir) return sendError(res, 404, "no such scan");
-  size_t total = 64u << 10;  // headers and padding
+  size_t total = kArchiveSlack;
   std::error_code ec;
-  for (const auto& f : kScanFiles) total += fs::is_regular_file(*dir / f.first, ec) ? fs::file_size(*dir / f.first, ec) + 1024 : 0;
+  for (const auto& f : kScanFiles)
+    total += fs::is_regular_file(fs::symlink_status(*dir / f.first, ec)) ? fs::file_size(*dir / f.first, ec) + kArchivePerFile : 0;
   struct archive* a = archive_write_new();
   archive_write_set_format_pax_restricted(a);
   std::string out;
@@ -499,8 +598,15 @@ void WebView::Impl::metrics(httplib::Response& res) {
   const StationSnapshot s = copy();
   const auto& c = s.counters;
   std::ostringstream o;
+  // Counters as integers, however large; times with their fraction (never 1.23457e+06).
+  const auto num = [](double v) {
+    char out[48];
+    if (v == std::floor(v) && std::abs(v) < 1e15) std::snprintf(out, sizeof out, "%lld", static_cast<long long>(v));
+    else std::snprintf(out, sizeof out, "%.6f", v);
+    return std::string(out);
+  };
   const auto metric = [&](const char* name, const char* type, const char* help, double v) {
-    o << "# HELP " << name << " " << help << "\n# TYPE " << name << " " << type << "\n" << name << " " << v << "\n";
+    o << "# HELP " << name << " " << help << "\n# TYPE " << name << " " << type << "\n" << name << " " << num(v) << "\n";
   };
   metric("picker_state", "gauge", "PackML state number (docs/packml.md)", static_cast<int>(s.state));
   metric("picker_unit_mode", "gauge", "unit mode: 1 Production, 2 Maintenance, 3 Manual", static_cast<int>(s.unit_mode));
@@ -518,7 +624,7 @@ void WebView::Impl::metrics(httplib::Response& res) {
   o << "# HELP picker_state_seconds_total time spent in each PackML state\n# TYPE picker_state_seconds_total counter\n";
   for (int v = 1; v <= packml::kStateCount; ++v)
     o << "picker_state_seconds_total{state=\"" << packml::name(static_cast<packml::State>(v)) << "\"} "
-      << c.state_time_s[static_cast<size_t>(v)] << "\n";
+      << num(c.state_time_s[static_cast<size_t>(v)]) << "\n";
   o << "# HELP picker_device_up 1 when the device is connected and without fault\n# TYPE picker_device_up gauge\n";
   for (const auto& d : s.devices) o << "picker_device_up{device=\"" << d.name << "\"} " << (d.ok ? 1 : 0) << "\n";
   res.set_content(o.str(), "text/plain; version=0.0.4");
@@ -559,13 +665,15 @@ void WebView::Impl::routes() {
     std::sort(dirs.rbegin(), dirs.rend());  // newest first
     json out = json::array();
     for (const auto& d : dirs) {
-      std::string reason = readFile(d / "reason.txt");
+      // Only the scan's own files, never what a link in it points to.
+      const auto own = [&](const char* f) { return fs::is_regular_file(fs::symlink_status(d / f, ec)); };
+      std::string reason = own("reason.txt") ? readFile(d / "reason.txt") : "";
       while (!reason.empty() && reason.back() == '\n') reason.pop_back();
       json files = json::array();
       for (const auto& [f, type] : kScanFiles)
-        if (fs::is_regular_file(d / f, ec)) files.push_back(f);
+        if (own(f.c_str())) files.push_back(f);
       const std::string id = d.filename().string();
-      out.push_back({{"id", id}, {"time", id.substr(0, 15)}, {"reason", reason}, {"files", files}});
+      out.push_back({{"id", id}, {"time", id.substr(0, kStampChars)}, {"reason", reason}, {"files", files}});
     }
     sendJson(res, {{"folder", config->diagnostics.scan_folder}, {"scans", out}});
   });
@@ -588,10 +696,9 @@ void WebView::Impl::routes() {
       const std::string why = res.status == 404   ? "no such page or endpoint"
                               : res.status == 413 ? "the body is too large"
                               : res.status == 414 ? "the request line is too long"
-                              : res.status == 405 ? "method not allowed"
                               : res.status == 400 ? "bad request"
                                                   : "error " + std::to_string(res.status);
-      res.set_content(json{{"error", why}}.dump(), "application/json");
+      res.set_content(dump(json{{"error", why}}), "application/json");
     }
   });
   s.set_exception_handler([](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
@@ -605,6 +712,18 @@ void WebView::Impl::routes() {
     log::error(kLog, req.method + " " + req.path + ": " + what);
     sendError(res, 500, "internal error: " + what);
   });
+  // cpp-httplib limits a body only by its Content-Length: a chunked or compressed one would be
+  // read whole, however large. Neither is needed here, so neither is read.
+  s.set_pre_routing_handler([](const httplib::Request& req, httplib::Response& res) {
+    const char* why = req.has_header("Transfer-Encoding")                      ? "send a body with Content-Length, not chunked"
+                      : req.has_header("Content-Encoding")                     ? "send the body uncompressed"
+                      : req.method == "POST" && !req.has_header("Content-Length") ? "a POST needs a Content-Length"
+                                                                                   : nullptr;
+    if (!why) return httplib::Server::HandlerResponse::Unhandled;
+    sendError(res, req.has_header("Content-Encoding") ? 415 : 411, why);
+    res.set_header("Connection", "close");  // the unread body must not be taken for the next request
+    return httplib::Server::HandlerResponse::Handled;
+  });
   s.set_post_routing_handler([](const httplib::Request&, httplib::Response& res) {
     res.set_header("X-Content-Type-Options", "nosniff");
     res.set_header("Content-Security-Policy", "default-src 'self'; img-src 'self' data:");
@@ -615,12 +734,17 @@ void WebView::Impl::routes() {
 WebView::WebView() : impl_(std::make_unique<Impl>()) {}
 
 WebView::~WebView() {
-  impl_->stopping = true;
+  {
+    // Under the lock, so that no stream waits past its check of `stopping`, and the browsers
+    // waiting on a command hear why at once.
+    std::lock_guard<std::mutex> l(impl_->m);
+    impl_->stopping = true;
+    for (auto& p : impl_->pending) p.answer.set_value({false, "pickerd is stopping"});
+    impl_->pending.clear();
+  }
   impl_->changed.notify_all();
   impl_->server.stop();
   if (impl_->listener.joinable()) impl_->listener.join();
-  std::lock_guard<std::mutex> l(impl_->m);
-  for (auto& p : impl_->pending) p.answer.set_value({false, "pickerd is stopping"});
 }
 
 Expected<std::unique_ptr<WebView>> WebView::start(const StationConfig& config,
@@ -630,7 +754,7 @@ Expected<std::unique_ptr<WebView>> WebView::start(const StationConfig& config,
   d.config = &config;
   d.models = models;
   const size_t threads = static_cast<size_t>(config.web.max_clients);
-  d.server.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+  d.server.new_task_queue = [threads, &d] { return new BoundedPool(threads, d.stopping); };
   d.server.set_read_timeout(kIoTimeout);
   d.server.set_write_timeout(kIoTimeout);
   d.server.set_keep_alive_timeout(kIoTimeout.count());

@@ -67,6 +67,7 @@ token=$(cat /var/lib/picker/web-token)
 [ ${#token} -ge 32 ] || fail "web token only ${#token} characters"
 grep -q "$token" "$work/apt.log" && fail "postinst printed the web token"
 grep -q "^  token_file: /var/lib/picker/web-token" /etc/picker/station.yaml || fail "the installed conffile does not name the token"
+grep -A3 "^web:" /etc/picker/station.yaml | grep -q "bind_address: 127.0.0.1" || fail "the installed web view is not on this machine only"
 
 echo "--- systemd-analyze"
 systemd-analyze verify /lib/systemd/system/pickerd.service || fail "systemd-analyze verify"

@@ -324,6 +324,7 @@ TEST_F(WebViewTest, ABadCommandBodyOrTokenFileIsRefusedWithWhy) {
   r = command(R"({"command":"reset"})", kToken, &executed);
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 403);
+  EXPECT_NE(body(r)["error"].get<std::string>().find("mode 0644"), std::string::npos);
   EXPECT_NE(body(r)["error"].get<std::string>().find("chmod 600"), std::string::npos);
   fs::remove(config.web.token_file);
   r = command(R"({"command":"reset"})", kToken, &executed);
@@ -339,6 +340,14 @@ TEST_F(WebViewTest, ACommandNobodyTakesIsAnswered503) {
                          "application/json");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 503);
+  EXPECT_NE(body(r)["error"].get<std::string>().find("withdrawn"), std::string::npos);
+  // A browser told 503 never sees its command happen later.
+  std::vector<Command> executed;
+  view->takeCommands([&](Command c) {
+    executed.push_back(c);
+    return CommandOutcome{true, ""};
+  });
+  EXPECT_TRUE(executed.empty());
 }
 
 TEST_F(WebViewTest, SavedScansAreListedAndDownloaded) {
@@ -392,9 +401,10 @@ TEST_F(WebViewTest, NothingOutsideTheScanFolderIsServed) {
     EXPECT_EQ(r->body.find("SECRET"), std::string::npos) << path;
     EXPECT_EQ(r->body.find("root:"), std::string::npos) << path;
   }
-  // The linked folder is not listed either.
+  // The linked folder is not listed either, nor the linked file.
   const json list = body(c.Get("/api/v1/scans"));
-  EXPECT_EQ(list["scans"].size(), 1u);
+  ASSERT_EQ(list["scans"].size(), 1u);
+  for (const auto& f : list["scans"][0]["files"]) EXPECT_NE(f, "result.json");
 }
 
 TEST_F(WebViewTest, OversizedRequestsAreRefused) {
@@ -417,6 +427,55 @@ TEST_F(WebViewTest, OversizedRequestsAreRefused) {
   auto ok = client().Get("/api/v1/status");
   ASSERT_TRUE(ok);
   EXPECT_EQ(ok->status, 200);
+}
+
+int connectTo(int port);
+
+// What a raw request gets back: the status line's code, or 0 when the connection closed first.
+int rawStatus(int port, const std::string& request) {
+  const int fd = connectTo(port);
+  if (fd < 0) return -1;
+  ::send(fd, request.data(), request.size(), MSG_NOSIGNAL);
+  timeval tv{10, 0};
+  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+  char buf[64] = {};
+  const ssize_t n = ::recv(fd, buf, sizeof buf - 1, 0);
+  ::close(fd);
+  return n > 12 ? std::atoi(buf + 9) : 0;
+}
+
+TEST_F(WebViewTest, BodiesWithoutALengthOrCompressedAreNotRead) {
+  // cpp-httplib would read these whole, however large: they are refused before a byte is read.
+  const std::string auth = std::string("Authorization: Bearer ") + kToken + "\r\n";
+  EXPECT_EQ(rawStatus(view->port(), "POST /api/v1/command HTTP/1.1\r\nHost: x\r\n" + auth +
+                                        "Transfer-Encoding: chunked\r\n\r\n1000\r\n" + std::string(64, 'x')),
+            411);
+  EXPECT_EQ(rawStatus(view->port(), "POST /api/v1/command HTTP/1.1\r\nHost: x\r\n" + auth +
+                                        "Content-Encoding: br\r\nContent-Length: 10\r\n\r\n0123456789"),
+            415);
+  EXPECT_EQ(rawStatus(view->port(), "POST /api/v1/command HTTP/1.1\r\nHost: x\r\n" + auth + "\r\n{\"command\""), 411);
+  EXPECT_EQ(rawStatus(view->port(), "GET /api/v1/status HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n"), 411);
+  EXPECT_EQ(rawStatus(view->port(), "GET /api/v1/status HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"), 200);
+}
+
+TEST_F(WebViewTest, CountersPrintWholeAndTextsThatAreNotUtf8AreReplaced) {
+  snapshot.counters.parts_placed = 123456789;
+  snapshot.counters.state_time_s[static_cast<size_t>(packml::State::kExecute)] = 2345678.25;
+  snapshot.faults.push_back({StopReason::kRobotFault, std::string("controller says \xff\xfe"), "robot",
+                             std::chrono::system_clock::now()});
+  view->publish(snapshot);
+  auto c = client();
+  auto m = c.Get("/metrics");
+  ASSERT_TRUE(m);
+  EXPECT_NE(m->body.find("\npicker_parts_placed_total 123456789\n"), std::string::npos) << m->body;
+  EXPECT_NE(m->body.find("picker_state_seconds_total{state=\"Execute\"} 2345678.250000\n"), std::string::npos);
+  auto s = c.Get("/api/v1/status");
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->status, 200);
+  EXPECT_NE(body(s)["last_fault"]["text"].get<std::string>().find("controller says"), std::string::npos);
+  auto f = c.Get("/api/v1/faults");
+  ASSERT_TRUE(f);
+  EXPECT_EQ(f->status, 200);
 }
 
 int connectTo(int port) {
