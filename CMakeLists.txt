@@ -66,7 +66,7 @@ picker_library(picker_dds
 
 picker_library(picker_sim
   SOURCES src/sim/physics.cpp src/sim/depth_renderer.cpp src/sim/sim_cell.cpp src/sim/sim_devices.cpp
-          src/sim/scene_io.cpp src/sim/can_gripper_sim.cpp
+          src/sim/scene_io.cpp src/sim/can_gripper_sim.cpp src/sim/conveyor.cpp
   DEPS picker_core picker_devices embree PkgConfig::BULLET opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
 target_include_directories(picker_sim SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 

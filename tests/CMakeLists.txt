@@ -22,7 +22,7 @@ picker_test(fault_matrix_test SOURCES unit/supervisor/fault_matrix_test.cpp
             DEPS picker_supervisor picker_modbus picker_dds)
 picker_test(modbus_test SOURCES unit/modbus/word_codec_test.cpp unit/modbus/frame_validator_test.cpp
             unit/modbus/server_test.cpp unit/dio/modbus_remote_io_test.cpp DEPS picker_modbus)
-picker_test(sim_test SOURCES unit/sim/renderer_test.cpp unit/sim/sim_cell_test.cpp unit/sim/sim_robot_test.cpp
+picker_test(sim_test SOURCES unit/sim/renderer_test.cpp unit/sim/sim_cell_test.cpp unit/sim/sim_robot_test.cpp unit/sim/conveyor_test.cpp
             DEPS picker_sim opencv_calib3d)
 picker_test(perception_test SOURCES unit/perception/reference_data_test.cpp unit/perception/pipeline_test.cpp
             unit/perception/scan_archive_test.cpp unit/perception/feature_recognition_test.cpp

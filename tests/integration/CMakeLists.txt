@@ -29,3 +29,5 @@ set_tests_properties(integration.reload PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}
 # The web view in headless chromium while the demo runs, and its commands against the station.
 add_test(NAME integration.web_browser COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/web_browser_test.py)
 set_tests_properties(integration.web_browser PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300 RESOURCE_LOCK pickerd)
+add_test(NAME integration.sim_conveyor COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_conveyor_test.sh)
+set_tests_properties(integration.sim_conveyor PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 120)

@@ -1,0 +1,63 @@
+#pragma once
+// The simulated conveyor's camera: top-down colour images of screwdriver bits lying on a belt,
+// each with its truth (class, centre, angle, heading, boxes), to train the conveyor station's
+// detector and to score it. The 12 bit types differ as the real ones do: hex shank, overall length
+// (the power and L variants), and the shape and size of the tip (slotted blade width and
+// thickness, Phillips size, Torx-like CIC size).
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace picker::sim {
+
+enum class TipShape { kSlotted, kPhillips, kTorx };
+
+struct BitType {
+  std::string name;
+  TipShape tip = TipShape::kSlotted;
+  double length_mm = 25;      // overall
+  double tip_length_mm = 7;   // the shaped end
+  double tip_width_mm = 5;    // seen from above: blade width, Phillips cone base, Torx star diameter
+  double blade_mm = 0;        // slotted: blade thickness at the edge (its end as seen from above)
+  double shank_af_mm = 6.35;  // hex across flats (1/4 inch)
+};
+
+// The 12 classes, in class-id order.
+const std::vector<BitType>& screwdriverBits();
+
+struct ConveyorCameraOptions {
+  int width_px = 640;
+  int height_px = 480;
+  double px_per_mm = 4.0;
+  double belt_speed_mm_s = 0;  // the belt moves along the image's +x
+  double exposure_ms = 8;      // motion blur: speed x exposure
+  double noise_sigma = 3.0;    // sensor noise, grey levels
+  double light_deg = 35;       // direction the light comes from, in the image plane; shadows fall away
+  double min_gap_mm = 1.0;     // between two bits' oriented boxes
+};
+
+// One bit as placed. Angles are as seen in the image with y up: counter-clockwise from the image's
+// x axis.
+struct BitTruth {
+  int class_id = 0;
+  std::string name;
+  cv::Point2d center_px;  // the middle of its length
+  cv::Point2d center_mm;  // from the image centre, x right, y up
+  double angle_deg = 0;    // the long axis, in [0, 180): the seed's Eq. 9
+  double heading_deg = 0;  // from shank to tip, in [0, 360)
+  cv::Rect box_px;         // axis-aligned, around its silhouette
+  cv::RotatedRect obb_px;  // length x widest width, along the axis
+};
+
+struct ConveyorImage {
+  cv::Mat bgr;
+  std::vector<BitTruth> bits;
+};
+
+// `count` bits of random classes at random poses, none touching closer than min_gap_mm and all
+// inside the image; fewer where no free place was found. The same seed gives the same image.
+ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCameraOptions& options);
+
+}  // namespace picker::sim
