@@ -80,7 +80,7 @@ picker_library(picker_perception
   SOURCES src/perception/cloud_stages.cpp src/perception/recognition.cpp src/perception/pipeline.cpp
           src/perception/face_fit.cpp src/perception/verification.cpp
           src/perception/feature_recognition.cpp
-          src/perception/result_io.cpp src/perception/scan_archive.cpp
+          src/perception/result_io.cpp src/perception/scan_archive.cpp src/perception/bit_orientation.cpp
   DEPS picker_core picker_camera ${PCL_LIBRARIES} opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d nlohmann_json::nlohmann_json)
 target_include_directories(picker_perception SYSTEM PUBLIC ${PCL_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(picker_perception PUBLIC ${PCL_DEFINITIONS})

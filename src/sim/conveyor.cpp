@@ -181,11 +181,13 @@ ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCamera
   std::vector<Placed> placed;
   constexpr int kTries = 300;
   for (int k = 0; k < count; ++k) {
-    const int cls = rng.uniform(0, static_cast<int>(kBits.size()));
+    const int drawn_cls = rng.uniform(0, static_cast<int>(kBits.size()));
+    const int cls = o.fixed_class >= 0 && o.fixed_class < static_cast<int>(kBits.size()) ? o.fixed_class : drawn_cls;
     const BitType& b = kBits[static_cast<size_t>(cls)];
     const double length_px = b.length_mm * ppm, width_px = widestMm(b) * ppm;
     for (int attempt = 0; attempt < kTries; ++attempt) {
-      const double heading = rng.uniform(0.0, 360.0);
+      const double drawn_heading = rng.uniform(0.0, 360.0);
+      const double heading = o.fixed_heading_deg >= 0 ? std::fmod(o.fixed_heading_deg, 360.0) : drawn_heading;
       const cv::Point2d c(rng.uniform(0.0, static_cast<double>(o.width_px)), rng.uniform(0.0, static_cast<double>(o.height_px)));
       // OpenCV's RotatedRect turns clockwise in the image (y down); the heading counter-clockwise as seen.
       const cv::RotatedRect obb(cv::Point2f(static_cast<float>(c.x), static_cast<float>(c.y)),

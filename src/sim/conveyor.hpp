@@ -36,6 +36,9 @@ struct ConveyorCameraOptions {
   double noise_sigma = 3.0;    // sensor noise, grey levels
   double light_deg = 35;       // direction the light comes from, in the image plane; shadows fall away
   double min_gap_mm = 1.0;     // between two bits' oriented boxes
+  // For measured tests (the seed's 30 samples at set angles): every bit of this class and heading.
+  int fixed_class = -1;               // -1: random
+  double fixed_heading_deg = -1;      // < 0: random
 };
 
 // One bit as placed. Angles are as seen in the image with y up: counter-clockwise from the image's
