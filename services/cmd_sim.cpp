@@ -24,9 +24,18 @@ const char* const kSimUsage =
     "                        [--width PX] [--height PX] [--px-per-mm P]\n"
     "  conveyor: DIR/images/*.png, DIR/labels/*.txt (YOLO: class cx cy w h, of the image's size),\n"
     "  DIR/classes.txt and DIR/truth.json (each bit's class, centre in px and mm, angle_deg in [0, 180),\n"
-    "  heading_deg in [0, 360) from shank to tip, counter-clockwise as seen, boxes)\n";
+    "  heading_deg in [0, 360) from shank to tip, counter-clockwise as seen, box_px [x, y, w, h], obb_px corners)\n";
 
 namespace {
+
+// The oriented box as its four corners (px): no angle convention to get wrong.
+nlohmann::json obbCorners(const cv::RotatedRect& r) {
+  cv::Point2f p[4];
+  r.points(p);
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& q : p) out.push_back({q.x, q.y});
+  return out;
+}
 
 int conveyor(const ArgParser& a) {
   sim::ConveyorCameraOptions o;
@@ -43,8 +52,8 @@ int conveyor(const ArgParser& a) {
     std::fprintf(stderr, "picker sim conveyor: --seed, --count, --bits, --width and --height take integers, --speed and --px-per-mm numbers\n");
     return 2;
   }
-  if (count < 1 || bits < 0 || o.width_px < 64 || o.height_px < 64 || o.px_per_mm <= 0 || o.belt_speed_mm_s < 0) {
-    std::fprintf(stderr, "picker sim conveyor: --count >= 1, --bits >= 0, --width and --height >= 64, --px-per-mm > 0, --speed >= 0\n");
+  if (count < 1 || bits < 0 || o.width_px < 64 || o.height_px < 64 || o.px_per_mm < 1 || o.belt_speed_mm_s < 0) {
+    std::fprintf(stderr, "picker sim conveyor: --count >= 1, --bits >= 0, --width and --height >= 64, --px-per-mm >= 1, --speed >= 0\n");
     return 2;
   }
   namespace fs = std::filesystem;
@@ -91,8 +100,7 @@ int conveyor(const ArgParser& a) {
                            {"angle_deg", b.angle_deg},
                            {"heading_deg", b.heading_deg},
                            {"box_px", {b.box_px.x, b.box_px.y, b.box_px.width, b.box_px.height}},
-                           {"obb_px", {{"center", {b.obb_px.center.x, b.obb_px.center.y}},
-                                       {"size", {b.obb_px.size.width, b.obb_px.size.height}}}}});
+                           {"obb_px", obbCorners(b.obb_px)}});
     }
     total += img.bits.size();
     truth["images"].push_back(j);

@@ -10,20 +10,25 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 // Pieces of one outline (Canny breaks it where a dark face meets the belt) lie along the biggest
 // piece's rectangle, grown this much along it and across it.
-constexpr float kPieceLengthGrow = 1.3f;
+constexpr float kPieceLengthGrow = 1.1f;
 constexpr float kPieceWidthGrowPx = 4.f;
 constexpr double kMinPiecePx = 8;  // shorter edge pieces are texture, not outline
 // The silhouette's principal axis refines the rectangle's where the two agree this well; where
 // they do not (a rectangle fitted to a clipped or merged outline), the rectangle's stands.
 constexpr double kAxisAgreeDeg = 10;
+// Less than this is no bit: an edge of the belt's texture or a shadow, not an elongated part.
+constexpr double kMinLengthPx = 20;
+constexpr double kMinAspect = 2.0;
 
 double seenDeg(const cv::Point2d& u) {  // image direction (y down) -> degrees as seen (y up)
   return std::atan2(-u.y, u.x) * 180 / kPi;
 }
 
+// Into [0, period): a residue just below 0 would round to `period` itself; -0 becomes 0.
 double wrap(double deg, double period) {
   deg = std::fmod(deg, period);
-  return deg < 0 ? deg + period : deg;
+  if (deg < 0) deg += period;
+  return deg >= period ? 0.0 : deg + 0.0;
 }
 
 }  // namespace
@@ -37,6 +42,10 @@ BitOrientation orientBit(const cv::Mat& bgr, const cv::Rect& box, const Orientat
   };
   if (bgr.empty() || box.width <= 0 || box.height <= 0) {
     r.why_not = "empty image or box";
+    return done();
+  }
+  if (bgr.depth() != CV_8U || (bgr.channels() != 1 && bgr.channels() != 3)) {
+    r.why_not = "the image is not 8-bit grey or BGR";
     return done();
   }
   const cv::Rect roi = cv::Rect(box.x - o.pad_px, box.y - o.pad_px, box.width + 2 * o.pad_px, box.height + 2 * o.pad_px) &
@@ -103,13 +112,11 @@ BitOrientation orientBit(const cv::Mat& bgr, const cv::Rect& box, const Orientat
     r.why_not = "no silhouette";
     return done();
   }
-  r.center_px = {m.m10 / m.m00 + roi.x, m.m01 / m.m00 + roi.y};
   const double theta = 0.5 * std::atan2(2 * m.mu11, m.mu20 - m.mu02);
   cv::Point2d axis(std::cos(theta), std::sin(theta));
   if (axis.dot(u) < 0) axis = -axis;
   if (std::acos(std::min(1.0, std::abs(axis.dot(u)))) * 180 / kPi < kAxisAgreeDeg) u = axis;
   r.angle_deg = wrap(seenDeg(u), 180);
-  if (r.angle_deg >= 180) r.angle_deg = 0;
 
   // Width along the axis: pixels of the silhouette per pixel of length.
   const cv::Point2d c_local(m.m10 / m.m00, m.m01 / m.m00);
@@ -121,6 +128,13 @@ BitOrientation orientBit(const cv::Mat& bgr, const cv::Rect& box, const Orientat
   const auto [lo, hi] = std::minmax_element(along.begin(), along.end());
   r.length_px = *hi - *lo + 1;
   r.width_px = static_cast<double>(along.size()) / r.length_px;
+  // The middle of its length, as the truth and the gripper take it (the centroid leans to the shank).
+  r.center_px = cv::Point2d(roi.x, roi.y) + c_local + u * ((*lo + *hi) / 2);
+  if (r.length_px < kMinLengthPx || r.length_px < kMinAspect * r.width_px) {
+    r.why_not = "no elongated part in the box (" + std::to_string(static_cast<int>(r.length_px)) + " x " +
+                std::to_string(static_cast<int>(r.width_px)) + " px)";
+    return done();
+  }
   const double end = o.end_share * r.length_px;
   double back = 0, front = 0;  // pixels in the end behind the axis's direction, and ahead of it
   for (double s : along) {

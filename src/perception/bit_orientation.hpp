@@ -12,7 +12,7 @@ namespace picker::perception {
 
 struct OrientationOptions {
   double blur_sigma_px = 1.2;
-  double canny_low = 20, canny_high = 60;
+  double canny_low = 30, canny_high = 90;
   int pad_px = 6;           // around the box: a box that clips the part's end loses no edge
   double end_share = 0.25;  // of the length, at each end, whose widths are compared for the heading
 };
@@ -21,7 +21,7 @@ struct BitOrientation {
   bool found = false;
   std::string why_not;
   cv::RotatedRect rect;     // the minimum-area rectangle, image pixels
-  cv::Point2d center_px;    // of the silhouette
+  cv::Point2d center_px;    // the middle of its length
   double angle_deg = 0;     // Eq. 9: the long axis counter-clockwise from the image's x axis as seen (y up), [0, 180)
   double heading_deg = 0;   // from the wide end (shank) to the narrow one (tip), same convention, [0, 360)
   double length_px = 0, width_px = 0;

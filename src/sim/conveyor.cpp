@@ -20,6 +20,7 @@ constexpr double kGrooveAtMm = 6.5, kGrooveMm = 1.0, kGrooveHalfMm = 2.6;
 constexpr double kNeckMm = 4.2;
 constexpr double kShadowMm = 2.5;      // how far a bit's shadow falls from it
 constexpr double kShadowDepth = 0.45;  // how much of the light a shadow takes
+constexpr double kBoxCoverage = 0.25;  // a pixel this much covered by the bit is in its box
 
 const std::vector<BitType> kBits = {
     {"1s", TipShape::kSlotted, 25, 7, 4.0, 0.5},    {"3s", TipShape::kSlotted, 25, 7, 5.5, 0.8},
@@ -79,9 +80,11 @@ double widestMm(const BitType& b) {
   return w;
 }
 
-// Brightness of steel at (x, y) mm in the bit's frame, y across; the light comes from -y.
-double shade(const BitType& b, const Profile& p, double x_mm, double y_mm) {
-  const double n = std::clamp(y_mm / std::max(p.half_mm, 1e-6), -1.0, 1.0);
+// Brightness of steel at (x, y) mm in the bit's frame, y across; the light comes from -y, or from
+// +y where `light_from_plus_y` (the light is the belt's, not the bit's: which side is lit must not
+// tell a model which way the bit points).
+double shade(const BitType& b, const Profile& p, double x_mm, double y_mm, bool light_from_plus_y) {
+  const double n = std::clamp((light_from_plus_y ? -y_mm : y_mm) / std::max(p.half_mm, 1e-6), -1.0, 1.0);
   double i = 0;
   switch (p.section) {
     case Section::kHex: {
@@ -116,19 +119,20 @@ struct Drawn {
   cv::Point2d center;  // of the length, in canvas pixels
 };
 
-Drawn drawBit(const BitType& b, double ppm, const cv::Vec3d& tint) {
+Drawn drawBit(const BitType& b, double ppm, const cv::Vec3d& tint, bool light_from_plus_y) {
   const double w = widestMm(b);
   const int cols = static_cast<int>(std::ceil(b.length_mm * ppm + 2 * kPadPx));
   const int rows = static_cast<int>(std::ceil(w * ppm + 2 * kPadPx));
+  // Pixel (c, r) covers the bit's frame around ((c + 0.5 - pad) / ppm, (r + 0.5 - rows / 2) / ppm).
   Drawn d{cv::Mat(rows, cols, CV_32FC3, cv::Scalar::all(0)), cv::Mat(rows, cols, CV_32F, cv::Scalar(0)),
-          {kPadPx + b.length_mm * ppm / 2, rows / 2.0}};
+          {kPadPx - 0.5 + b.length_mm * ppm / 2, rows / 2.0 - 0.5}};
   for (int r = 0; r < rows; ++r) {
     const double y = (r + 0.5 - rows / 2.0) / ppm;
     for (int c = 0; c < cols; ++c) {
       const double x = (c + 0.5 - kPadPx) / ppm;
       const Profile p = profileAt(b, x);
       if (p.section == Section::kNone || std::abs(y) > p.half_mm) continue;
-      const double i = shade(b, p, x, y);
+      const double i = shade(b, p, x, y, light_from_plus_y);
       d.bgr.at<cv::Vec3f>(r, c) = cv::Vec3f(static_cast<float>(i * tint[0]), static_cast<float>(i * tint[1]),
                                             static_cast<float>(i * tint[2]));
       d.mask.at<float>(r, c) = 1.f;
@@ -187,7 +191,8 @@ ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCamera
     const double length_px = b.length_mm * ppm, width_px = widestMm(b) * ppm;
     for (int attempt = 0; attempt < kTries; ++attempt) {
       const double drawn_heading = rng.uniform(0.0, 360.0);
-      const double heading = o.fixed_heading_deg >= 0 ? std::fmod(o.fixed_heading_deg, 360.0) : drawn_heading;
+      double heading = o.fixed_heading_deg >= 0 ? std::fmod(o.fixed_heading_deg, 360.0) : drawn_heading;
+      if (heading >= 360) heading = 0;  // cv::RNG's uniform may return its upper end
       const cv::Point2d c(rng.uniform(0.0, static_cast<double>(o.width_px)), rng.uniform(0.0, static_cast<double>(o.height_px)));
       // OpenCV's RotatedRect turns clockwise in the image (y down); the heading counter-clockwise as seen.
       const cv::RotatedRect obb(cv::Point2f(static_cast<float>(c.x), static_cast<float>(c.y)),
@@ -210,8 +215,11 @@ ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCamera
       // The bit's own frame (x along it, shank to tip) into the image.
       const double steel = rng.uniform(175.0, 215.0);
       const cv::Vec3d tint(steel * 1.02, steel, steel * 0.97);
-      Drawn d = drawBit(b, ppm * kSupersample, tint);
       const double h = heading * kPi / 180, s = 1 / kSupersample;
+      // The bit's +y lies along (sin h, cos h) in the image (y down); the light comes from
+      // (cos l, -sin l).
+      const double l = o.light_deg * kPi / 180;
+      Drawn d = drawBit(b, ppm * kSupersample, tint, std::sin(h - l) > 0);
       const double a = std::cos(h) * s, bb = std::sin(h) * s;
       cv::Mat m = (cv::Mat_<double>(2, 3) << a, bb, c.x - a * d.center.x - bb * d.center.y, -bb, a,
                    c.y + bb * d.center.x - a * d.center.y);
@@ -219,7 +227,7 @@ ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCamera
       t.class_id = cls;
       t.name = b.name;
       t.center_px = c;
-      t.center_mm = {(c.x - o.width_px / 2.0) / ppm, -(c.y - o.height_px / 2.0) / ppm};
+      t.center_mm = {(c.x - (o.width_px - 1) / 2.0) / ppm, -(c.y - (o.height_px - 1) / 2.0) / ppm};
       t.heading_deg = heading;
       t.angle_deg = std::fmod(heading, 180.0);
       t.obb_px = obb;
@@ -247,6 +255,9 @@ ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCamera
     cv::merge(ch, 3, keep3);
     image = image.mul(keep3);
   }
+  // The belt moves while the shutter is open.
+  const int blur_px = static_cast<int>(std::lround(o.belt_speed_mm_s * o.exposure_ms / 1000.0 * ppm));
+  const cv::Mat blur = blur_px > 1 ? cv::Mat(cv::Mat::ones(1, blur_px, CV_32F) / static_cast<float>(blur_px)) : cv::Mat();
   for (size_t i = 0; i < placed.size(); ++i) {
     cv::Mat bgr, alpha;
     cv::warpAffine(placed[i].drawn.bgr, bgr, placed[i].affine, image.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
@@ -255,16 +266,13 @@ ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCamera
     cv::Mat ch[] = {alpha, alpha, alpha};
     cv::merge(ch, 3, a3);
     image = image.mul(cv::Scalar::all(1.0) - a3) + bgr.mul(a3);
+    // The box holds what the camera sees of the bit, its smear along the travel too.
+    if (!blur.empty()) cv::filter2D(alpha, alpha, -1, blur);
     cv::Mat on;
-    cv::compare(alpha, 0.5, on, cv::CMP_GT);
+    cv::compare(alpha, kBoxCoverage, on, cv::CMP_GT);
     out.bits[i].box_px = cv::boundingRect(on);
   }
-  // The belt moves while the shutter is open.
-  const int blur_px = static_cast<int>(std::lround(o.belt_speed_mm_s * o.exposure_ms / 1000.0 * ppm));
-  if (blur_px > 1) {
-    cv::Mat kernel = cv::Mat::ones(1, blur_px, CV_32F) / static_cast<float>(blur_px);
-    cv::filter2D(image, image, -1, kernel);
-  }
+  if (!blur.empty()) cv::filter2D(image, image, -1, blur);
   cv::Mat noise(image.size(), CV_32FC3);
   rng.fill(noise, cv::RNG::NORMAL, 0, o.noise_sigma);
   image += noise;

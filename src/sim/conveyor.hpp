@@ -41,13 +41,13 @@ struct ConveyorCameraOptions {
   double fixed_heading_deg = -1;      // < 0: random
 };
 
-// One bit as placed. Angles are as seen in the image with y up: counter-clockwise from the image's
-// x axis.
+// One bit as placed. Pixel coordinates have (0, 0) at the top-left pixel's centre. Angles are as
+// seen in the image with y up: counter-clockwise from the image's x axis.
 struct BitTruth {
   int class_id = 0;
   std::string name;
   cv::Point2d center_px;  // the middle of its length
-  cv::Point2d center_mm;  // from the image centre, x right, y up
+  cv::Point2d center_mm;  // from the image's centre ((W - 1) / 2, (H - 1) / 2), x right, y up
   double angle_deg = 0;    // the long axis, in [0, 180): the seed's Eq. 9
   double heading_deg = 0;  // from shank to tip, in [0, 360)
   cv::Rect box_px;         // axis-aligned, around its silhouette

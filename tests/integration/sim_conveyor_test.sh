@@ -27,7 +27,10 @@ for im in t["images"]:
         cid, cx, cy, bw, bh = int(l[0]), *map(float, l[1:])
         assert cid == b["class_id"] and classes[cid] == b["class"]
         x, y, bw_px, bh_px = b["box_px"]
-        assert abs(cx * w - (x + bw_px / 2)) < 0.01 and abs(bh * h - bh_px) < 0.01, (l, b)
+        assert all(0 < v <= 1 for v in (cx, cy, bw, bh)), l
+        assert abs(cx * w - (x + bw_px / 2)) < 0.01 and abs(cy * h - (y + bh_px / 2)) < 0.01, (l, b)
+        assert abs(bw * w - bw_px) < 0.01 and abs(bh * h - bh_px) < 0.01, (l, b)
+        assert len(b["obb_px"]) == 4 and all(len(p) == 2 for p in b["obb_px"]), b["obb_px"]
         assert 0 <= b["angle_deg"] < 180 and 0 <= b["heading_deg"] < 360
         assert abs(b["heading_deg"] % 180 - b["angle_deg"]) < 1e-9
 print("sim conveyor: %d images, %d bits, labels agree with truth.json" % (len(t["images"]), sum(len(i["bits"]) for i in t["images"])))

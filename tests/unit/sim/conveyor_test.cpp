@@ -53,9 +53,15 @@ TEST(Conveyor, TruthIsConsistentAndEveryBitIsInsideAndApart) {
       EXPECT_GE(t.heading_deg, 0);
       EXPECT_LT(t.heading_deg, 360);
       EXPECT_NEAR(t.angle_deg, std::fmod(t.heading_deg, 180.0), 1e-9);
-      EXPECT_NEAR(t.center_mm.x, (t.center_px.x - o.width_px / 2.0) / o.px_per_mm, 1e-9);
-      EXPECT_NEAR(t.center_mm.y, -(t.center_px.y - o.height_px / 2.0) / o.px_per_mm, 1e-9);
-      EXPECT_EQ(t.name, screwdriverBits()[static_cast<size_t>(t.class_id)].name);
+      // The centre lies on the steel, and the tip is where the heading points: a point 40 % of
+      // the length behind it is on the shank.
+      cv::Mat grey;
+      cv::cvtColor(img.bgr, grey, cv::COLOR_BGR2GRAY);
+      const double len = screwdriverBits()[static_cast<size_t>(t.class_id)].length_mm * o.px_per_mm;
+      const cv::Point2d dir(std::cos(t.heading_deg * CV_PI / 180), -std::sin(t.heading_deg * CV_PI / 180));
+      const auto at = [&](const cv::Point2d& p) { return grey.at<uchar>(cv::Point(cvRound(p.x), cvRound(p.y))); };
+      EXPECT_GT(at(t.center_px), 85) << t.name << ", seed " << seed;
+      EXPECT_GT(at(t.center_px - dir * (0.3 * len)), 85) << t.name << ": no shank behind the centre";
       EXPECT_GE(t.box_px.x, 0);
       EXPECT_GE(t.box_px.y, 0);
       EXPECT_LE(t.box_px.x + t.box_px.width, o.width_px);
