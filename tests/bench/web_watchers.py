@@ -39,7 +39,15 @@ def browser(url, niced):
 
 
 def page_client(port, stop):
-    """The Station page's requests: the event stream, and /api/v1/cycles when the cycle count moves."""
+    """The Station page's requests: the event stream, and /api/v1/cycles when the cycle count moves.
+    It ends when pickerd does, at the end of the run."""
+    try:
+        follow(port, stop)
+    except OSError:
+        pass
+
+
+def follow(port, stop):
     c = http.client.HTTPConnection("127.0.0.1", port, timeout=30)
     c.request("GET", "/api/v1/events")
     r = c.getresponse()
