@@ -128,6 +128,7 @@ int main(int argc, char** argv) {
       return 1;
     }
     webview = std::move(w.value());
+    webview->publish(web::snapshotOf(supervisor));  // a page opened before the first tick sees the boot state
     log::info("pickerd", "web view on http://" + config->web.bind_address + ":" + std::to_string(webview->port()) + "/");
   }
   std::signal(SIGTERM, onSignal);

@@ -67,6 +67,8 @@ Supervisor::Supervisor(const StationConfig& config, Devices devices, const Clock
   state_entered_ = clock_.now();
   last_tick_ = state_entered_;
   log::info(kLog, std::string("state ") + packml::name(state_) + " (boot), ready for Reset");
+  // The PLC server may answer before the first tick: it must already serve the boot image.
+  publish();
 }
 
 Supervisor::~Supervisor() {

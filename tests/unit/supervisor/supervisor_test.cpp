@@ -61,6 +61,17 @@ TEST_F(SupervisorTest, PicksUntilTheBinIsEmptyThenSuspends) {
   EXPECT_TRUE(robot->targets.back().isApprox(config_.robot.home));
 }
 
+// The PLC server listens before the first tick: what a PLC reads at boot is already the
+// documented Stopped image, never a zero State that the map does not define.
+TEST_F(SupervisorTest, ImageShowsStoppedBeforeTheFirstTick) {
+  build();
+  const plc::StatusImage s = image.takeStatus();
+  EXPECT_EQ(s.input[plc::ir::kStateCurrent], static_cast<uint16_t>(State::kStopped));
+  EXPECT_EQ(s.input[plc::ir::kUnitModeCurrent], 1);
+  EXPECT_EQ(s.input[plc::ir::kStopReason], 0);
+  EXPECT_TRUE(s.discrete & (1u << plc::di::kStopped));
+}
+
 // Held is inside a cycle: its grasp is for the bin as it was, so an exchange is not taken there.
 TEST_F(SupervisorTest, BinExchangedIsIgnoredInHeld) {
   build();
