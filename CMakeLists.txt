@@ -80,7 +80,7 @@ picker_library(picker_perception
   SOURCES src/perception/cloud_stages.cpp src/perception/recognition.cpp src/perception/pipeline.cpp
           src/perception/face_fit.cpp src/perception/verification.cpp
           src/perception/feature_recognition.cpp
-          src/perception/result_io.cpp src/perception/scan_archive.cpp src/perception/bit_orientation.cpp
+          src/perception/result_io.cpp src/perception/scan_archive.cpp
   DEPS picker_core picker_camera ${PCL_LIBRARIES} opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d nlohmann_json::nlohmann_json)
 target_include_directories(picker_perception SYSTEM PUBLIC ${PCL_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(picker_perception PUBLIC ${PCL_DEFINITIONS})
@@ -104,6 +104,12 @@ picker_library(picker_calibration
   DEPS picker_core opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d opencv_aruco)
 target_include_directories(picker_calibration SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 
+# The conveyor station's 2D vision: the detector (OpenCV DNN), orientation, pixel to belt. No PCL.
+picker_library(picker_conveyor
+  SOURCES src/conveyor/bit_detector.cpp src/conveyor/bit_classifier.cpp src/conveyor/onnx_net.cpp src/conveyor/bit_orientation.cpp src/conveyor/bit_tracker.cpp src/conveyor/conveyor_config.cpp
+          src/conveyor/conveyor_vision.cpp
+  DEPS picker_core picker_calibration opencv_core opencv_imgproc opencv_dnn)
+
 picker_library(picker_modbus
   SOURCES io/modbus/server.cpp io/modbus/frame_validator.cpp io/dio/modbus_remote_io.cpp
   DEPS picker_supervisor PkgConfig::MODBUS)
@@ -111,7 +117,7 @@ picker_library(picker_modbus
 picker_library(picker_services
   SOURCES services/device_factory.cpp services/sd_notify.cpp services/telemetry.cpp
   DEPS picker_sim picker_supervisor picker_perception picker_modbus picker_calibration picker_camera picker_devices
-       picker_dds)
+       picker_dds picker_conveyor)
 
 # The web view (pickerd's HTTP threads), its pages compiled in.
 file(GLOB PICKER_WEB_ASSETS RELATIVE ${PROJECT_SOURCE_DIR}/services/web/assets CONFIGURE_DEPENDS
@@ -141,7 +147,7 @@ endfunction()
 
 picker_executable(pickerd services/pickerd.cpp)
 picker_executable(picker-robot-sim services/picker_robot_sim.cpp)
-picker_executable(picker services/picker_cli.cpp services/cmd_sim.cpp services/cmd_perceive.cpp
+picker_executable(picker services/picker_cli.cpp services/cmd_sim.cpp services/cmd_perceive.cpp services/cmd_detect.cpp
                   services/cmd_plc.cpp services/cmd_docs.cpp services/cmd_calib.cpp services/cmd_devices.cpp)
 
 add_subdirectory(packaging)

@@ -28,6 +28,19 @@ file(WRITE ${PROJECT_BINARY_DIR}/installed/station.yaml "${PICKER_STATION_YAML}"
 set_property(DIRECTORY ${PROJECT_SOURCE_DIR} APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
              ${PROJECT_SOURCE_DIR}/firmware_cfg/station.yaml)
 install(FILES ${PROJECT_BINARY_DIR}/installed/station.yaml DESTINATION /etc/picker PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
+# The conveyor station's vision file and its pixel-to-belt calibration, beside station.yaml, the
+# detector's model from /usr/share/picker.
+file(READ ${PROJECT_SOURCE_DIR}/firmware_cfg/conveyor.yaml PICKER_CONVEYOR_YAML)
+string(FIND "${PICKER_CONVEYOR_YAML}" "model: models/" at)
+if(at EQUAL -1)
+  message(FATAL_ERROR "packaging: 'model: models/' not found in firmware_cfg/conveyor.yaml")
+endif()
+string(REPLACE "model: models/" "model: /usr/share/picker/models/" PICKER_CONVEYOR_YAML "${PICKER_CONVEYOR_YAML}")
+file(WRITE ${PROJECT_BINARY_DIR}/installed/conveyor.yaml "${PICKER_CONVEYOR_YAML}")
+set_property(DIRECTORY ${PROJECT_SOURCE_DIR} APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
+             ${PROJECT_SOURCE_DIR}/firmware_cfg/conveyor.yaml)
+install(FILES ${PROJECT_BINARY_DIR}/installed/conveyor.yaml ${PROJECT_SOURCE_DIR}/firmware_cfg/conveyor-calibration.yaml
+        DESTINATION /etc/picker PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
 install(DIRECTORY ${PROJECT_SOURCE_DIR}/firmware_cfg/models DESTINATION ${CMAKE_INSTALL_DATADIR}/picker
         FILE_PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
 install(FILES ${PROJECT_SOURCE_DIR}/services/pickerd.service DESTINATION /lib/systemd/system
@@ -40,6 +53,7 @@ install(FILES ${PROJECT_SOURCE_DIR}/README.md ${PROJECT_SOURCE_DIR}/docs/plc-int
               ${PROJECT_SOURCE_DIR}/docs/packaging.md ${PROJECT_SOURCE_DIR}/docs/calibration.md
               ${PROJECT_SOURCE_DIR}/docs/robot-link.md ${PROJECT_SOURCE_DIR}/docs/devices.md
               ${PROJECT_SOURCE_DIR}/docs/web.md ${PROJECT_SOURCE_DIR}/docs/web-api.md ${PROJECT_SOURCE_DIR}/docs/web-station.png
+              ${PROJECT_SOURCE_DIR}/docs/conveyor.md
               ${CMAKE_CURRENT_SOURCE_DIR}/debian/copyright
         DESTINATION ${PICKER_DOC_DIR} PERMISSIONS OWNER_READ OWNER_WRITE GROUP_READ WORLD_READ)
 

@@ -11,6 +11,7 @@ using Args = std::vector<std::string>;
 // Each command's usage, printed on --help (stdout, exit 0) and on a bad call (stderr, exit 2).
 extern const char* const kSimUsage;
 extern const char* const kPerceiveUsage;
+extern const char* const kDetectUsage;
 extern const char* const kPlcUsage;
 extern const char* const kDocsUsage;
 extern const char* const kCalibUsage;
@@ -19,6 +20,7 @@ extern const char* const kTelemetryUsage;
 
 int sim(const Args& args);
 int perceive(const Args& args);
+int detect(const Args& args);
 int plc(const Args& args);
 int docs(const Args& args);
 int calib(const Args& args);

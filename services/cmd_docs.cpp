@@ -1,9 +1,11 @@
 // picker docs plc | packml | faults | config: the docs generated from the tables in code.
 #include <cstdio>
+#include <filesystem>
 #include <regex>
 #include <set>
 #include <sstream>
 
+#include "conveyor/conveyor_config.hpp"
 #include "core/config.hpp"
 #include "core/config_reader.hpp"
 #include "io/modbus/register_map.hpp"
@@ -26,6 +28,17 @@ std::string packmlMarkdown() {
   for (const auto& c : packml::kCompletions)
     o << "| " << packml::name(c.acting) << " | SC | " << packml::name(c.done) << " |\n";
   return o.str();
+}
+
+// One row per key; the entries of a list once, as `list[i].key`.
+void printKeyTable(const std::vector<config::KeyDoc>& keys) {
+  std::set<std::string> seen;
+  for (const auto& k : keys) {
+    const std::string path = std::regex_replace(k.path, std::regex(R"(\[[0-9]+\])"), "[i]");
+    if (!seen.insert(path).second) continue;
+    std::printf("| `%s` | %s | %s | %s | %s | %s |\n", path.c_str(), k.type.c_str(), k.unit.c_str(),
+                k.default_value.c_str(), k.allowed.c_str(), k.meaning.c_str());
+  }
 }
 
 }  // namespace
@@ -63,13 +76,21 @@ int docs(const Args& args) {
         "Poses are `{position_mm: [x, y, z], rpy_deg: [rx, ry, rz]}`, fixed-axis XYZ (R = Rz*Ry*Rx).\n"
         "`parts[i]`, `parts[i].grasps[i]` and `cycle.place_poses[i]` are lists.\n\n"
         "| key | type | unit | default | allowed | meaning |\n|---|---|---|---|---|---|\n");
-    std::set<std::string> seen;
-    for (const auto& k : keys) {
-      const std::string path = std::regex_replace(k.path, std::regex(R"(\[[0-9]+\])"), "[i]");
-      if (!seen.insert(path).second) continue;
-      std::printf("| `%s` | %s | %s | %s | %s | %s |\n", path.c_str(), k.type.c_str(), k.unit.c_str(),
-                  k.default_value.c_str(), k.allowed.c_str(), k.meaning.c_str());
+    printKeyTable(keys);
+    // The conveyor station's vision file, beside the station file.
+    const std::string conveyor_file = (std::filesystem::path(file).parent_path() / "conveyor.yaml").string();
+    if (!std::filesystem::exists(conveyor_file)) return 0;
+    std::vector<config::KeyDoc> conveyor_keys;
+    auto cc = conveyor::loadConveyorConfig(conveyor_file, &conveyor_keys);
+    if (!cc) {
+      std::fprintf(stderr, "picker docs config: %s\n", cc.error().message.c_str());
+      return 1;
     }
+    std::printf(
+        "\n## The conveyor station's vision (`conveyor.yaml`)\n\nFrom the loader in `src/conveyor/conveyor_config.cpp`, read by\n"
+        "`picker detect --config` (the same strict rules). A class's `min_score` and `nms_iou` default to\n"
+        "the detector's.\n\n| key | type | unit | default | allowed | meaning |\n|---|---|---|---|---|---|\n");
+    printKeyTable(conveyor_keys);
     return 0;
   }
   std::fputs(kDocsUsage, stderr);

@@ -1,4 +1,4 @@
-// picker: the station's command-line tool (perceive, sim, plc, calib, record, telemetry, docs).
+// picker: the station's command-line tool (perceive, detect, sim, plc, calib, record, telemetry, docs).
 #include <algorithm>
 #include <cctype>
 #include <cstdio>
@@ -46,6 +46,7 @@ int main(int argc, char** argv) {
   const char* usage =
       "usage: picker COMMAND [ARGS]\n"
       "  perceive   find parts and grasps in a depth image or point cloud (JSON on stdout)\n"
+      "  detect     the conveyor's bits in a 2D image: class, box, angle, heading, position (JSON)\n"
       "  sim        simulated cell: sim scene --seed N --scenario separated|stacked|pile --out DIR\n"
       "  plc        PLC side over Modbus TCP: plc demo | plc status\n"
       "  calib      calibration: calib intrinsics | handeye | twopoint | homography | sim-capture\n"
@@ -60,7 +61,7 @@ int main(int argc, char** argv) {
   const Args args(argv + 2, argv + argc);
   // COMMAND --help (or -h) anywhere: the command's usage on stdout.
   const std::pair<const char*, const char*> usages[] = {
-      {"perceive", kPerceiveUsage}, {"sim", kSimUsage},       {"plc", kPlcUsage},
+      {"perceive", kPerceiveUsage}, {"detect", kDetectUsage}, {"sim", kSimUsage},       {"plc", kPlcUsage},
       {"docs", kDocsUsage},         {"calib", kCalibUsage},   {"record", kRecordUsage},
       {"telemetry", kTelemetryUsage}};
   const bool help = std::any_of(args.begin(), args.end(), [](const std::string& a) { return a == "--help" || a == "-h"; });
@@ -86,6 +87,7 @@ int main(int argc, char** argv) {
     }
   }
   if (cmd == "perceive") return perceive(args);
+  if (cmd == "detect") return detect(args);
   if (cmd == "sim") return sim(args);
   if (cmd == "plc") return plc(args);
   if (cmd == "docs") return docs(args);

@@ -26,8 +26,10 @@ picker_test(sim_test SOURCES unit/sim/renderer_test.cpp unit/sim/sim_cell_test.c
             DEPS picker_sim opencv_calib3d)
 picker_test(perception_test SOURCES unit/perception/reference_data_test.cpp unit/perception/pipeline_test.cpp
             unit/perception/scan_archive_test.cpp unit/perception/feature_recognition_test.cpp
-            unit/perception/recognition_test.cpp unit/perception/face_fit_test.cpp unit/perception/bit_orientation_test.cpp
+            unit/perception/recognition_test.cpp unit/perception/face_fit_test.cpp
             DEPS picker_perception picker_sim)
+picker_test(conveyor_test SOURCES unit/conveyor/bit_orientation_test.cpp unit/conveyor/conveyor_vision_test.cpp unit/conveyor/bit_tracker_test.cpp
+            DEPS picker_conveyor picker_sim)
 picker_test(calibration_test SOURCES unit/calibration/hand_eye_test.cpp unit/calibration/intrinsics_test.cpp
             unit/calibration/pixel_to_world_test.cpp unit/calibration/calibration_file_test.cpp
             DEPS picker_calibration picker_sim)

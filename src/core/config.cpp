@@ -355,19 +355,9 @@ void readDiagnostics(MapReader m, DiagnosticsConfig& d) {
 Expected<StationConfig> parseStationConfig(const std::string& path,
                                            std::vector<config::KeyDoc>* docs) {
   config::ReadContext ctx{path, docs};
-  YAML::Node doc;
-  {
-    std::ifstream in(path);
-    if (!in) return Error{path + ": cannot open the station configuration"};
-    try {
-      doc = YAML::Load(in);
-    } catch (const YAML::Exception& e) {
-      return Error{path + ":" + std::to_string(e.mark.line + 1) + ":" +
-                   std::to_string(e.mark.column + 1) + ": not valid YAML: " + e.msg};
-    } catch (const std::exception& e) {
-      return Error{path + ": " + e.what()};
-    }
-  }
+  const auto file = config::loadYamlFile(path, "the station configuration");
+  if (!file.error.empty()) return Error{file.error};
+  const YAML::Node& doc = file.root;
   try {
     if (!doc.IsMap()) {
       MapReader(doc, "", &ctx).fail(doc, "(top level)", config::describe(doc), "a map of sections");

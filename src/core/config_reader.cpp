@@ -6,6 +6,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <sstream>
 
 namespace picker::config {
@@ -269,6 +270,23 @@ void MapReader::finish() {
     std::vector<std::string> known(asked_.begin(), asked_.end());
     fail(kv.first, k, "an unknown key", known.empty() ? "no keys here" : joinWords(known));
   }
+}
+
+YamlDocument loadYamlFile(const std::string& path, const std::string& what) {
+  YamlDocument d;
+  std::ifstream in(path);
+  if (!in) {
+    d.error = path + ": cannot open " + what;
+    return d;
+  }
+  try {
+    d.root = YAML::Load(in);
+  } catch (const YAML::Exception& e) {
+    d.error = path + ":" + std::to_string(e.mark.line + 1) + ":" + std::to_string(e.mark.column + 1) + ": not valid YAML: " + e.msg;
+  } catch (const std::exception& e) {
+    d.error = path + ": " + e.what();
+  }
+  return d;
 }
 
 }  // namespace picker::config

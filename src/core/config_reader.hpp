@@ -85,4 +85,12 @@ class MapReader {
 
 std::string describe(const YAML::Node& n);
 
+// The file's YAML document. The error names the file and, for bad YAML, the line and column;
+// `what` says what the file is ("the station configuration").
+struct YamlDocument {
+  YAML::Node root;
+  std::string error;  // empty when read
+};
+YamlDocument loadYamlFile(const std::string& path, const std::string& what);
+
 }  // namespace picker::config

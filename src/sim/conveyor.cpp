@@ -168,73 +168,64 @@ cv::Mat belt(cv::RNG& rng, const ConveyorCameraOptions& o) {
   return out;
 }
 
-}  // namespace
+// A bit's box, grown by the gap, where no other's lies: it is taken (true), else left (false).
+bool claim(const cv::RotatedRect& obb, float gap_px, std::vector<cv::RotatedRect>* taken) {
+  const cv::RotatedRect grown(obb.center, cv::Size2f(obb.size.width + 2 * gap_px, obb.size.height + 2 * gap_px), obb.angle);
+  std::vector<cv::Point2f> cross;
+  if (std::any_of(taken->begin(), taken->end(), [&](const cv::RotatedRect& t) {
+        return cv::rotatedRectangleIntersection(grown, t, cross) != cv::INTERSECT_NONE;
+      }))
+    return false;
+  taken->push_back(grown);
+  return true;
+}
 
-const std::vector<BitType>& screwdriverBits() { return kBits; }
+struct BitPlacement {
+  int class_id = 0;
+  cv::Point2d center_px;
+  double heading_deg = 0;
+  double steel = 195;
+};
 
-ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCameraOptions& o) {
-  cv::RNG rng(seed * 0x9E3779B97F4A7C15ull + 1);
+// The bits as placed, drawn over the belt: shadows, then the bits, the smear of the travel, noise.
+// A bit partly outside the image is drawn as far as it shows; one wholly outside has no truth.
+void drawPlacements(cv::Mat& image, const std::vector<BitPlacement>& placements, cv::RNG& rng, const ConveyorCameraOptions& o,
+                    ConveyorImage* out) {
   const double ppm = o.px_per_mm;
-  cv::Mat image = belt(rng, o);
-  ConveyorImage out;
-  std::vector<cv::RotatedRect> taken;
   struct Placed {
     Drawn drawn;
     cv::Mat affine;
+    BitTruth truth;
   };
   std::vector<Placed> placed;
-  constexpr int kTries = 300;
-  for (int k = 0; k < count; ++k) {
-    const int drawn_cls = rng.uniform(0, static_cast<int>(kBits.size()));
-    const int cls = o.fixed_class >= 0 && o.fixed_class < static_cast<int>(kBits.size()) ? o.fixed_class : drawn_cls;
-    const BitType& b = kBits[static_cast<size_t>(cls)];
+  for (size_t k = 0; k < placements.size(); ++k) {
+    const auto& p = placements[k];
+    const BitType& b = kBits[static_cast<size_t>(p.class_id)];
     const double length_px = b.length_mm * ppm, width_px = widestMm(b) * ppm;
-    for (int attempt = 0; attempt < kTries; ++attempt) {
-      const double drawn_heading = rng.uniform(0.0, 360.0);
-      double heading = o.fixed_heading_deg >= 0 ? std::fmod(o.fixed_heading_deg, 360.0) : drawn_heading;
-      if (heading >= 360) heading = 0;  // cv::RNG's uniform may return its upper end
-      const cv::Point2d c(rng.uniform(0.0, static_cast<double>(o.width_px)), rng.uniform(0.0, static_cast<double>(o.height_px)));
-      // OpenCV's RotatedRect turns clockwise in the image (y down); the heading counter-clockwise as seen.
-      const cv::RotatedRect obb(cv::Point2f(static_cast<float>(c.x), static_cast<float>(c.y)),
-                                cv::Size2f(static_cast<float>(length_px), static_cast<float>(width_px)),
-                                static_cast<float>(-heading));
-      cv::Point2f corners[4];
-      obb.points(corners);
-      if (std::any_of(std::begin(corners), std::end(corners), [&](const cv::Point2f& p) {
-            return p.x < 1 || p.y < 1 || p.x > o.width_px - 2 || p.y > o.height_px - 2;
-          }))
-        continue;
-      const float gap = static_cast<float>(o.min_gap_mm * ppm);
-      const cv::RotatedRect grown(obb.center, cv::Size2f(obb.size.width + 2 * gap, obb.size.height + 2 * gap), obb.angle);
-      std::vector<cv::Point2f> cross;
-      if (std::any_of(taken.begin(), taken.end(), [&](const cv::RotatedRect& t) {
-            return cv::rotatedRectangleIntersection(grown, t, cross) != cv::INTERSECT_NONE;
-          }))
-        continue;
-      taken.push_back(grown);
-      // The bit's own frame (x along it, shank to tip) into the image.
-      const double steel = rng.uniform(175.0, 215.0);
-      const cv::Vec3d tint(steel * 1.02, steel, steel * 0.97);
-      const double h = heading * kPi / 180, s = 1 / kSupersample;
-      // The bit's +y lies along (sin h, cos h) in the image (y down); the light comes from
-      // (cos l, -sin l).
-      const double l = o.light_deg * kPi / 180;
-      Drawn d = drawBit(b, ppm * kSupersample, tint, std::sin(h - l) > 0);
-      const double a = std::cos(h) * s, bb = std::sin(h) * s;
-      cv::Mat m = (cv::Mat_<double>(2, 3) << a, bb, c.x - a * d.center.x - bb * d.center.y, -bb, a,
-                   c.y + bb * d.center.x - a * d.center.y);
-      BitTruth t;
-      t.class_id = cls;
-      t.name = b.name;
-      t.center_px = c;
-      t.center_mm = {(c.x - (o.width_px - 1) / 2.0) / ppm, -(c.y - (o.height_px - 1) / 2.0) / ppm};
-      t.heading_deg = heading;
-      t.angle_deg = std::fmod(heading, 180.0);
-      t.obb_px = obb;
-      out.bits.push_back(t);
-      placed.push_back({std::move(d), m});
-      break;
-    }
+    const double heading = p.heading_deg;
+    const cv::Point2d c = p.center_px;
+    const cv::Vec3d tint(p.steel * 1.02, p.steel, p.steel * 0.97);
+    const double h = heading * kPi / 180, s = 1 / kSupersample;
+    // The bit's +y lies along (sin h, cos h) in the image (y down); the light comes from
+    // (cos l, -sin l).
+    const double l = o.light_deg * kPi / 180;
+    Drawn d = drawBit(b, ppm * kSupersample, tint, std::sin(h - l) > 0);
+    const double a = std::cos(h) * s, bb = std::sin(h) * s;
+    cv::Mat m = (cv::Mat_<double>(2, 3) << a, bb, c.x - a * d.center.x - bb * d.center.y, -bb, a,
+                 c.y + bb * d.center.x - a * d.center.y);
+    BitTruth t;
+    t.id = static_cast<int>(k);
+    t.class_id = p.class_id;
+    t.name = b.name;
+    t.center_px = c;
+    t.center_mm = {(c.x - (o.width_px - 1) / 2.0) / ppm, -(c.y - (o.height_px - 1) / 2.0) / ppm};
+    t.heading_deg = heading;
+    t.angle_deg = std::fmod(heading, 180.0);
+    // OpenCV's RotatedRect turns clockwise in the image (y down); the heading counter-clockwise as seen.
+    t.obb_px = cv::RotatedRect(cv::Point2f(static_cast<float>(c.x), static_cast<float>(c.y)),
+                               cv::Size2f(static_cast<float>(length_px), static_cast<float>(width_px)),
+                               static_cast<float>(-heading));
+    placed.push_back({std::move(d), m, t});
   }
   // Shadows first, all of them, then the bits over them.
   const double l = o.light_deg * kPi / 180;
@@ -258,10 +249,10 @@ ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCamera
   // The belt moves while the shutter is open.
   const int blur_px = static_cast<int>(std::lround(o.belt_speed_mm_s * o.exposure_ms / 1000.0 * ppm));
   const cv::Mat blur = blur_px > 1 ? cv::Mat(cv::Mat::ones(1, blur_px, CV_32F) / static_cast<float>(blur_px)) : cv::Mat();
-  for (size_t i = 0; i < placed.size(); ++i) {
+  for (auto& p : placed) {
     cv::Mat bgr, alpha;
-    cv::warpAffine(placed[i].drawn.bgr, bgr, placed[i].affine, image.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
-    cv::warpAffine(placed[i].drawn.mask, alpha, placed[i].affine, image.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    cv::warpAffine(p.drawn.bgr, bgr, p.affine, image.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    cv::warpAffine(p.drawn.mask, alpha, p.affine, image.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
     cv::Mat a3;
     cv::Mat ch[] = {alpha, alpha, alpha};
     cv::merge(ch, 3, a3);
@@ -270,13 +261,105 @@ ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCamera
     if (!blur.empty()) cv::filter2D(alpha, alpha, -1, blur);
     cv::Mat on;
     cv::compare(alpha, kBoxCoverage, on, cv::CMP_GT);
-    out.bits[i].box_px = cv::boundingRect(on);
+    p.truth.box_px = cv::boundingRect(on);
+    if (p.truth.box_px.area() > 0) out->bits.push_back(p.truth);
   }
   if (!blur.empty()) cv::filter2D(image, image, -1, blur);
   cv::Mat noise(image.size(), CV_32FC3);
   rng.fill(noise, cv::RNG::NORMAL, 0, o.noise_sigma);
   image += noise;
-  image.convertTo(out.bgr, CV_8UC3);  // saturates
+  image.convertTo(out->bgr, CV_8UC3);  // saturates
+}
+
+}  // namespace
+
+const std::vector<BitType>& screwdriverBits() { return kBits; }
+
+ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCameraOptions& o) {
+  cv::RNG rng(seed * 0x9E3779B97F4A7C15ull + 1);
+  const double ppm = o.px_per_mm;
+  cv::Mat image = belt(rng, o);
+  std::vector<cv::RotatedRect> taken;
+  std::vector<BitPlacement> placements;
+  constexpr int kTries = 300;
+  for (int k = 0; k < count; ++k) {
+    const int drawn_cls = rng.uniform(0, static_cast<int>(kBits.size()));
+    const int cls = o.fixed_class >= 0 && o.fixed_class < static_cast<int>(kBits.size()) ? o.fixed_class : drawn_cls;
+    const BitType& b = kBits[static_cast<size_t>(cls)];
+    const double length_px = b.length_mm * ppm, width_px = widestMm(b) * ppm;
+    for (int attempt = 0; attempt < kTries; ++attempt) {
+      const double drawn_heading = rng.uniform(0.0, 360.0);
+      double heading = o.fixed_heading_deg >= 0 ? std::fmod(o.fixed_heading_deg, 360.0) : drawn_heading;
+      if (heading >= 360) heading = 0;  // cv::RNG's uniform may return its upper end
+      const cv::Point2d c(rng.uniform(0.0, static_cast<double>(o.width_px)), rng.uniform(0.0, static_cast<double>(o.height_px)));
+      const cv::RotatedRect obb(cv::Point2f(static_cast<float>(c.x), static_cast<float>(c.y)),
+                                cv::Size2f(static_cast<float>(length_px), static_cast<float>(width_px)),
+                                static_cast<float>(-heading));
+      cv::Point2f corners[4];
+      obb.points(corners);
+      if (std::any_of(std::begin(corners), std::end(corners), [&](const cv::Point2f& p) {
+            return p.x < 1 || p.y < 1 || p.x > o.width_px - 2 || p.y > o.height_px - 2;
+          }))
+        continue;
+      if (!claim(obb, static_cast<float>(o.min_gap_mm * ppm), &taken)) continue;
+      placements.push_back({cls, c, heading, rng.uniform(175.0, 215.0)});
+      break;
+    }
+  }
+  ConveyorImage out;
+  drawPlacements(image, placements, rng, o, &out);
+  return out;
+}
+
+SimBelt::SimBelt(uint64_t seed, int count, double from_mm, double to_mm, const ConveyorCameraOptions& camera)
+    : camera_(camera) {
+  cv::RNG rng(seed * 0x9E3779B97F4A7C15ull + 7);
+  const double ppm = camera.px_per_mm;
+  const double half_h = (camera.height_px - 1) / 2.0;
+  std::vector<cv::RotatedRect> taken;  // in belt pixels: x = belt_mm.x * ppm, y as the image's
+  constexpr int kTries = 300;
+  for (int k = 0; k < count; ++k) {
+    const int cls = camera.fixed_class >= 0 && camera.fixed_class < static_cast<int>(kBits.size())
+                        ? camera.fixed_class
+                        : rng.uniform(0, static_cast<int>(kBits.size()));
+    const BitType& b = kBits[static_cast<size_t>(cls)];
+    for (int attempt = 0; attempt < kTries; ++attempt) {
+      double heading = camera.fixed_heading_deg >= 0 ? std::fmod(camera.fixed_heading_deg, 360.0) : rng.uniform(0.0, 360.0);
+      if (heading >= 360) heading = 0;
+      const cv::Point2d mm(rng.uniform(from_mm, to_mm), rng.uniform(-half_h / ppm, half_h / ppm));
+      const cv::RotatedRect obb(cv::Point2f(static_cast<float>(mm.x * ppm), static_cast<float>(half_h - mm.y * ppm)),
+                                cv::Size2f(static_cast<float>(b.length_mm * ppm), static_cast<float>(widestMm(b) * ppm)),
+                                static_cast<float>(-heading));
+      cv::Point2f corners[4];
+      obb.points(corners);
+      if (std::any_of(std::begin(corners), std::end(corners),
+                      [&](const cv::Point2f& p) { return p.y < 1 || p.y > camera.height_px - 2; }))
+        continue;
+      if (!claim(obb, static_cast<float>(camera.min_gap_mm * ppm), &taken)) continue;
+      bits_.push_back({cls, mm, heading, rng.uniform(175.0, 215.0)});
+      break;
+    }
+  }
+}
+
+ConveyorImage SimBelt::frame(double travel_mm, uint64_t frame_seed) const {
+  cv::RNG rng(frame_seed * 0x9E3779B97F4A7C15ull + 3);
+  const auto& o = camera_;
+  cv::Mat image = belt(rng, o);
+  const double ppm = o.px_per_mm;
+  std::vector<BitPlacement> placements;
+  std::vector<int> index;
+  for (size_t i = 0; i < bits_.size(); ++i) {
+    const auto& b = bits_[i];
+    const cv::Point2d px((b.belt_mm.x + travel_mm) * ppm + (o.width_px - 1) / 2.0, (o.height_px - 1) / 2.0 - b.belt_mm.y * ppm);
+    const double reach = kBits[static_cast<size_t>(b.class_id)].length_mm * ppm / 2 + 4;
+    if (px.x < -reach || px.x > o.width_px - 1 + reach) continue;
+    placements.push_back({b.class_id, px, b.heading_deg, b.steel});
+    index.push_back(static_cast<int>(i));
+  }
+  ConveyorImage out;
+  drawPlacements(image, placements, rng, o, &out);
+  for (auto& t : out.bits) t.id = index[static_cast<size_t>(t.id)];
   return out;
 }
 

@@ -44,6 +44,7 @@ struct ConveyorCameraOptions {
 // One bit as placed. Pixel coordinates have (0, 0) at the top-left pixel's centre. Angles are as
 // seen in the image with y up: counter-clockwise from the image's x axis.
 struct BitTruth {
+  int id = 0;  // index of the bit among those placed (SimBelt::bits() for a belt's frame)
   int class_id = 0;
   std::string name;
   cv::Point2d center_px;  // the middle of its length
@@ -62,5 +63,30 @@ struct ConveyorImage {
 // `count` bits of random classes at random poses, none touching closer than min_gap_mm and all
 // inside the image; fewer where no free place was found. The same seed gives the same image.
 ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCameraOptions& options);
+
+// A stretch of belt carrying bits past the fixed camera. Belt coordinates are millimetres in the
+// camera's frame as it is at encoder travel 0 (from the image's centre, x along the travel = the
+// image's +x, y up); when the encoder reads T, a bit at belt (x, y) is seen at (x + T, y). Bits
+// lie wholly across the view (y) and apart by min_gap_mm; along the travel, anywhere in the
+// stretch, so a frame may cut one off at the view's ends (its truth then holds what shows).
+struct BeltBit {
+  int class_id = 0;
+  cv::Point2d belt_mm;
+  double heading_deg = 0;
+  double steel = 195;  // its grey
+};
+
+class SimBelt {
+ public:
+  SimBelt(uint64_t seed, int count, double from_mm, double to_mm, const ConveyorCameraOptions& camera);
+  const std::vector<BeltBit>& bits() const { return bits_; }
+  // The camera's frame at encoder travel `travel_mm`; each truth's id indexes bits(). The belt's
+  // texture and the sensor noise come from `frame_seed`.
+  ConveyorImage frame(double travel_mm, uint64_t frame_seed) const;
+
+ private:
+  ConveyorCameraOptions camera_;
+  std::vector<BeltBit> bits_;
+};
 
 }  // namespace picker::sim

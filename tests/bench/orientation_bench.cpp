@@ -10,7 +10,7 @@
 #include <cstdlib>
 #include <vector>
 
-#include "perception/bit_orientation.hpp"
+#include "conveyor/bit_orientation.hpp"
 #include "sim/conveyor.hpp"
 
 int main(int argc, char** argv) {
@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
       const auto img = sim::renderConveyorImage(seed * 100000 + static_cast<uint64_t>(target) * 1000 + static_cast<uint64_t>(i), 1, o);
       if (img.bits.empty()) continue;
       const auto& t = img.bits[0];
-      const auto r = perception::orientBit(img.bgr, t.box_px);
+      const auto r = conveyor::orientBit(img.bgr, t.box_px);
       times.push_back(r.elapsed_ms);
       if (!r.found) {
         ++missing;

@@ -31,3 +31,7 @@ add_test(NAME integration.web_browser COMMAND /usr/bin/python3 ${CMAKE_CURRENT_S
 set_tests_properties(integration.web_browser PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300 RESOURCE_LOCK pickerd)
 add_test(NAME integration.sim_conveyor COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/sim_conveyor_test.sh)
 set_tests_properties(integration.sim_conveyor PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 120)
+add_test(NAME integration.detect_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/detect_cli_test.sh)
+set_tests_properties(integration.detect_cli PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 120)
+add_test(NAME integration.train_scripts COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/train_scripts_test.sh)
+set_tests_properties(integration.train_scripts PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300)

@@ -68,6 +68,16 @@ token=$(cat /var/lib/picker/web-token)
 grep -q "$token" "$work/apt.log" && fail "postinst printed the web token"
 grep -q "^  token_file: /var/lib/picker/web-token" /etc/picker/station.yaml || fail "the installed conffile does not name the token"
 grep -A3 "^web:" /etc/picker/station.yaml | grep -q "bind_address: 127.0.0.1" || fail "the installed web view is not on this machine only"
+# The conveyor station's vision, installed: its conffile, its model, a belt image.
+for f in /etc/picker/conveyor.yaml /etc/picker/conveyor-calibration.yaml; do
+  dpkg-deb --ctrl-tarfile "$deb" | tar -xO ./conffiles | grep -qx "$f" || fail "$f is not a conffile"
+done
+picker sim conveyor --out "$work/belt" --seed 5 --count 1 > /dev/null || fail "installed picker sim conveyor"
+picker detect --image "$work/belt/images/000000.png" --config /etc/picker/conveyor.yaml --json "$work/belt/found.json" \
+  || fail "installed picker detect"
+/usr/bin/python3 -c "import json,sys; t=json.load(open(sys.argv[1])); f=json.load(open(sys.argv[2])); \
+assert len(f['bits']) == len(t['images'][0]['bits']) > 0, (len(f['bits']), len(t['images'][0]['bits']))" \
+  "$work/belt/truth.json" "$work/belt/found.json" || fail "installed picker detect found another count of bits"
 
 echo "--- systemd-analyze"
 systemd-analyze verify /lib/systemd/system/pickerd.service || fail "systemd-analyze verify"

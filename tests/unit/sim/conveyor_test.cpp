@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <opencv2/imgproc.hpp>
+#include <map>
 #include <set>
 
 namespace picker::sim {
@@ -165,6 +166,44 @@ TEST(Conveyor, ARunningBeltBlursAlongItsTravel) {
   const double across = cv::norm(dxb, cv::NORM_L1) / cv::norm(dxa, cv::NORM_L1);
   const double along = cv::norm(dyb, cv::NORM_L1) / cv::norm(dya, cv::NORM_L1);
   EXPECT_LT(across, 0.75 * along) << "across the travel " << across << ", along it " << along;
+}
+
+}  // namespace
+}  // namespace picker::sim
+
+namespace picker::sim {
+namespace {
+
+// The belt carries its bits past the camera: a bit at belt (x, y) is seen at (x + travel, y),
+// keeps its id, class and heading from frame to frame, and is in a frame's truth only while it shows.
+TEST(SimBelt, BitsCrossTheViewWithTheTravel) {
+  ConveyorCameraOptions o;
+  o.belt_speed_mm_s = 100;
+  const SimBelt belt(5, 20, -600, -100, o);
+  ASSERT_GE(belt.bits().size(), 15u);
+  for (const auto& b : belt.bits()) {
+    EXPECT_GE(b.belt_mm.x, -600);
+    EXPECT_LE(b.belt_mm.x, -100);
+    EXPECT_LT(std::abs(b.belt_mm.y), 60);
+  }
+  std::map<int, int> seen;
+  for (double travel = 0; travel <= 800; travel += 25) {
+    const auto f = belt.frame(travel, static_cast<uint64_t>(travel));
+    ASSERT_EQ(f.bgr.size(), cv::Size(640, 480));
+    for (const auto& t : f.bits) {
+      const auto& b = belt.bits()[static_cast<size_t>(t.id)];
+      EXPECT_EQ(t.class_id, b.class_id);
+      EXPECT_DOUBLE_EQ(t.heading_deg, b.heading_deg);
+      EXPECT_NEAR(t.center_mm.x, b.belt_mm.x + travel, 1e-6);
+      EXPECT_NEAR(t.center_mm.y, b.belt_mm.y, 1e-6);
+      EXPECT_GT(t.box_px.area(), 0);
+      EXPECT_TRUE(cv::Rect(0, 0, 640, 480).contains(t.box_px.tl()));
+      ++seen[t.id];
+    }
+  }
+  // Every bit crossed the whole view: 160 mm of view at 25 mm a frame is six or more frames.
+  EXPECT_EQ(seen.size(), belt.bits().size());
+  for (const auto& [id, n] : seen) EXPECT_GE(n, 6) << "bit " << id;
 }
 
 }  // namespace

@@ -1,10 +1,10 @@
-#include "perception/bit_orientation.hpp"
+#include "conveyor/bit_orientation.hpp"
 
 #include <chrono>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
-namespace picker::perception {
+namespace picker::conveyor {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -149,4 +149,4 @@ BitOrientation orientBit(const cv::Mat& bgr, const cv::Rect& box, const Orientat
   return done();
 }
 
-}  // namespace picker::perception
+}  // namespace picker::conveyor

@@ -1,5 +1,5 @@
 // The conveyor's orientation stage on the simulated belt: the seed's Eq. 9 angle and the heading.
-#include "perception/bit_orientation.hpp"
+#include "conveyor/bit_orientation.hpp"
 
 #include <gtest/gtest.h>
 
@@ -7,7 +7,7 @@
 
 #include "sim/conveyor.hpp"
 
-namespace picker::perception {
+namespace picker::conveyor {
 namespace {
 
 double gap(double a, double b, double period) {
@@ -94,4 +94,4 @@ TEST(BitOrientation, NothingToOrientIsSaidSo) {
 }
 
 }  // namespace
-}  // namespace picker::perception
+}  // namespace picker::conveyor

@@ -8,7 +8,7 @@
 
 #include <string>
 
-namespace picker::perception {
+namespace picker::conveyor {
 
 struct OrientationOptions {
   double blur_sigma_px = 1.2;
@@ -31,4 +31,4 @@ struct BitOrientation {
 
 BitOrientation orientBit(const cv::Mat& bgr, const cv::Rect& box, const OrientationOptions& options = {});
 
-}  // namespace picker::perception
+}  // namespace picker::conveyor

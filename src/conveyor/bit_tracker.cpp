@@ -1,0 +1,121 @@
+#include "conveyor/bit_tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+namespace picker::conveyor {
+
+int Track::classId() const {
+  return votes.empty() ? 0 : static_cast<int>(std::max_element(votes.begin(), votes.end()) - votes.begin());
+}
+
+double Track::classShare() const {
+  const double all = std::accumulate(votes.begin(), votes.end(), 0.0);
+  return all > 0 ? votes[static_cast<size_t>(classId())] / all : 0;
+}
+
+BitTracker::BitTracker(TrackerOptions options) : o_(options) {
+  const double n = std::hypot(o_.travel_direction.x, o_.travel_direction.y);
+  o_.travel_direction = n > 0 ? o_.travel_direction / n : cv::Point2d(1, 0);
+}
+
+cv::Point2d BitTracker::worldAt(const Track& t, double travel_mm) const { return t.belt_mm + o_.travel_direction * travel_mm; }
+
+double BitTracker::alongAt(const Track& t, double travel_mm) const { return worldAt(t, travel_mm).dot(o_.travel_direction); }
+
+const Track* BitTracker::find(int id) const {
+  for (const auto& t : tracks_)
+    if (t.id == id) return &t;
+  return nullptr;
+}
+
+void BitTracker::update(double travel_mm, const std::vector<Observation>& observations) {
+  ++frame_;
+  // Greedy nearest pairs within the gate, closest first: bits lie apart by more than their width,
+  // the gate is less, so a pair is seldom contested.
+  struct Pair {
+    double d;
+    size_t track, obs;
+  };
+  std::vector<Pair> pairs;
+  for (size_t i = 0; i < tracks_.size(); ++i)
+    for (size_t j = 0; j < observations.size(); ++j) {
+      if (observations[j].clipped) continue;
+      const cv::Point2d belt = observations[j].position_mm - o_.travel_direction * travel_mm;
+      const double d = std::hypot(belt.x - tracks_[i].belt_mm.x, belt.y - tracks_[i].belt_mm.y);
+      if (d <= o_.gate_mm) pairs.push_back({d, i, j});
+    }
+  std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) { return a.d < b.d; });
+  std::vector<bool> track_used(tracks_.size(), false), obs_used(observations.size(), false);
+  const auto absorb = [&](Track& t, const Observation& ob) {
+    const cv::Point2d belt = ob.position_mm - o_.travel_direction * travel_mm;
+    // A running mean of where it lies: each sighting as good as another.
+    t.belt_mm = (t.belt_mm * t.hits + belt) / (t.hits + 1);
+    ++t.hits;
+    t.misses = 0;
+    t.last_frame = frame_;
+    if (ob.class_id >= 0 && ob.class_id < static_cast<int>(t.votes.size())) t.votes[static_cast<size_t>(ob.class_id)] += ob.score;
+    if (ob.oriented && (!t.oriented || ob.score >= t.best_score)) {
+      t.oriented = true;
+      t.angle_deg = ob.angle_deg;
+      t.heading_deg = ob.heading_deg;
+      t.best_score = ob.score;
+    }
+    t.confirmed = t.confirmed || t.hits >= o_.confirm_hits;
+  };
+  for (const auto& p : pairs) {
+    if (track_used[p.track] || obs_used[p.obs]) continue;
+    track_used[p.track] = obs_used[p.obs] = true;
+    absorb(tracks_[p.track], observations[p.obs]);
+  }
+  for (size_t i = 0; i < tracks_.size(); ++i) {
+    if (track_used[i]) continue;
+    const double along = alongAt(tracks_[i], travel_mm);
+    if (along > o_.view_from_mm + o_.view_margin_mm && along < o_.view_to_mm - o_.view_margin_mm) ++tracks_[i].misses;
+  }
+  const auto before = tracks_.size();
+  tracks_.erase(std::remove_if(tracks_.begin(), tracks_.end(),
+                               [&](const Track& t) { return !t.confirmed && t.misses >= o_.max_misses; }),
+                tracks_.end());
+  dropped_ += static_cast<int>(before - tracks_.size());
+  for (size_t j = 0; j < observations.size(); ++j) {
+    if (obs_used[j] || observations[j].clipped) continue;
+    if (observations[j].position_mm.dot(o_.travel_direction) > o_.view_to_mm - o_.no_new_tracks_mm) continue;
+    // A second sighting of a bit already tracked (two detections of it in one frame) is no new bit.
+    const cv::Point2d belt = observations[j].position_mm - o_.travel_direction * travel_mm;
+    if (std::any_of(tracks_.begin(), tracks_.end(), [&](const Track& k) {
+          return std::hypot(belt.x - k.belt_mm.x, belt.y - k.belt_mm.y) <= o_.gate_mm;
+        }))
+      continue;
+    Track t;
+    t.id = next_id_++;
+    t.votes.assign(static_cast<size_t>(std::max(1, o_.classes)), 0.0);
+    t.first_frame = frame_;
+    t.belt_mm = observations[j].position_mm - o_.travel_direction * travel_mm;
+    absorb(t, observations[j]);
+    tracks_.push_back(std::move(t));
+  }
+}
+
+bool BitTracker::markPicked(int id) {
+  const auto it = std::find_if(tracks_.begin(), tracks_.end(), [&](const Track& t) { return t.id == id; });
+  if (it == tracks_.end()) return false;
+  tracks_.erase(it);
+  return true;
+}
+
+std::vector<Track> BitTracker::dropPassed(double travel_mm, double along_mm) {
+  std::vector<Track> passed;
+  for (auto it = tracks_.begin(); it != tracks_.end();) {
+    if (alongAt(*it, travel_mm) >= along_mm) {
+      passed.push_back(*it);
+      it = tracks_.erase(it);
+    } else {
+      ++it;
+    }
+  }
+  return passed;
+}
+
+}  // namespace picker::conveyor
