@@ -66,14 +66,15 @@ picker_library(picker_dds
 
 picker_library(picker_sim
   SOURCES src/sim/physics.cpp src/sim/depth_renderer.cpp src/sim/sim_cell.cpp src/sim/sim_devices.cpp
-          src/sim/scene_io.cpp src/sim/can_gripper_sim.cpp src/sim/conveyor.cpp
+          src/sim/scene_io.cpp src/sim/can_gripper_sim.cpp src/sim/conveyor.cpp src/sim/conveyor_cell.cpp
+          src/sim/conveyor_devices.cpp
   DEPS picker_core picker_devices embree PkgConfig::BULLET opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
 target_include_directories(picker_sim SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 picker_library(picker_supervisor
   SOURCES src/supervisor/packml.cpp src/supervisor/faults.cpp src/supervisor/fault_matrix.cpp src/supervisor/supervisor.cpp
-          io/modbus/register_map.cpp
-  DEPS picker_core)
+          src/supervisor/supervisor_conveyor.cpp io/modbus/register_map.cpp
+  DEPS picker_core picker_conveyor)
 
 # PCL templates are slow to build on two cores: all PCL code lives in few translation units.
 picker_library(picker_perception
@@ -104,11 +105,12 @@ picker_library(picker_calibration
   DEPS picker_core opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d opencv_aruco)
 target_include_directories(picker_calibration SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 
-# The conveyor station's 2D vision: the detector (OpenCV DNN), orientation, pixel to belt. No PCL.
+# The conveyor station's 2D vision: the detector (OpenCV DNN), orientation, pixel to belt, the
+# tracker and the line's worker; and the 2D cameras through OpenCV's VideoCapture. No PCL.
 picker_library(picker_conveyor
   SOURCES src/conveyor/bit_detector.cpp src/conveyor/bit_classifier.cpp src/conveyor/onnx_net.cpp src/conveyor/bit_orientation.cpp src/conveyor/bit_tracker.cpp src/conveyor/conveyor_config.cpp
-          src/conveyor/conveyor_vision.cpp
-  DEPS picker_core picker_calibration opencv_core opencv_imgproc opencv_dnn)
+          src/conveyor/conveyor_vision.cpp src/conveyor/conveyor_line.cpp src/camera/video_camera.cpp
+  DEPS picker_core picker_calibration opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio opencv_dnn)
 
 picker_library(picker_modbus
   SOURCES io/modbus/server.cpp io/modbus/frame_validator.cpp io/dio/modbus_remote_io.cpp

@@ -105,8 +105,13 @@ TCP and digital I/O in, status registers out. A PackML supervisor drives
 depth-camera capture, 3D perception (plane removal, clustering, PCA and ICP
 registration) and robot motion. Devices: OpenNI2 depth cameras and recorded
 frames, a robot over Cyclone DDS (ROS 2 compatible topics), CANopen grippers
-over SocketCAN and pneumatic grippers on digital I/O. Every device has a
-simulated backend, so a cell can be commissioned before the hardware arrives.")
+over SocketCAN and pneumatic grippers on digital I/O. A second station kind
+sorts screwdriver bits off a moving conveyor with a 2D camera (V4L2,
+GStreamer, video or image replay), a YOLO-family detector run by OpenCV DNN
+and an encoder-driven tracker. Every device has a simulated backend, so a
+cell can be commissioned before the hardware arrives.")
+# GStreamer camera pipelines: videoconvert and appsink (base), v4l2src (good).
+set(CPACK_DEBIAN_PACKAGE_RECOMMENDS "gstreamer1.0-plugins-base, gstreamer1.0-plugins-good")
 set(CPACK_DEBIAN_PACKAGE_RELEASE 1)
 set(CPACK_DEBIAN_FILE_NAME DEB-DEFAULT)
 set(CPACK_DEBIAN_PACKAGE_SECTION misc)

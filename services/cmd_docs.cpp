@@ -87,9 +87,12 @@ int docs(const Args& args) {
       return 1;
     }
     std::printf(
-        "\n## The conveyor station's vision (`conveyor.yaml`)\n\nFrom the loader in `src/conveyor/conveyor_config.cpp`, read by\n"
-        "`picker detect --config` (the same strict rules). A class's `min_score` and `nms_iou` default to\n"
-        "the detector's.\n\n| key | type | unit | default | allowed | meaning |\n|---|---|---|---|---|---|\n");
+        "\n## The conveyor station (`conveyor.yaml`)\n\nA station file with `station.kind: conveyor` holds the station's\n"
+        "sections above (robot, gripper, dio, plc, sim, cycle, web, diagnostics; no parts, camera or\n"
+        "perception) and a `conveyor` section, read by the loader in `src/conveyor/conveyor_config.cpp`\n"
+        "under the same strict rules; `picker detect --config` reads the same section. `sim.part_count` is\n"
+        "the bits on the simulated belt and `cycle.place_poses` the sorting slots. A class's `min_score`\n"
+        "and `nms_iou` default to the detector's.\n\n| key | type | unit | default | allowed | meaning |\n|---|---|---|---|---|---|\n");
     printKeyTable(conveyor_keys);
     return 0;
   }

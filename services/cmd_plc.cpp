@@ -245,8 +245,20 @@ int demo(const ArgParser& a) {
   std::printf("perception per scan mean %.0f ms, p95 %.0f ms (wall clock)\n", mean(perception_ms),
               percentile(perception_ms, 95));
   std::printf("wall time           %.1f s\n", std::chrono::duration<double>(SteadyClock::now() - t0).count());
+  // A conveyor station's figures (its registers are 0 on a bin station).
+  uint32_t by_class = 0;
+  for (int i = 0; i < plc::ir::kClassPlacedWords; ++i) by_class += ir[plc::ir::kClassPlaced + i];
+  if (by_class > 0 || plc::decodeU32(&ir[plc::ir::kBitsMissed], wo) > 0) {
+    std::printf("bits missed         %u (left the reach unpicked)\n", plc::decodeU32(&ir[plc::ir::kBitsMissed], wo));
+    std::printf("bits rejected       %u\n", plc::decodeU32(&ir[plc::ir::kBitsRejected], wo));
+    std::printf("placed per class   ");
+    for (int i = 0; i < plc::ir::kClassPlacedWords; ++i)
+      if (ir[plc::ir::kClassPlaced + i]) std::printf(" %d:%u", i, ir[plc::ir::kClassPlaced + i]);
+    std::printf(" (class id: count)\n");
+  }
   if (final_state == static_cast<uint16_t>(packml::State::kAborted)) return 1;
   return reason == static_cast<uint16_t>(StopReason::kBinEmpty) ||
+                 reason == static_cast<uint16_t>(StopReason::kBeltEmpty) ||
                  reason == static_cast<uint16_t>(StopReason::kTargetReached)
              ? 0
              : 1;

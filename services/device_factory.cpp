@@ -4,11 +4,14 @@
 #include "core/log.hpp"
 #include "camera/file_camera.hpp"
 #include "camera/openni2_camera.hpp"
+#include "camera/video_camera.hpp"
+#include "conveyor/conveyor_line.hpp"
 #include "io/dio/modbus_remote_io.hpp"
 #include "io/gripper/canopen_gripper.hpp"
 #include "io/gripper/dio_gripper.hpp"
 #include "motion/dds_robot.hpp"
 #include "perception/scan_archive.hpp"
+#include "sim/conveyor_devices.hpp"
 #include "sim/sim_devices.hpp"
 
 namespace picker {
@@ -17,10 +20,101 @@ Expected<StationConfig> loadStation(const std::string& path) {
   auto config = loadStationConfig(path);
   if (!config) return config;
   if (auto s = calibration::applyCalibrationFile(config.value()); !s) return s.error();
+  // A conveyor station's own section, checked with the rest (pickerd --check).
+  if (config->kind == StationKind::kConveyor)
+    if (auto c = conveyor::loadConveyorConfig(path, nullptr, static_cast<int>(config->cycle.place_poses.size())); !c)
+      return c.error();
   return config;
 }
 
+namespace {
+
+// Robot, gripper and digital I/O: the same on both kinds of station. `world` is what a simulated
+// gripper closes on.
+Status buildArm(const StationConfig& config, Station& s, std::shared_ptr<sim::GraspWorld> world) {
+  if (config.dio.backend == "modbus-remote-io")
+    s.devices.dio = std::make_unique<ModbusRemoteIo>(config.dio);
+  else
+    s.devices.dio = std::make_unique<sim::SimDigitalIo>(config.dio);
+  sim::SimRobot* sim_robot = nullptr;
+  if (config.robot.backend == "dds") {
+    s.devices.robot = std::make_unique<DdsRobot>(config.robot);
+  } else {
+    auto robot = std::make_unique<sim::SimRobot>(config.robot, *s.clock);
+    sim_robot = robot.get();
+    s.devices.robot = std::move(robot);
+  }
+  const auto& g = config.gripper;
+  if (g.backend == "can") {
+    std::unique_ptr<CanBus> bus;
+    if (g.can.interface == "sim") {
+      auto pipe = makeCanPipe("in-process CAN");
+      if (!pipe) return Error{"gripper (can): " + pipe.error().message};
+      s.can_gripper_sim = std::make_unique<sim::CanGripperSim>(sim::canGripperSimOptions(g), std::move(pipe->second));
+      s.can_gripper_sim->start();
+      bus = std::move(pipe->first);
+    } else {
+      auto b = openSocketCan(g.can.interface);
+      if (!b) return Error{"gripper (can): " + b.error().message};
+      bus = std::move(b.value());
+    }
+    s.devices.gripper = std::make_unique<CanopenGripper>(g, std::move(bus));
+  } else if (g.backend == "dio") {
+    s.devices.gripper = std::make_unique<DioGripper>(g, config.dio, *s.devices.dio, *s.clock);
+  } else {
+    if (!sim_robot) return Error{"gripper backend sim needs robot backend sim (it moves simulated parts with the TCP)"};
+    s.devices.gripper = std::make_unique<sim::SimGripper>(g, config.cycle, *s.clock, std::move(world), sim_robot);
+  }
+  return success();
+}
+
+Expected<Station> buildConveyorStation(const StationConfig& config) {
+  auto cc = conveyor::loadConveyorConfig(config.source_file, nullptr, static_cast<int>(config.cycle.place_poses.size()));
+  if (!cc) return cc.error();
+  const auto& c = cc.value();
+  Station s;
+  const bool any_sim = c.camera.backend == Camera2dConfig::Backend::kSim || c.belt.backend == "sim" ||
+                       config.robot.backend == "sim" || config.gripper.backend == "sim";
+  if (any_sim)
+    s.clock = std::make_unique<ScaledClock>(config.sim.time_scale);
+  else
+    s.clock = std::make_unique<SteadyClock>();
+  if (any_sim) {
+    sim::ConveyorCellOptions o;
+    o.seed = config.sim.seed;
+    o.bits = config.sim.part_count;
+    o.pitch_mm = c.sim.pitch_mm;
+    o.in_view = c.belt.speed_mm_s == 0;
+    o.camera.width_px = c.image_size.width;
+    o.camera.height_px = c.image_size.height;
+    o.camera.px_per_mm = c.sim.px_per_mm;
+    o.camera.exposure_ms = c.sim.exposure_ms;
+    o.camera.noise_sigma = c.sim.noise_sigma;
+    o.camera.min_gap_mm = c.sim.min_gap_mm;
+    o.base_T_belt = c.pick.base_T_belt;
+    o.stroke_mm = config.gripper.stroke_mm;
+    s.conveyor_cell = std::make_shared<sim::ConveyorCell>(o, *s.clock);
+    log::info("sim", "belt: " + std::to_string(s.conveyor_cell->bits().size()) + " bits, seed " +
+                         std::to_string(config.sim.seed) + (o.in_view ? ", under the camera (stopped belt)" : ", upstream of the camera"));
+  }
+  conveyor::LineDevices line;
+  if (c.camera.backend == Camera2dConfig::Backend::kSim)
+    line.camera = std::make_unique<sim::SimCamera2D>(c.camera_fault, *s.clock, s.conveyor_cell);
+  else
+    line.camera = std::make_unique<VideoCamera>(c.camera, *s.clock);
+  line.belt = std::make_unique<sim::SimBeltDrive>(c.belt.fault, *s.clock, s.conveyor_cell);
+  auto vision = conveyor::ConveyorVision::create(c);
+  if (!vision) return Error{"conveyor vision: " + vision.error().message};
+  line.vision = std::move(vision.value());
+  if (auto a = buildArm(config, s, s.conveyor_cell); !a) return a.error();
+  s.devices.line = std::make_unique<conveyor::ConveyorLine>(c, std::move(line), *s.clock);
+  return s;
+}
+
+}  // namespace
+
 Expected<Station> buildStation(const StationConfig& config) {
+  if (config.kind == StationKind::kConveyor) return buildConveyorStation(config);
   Station s;
   const bool any_sim = config.camera.backend == "sim" || config.robot.backend == "sim" ||
                        config.gripper.backend == "sim";
@@ -42,11 +136,6 @@ Expected<Station> buildStation(const StationConfig& config) {
                          std::to_string(static_cast<int>(report.settle_wall_ms)) + " ms");
   }
 
-  if (config.dio.backend == "modbus-remote-io")
-    s.devices.dio = std::make_unique<ModbusRemoteIo>(config.dio);
-  else
-    s.devices.dio = std::make_unique<sim::SimDigitalIo>(config.dio);
-
   const auto& cam = config.camera;
   if (cam.backend == "file") {
     s.devices.camera = std::make_unique<FileCamera>(cam.file, *s.clock);
@@ -58,36 +147,7 @@ Expected<Station> buildStation(const StationConfig& config) {
     s.devices.camera = std::make_unique<sim::SimCamera>(cam, *s.clock, s.cell);
   }
 
-  sim::SimRobot* sim_robot = nullptr;
-  if (config.robot.backend == "dds") {
-    s.devices.robot = std::make_unique<DdsRobot>(config.robot);
-  } else {
-    auto robot = std::make_unique<sim::SimRobot>(config.robot, *s.clock);
-    sim_robot = robot.get();
-    s.devices.robot = std::move(robot);
-  }
-
-  const auto& g = config.gripper;
-  if (g.backend == "can") {
-    std::unique_ptr<CanBus> bus;
-    if (g.can.interface == "sim") {
-      auto pipe = makeCanPipe("in-process CAN");
-      if (!pipe) return Error{"gripper (can): " + pipe.error().message};
-      s.can_gripper_sim = std::make_unique<sim::CanGripperSim>(sim::canGripperSimOptions(g), std::move(pipe->second));
-      s.can_gripper_sim->start();
-      bus = std::move(pipe->first);
-    } else {
-      auto b = openSocketCan(g.can.interface);
-      if (!b) return Error{"gripper (can): " + b.error().message};
-      bus = std::move(b.value());
-    }
-    s.devices.gripper = std::make_unique<CanopenGripper>(g, std::move(bus));
-  } else if (g.backend == "dio") {
-    s.devices.gripper = std::make_unique<DioGripper>(g, config.dio, *s.devices.dio, *s.clock);
-  } else {
-    if (!sim_robot) return Error{"gripper backend sim needs robot backend sim (it moves simulated parts with the TCP)"};
-    s.devices.gripper = std::make_unique<sim::SimGripper>(g, config.cycle, *s.clock, s.cell, sim_robot);
-  }
+  if (auto a = buildArm(config, s, s.cell); !a) return a.error();
 
   if (s.cell) s.devices.bin = std::make_unique<sim::SimBinExchange>(config.sim, s.cell);
 

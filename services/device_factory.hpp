@@ -8,6 +8,7 @@
 #include "core/config.hpp"
 #include "perception/pipeline.hpp"
 #include "sim/can_gripper_sim.hpp"
+#include "sim/conveyor_cell.hpp"
 #include "sim/sim_cell.hpp"
 #include "supervisor/supervisor.hpp"
 
@@ -15,7 +16,8 @@ namespace picker {
 
 struct Station {
   std::unique_ptr<Clock> clock;
-  std::shared_ptr<sim::SimCell> cell;  // set when any backend is simulated
+  std::shared_ptr<sim::SimCell> cell;  // a bin station's, set when any backend is simulated
+  std::shared_ptr<sim::ConveyorCell> conveyor_cell;  // a conveyor station's, the same
   // gripper can on interface sim: the simulated node on the far end of the in-process bus. It
   // must outlive the devices (declared before them, destroyed after).
   std::unique_ptr<sim::CanGripperSim> can_gripper_sim;

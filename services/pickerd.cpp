@@ -103,7 +103,8 @@ int main(int argc, char** argv) {
   }
   plc::PlcImage image;
   Supervisor supervisor(config.value(), std::move(station->devices), *station->clock, &image);
-  plc::WriteLimits limits{static_cast<int>(config->parts.size()), static_cast<int>(config->cycle.place_poses.size())};
+  // A conveyor station has no part recipes: PartId 0 is all it takes.
+  plc::WriteLimits limits{std::max(1, static_cast<int>(config->parts.size())), static_cast<int>(config->cycle.place_poses.size())};
   plc::ModbusServer server(config->plc, image, limits);
   if (auto s = server.start(); !s) {
     std::fprintf(stderr, "pickerd: PLC server: %s\n", s.error().message.c_str());

@@ -4,14 +4,18 @@ include(GoogleTest)
 set(PICKER_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data")
 
 function(picker_test name)
-  cmake_parse_arguments(A "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(A "SERIAL" "" "SOURCES;DEPS" ${ARGN})
   add_executable(${name} ${A_SOURCES})
   target_compile_options(${name} PRIVATE ${PICKER_WARNINGS})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
   target_link_libraries(${name} PRIVATE ${A_DEPS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     PICKER_SOURCE_DIR="${PROJECT_SOURCE_DIR}" PICKER_DATA_DIR="${PICKER_DATA_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  if(A_SERIAL)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300 RUN_SERIAL TRUE)
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  endif()
 endfunction()
 
 picker_test(core_test SOURCES unit/core/config_test.cpp unit/core/ipv4_net_test.cpp unit/core/pose_test.cpp unit/core/mesh_test.cpp unit/core/log_test.cpp
@@ -23,6 +27,7 @@ picker_test(fault_matrix_test SOURCES unit/supervisor/fault_matrix_test.cpp
 picker_test(modbus_test SOURCES unit/modbus/word_codec_test.cpp unit/modbus/frame_validator_test.cpp
             unit/modbus/server_test.cpp unit/dio/modbus_remote_io_test.cpp DEPS picker_modbus)
 picker_test(sim_test SOURCES unit/sim/renderer_test.cpp unit/sim/sim_cell_test.cpp unit/sim/sim_robot_test.cpp unit/sim/conveyor_test.cpp
+            unit/sim/conveyor_cell_test.cpp
             DEPS picker_sim opencv_calib3d)
 picker_test(perception_test SOURCES unit/perception/reference_data_test.cpp unit/perception/pipeline_test.cpp
             unit/perception/scan_archive_test.cpp unit/perception/feature_recognition_test.cpp
@@ -30,13 +35,17 @@ picker_test(perception_test SOURCES unit/perception/reference_data_test.cpp unit
             DEPS picker_perception picker_sim)
 picker_test(conveyor_test SOURCES unit/conveyor/bit_orientation_test.cpp unit/conveyor/conveyor_vision_test.cpp unit/conveyor/bit_tracker_test.cpp
             DEPS picker_conveyor picker_sim)
+# The conveyor station end to end on the simulated belt, as pickerd builds it. Alone: the grasps on
+# a moving belt are timed by the supervisor's tick, which a loaded machine delays.
+picker_test(conveyor_station_test SERIAL SOURCES unit/conveyor/conveyor_station_test.cpp DEPS picker_services)
 picker_test(calibration_test SOURCES unit/calibration/hand_eye_test.cpp unit/calibration/intrinsics_test.cpp
             unit/calibration/pixel_to_world_test.cpp unit/calibration/calibration_file_test.cpp
             DEPS picker_calibration picker_sim)
 picker_test(web_test SOURCES unit/web/web_view_test.cpp DEPS picker_web)
 picker_test(devices_test SOURCES unit/devices/file_camera_test.cpp unit/devices/openni2_camera_test.cpp
             unit/devices/can_gripper_test.cpp unit/devices/dio_gripper_test.cpp unit/devices/dds_robot_test.cpp
-            DEPS picker_camera picker_devices picker_dds picker_sim)
+            unit/devices/video_camera_test.cpp
+            DEPS picker_camera picker_devices picker_dds picker_sim picker_conveyor opencv_videoio)
 # DDS tests use a domain of their own per process; the camera tests read tests/data.
 
 add_subdirectory(integration)

@@ -41,6 +41,15 @@ const std::vector<Entry>& registerMap() {
       {T::kInputRegister, ir::kLastGraspPose, 12, K::kF32x6, "LastGraspPose", "float32 x, y, z (mm), rx, ry, rz (degrees, fixed-axis XYZ), robot base frame"},
       {T::kInputRegister, ir::kLastScore, 1, K::kU16, "LastScore", "score of the last grasped part, 0..1000"},
       {T::kInputRegister, ir::kBinsExchanged, 2, K::kU32, "BinsExchanged", "BinExchanged coils taken since pickerd started"},
+      {T::kInputRegister, ir::kBeltSpeed, 1, K::kU16, "BeltSpeed", "conveyor: the belt's measured speed, 0.1 mm/s"},
+      {T::kInputRegister, ir::kBitsMissed, 2, K::kU32, "BitsMissed", "conveyor: bits that left the robot's reach unpicked, since pickerd started (each logged)"},
+      {T::kInputRegister, ir::kBitsRejected, 2, K::kU32, "BitsRejected", "conveyor: bits placed in the reject slot (no slot for the class, or the class unsure)"},
+      {T::kInputRegister, ir::kLastClass, 1, K::kU16, "LastClass", "conveyor: class of the last bit picked, class id + 1 (conveyor.detector.classes); 0 none yet"},
+      {T::kInputRegister, ir::kLastAngle, 1, K::kU16, "LastAngle", "conveyor: its axis on the belt, 0.01 deg in [0, 18000) (the seed's Eq. 9)"},
+      {T::kInputRegister, ir::kLastHeading, 1, K::kU16, "LastHeading", "conveyor: its shank-to-tip direction on the belt, 0.01 deg in [0, 36000)"},
+      {T::kInputRegister, ir::kBitsTracked, 1, K::kU16, "BitsTracked", "conveyor: bits followed on the belt now (seen on two frames or more)"},
+      {T::kInputRegister, ir::kClassPlaced, ir::kClassPlacedWords, K::kU16List, "ClassPlaced",
+       "conveyor: bits placed per class, register 44 + class id (classes 0..15), wrapping at 65536"},
 
       {T::kCoil, coil::kReset, 1, K::kBit, "Reset", "write 1: PackML Reset; cleared when handled"},
       {T::kCoil, coil::kStart, 1, K::kBit, "Start", "write 1: Start"},
@@ -97,6 +106,7 @@ const char* kindName(Kind k) {
     case Kind::kU16: return "u16";
     case Kind::kU32: return "u32";
     case Kind::kF32x6: return "6 x float32";
+    case Kind::kU16List: return "u16 list";
   }
   return "?";
 }

@@ -8,7 +8,7 @@
 namespace picker::plc {
 
 enum class Table { kCoil, kDiscreteInput, kInputRegister, kHoldingRegister };
-enum class Kind { kBit, kU16, kU32, kF32x6 };
+enum class Kind { kBit, kU16, kU32, kF32x6, kU16List };
 
 struct Entry {
   Table table;
@@ -34,8 +34,12 @@ constexpr int kStateCurrent = 0, kUnitModeCurrent = 1, kCmdAck = 2, kCmdResult =
               kStopReason = 4, kWarning = 5, kHeartbeat = 6, kPartsPlaced = 7, kPartsFailed = 9,
               kCycles = 11, kPartsSeen = 13, kCycleTimeMs = 14, kPerceptionTimeMs = 15,
               kGripperState = 16, kGripperAck = 17, kGripperResult = 18, kPartIdCurrent = 19,
-              kLastGraspPose = 20, kLastScore = 32, kBinsExchanged = 33;
-constexpr int kCount = 35;
+              kLastGraspPose = 20, kLastScore = 32, kBinsExchanged = 33,
+              // Conveyor stations (0 on a bin station).
+              kBeltSpeed = 35, kBitsMissed = 36, kBitsRejected = 38, kLastClass = 40, kLastAngle = 41,
+              kLastHeading = 42, kBitsTracked = 43, kClassPlaced = 44;
+constexpr int kClassPlacedWords = 16;
+constexpr int kCount = 60;
 }  // namespace ir
 
 namespace coil {

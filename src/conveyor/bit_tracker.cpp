@@ -31,6 +31,7 @@ const Track* BitTracker::find(int id) const {
 }
 
 void BitTracker::update(double travel_mm, const std::vector<Observation>& observations) {
+  if (frame_ == 0) first_travel_ = travel_mm;
   ++frame_;
   // Greedy nearest pairs within the gate, closest first: bits lie apart by more than their width,
   // the gate is less, so a pair is seldom contested.
@@ -81,12 +82,16 @@ void BitTracker::update(double travel_mm, const std::vector<Observation>& observ
   dropped_ += static_cast<int>(before - tracks_.size());
   for (size_t j = 0; j < observations.size(); ++j) {
     if (obs_used[j] || observations[j].clipped) continue;
-    if (observations[j].position_mm.dot(o_.travel_direction) > o_.view_to_mm - o_.no_new_tracks_mm) continue;
-    // A second sighting of a bit already tracked (two detections of it in one frame) is no new bit.
+    // Only once the belt has carried in all that lies in view: a bit already there at the start, or
+    // on a standing belt, is a bit wherever it lies.
+    const bool carried_in = travel_mm - first_travel_ > o_.view_to_mm - o_.view_from_mm;
+    if (carried_in && observations[j].position_mm.dot(o_.travel_direction) > o_.view_to_mm - o_.no_new_tracks_mm) continue;
+    // A second sighting of a bit already tracked (two detections of it in one frame) is no new bit;
+    // nor is one that has left the tracker (passed on, still in view).
     const cv::Point2d belt = observations[j].position_mm - o_.travel_direction * travel_mm;
-    if (std::any_of(tracks_.begin(), tracks_.end(), [&](const Track& k) {
-          return std::hypot(belt.x - k.belt_mm.x, belt.y - k.belt_mm.y) <= o_.gate_mm;
-        }))
+    const auto near = [&](const cv::Point2d& at) { return std::hypot(belt.x - at.x, belt.y - at.y) <= o_.gate_mm; };
+    if (std::any_of(tracks_.begin(), tracks_.end(), [&](const Track& k) { return near(k.belt_mm); }) ||
+        std::any_of(gone_.begin(), gone_.end(), near))
       continue;
     Track t;
     t.id = next_id_++;
@@ -107,9 +112,22 @@ bool BitTracker::markPicked(int id) {
 
 std::vector<Track> BitTracker::dropPassed(double travel_mm, double along_mm) {
   std::vector<Track> passed;
+  // Those gone past the view's end can be seen no more.
+  gone_.erase(std::remove_if(gone_.begin(), gone_.end(),
+                             [&](const cv::Point2d& at) {
+                               return (at + o_.travel_direction * travel_mm).dot(o_.travel_direction) > o_.view_to_mm + o_.gate_mm;
+                             }),
+              gone_.end());
   for (auto it = tracks_.begin(); it != tracks_.end();) {
     if (alongAt(*it, travel_mm) >= along_mm) {
-      passed.push_back(*it);
+      // A second track of a bit that has gone (split while it was cut off at the view's edge) is
+      // not a second bit.
+      const cv::Point2d at = it->belt_mm;
+      const bool again = std::any_of(gone_.begin(), gone_.end(), [&](const cv::Point2d& g) {
+        return std::hypot(at.x - g.x, at.y - g.y) <= o_.gate_mm;
+      });
+      gone_.push_back(at);
+      if (!again) passed.push_back(*it);
       it = tracks_.erase(it);
     } else {
       ++it;

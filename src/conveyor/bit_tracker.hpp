@@ -23,7 +23,8 @@ struct TrackerOptions {
   double view_from_mm = -80, view_to_mm = 80;
   double view_margin_mm = 15;          // near the view's edges a bit may be cut off: not a miss
   // Bits enter upstream: a first sighting this near the view's downstream end is a piece of a bit
-  // leaving (its centre not the bit's), not a new bit.
+  // leaving (its centre not the bit's), not a new bit; once the belt has carried a view's length
+  // past (before that, and on a standing belt, what lies there was there at the start).
   double no_new_tracks_mm = 40;
 };
 
@@ -67,7 +68,8 @@ class BitTracker {
   // The robot took it (it leaves the tracker), or it passed downstream unpicked (counted missed).
   bool markPicked(int id);
   // Every track at or past `along_mm` when the encoder reads `travel_mm` leaves the tracker and is
-  // returned: a confirmed one is a bit that went by unpicked, for the count and the report.
+  // returned: a bit that went by unpicked, for the count and the report. Sightings of it while it
+  // is still in view make no new track.
   std::vector<Track> dropPassed(double travel_mm, double along_mm);
 
   int framesSeen() const { return frame_; }
@@ -76,6 +78,8 @@ class BitTracker {
  private:
   TrackerOptions o_;
   std::vector<Track> tracks_;
+  std::vector<cv::Point2d> gone_;
+  double first_travel_ = 0;  // belt positions of passed tracks, until they leave the view
   int next_id_ = 1, frame_ = 0, dropped_ = 0;
 };
 

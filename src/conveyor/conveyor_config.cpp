@@ -54,7 +54,99 @@ void readOrientation(MapReader m, OrientationOptions& o) {
 
 }  // namespace
 
-Expected<ConveyorConfig> loadConveyorConfig(const std::string& path, std::vector<config::KeyDoc>* docs) {
+namespace {
+
+void readCamera(MapReader cam, ConveyorConfig& c) {
+  using B = Camera2dConfig::Backend;
+  const std::string backend = cam.choice("backend", "sim", {"sim", "v4l2", "gstreamer", "file", "folder"},
+                                         "where frames come from: the simulated belt, a V4L2 device (a UVC webcam), a GStreamer pipeline, a video file, or a folder of images");
+  auto& k = c.camera;
+  k.backend = backend == "v4l2" ? B::kV4l2 : backend == "gstreamer" ? B::kGstreamer : backend == "file" ? B::kFile
+              : backend == "folder" ? B::kFolder : B::kSim;
+  if (k.backend == B::kFile || k.backend == B::kFolder)
+    k.source = cam.filePath("source", "", true, "v4l2: the device (/dev/video0); gstreamer: a pipeline ending in appsink; file: a video; folder: images, replayed in name order");
+  else
+    k.source = cam.text("source", "", "v4l2: the device (/dev/video0); gstreamer: a pipeline ending in appsink; file: a video; folder: images, replayed in name order");
+  if ((k.backend == B::kV4l2 || k.backend == B::kGstreamer) && k.source.empty())
+    cam.fail(YAML::Node(), "source", "no value", std::string("the ") + backend + (k.backend == B::kV4l2 ? " device" : " pipeline"));
+  const auto size = cam.numberList("image_size", 2, {640, 480}, 64, 8192, "px", "the 2D camera's frame, width and height");
+  c.image_size = cv::Size(static_cast<int>(size[0]), static_cast<int>(size[1]));
+  k.size = c.image_size;
+  k.fps = cam.number("fps", 10, 0.5, 240, "Hz", "frames asked of the camera, and the rate the vision runs at");
+  k.exposure = cam.number("exposure", -1, -1, 100000, "V4L2 units (100 us)", "fixed exposure; -1: the camera's automatic exposure");
+  k.capture_timeout_ms = cam.number("capture_timeout_ms", 1000, 10, 60000, "ms", "no frame for this long: the camera is lost");
+  k.latency_ms = cam.number("latency_ms", 0, 0, 1000, "ms", "from exposure to the frame's arrival: the encoder is read back by it");
+  k.loop = cam.flag("loop", true, "file and folder: start again at the end; false: the end is a lost camera");
+  c.calibration_file = cam.filePath("calibration_file", "", true,
+                                    "pixel to belt millimetres: a `picker calib twopoint` or `picker calib homography` file");
+  c.camera_fault = config::readFault(cam.map("fault"));
+  cam.finish();
+}
+
+void readPick(MapReader m, PickConfig& p) {
+  p.base_T_belt = m.pose("base_T_belt", p.base_T_belt,
+                         "the belt frame in the robot's base frame: origin under the image's centre on the belt's surface, x along the travel, y across (the image's up), z up");
+  const auto w = m.numberList("window_mm", 2, {p.window_from_mm, p.window_to_mm}, -10000, 10000, "mm",
+                              "the robot's reach along the belt (belt x), upstream end first");
+  p.window_from_mm = w[0];
+  p.window_to_mm = w[1];
+  if (p.window_to_mm <= p.window_from_mm)
+    m.fail(YAML::Node(), "window_mm", "[" + std::to_string(w[0]) + ", " + std::to_string(w[1]) + "]", "an upstream end below the downstream end");
+  p.grasp_height_mm = m.number("grasp_height_mm", p.grasp_height_mm, 0, 50, "mm", "the TCP above the belt when the fingers meet");
+  p.approach_speed = m.number("approach_speed", p.approach_speed, 0.01, 1, "", "the move above a bit, as a share of the robot's maximum");
+  p.descend_speed = m.number("descend_speed", p.descend_speed, 0.01, 1, "", "the move down onto it");
+  p.lead_ms = m.number("lead_ms", p.lead_ms, 0, 5000, "ms", "the robot is above the bit at least this long before it descends (timing margin)");
+  p.min_class_share = m.number("min_class_share", p.min_class_share, 0, 1, "",
+                               "the voted class's share of a bit's votes below which it is rejected, not sorted");
+  p.attempts_per_bit = m.integer("attempts_per_bit", p.attempts_per_bit, 1, 100, "",
+                                 "failed grasps on one bit before it is left: to pass by (counted missed) or, on a standing belt, to the operator");
+  p.clearance_mm = m.number("clearance_mm", p.clearance_mm, 0, 200, "mm",
+                            "a bit with another's centre this near (the jaws may catch both) is taken after the clear ones");
+  m.finish();
+}
+
+void readSorting(MapReader m, SortingConfig& s, const std::vector<DetectorClass>& classes, int place_slots) {
+  const int max_slot = place_slots > 0 ? place_slots - 1 : 65535;
+  const std::string slots_text = place_slots > 0 ? " (cycle.place_poses has " + std::to_string(place_slots) + ")" : "";
+  s.reject_slot = m.integer("reject_slot", 0, 0, 65535, "", "place slot of bits whose class has none, or whose class the votes left unsure");
+  if (s.reject_slot > max_slot) m.fail(YAML::Node(), "reject_slot", "\"" + std::to_string(s.reject_slot) + "\"", "a place slot" + slots_text);
+  s.slot_of_class.assign(classes.size(), s.reject_slot);
+  std::vector<bool> set(classes.size(), false);
+  for (auto& r : m.mapList("slots", "class to place slot (an index into cycle.place_poses)")) {
+    const std::string name = r.text("class", "", "a class name from conveyor.detector.classes");
+    const int slot = r.integer("slot", 0, 0, 65535, "", "its place slot");
+    size_t i = 0;
+    while (i < classes.size() && classes[i].name != name) ++i;
+    if (i == classes.size()) r.fail(YAML::Node(), "class", "\"" + name + "\"", "a class of conveyor.detector.classes");
+    if (set[i]) r.fail(YAML::Node(), "class", "\"" + name + "\" again", "one slot per class");
+    if (slot > max_slot) r.fail(YAML::Node(), "slot", "\"" + std::to_string(slot) + "\"", "a place slot" + slots_text);
+    r.finish();
+    set[i] = true;
+    s.slot_of_class[i] = slot;
+  }
+  m.finish();
+}
+
+void readTracking(MapReader m, TrackerOptions& t) {
+  t.gate_mm = m.number("gate_mm", t.gate_mm, 0.5, 100, "mm", "a detection this near a tracked bit's place on the belt is that bit");
+  t.confirm_hits = m.integer("confirm_hits", t.confirm_hits, 1, 100, "frames", "seen this often before it may be picked");
+  t.max_misses = m.integer("max_misses", t.max_misses, 1, 100, "frames", "an unconfirmed bit not seen this often where the camera looks is dropped");
+  m.finish();
+}
+
+void readSim(MapReader m, ConveyorSimConfig& s) {
+  s.pitch_mm = m.number("pitch_mm", s.pitch_mm, 20, 10000, "mm", "simulated belt: belt per bit, on average (bits lie at random, apart)");
+  s.px_per_mm = m.number("px_per_mm", s.px_per_mm, 0.5, 50, "px/mm", "the simulated camera's scale (the calibration file must agree)");
+  s.exposure_ms = m.number("exposure_ms", s.exposure_ms, 0, 100, "ms", "the simulated camera's exposure: motion blur at belt speed");
+  s.noise_sigma = m.number("noise_sigma", s.noise_sigma, 0, 50, "grey levels", "the simulated camera's sensor noise");
+  s.min_gap_mm = m.number("min_gap_mm", s.min_gap_mm, 0, 100, "mm",
+                          "simulated belt: the least gap between two bits' outlines (1 mm: touching; 6 mm: room for a jaw between them)");
+  m.finish();
+}
+
+}  // namespace
+
+Expected<ConveyorConfig> loadConveyorConfig(const std::string& path, std::vector<config::KeyDoc>* docs, int place_slots) {
   config::ReadContext ctx{path, docs};
   const auto file = config::loadYamlFile(path, "the conveyor configuration");
   if (!file.error.empty()) return Error{file.error};
@@ -63,21 +155,10 @@ Expected<ConveyorConfig> loadConveyorConfig(const std::string& path, std::vector
     if (!doc.IsMap()) MapReader(doc, "", &ctx).fail(doc, "(top level)", config::describe(doc), "a map of sections");
     ConveyorConfig c;
     c.source_file = path;
+    // The top level and its other sections are the station loader's.
     MapReader root(doc, "", &ctx);
-    {
-      auto s = root.map("station");
-      c.name = s.text("name", "conveyor", "station name, in logs");
-      s.finish();
-    }
     auto cv = root.map("conveyor");
-    {
-      auto cam = cv.map("camera");
-      const auto size = cam.numberList("image_size", 2, {640, 480}, 64, 8192, "px", "the 2D camera's frame, width and height");
-      c.image_size = cv::Size(static_cast<int>(size[0]), static_cast<int>(size[1]));
-      c.calibration_file = cam.filePath("calibration_file", "", true,
-                                        "pixel to belt millimetres: a `picker calib twopoint` or `picker calib homography` file");
-      cam.finish();
-    }
+    readCamera(cv.map("camera"), c);
     readDetector(cv.map("detector"), c.detector);
     {
       auto k = cv.map("classifier");
@@ -90,8 +171,21 @@ Expected<ConveyorConfig> loadConveyorConfig(const std::string& path, std::vector
       c.detector.class_agnostic = !c.classifier.model.empty();
     }
     readOrientation(cv.map("orientation"), c.orientation);
+    {
+      auto b = cv.map("belt");
+      c.belt.backend = b.choice("backend", "sim", {"sim"}, "the belt's drive and encoder: the simulated belt");
+      c.belt.speed_mm_s = b.number("speed_mm_s", c.belt.speed_mm_s, 0, 2000, "mm/s", "the belt's speed while the station runs; 0: a stopped belt (the seed's case)");
+      c.belt.fault = config::readFault(b.map("fault"));
+      b.finish();
+    }
+    readPick(cv.map("pick"), c.pick);
+    readSorting(cv.map("sorting"), c.sorting, c.detector.classes, place_slots);
+    readTracking(cv.map("tracking"), c.tracking);
+    c.tracking.classes = static_cast<int>(c.detector.classes.size());
+    readSim(cv.map("sim"), c.sim);
+    c.empty_belt_s = cv.number("empty_belt_s", c.empty_belt_s, 0.5, 86400, "s",
+                               "no bit seen or on its way for this long: Suspended with StopReason BeltEmpty");
     cv.finish();
-    root.finish();
     return c;
   } catch (const config::ConfigError& e) {
     return Error{e.what()};

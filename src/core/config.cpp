@@ -13,17 +13,6 @@ namespace {
 
 using config::MapReader;
 
-FaultInjection readFault(MapReader m) {
-  FaultInjection f;
-  f.fail_on_connect = m.flag("fail_on_connect", false, "device refuses to connect");
-  f.fail_after_ops = m.integer("fail_after_ops", 0, 0, 1000000, "operations",
-                               "operation N and every later one fail; 0 never");
-  f.latency_ms = m.number("latency_ms", 0, 0, 60000, "ms", "added to every operation");
-  f.disconnect_after_ops = m.integer("disconnect_after_ops", 0, 0, 1000000, "operations",
-                                     "device vanishes during operation N; 0 never");
-  m.finish();
-  return f;
-}
 
 const std::vector<std::string> kDioInputs = {"start", "stop", "reset", "estop", "gripper_open",
                                              "gripper_close", "part_present"};
@@ -95,7 +84,7 @@ void readCamera(MapReader m, CameraConfig& c) {
     n.finish();
   }
   c.capture_timeout_ms = m.number("capture_timeout_ms", 2000, 10, 60000, "ms", "capture step timeout; with perception.timeout_ms, a scan's budget (wall clock)");
-  c.fault = readFault(m.map("fault"));
+  c.fault = config::readFault(m.map("fault"));
   m.finish();
 }
 
@@ -168,7 +157,7 @@ void readRobot(MapReader m, RobotConfig& r) {
   r.max_accel_mm_s2 = m.number("max_accel_mm_s2", 2000, 1, 50000, "mm/s^2", "Cartesian acceleration limit");
   r.home = m.pose("home", poseFromXyzRpyDeg({300, 0, 500}, {180, 0, 0}), "home TCP pose, base frame");
   r.move_timeout_ms = m.number("move_timeout_ms", 15000, 100, 600000, "ms", "one move's timeout");
-  r.fault = readFault(m.map("fault"));
+  r.fault = config::readFault(m.map("fault"));
   m.finish();
 }
 
@@ -202,7 +191,7 @@ void readGripper(MapReader m, GripperConfig& g) {
   g.seal_depth_mm = m.number("seal_depth_mm", 6, 0.5, 50, "mm",
                              "suction: how far the bellows give; the surface under the pad may be this far from flat");
   g.command_timeout_ms = m.number("command_timeout_ms", 3000, 10, 60000, "ms", "open/close timeout");
-  g.fault = readFault(m.map("fault"));
+  g.fault = config::readFault(m.map("fault"));
   m.finish();
 }
 
@@ -215,7 +204,7 @@ void readDio(MapReader m, DioConfig& d) {
   d.remote_port = m.integer("remote_port", 502, 1, 65535, "", "modbus-remote-io: coupler port");
   d.remote_unit_id = m.integer("remote_unit_id", 1, 0, 255, "", "modbus-remote-io: unit id");
   d.poll_ms = m.number("poll_ms", 10, 1, 1000, "ms", "modbus-remote-io: poll period");
-  d.fault = readFault(m.map("fault"));
+  d.fault = config::readFault(m.map("fault"));
   m.finish();
 }
 
@@ -352,6 +341,22 @@ void readDiagnostics(MapReader m, DiagnosticsConfig& d) {
 
 }  // namespace
 
+namespace config {
+
+FaultInjection readFault(MapReader m) {
+  FaultInjection f;
+  f.fail_on_connect = m.flag("fail_on_connect", false, "device refuses to connect");
+  f.fail_after_ops = m.integer("fail_after_ops", 0, 0, 1000000, "operations",
+                               "operation N and every later one fail; 0 never");
+  f.latency_ms = m.number("latency_ms", 0, 0, 60000, "ms", "added to every operation");
+  f.disconnect_after_ops = m.integer("disconnect_after_ops", 0, 0, 1000000, "operations",
+                                     "device vanishes during operation N; 0 never");
+  m.finish();
+  return f;
+}
+
+}  // namespace config
+
 Expected<StationConfig> parseStationConfig(const std::string& path,
                                            std::vector<config::KeyDoc>* docs) {
   config::ReadContext ctx{path, docs};
@@ -369,17 +374,30 @@ Expected<StationConfig> parseStationConfig(const std::string& path,
       auto s = root.map("station");
       c.name = s.text("name", "picker", "station name, in logs and telemetry");
       c.tick_ms = s.number("tick_ms", 5, 1, 100, "ms", "supervisor tick");
+      c.kind = s.choice("kind", "bin", {"bin", "conveyor"},
+                        "bin: parts from a bin with a depth camera; conveyor: bits sorted off a belt with a 2D camera (the conveyor section)") == "conveyor"
+                   ? StationKind::kConveyor
+                   : StationKind::kBin;
       s.finish();
     }
+    const bool conveyor = c.kind == StationKind::kConveyor;
     readCamera(root.map("camera"), c.camera);
     readPerception(root.map("perception"), c.perception);
     readRobot(root.map("robot"), c.robot);
     readGripper(root.map("gripper"), c.gripper);
     readDio(root.map("dio"), c.dio);
     readPlc(root.map("plc"), c.plc);
-    readParts(root, c.parts);
+    if (conveyor) {
+      if (root.mapList("parts", "part recipes; PartId indexes this list").size())
+        root.fail(YAML::Node(), "parts", "part recipes", "none on a conveyor station (station.kind conveyor: its classes are conveyor.detector.classes)");
+      root.map("conveyor");  // read by the conveyor loader
+    } else {
+      readParts(root, c.parts);
+      if (root.map("conveyor").present())
+        root.fail(YAML::Node(), "conveyor", "a conveyor section", "none on a bin station (station.kind bin)");
+    }
     readBin(root.map("bin"), c.bin);
-    readSim(root.map("sim"), c.sim, c.parts.size());
+    readSim(root.map("sim"), c.sim, conveyor ? 1 : c.parts.size());
     readCycle(root.map("cycle"), c.cycle);
     if (c.cycle.place_poses.empty())
       root.fail(YAML::Node(), "cycle.place_poses", "no place poses", "at least one pose");

@@ -281,9 +281,15 @@ struct WebConfig {
   int max_streams = 32;  // live event streams at once; more are answered 503
 };
 
+// A bin station picks parts from a bin with a depth camera (the sections camera, perception,
+// parts, bin); a conveyor station sorts bits off a belt with a 2D camera (the `conveyor` section,
+// read by src/conveyor/conveyor_config.cpp from the same file).
+enum class StationKind { kBin, kConveyor };
+
 struct StationConfig {
   std::string source_file;
   std::string name = "picker";
+  StationKind kind = StationKind::kBin;
   double tick_ms = 5.0;
   CameraConfig camera;
   PerceptionConfig perception;
@@ -306,7 +312,10 @@ Expected<StationConfig> loadStationConfig(const std::string& path);
 
 namespace config {
 struct KeyDoc;
-}
+class MapReader;
+// A device's `fault:` map (fault injection, for commissioning and tests).
+FaultInjection readFault(MapReader m);
+}  // namespace config
 // The same, recording every key read (with type, unit, default, range) for the generated docs.
 Expected<StationConfig> parseStationConfig(const std::string& path, std::vector<config::KeyDoc>* docs);
 

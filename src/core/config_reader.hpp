@@ -69,6 +69,7 @@ class MapReader {
   [[noreturn]] void fail(const YAML::Node& at, const std::string& key, const std::string& found,
                          const std::string& allowed) const;
   const std::string& path() const { return path_; }
+  bool present() const { return node_.IsDefined() && !node_.IsNull(); }  // the key was in the file
 
  private:
   YAML::Node lookup(const std::string& key);

@@ -74,7 +74,7 @@ Profile profileAt(const BitType& b, double x_mm) {
   return {};
 }
 
-double widestMm(const BitType& b) {
+double widestOf(const BitType& b) {
   double w = 0;
   for (double x = 0; x <= b.length_mm; x += 0.1) w = std::max(w, 2 * profileAt(b, x).half_mm);
   return w;
@@ -120,7 +120,7 @@ struct Drawn {
 };
 
 Drawn drawBit(const BitType& b, double ppm, const cv::Vec3d& tint, bool light_from_plus_y) {
-  const double w = widestMm(b);
+  const double w = widestOf(b);
   const int cols = static_cast<int>(std::ceil(b.length_mm * ppm + 2 * kPadPx));
   const int rows = static_cast<int>(std::ceil(w * ppm + 2 * kPadPx));
   // Pixel (c, r) covers the bit's frame around ((c + 0.5 - pad) / ppm, (r + 0.5 - rows / 2) / ppm).
@@ -201,7 +201,7 @@ void drawPlacements(cv::Mat& image, const std::vector<BitPlacement>& placements,
   for (size_t k = 0; k < placements.size(); ++k) {
     const auto& p = placements[k];
     const BitType& b = kBits[static_cast<size_t>(p.class_id)];
-    const double length_px = b.length_mm * ppm, width_px = widestMm(b) * ppm;
+    const double length_px = b.length_mm * ppm, width_px = widestOf(b) * ppm;
     const double heading = p.heading_deg;
     const cv::Point2d c = p.center_px;
     const cv::Vec3d tint(p.steel * 1.02, p.steel, p.steel * 0.97);
@@ -273,6 +273,8 @@ void drawPlacements(cv::Mat& image, const std::vector<BitPlacement>& placements,
 
 }  // namespace
 
+double widestMm(const BitType& b) { return widestOf(b); }
+
 const std::vector<BitType>& screwdriverBits() { return kBits; }
 
 ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCameraOptions& o) {
@@ -286,7 +288,7 @@ ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCamera
     const int drawn_cls = rng.uniform(0, static_cast<int>(kBits.size()));
     const int cls = o.fixed_class >= 0 && o.fixed_class < static_cast<int>(kBits.size()) ? o.fixed_class : drawn_cls;
     const BitType& b = kBits[static_cast<size_t>(cls)];
-    const double length_px = b.length_mm * ppm, width_px = widestMm(b) * ppm;
+    const double length_px = b.length_mm * ppm, width_px = widestOf(b) * ppm;
     for (int attempt = 0; attempt < kTries; ++attempt) {
       const double drawn_heading = rng.uniform(0.0, 360.0);
       double heading = o.fixed_heading_deg >= 0 ? std::fmod(o.fixed_heading_deg, 360.0) : drawn_heading;
@@ -311,7 +313,8 @@ ConveyorImage renderConveyorImage(uint64_t seed, int count, const ConveyorCamera
   return out;
 }
 
-SimBelt::SimBelt(uint64_t seed, int count, double from_mm, double to_mm, const ConveyorCameraOptions& camera)
+SimBelt::SimBelt(uint64_t seed, int count, double from_mm, double to_mm, const ConveyorCameraOptions& camera,
+                 double pitch_mm)
     : camera_(camera) {
   cv::RNG rng(seed * 0x9E3779B97F4A7C15ull + 7);
   const double ppm = camera.px_per_mm;
@@ -326,9 +329,10 @@ SimBelt::SimBelt(uint64_t seed, int count, double from_mm, double to_mm, const C
     for (int attempt = 0; attempt < kTries; ++attempt) {
       double heading = camera.fixed_heading_deg >= 0 ? std::fmod(camera.fixed_heading_deg, 360.0) : rng.uniform(0.0, 360.0);
       if (heading >= 360) heading = 0;
-      const cv::Point2d mm(rng.uniform(from_mm, to_mm), rng.uniform(-half_h / ppm, half_h / ppm));
+      const double lo = pitch_mm > 0 ? to_mm - (k + 1) * pitch_mm : from_mm, hi = pitch_mm > 0 ? to_mm - k * pitch_mm : to_mm;
+      const cv::Point2d mm(rng.uniform(lo, hi), rng.uniform(-half_h / ppm, half_h / ppm));
       const cv::RotatedRect obb(cv::Point2f(static_cast<float>(mm.x * ppm), static_cast<float>(half_h - mm.y * ppm)),
-                                cv::Size2f(static_cast<float>(b.length_mm * ppm), static_cast<float>(widestMm(b) * ppm)),
+                                cv::Size2f(static_cast<float>(b.length_mm * ppm), static_cast<float>(widestOf(b) * ppm)),
                                 static_cast<float>(-heading));
       cv::Point2f corners[4];
       obb.points(corners);
@@ -342,14 +346,18 @@ SimBelt::SimBelt(uint64_t seed, int count, double from_mm, double to_mm, const C
   }
 }
 
-ConveyorImage SimBelt::frame(double travel_mm, uint64_t frame_seed) const {
+ConveyorImage SimBelt::frame(double travel_mm, uint64_t frame_seed) const { return frame(travel_mm, frame_seed, {}, camera_); }
+
+ConveyorImage SimBelt::frame(double travel_mm, uint64_t frame_seed, const std::vector<bool>& on_belt,
+                             const ConveyorCameraOptions& camera) const {
   cv::RNG rng(frame_seed * 0x9E3779B97F4A7C15ull + 3);
-  const auto& o = camera_;
+  const auto& o = camera;
   cv::Mat image = belt(rng, o);
   const double ppm = o.px_per_mm;
   std::vector<BitPlacement> placements;
   std::vector<int> index;
   for (size_t i = 0; i < bits_.size(); ++i) {
+    if (i < on_belt.size() && !on_belt[i]) continue;
     const auto& b = bits_[i];
     const cv::Point2d px((b.belt_mm.x + travel_mm) * ppm + (o.width_px - 1) / 2.0, (o.height_px - 1) / 2.0 - b.belt_mm.y * ppm);
     const double reach = kBits[static_cast<size_t>(b.class_id)].length_mm * ppm / 2 + 4;

@@ -26,6 +26,8 @@ struct BitType {
 
 // The 12 classes, in class-id order.
 const std::vector<BitType>& screwdriverBits();
+// Its widest width seen from above (the tip or the hex shank's corners).
+double widestMm(const BitType& b);
 
 struct ConveyorCameraOptions {
   int width_px = 640;
@@ -78,11 +80,19 @@ struct BeltBit {
 
 class SimBelt {
  public:
-  SimBelt(uint64_t seed, int count, double from_mm, double to_mm, const ConveyorCameraOptions& camera);
+  // `pitch_mm` > 0: one bit in each pitch of belt counted back from to_mm (a feeder's dosing),
+  // else anywhere in [from_mm, to_mm].
+  SimBelt(uint64_t seed, int count, double from_mm, double to_mm, const ConveyorCameraOptions& camera,
+          double pitch_mm = 0);
   const std::vector<BeltBit>& bits() const { return bits_; }
   // The camera's frame at encoder travel `travel_mm`; each truth's id indexes bits(). The belt's
   // texture and the sensor noise come from `frame_seed`.
   ConveyorImage frame(double travel_mm, uint64_t frame_seed) const;
+  // The same with only the bits whose on_belt entry is true (an empty list: all), seen by `camera`
+  // (the belt's speed then, for the blur).
+  ConveyorImage frame(double travel_mm, uint64_t frame_seed, const std::vector<bool>& on_belt,
+                      const ConveyorCameraOptions& camera) const;
+  const ConveyorCameraOptions& camera() const { return camera_; }
 
  private:
   ConveyorCameraOptions camera_;

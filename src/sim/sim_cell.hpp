@@ -13,6 +13,7 @@
 #include "core/config.hpp"
 #include "core/mesh.hpp"
 #include "sim/depth_renderer.hpp"
+#include "sim/grasp_world.hpp"
 #include "sim/physics.hpp"
 
 namespace picker::sim {
@@ -23,15 +24,6 @@ struct SimPart {
   bool in_bin = true;
   bool held = false;
   double visible_fraction = 0;  // filled by computeVisibility()
-};
-
-enum class GraspOutcome { kHolding, kNoPart, kCollision, kPinned, kOffCentre, kTwoParts };
-const char* name(GraspOutcome o);
-
-struct GraspReport {
-  GraspOutcome outcome = GraspOutcome::kNoPart;
-  int part = -1;  // the part between the fingers, or hit
-  std::string detail;
 };
 
 struct BoardSpec {
@@ -46,7 +38,7 @@ struct SceneReport {
   int layers = 0;  // the heap's depth in parts: 1 when every part lies on the floor
 };
 
-class SimCell {
+class SimCell final : public GraspWorld {
  public:
   // Loads every configured part mesh. Throws std::runtime_error on an unreadable mesh (the config
   // loader has already checked readability, so this is a broken file).
@@ -66,7 +58,10 @@ class SimCell {
   // descended along z from approach_mm back; a suction gripper's pad seals there instead.
   GraspReport close(const Pose& base_T_tcp, double approach_mm);
   void release();  // the held part is placed (leaves the cell)
-  bool holding() const;
+  bool holding() const override;
+  // The gripper's view: the parts lie still, so when the fingers meet does not matter.
+  GraspReport close(const Pose& base_T_tcp, double approach_mm, TimePoint) override { return close(base_T_tcp, approach_mm); }
+  void release(const Pose&) override { release(); }
 
   // A chessboard target in the scene (for calibration): inner corners cols x rows, square size,
   // at base_T_board (board frame: origin at the pattern centre, z towards the viewer). Seen in

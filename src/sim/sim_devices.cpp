@@ -1,19 +1,15 @@
 #include "sim/sim_devices.hpp"
 
+#include "motion/move_estimate.hpp"
+
 #include <cmath>
 
 #include "core/log.hpp"
 
 namespace picker::sim {
 namespace {
-// One profile for translation and rotation: a rotation of 1 rad counts as kMmPerRad of travel.
-constexpr double kMmPerRad = 300.0;
-
-double travel(const Pose& a, const Pose& b) {
-  const double lin = (b.translation() - a.translation()).norm();
-  const double ang = Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle();
-  return std::max(lin, ang * kMmPerRad);
-}
+using motion::travelMm;
+using motion::profileSeconds;
 
 // Trapezoid (or triangle) profile: fraction of the distance covered at time t.
 double profileS(double t, double dist, double v, double a) {
@@ -36,13 +32,6 @@ double profileS(double t, double dist, double v, double a) {
   return (dist - 0.5 * a * td * td) / dist;
 }
 
-double profileDuration(double dist, double v, double a) {
-  if (dist <= 0) return 0;
-  const double t_acc = v / a;
-  const double d_acc = 0.5 * a * t_acc * t_acc;
-  if (2 * d_acc >= dist) return 2 * std::sqrt(dist / a);
-  return 2 * t_acc + (dist - 2 * d_acc) / v;
-}
 }  // namespace
 
 SimRobot::SimRobot(const RobotConfig& config, const Clock& clock)
@@ -64,7 +53,7 @@ void SimRobot::disconnect() {
 }
 
 double SimRobot::moveDurationS(const Pose& a, const Pose& b, double v, double acc) {
-  return profileDuration(travel(a, b), v, acc);
+  return profileSeconds(travelMm(a, b), v, acc);
 }
 
 Pose SimRobot::poseAt(TimePoint t) const {
@@ -93,8 +82,8 @@ Status SimRobot::moveTo(const Pose& target, double speed_fraction) {
   const double f = std::clamp(speed_fraction, 0.01, 1.0);
   v_ = config_.max_speed_mm_s * f;
   a_ = config_.max_accel_mm_s2 * f;
-  dist_ = travel(from_, to_);
-  duration_s_ = profileDuration(dist_, v_, a_) + faults_.latencyMs() / 1000.0;
+  dist_ = travelMm(from_, to_);
+  duration_s_ = profileSeconds(dist_, v_, a_) + faults_.latencyMs() / 1000.0;
   return success();
 }
 
@@ -129,9 +118,14 @@ Pose SimRobot::tcp() {
   return poseAt(clock_.now());
 }
 
+Pose SimRobot::tcpAt(TimePoint t) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return poseAt(t);
+}
+
 SimGripper::SimGripper(const GripperConfig& config, const CycleConfig& cycle, const Clock& clock,
-                       std::shared_ptr<SimCell> cell, SimRobot* robot)
-    : config_(config), approach_mm_(cycle.approach_mm), clock_(clock), cell_(std::move(cell)), robot_(robot),
+                       std::shared_ptr<GraspWorld> world, SimRobot* robot)
+    : config_(config), approach_mm_(cycle.approach_mm), clock_(clock), world_(std::move(world)), robot_(robot),
       faults_(config.fault) {}
 
 Status SimGripper::connect() {
@@ -139,7 +133,7 @@ Status SimGripper::connect() {
   if (auto s = faults_.onConnect("gripper"); !s) return s;
   connected_ = true;
   fault_.clear();
-  if (state_ == GripperState::kUnknown) state_ = cell_->holding() ? GripperState::kHolding : GripperState::kOpen;
+  if (state_ == GripperState::kUnknown) state_ = world_->holding() ? GripperState::kHolding : GripperState::kOpen;
   return success();
 }
 
@@ -182,11 +176,12 @@ Status SimGripper::close() {
 GripperStatus SimGripper::status() {
   std::lock_guard<std::mutex> lock(mutex_);
   if (state_ == GripperState::kMoving && clock_.now() >= done_at_) {
+    // Decided as the fingers meet (a belt's bits move on while the status waits to be read).
     if (target_ == GripperState::kOpen) {
-      cell_->release();
+      world_->release(robot_->tcpAt(done_at_));
       state_ = GripperState::kOpen;
     } else {
-      last_ = cell_->close(robot_->tcp(), approach_mm_);
+      last_ = world_->close(robot_->tcpAt(done_at_), approach_mm_, done_at_);
       state_ = last_.outcome == GraspOutcome::kHolding ? GripperState::kHolding : GripperState::kClosedEmpty;
       if (state_ != GripperState::kHolding)  // the simulated physics' reason, for commissioning
         log::info("sim", std::string("gripper closed empty: ") + name(last_.outcome) +

@@ -27,6 +27,7 @@ class SimRobot final : public Robot {
   RobotStatus status() override;
   Status clearFault() override;
   Pose tcp();  // current pose, for the sim gripper
+  Pose tcpAt(TimePoint t);  // as the current move's profile has it then
   // Duration of a move from a to b at a speed fraction, from the profile alone.
   static double moveDurationS(const Pose& a, const Pose& b, double v_mm_s, double a_mm_s2);
 
@@ -46,7 +47,7 @@ class SimRobot final : public Robot {
 class SimGripper final : public Gripper {
  public:
   SimGripper(const GripperConfig& config, const CycleConfig& cycle, const Clock& clock,
-             std::shared_ptr<SimCell> cell, SimRobot* robot);
+             std::shared_ptr<GraspWorld> world, SimRobot* robot);
   Status connect() override;
   void disconnect() override;
   Status open() override;
@@ -58,7 +59,7 @@ class SimGripper final : public Gripper {
   GripperConfig config_;
   double approach_mm_;
   const Clock& clock_;
-  std::shared_ptr<SimCell> cell_;
+  std::shared_ptr<GraspWorld> world_;
   SimRobot* robot_;
   std::mutex mutex_;
   FaultInjector faults_;

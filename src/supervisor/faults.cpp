@@ -29,7 +29,9 @@ const std::vector<StopReasonInfo>& allStopReasons() {
       {StopReason::kRobotLost, "robot lost (no state from the robot)"},
       {StopReason::kContentsNotRecognized, "bin not empty but no part recognized (scan saved; check the part recipe)"},
       {StopReason::kInternalError, "internal error: an exception in the station software (text in the fault log)"},
-      {StopReason::kCameraFault, "camera fault: a malformed depth image (its size or intrinsics)"},
+      {StopReason::kCameraFault, "camera fault: a malformed image (its size, type or intrinsics), or a capture error"},
+      {StopReason::kBeltFault, "conveyor belt drive lost or in fault"},
+      {StopReason::kBeltEmpty, "no bit on the belt for conveyor.empty_belt_s (conveyor station)"},
   };
   return v;
 }
@@ -50,6 +52,8 @@ const std::vector<WarningInfo>& allWarnings() {
       {Warning::kEstopActive, "E-stop still open"},
       {Warning::kGripperCommandRefused, "gripper command refused: robot moving"},
       {Warning::kContentsNotRecognized, "last scan saw contents in the bin but recognized no part"},
+      {Warning::kBitMissed, "a bit left the robot's reach unpicked (counted in BitsMissed)"},
+      {Warning::kBitRejected, "a bit went to the reject slot: no slot for its class, or its class unsure"},
   };
   return v;
 }

@@ -36,6 +36,8 @@ enum class StopReason : uint16_t {
   kContentsNotRecognized = 23,
   kInternalError = 24,
   kCameraFault = 25,
+  kBeltFault = 26,
+  kBeltEmpty = 27,
 };
 
 enum class Warning : uint16_t {
@@ -47,6 +49,8 @@ enum class Warning : uint16_t {
   kEstopActive = 5,
   kGripperCommandRefused = 6,
   kContentsNotRecognized = 7,
+  kBitMissed = 8,
+  kBitRejected = 9,
 };
 
 struct StopReasonInfo {

@@ -6,6 +6,7 @@
 
 #include "core/log.hpp"
 #include "io/modbus/word_codec.hpp"
+#include "supervisor/supervisor_util.hpp"
 
 namespace picker {
 
@@ -13,28 +14,15 @@ using packml::Command;
 using packml::State;
 using plc::CommandResult;
 
+using detail::liftedBy;
+using detail::poseText;
+
 namespace {
 const char* kLog = "supervisor";
-
-std::string poseText(const Pose& p) {
-  const Eigen::Vector3d t = p.translation();
-  const Eigen::Vector3d r = rpyDegFromRotation(p.linear());
-  std::ostringstream s;
-  s.precision(1);
-  s << std::fixed << "(" << t.x() << ", " << t.y() << ", " << t.z() << ") mm, rpy (" << r.x()
-    << ", " << r.y() << ", " << r.z() << ") deg";
-  return s.str();
-}
 
 template <typename T>
 bool ready(const std::future<T>& f) {
   return f.valid() && f.wait_for(std::chrono::seconds(0)) == std::future_status::ready;
-}
-
-Pose liftedBy(const Pose& p, double mm) {
-  Pose out = p;
-  out.translation().z() += mm;
-  return out;
 }
 
 // Why a frame cannot be a depth image, or empty when it can be one.
@@ -89,6 +77,7 @@ void Supervisor::enter(State s) {
   state_ = s;
   state_entered_ = now;
   phase_ = 0;
+  if (devices_.line) conveyorEnter(s);
   switch (s) {
     case State::kStarting:
     case State::kResetting:
@@ -103,7 +92,7 @@ void Supervisor::enter(State s) {
       break;
     case State::kUnsuspending:  // after a refill: look again
       scan_.reset();
-      step_ = Step::kScan;
+      step_ = devices_.line ? Step::kConvChoose : Step::kScan;
       empty_scans_ = 0;
       break;
     default:
@@ -401,7 +390,8 @@ void Supervisor::checkDevices() {
   gripper_status_ = GripperStatus{};
   robot_status_ = devices_.robot->status();
   gripper_status_ = devices_.gripper->status();
-  camera_ok_ = devices_.camera->connected();
+  camera_ok_ = devices_.line ? devices_.line->cameraConnected() : devices_.camera->connected();
+  if (devices_.line) conveyorChecks();
   const bool in_safety_state = state_ == State::kAborting || state_ == State::kAborted ||
                                state_ == State::kClearing || state_ == State::kStopped ||
                                state_ == State::kResetting;
@@ -416,6 +406,8 @@ void Supervisor::checkDevices() {
   else if (!gripper_status_.connected) abortFor(StopReason::kGripperFault, "gripper", "gripper disconnected");
   else if (!gripper_status_.fault.empty()) abortFor(StopReason::kGripperFault, "gripper", gripper_status_.fault);
   else if (devices_.dio && !devices_.dio->connected()) abortFor(StopReason::kDioLost, "dio", "digital I/O disconnected");
+  else if (devices_.line && !belt_status_.connected) abortFor(StopReason::kBeltFault, "belt", "belt drive disconnected");
+  else if (devices_.line && !belt_status_.fault.empty()) abortFor(StopReason::kBeltFault, "belt", belt_status_.fault);
 }
 
 void Supervisor::runState() {
@@ -440,6 +432,11 @@ void Supervisor::runState() {
       scan_.reset();
       // A scan from before the stop or abort is stale: the bin may have changed since.
       if (ready(scan_job_)) scan_job_.get();
+      if (devices_.line) {
+        if (const Status c = conveyorStart(); !c) return;
+        complete();
+        break;
+      }
       log::info(kLog, "cycle armed: part " + config_.parts[static_cast<size_t>(part_id_)].name +
                           ", target " + (target_count_ ? std::to_string(target_count_) : std::string("until empty")) +
                           ", place slot " + std::to_string(place_slot_));
@@ -504,8 +501,11 @@ void Supervisor::runState() {
 }
 
 Status Supervisor::checkAllDevices() {
-  if (auto s = devices_.camera->connected() ? success() : devices_.camera->connect(); !s)
+  if (devices_.line) {
+    if (auto s = devices_.line->connect(); !s) return s;
+  } else if (auto s = devices_.camera->connected() ? success() : devices_.camera->connect(); !s) {
     return Error{"camera: " + s.error().message};
+  }
   if (auto s = devices_.robot->connect(); !s) return Error{"robot: " + s.error().message};
   if (auto s = devices_.gripper->connect(); !s) return Error{"gripper: " + s.error().message};
   if (devices_.dio)
@@ -709,10 +709,27 @@ void Supervisor::finishCycle(bool placed) {
   if (placed && target_count_ > 0 && placed_this_run_ >= target_count_) complete();
 }
 
+bool Supervisor::gripperTo(bool close, Step next) {
+  if (const Status s = close ? devices_.gripper->close() : devices_.gripper->open(); !s) {
+    abortFor(StopReason::kGripperFault, "gripper", s.error().message);
+    return false;
+  }
+  gripper_status_.state = GripperState::kMoving;  // the status read this tick predates the command
+  step_ = next;
+  step_deadline_ = clock_.now() + fromMs(config_.gripper.command_timeout_ms);
+  return false;
+}
+
+bool Supervisor::gripperOpened(const char* timeout_text) {
+  if (gripper_status_.state == GripperState::kOpen) return true;
+  if (clock_.now() > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", timeout_text);
+  return false;
+}
+
 void Supervisor::runExecute() {
   // Several steps may finish in one tick when nothing has to wait.
   for (int guard = 0; guard < 8 && state_ == State::kExecute; ++guard)
-    if (!runCycleStep()) break;
+    if (!(devices_.line ? runConveyorStep() : runCycleStep())) break;
 }
 
 bool Supervisor::runCycleStep() {
@@ -834,14 +851,7 @@ bool Supervisor::runCycleStep() {
       }
       ++counters_.grasp_attempts;
       attempt_open_ = true;
-      if (const Status s = devices_.gripper->close(); !s) {
-        abortFor(StopReason::kGripperFault, "gripper", s.error().message);
-        return false;
-      }
-      gripper_status_.state = GripperState::kMoving;
-      step_ = Step::kClose;
-      step_deadline_ = now + fromMs(config_.gripper.command_timeout_ms);
-      return false;
+      return gripperTo(true, Step::kClose);
     case Step::kClose:
       if (gripper_status_.state == GripperState::kMoving || gripper_status_.state == GripperState::kUnknown) {
         if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "close timed out");
@@ -858,19 +868,9 @@ bool Supervisor::runCycleStep() {
         return true;
       }
       failedAttempt("no part between the fingers");
-      if (const Status s = devices_.gripper->open(); !s) {
-        abortFor(StopReason::kGripperFault, "gripper", s.error().message);
-        return false;
-      }
-      gripper_status_.state = GripperState::kMoving;
-      step_ = Step::kMissOpen;
-      step_deadline_ = now + fromMs(config_.gripper.command_timeout_ms);
-      return false;
+      return gripperTo(false, Step::kMissOpen);
     case Step::kMissOpen:
-      if (gripper_status_.state != GripperState::kOpen) {
-        if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "open timed out");
-        return false;
-      }
+      if (!gripperOpened("open timed out")) return false;
       startMove(withOffsetAlongApproach(current_grasp_.base_T_grasp, config_.cycle.approach_mm), 1.0,
                 Step::kMissRetreat);
       return true;
@@ -909,19 +909,9 @@ bool Supervisor::runCycleStep() {
         abortFor(StopReason::kPartLost, "gripper", "part lost while carrying it to the place pose");
         return false;
       }
-      if (const Status s = devices_.gripper->open(); !s) {
-        abortFor(StopReason::kGripperFault, "gripper", s.error().message);
-        return false;
-      }
-      gripper_status_.state = GripperState::kMoving;
-      step_ = Step::kRelease;
-      step_deadline_ = now + fromMs(config_.gripper.command_timeout_ms);
-      return false;
+      return gripperTo(false, Step::kRelease);
     case Step::kRelease:
-      if (gripper_status_.state != GripperState::kOpen) {
-        if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "release timed out");
-        return false;
-      }
+      if (!gripperOpened("release timed out")) return false;
       // Placed once it is out of the gripper at the place pose, whatever happens on the way back.
       ++counters_.parts_placed;
       ++placed_this_run_;
@@ -933,6 +923,8 @@ bool Supervisor::runCycleStep() {
       if (!moveDone(StopReason::kRobotTimeout)) return false;
       finishCycle(true);
       return state_ == State::kExecute;
+    default:  // a conveyor station's steps (runConveyorStep)
+      break;
   }
   return false;
 }
@@ -969,6 +961,15 @@ void Supervisor::publish() {
     plc::encodeF32(static_cast<float>(rpy[i]), wo, &r[plc::ir::kLastGraspPose + 6 + 2 * i]);
   }
   r[plc::ir::kLastScore] = static_cast<uint16_t>(std::lround(std::clamp(counters_.last_score, 0.0, 1.0) * 1000));
+  r[plc::ir::kBeltSpeed] = static_cast<uint16_t>(std::lround(std::clamp(std::abs(counters_.belt_speed_mm_s) * 10, 0.0, 65535.0)));
+  plc::encodeU32(counters_.bits_missed, wo, &r[plc::ir::kBitsMissed]);
+  plc::encodeU32(counters_.bits_rejected, wo, &r[plc::ir::kBitsRejected]);
+  r[plc::ir::kLastClass] = static_cast<uint16_t>(counters_.last_class + 1);
+  r[plc::ir::kLastAngle] = static_cast<uint16_t>(std::clamp<long>(std::lround(counters_.last_angle_deg * 100), 0, 17999));
+  r[plc::ir::kLastHeading] = static_cast<uint16_t>(std::clamp<long>(std::lround(counters_.last_heading_deg * 100), 0, 35999));
+  r[plc::ir::kBitsTracked] = static_cast<uint16_t>(std::clamp(counters_.bits_tracked, 0, 65535));
+  for (int i = 0; i < plc::ir::kClassPlacedWords; ++i)
+    r[plc::ir::kClassPlaced + i] = static_cast<uint16_t>(counters_.class_placed[static_cast<size_t>(i)] & 0xFFFF);
   uint32_t d = 0;
   const auto bit = [&d](int i, bool v) { if (v) d |= 1u << i; };
   bit(plc::di::kReady, state_ == State::kIdle);

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "camera/camera.hpp"
+#include "conveyor/conveyor_line.hpp"
 #include "core/clock.hpp"
 #include "core/config.hpp"
 #include "io/dio/digital_io.hpp"
@@ -34,6 +35,9 @@ struct Devices {
   std::unique_ptr<Perception> perception;
   std::unique_ptr<ScanArchive> archive;  // may be null: no scans saved
   std::unique_ptr<BinExchange> bin;      // may be null: the PLC's own business
+  // A conveyor station's camera, belt and vision (camera and perception are then null); null on a
+  // bin station.
+  std::unique_ptr<conveyor::ConveyorLine> line;
 };
 
 struct Counters {
@@ -50,6 +54,15 @@ struct Counters {
   int parts_seen = 0;
   Pose last_grasp = Pose::Identity();
   double last_score = 0;
+  // Conveyor stations.
+  static constexpr int kClassCounters = 16;
+  uint32_t bits_missed = 0;    // left the reach window unpicked
+  uint32_t bits_rejected = 0;  // placed in the reject slot (no slot for the class, or unsure of it)
+  std::array<uint32_t, kClassCounters> class_placed{};  // per class id
+  int last_class = -1;
+  double last_angle_deg = 0, last_heading_deg = 0;
+  double belt_speed_mm_s = 0;
+  int bits_tracked = 0;
 };
 
 // A finished scan as viewers see it (the web view's Last scan). Replaced by the next one, never
@@ -99,6 +112,9 @@ class Supervisor {
   enum class Step {
     kNone, kScan, kWaitScan, kChoose, kApproach, kDescend, kClose, kVerify, kLift, kPlaceAbove,
     kPlace, kRelease, kRetreat, kMissOpen, kMissRetreat,
+    // A conveyor station's cycle.
+    kConvChoose, kConvAbove, kConvWait, kConvDescend, kConvClose, kConvVerify, kConvLift, kConvPlaceAbove,
+    kConvPlace, kConvRelease, kConvRetreat, kConvMissOpen, kConvMissRetreat,
   };
   struct ScanOutcome {
     Expected<PerceptionResult> result = Error{"not run"};
@@ -129,12 +145,22 @@ class Supervisor {
   bool scanRunning() const;
   void startMove(const Pose& target, double speed, Step next);
   bool moveDone(StopReason timeout_reason);
+  // Commands the gripper and goes to `next`, which waits for it (false: this tick is done).
+  bool gripperTo(bool close, Step next);
+  // True once the gripper is open; Aborted (GripperTimeout, `timeout_text`) past the step's deadline.
+  bool gripperOpened(const char* timeout_text);
   void finishCycle(bool placed);
   void failedAttempt(const std::string& why);
   void saveScan(const std::string& reason);
   void recordScan(const ScanOutcome& s);
   void publish();
   Pose withOffsetAlongApproach(const Pose& grasp, double mm) const;
+  // Conveyor stations (supervisor_conveyor.cpp).
+  bool runConveyorStep();
+  void conveyorEnter(packml::State s);
+  void conveyorChecks();
+  void conveyorPlaced();
+  Status conveyorStart();
 
   StationConfig config_;
   Devices devices_;
@@ -182,6 +208,12 @@ class Supervisor {
   int placed_this_run_ = 0;
   int part_id_ = 0;
   int place_slot_ = 0;
+  // Conveyor cycle.
+  std::optional<conveyor::PickPlan> plan_;
+  Pose conv_grasp_ = Pose::Identity(), conv_place_ = Pose::Identity();
+  int conv_slot_ = 0;
+  bool conv_reject_ = false;
+  TimePoint conv_idle_since_{};  // the last plan, or the start: nothing to pick since
 
   // PLC exchange.
   uint16_t last_cmd_seq_ = 0;
@@ -205,6 +237,7 @@ class Supervisor {
 
   RobotStatus robot_status_;
   GripperStatus gripper_status_;
+  BeltStatus belt_status_;  // conveyor stations, as of the last tick
   bool camera_ok_ = false;
 };
 

@@ -72,6 +72,7 @@ grep -A3 "^web:" /etc/picker/station.yaml | grep -q "bind_address: 127.0.0.1" ||
 for f in /etc/picker/conveyor.yaml /etc/picker/conveyor-calibration.yaml; do
   dpkg-deb --ctrl-tarfile "$deb" | tar -xO ./conffiles | grep -qx "$f" || fail "$f is not a conffile"
 done
+/usr/sbin/pickerd --check --config /etc/picker/conveyor.yaml || fail "the installed conveyor station's file is not valid"
 picker sim conveyor --out "$work/belt" --seed 5 --count 1 > /dev/null || fail "installed picker sim conveyor"
 picker detect --image "$work/belt/images/000000.png" --config /etc/picker/conveyor.yaml --json "$work/belt/found.json" \
   || fail "installed picker detect"

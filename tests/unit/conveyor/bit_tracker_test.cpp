@@ -90,9 +90,10 @@ TEST(BitTracker, ABitNearTheViewsEndIsNotMissedThere) {
 
 TEST(BitTracker, NoNewBitNearTheViewsDownstreamEnd) {
   BitTracker t({});
-  t.update(0, {seen(3, 45, 0)});  // 80 - 40 = 40 mm and on: a piece of a bit leaving
+  t.update(0, {});
+  t.update(200, {seen(3, 45, 0)});  // 80 - 40 = 40 mm and on: a piece of a bit leaving
   EXPECT_TRUE(t.tracks().empty());
-  t.update(10, {seen(3, 35, 20)});
+  t.update(210, {seen(3, 35, 20)});
   EXPECT_EQ(t.tracks().size(), 1u);
 }
 
@@ -143,6 +144,31 @@ TEST(BitTracker, BitsPastTheWindowComeBackForTheCount) {
   EXPECT_TRUE(passed[0].confirmed);
   EXPECT_EQ(passed[0].classId(), 2);
   EXPECT_TRUE(t.tracks().empty());
+}
+
+TEST(BitTracker, NearTheViewsEndOnlyWhatWasThereAtTheStartIsANewBit) {
+  BitTracker t({});  // view -80..80 mm, no new tracks past 40 once the belt has carried 160 mm
+  t.update(0, {seen(1, 60, 0)});
+  t.update(0, {seen(1, 60, 0)});  // a standing belt: the bit at 60 mm is one
+  ASSERT_EQ(t.tracks().size(), 1u);
+  EXPECT_TRUE(t.tracks()[0].confirmed);
+  t.update(170, {seen(2, 60, 30)});  // once the belt has moved on: a piece of one leaving
+  EXPECT_EQ(t.tracks().size(), 1u);
+}
+
+TEST(BitTracker, ABitPastTheWindowButStillInViewMakesNoNewTrack) {
+  BitTracker t({});  // view -80..80 mm
+  t.update(0, {seen(3, -60, 10)});
+  t.update(10, {seen(3, -50, 10)});
+  // The window ends at -30: passed at travel 35 (-25), still seen at -15 and -5.
+  ASSERT_EQ(t.dropPassed(35, -30).size(), 1u);
+  t.update(45, {seen(3, -15, 10)});
+  t.update(55, {seen(3, -5, 10)});
+  EXPECT_TRUE(t.tracks().empty());
+  // A new bit coming in beside it is one.
+  t.update(65, {seen(3, 5, 10), seen(5, -60, -20)});
+  ASSERT_EQ(t.tracks().size(), 1u);
+  EXPECT_EQ(t.tracks()[0].classId(), 5);
 }
 
 TEST(BitTracker, TheTravelDirectionIsTheBeltsNotTheImages) {

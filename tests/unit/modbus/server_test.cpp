@@ -124,7 +124,8 @@ TEST_F(ServerTest, OutOfRangeWriteGetsException3AndChangesNothing) {
   EXPECT_EQ(image_.control().holding[hr::kCntrlCmd], 0);
   ASSERT_EQ(modbus_write_register(c, hr::kPartId, 3), -1);
   EXPECT_EQ(errno, EMBXILVAL);
-  ASSERT_EQ(modbus_read_input_registers(c, 40, 1, nullptr), -1);  // beyond the map
+  uint16_t r;
+  ASSERT_EQ(modbus_read_input_registers(c, ir::kCount, 1, &r), -1);  // beyond the map
 }
 
 TEST_F(ServerTest, HalfFrameDoesNotStallOthersAndIsDropped) {

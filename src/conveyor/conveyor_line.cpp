@@ -1,0 +1,212 @@
+#include "conveyor/conveyor_line.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace picker::conveyor {
+
+namespace {
+
+TrackerOptions trackerOptions(const ConveyorConfig& c, const ConveyorVision& vision) {
+  TrackerOptions o = c.tracking;
+  // The view along the travel, from the calibration: where a bit on the belt is seen.
+  const double mid = (c.image_size.height - 1) / 2.0;
+  const double a = vision.toWorld({0, mid}).x, b = vision.toWorld({c.image_size.width - 1.0, mid}).x;
+  o.view_from_mm = std::min(a, b);
+  o.view_to_mm = std::max(a, b);
+  return o;
+}
+
+}  // namespace
+
+ConveyorLine::ConveyorLine(ConveyorConfig config, LineDevices devices, const Clock& clock)
+    : config_(std::move(config)),
+      devices_(std::move(devices)),
+      clock_(clock),
+      tracker_(trackerOptions(config_, *devices_.vision)) {
+  for (const auto& k : config_.detector.classes) class_names_.push_back(k.name);
+}
+
+ConveyorLine::~ConveyorLine() { stop(); }
+
+Status ConveyorLine::connect() {
+  if (!devices_.camera->connected())
+    if (auto s = devices_.camera->connect(); !s) return Error{"camera: " + s.error().message};
+  if (auto s = devices_.belt->connect(); !s) return Error{"belt: " + s.error().message};
+  return success();
+}
+
+Status ConveyorLine::runBelt(bool on) { return devices_.belt->run(on ? config_.belt.speed_mm_s : 0); }
+
+void ConveyorLine::start() {
+  stop();
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    tracker_ = BitTracker(trackerOptions(config_, *devices_.vision));
+    fault_.reset();
+    failures_.clear();
+    stats_ = LineStats{};
+    started_at_ = clock_.now();
+    stats_.last_bit_at = started_at_;
+  }
+  quit_ = false;
+  worker_ = std::thread([this] { work(); });
+}
+
+void ConveyorLine::stop() {
+  quit_ = true;
+  if (worker_.joinable()) worker_.join();
+}
+
+std::optional<LineFault> ConveyorLine::takeFault() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto f = fault_;
+  fault_.reset();
+  return f;
+}
+
+LineStats ConveyorLine::stats() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return stats_;
+}
+
+double ConveyorLine::travelNow(BeltStatus* s) {
+  *s = devices_.belt->status();
+  return s->travel_mm;
+}
+
+void ConveyorLine::work() {
+  const auto fail = [this](LineFault::Kind kind, const std::string& text) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    fault_ = LineFault{kind, text};
+  };
+  // Exceptions end here, as a fault the supervisor stops on: never the process.
+  try {
+    const Duration period = fromMs(1000.0 / config_.camera.fps);
+    TimePoint next = clock_.now();
+    while (!quit_) {
+      const TimePoint t_belt = clock_.now();
+      BeltStatus belt;
+      const double travel_before = travelNow(&belt);
+      const auto wall0 = std::chrono::steady_clock::now();
+      auto frame = devices_.camera->capture();
+      if (!frame) {
+        const bool lost = !devices_.camera->connected();
+        fail(lost ? LineFault::Kind::kCameraLost : LineFault::Kind::kCameraFault, frame.error().message);
+        return;
+      }
+      // The encoder at the exposure: read just before the capture, moved on by the time to the
+      // frame's stamp, back by the camera's latency.
+      const double travel = travel_before + belt.speed_mm_s * (toS(frame->stamp - t_belt) - config_.camera.latency_ms / 1000.0);
+      auto found = devices_.vision->process(frame->bgr);
+      if (!found) {
+        fail(LineFault::Kind::kVisionFailed, found.error().message);
+        return;
+      }
+      std::vector<Observation> obs;
+      for (const auto& b : found.value())
+        obs.push_back({b.class_id, b.score, b.position_mm, b.oriented, b.angle_deg, b.heading_deg,
+                       // the belt runs along the image's x: a bit at the left or right edge is cut off
+                       (b.edges & (BitResult::kLeft | BitResult::kRight)) != 0});
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        tracker_.update(travel, obs);
+        ++stats_.frames;
+        stats_.last_frame_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - wall0).count();
+        stats_.last_seen = static_cast<int>(obs.size());
+        stats_.last_frame_at = frame->stamp;
+        if (!obs.empty()) stats_.last_bit_at = frame->stamp;
+      }
+      next += period;
+      const TimePoint now = clock_.now();
+      if (next < now) next = now;  // the vision is slower than the rate: as fast as it goes
+      // Sleep in short steps so stop() is prompt; on the station clock's scale.
+      while (!quit_ && clock_.now() < next)
+        std::this_thread::sleep_for(std::chrono::microseconds(static_cast<int64_t>(
+            std::clamp(toMs(next - clock_.now()) * 1000.0 / clock_.scale(), 100.0, 5000.0))));
+    }
+  } catch (const std::exception& e) {
+    fail(LineFault::Kind::kVisionFailed, std::string("exception in the conveyor's vision: ") + e.what());
+  } catch (...) {
+    fail(LineFault::Kind::kVisionFailed, "unknown exception in the conveyor's vision");
+  }
+}
+
+std::optional<PickPlan> ConveyorLine::plan(const ReachTime& reach, double descend_s, double close_s) {
+  BeltStatus belt;
+  const TimePoint now = clock_.now();
+  const double travel = travelNow(&belt);
+  const double v = belt.speed_mm_s;
+  const auto& p = config_.pick;
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::optional<PickPlan> best;
+  double best_x = -1e18;
+  bool best_clear = false;
+  const auto& tracks = tracker_.tracks();
+  for (const Track& t : tracks) {
+    if (!t.confirmed || !t.oriented) continue;
+    if (const auto f = failures_.find(t.id); f != failures_.end() && f->second >= p.attempts_per_bit) continue;
+    const bool clear = std::none_of(tracks.begin(), tracks.end(), [&](const Track& o) {
+      return o.id != t.id && std::hypot(o.belt_mm.x - t.belt_mm.x, o.belt_mm.y - t.belt_mm.y) < p.clearance_mm;
+    });
+    const double x0 = tracker_.alongAt(t, travel);
+    // Seconds from now until the fingers meet: the reach, the wait above, the descent and the
+    // close, or later where the bit must first come into the window.
+    double tau = 0;
+    for (int k = 0; k < 4; ++k) {
+      const cv::Point2d above = tracker_.worldAt(t, travel + v * (tau - descend_s - close_s));
+      tau = reach(above, t.angle_deg) + p.lead_ms / 1000.0 + descend_s + close_s;
+    }
+    if (v > 0 && x0 + v * tau < p.window_from_mm) tau = (p.window_from_mm - x0) / v;
+    const cv::Point2d at = tracker_.worldAt(t, travel + v * tau);
+    if (at.x < p.window_from_mm || at.x > p.window_to_mm) continue;  // out of reach
+    // The one that leaves the window first, of the clear ones where there are any.
+    if ((clear && !best_clear) || (clear == best_clear && x0 > best_x)) {
+      best_x = x0;
+      best_clear = clear;
+      PickPlan plan;
+      plan.track_id = t.id;
+      plan.class_id = t.classId();
+      plan.class_share = t.classShare();
+      plan.at_mm = at;
+      plan.angle_deg = t.angle_deg;
+      plan.heading_deg = t.heading_deg;
+      plan.close_at = now + fromMs(tau * 1000);
+      plan.descend_at = now + fromMs((tau - descend_s - close_s) * 1000);
+      best = plan;
+    }
+  }
+  return best;
+}
+
+void ConveyorLine::picked(int track_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  tracker_.markPicked(track_id);
+  failures_.erase(track_id);
+}
+
+void ConveyorLine::failed(int track_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++failures_[track_id];
+}
+
+std::vector<Track> ConveyorLine::passed() {
+  BeltStatus belt;
+  const double travel = travelNow(&belt);
+  std::lock_guard<std::mutex> lock(mutex_);
+  return tracker_.dropPassed(travel, config_.pick.window_to_mm);
+}
+
+int ConveyorLine::tracked() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return static_cast<int>(std::count_if(tracker_.tracks().begin(), tracker_.tracks().end(),
+                                        [](const Track& t) { return t.confirmed; }));
+}
+
+bool ConveyorLine::beltEmpty() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return tracker_.tracks().empty() && toS(clock_.now() - stats_.last_bit_at) > config_.empty_belt_s;
+}
+
+}  // namespace picker::conveyor

@@ -1,0 +1,281 @@
+// The conveyor station's cycle: the supervisor's PackML, PLC, DIO and device health are the bin
+// station's; Execute takes tracked bits off the moving belt and sorts them by class.
+#include <cmath>
+#include <sstream>
+
+#include "core/log.hpp"
+#include "motion/move_estimate.hpp"
+#include "supervisor/supervisor.hpp"
+#include "supervisor/supervisor_util.hpp"
+
+namespace picker {
+
+using detail::liftedBy;
+using detail::poseText;
+using packml::State;
+
+namespace {
+
+const char* kLog = "conveyor";
+constexpr double kPi = 3.14159265358979323846;
+
+Eigen::Matrix3d rotZ(double deg) { return Eigen::AngleAxisd(deg * kPi / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
+
+// Pointing down at the belt, the jaws closing across the bit: the closing axis (TCP x) square to
+// its axis, turned the short way (a parallel gripper is the same turned half a turn).
+Pose graspOnBelt(const conveyor::PickConfig& p, const cv::Point2d& at, double angle_deg) {
+  double yaw = angle_deg + 90;
+  while (yaw > 90) yaw -= 180;
+  while (yaw <= -90) yaw += 180;
+  Pose belt_T_tcp = Pose::Identity();
+  belt_T_tcp.linear() = rotZ(yaw) * Eigen::AngleAxisd(kPi, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  belt_T_tcp.translation() = Eigen::Vector3d(at.x, at.y, p.grasp_height_mm);
+  return p.base_T_belt * belt_T_tcp;
+}
+
+// The slot's pose turned about the base z so the bit lies along the slot's x, tip first.
+Pose placeFor(const Pose& slot, const conveyor::PickConfig& p, const conveyor::PickPlan& plan, const Pose& grasp) {
+  const Eigen::Vector3d x = grasp.linear().col(0);
+  const Eigen::Vector3d h = p.base_T_belt.linear() * Eigen::Vector3d(std::cos(plan.heading_deg * kPi / 180),
+                                                                     std::sin(plan.heading_deg * kPi / 180), 0);
+  const double turn = (std::atan2(x.y(), x.x()) - std::atan2(h.y(), h.x())) * 180 / kPi;
+  Pose out = slot;
+  out.linear() = rotZ(turn) * slot.linear();
+  return out;
+}
+
+}  // namespace
+
+Status Supervisor::conveyorStart() {
+  plan_.reset();
+  conv_idle_since_ = clock_.now();
+  step_ = Step::kConvChoose;
+  devices_.line->start();
+  log::info(kLog, "cycle armed: belt at " + std::to_string(static_cast<int>(devices_.line->config().belt.speed_mm_s)) +
+                      " mm/s, target " + (target_count_ ? std::to_string(target_count_) : std::string("until the belt is empty")));
+  return success();
+}
+
+void Supervisor::conveyorEnter(State s) {
+  auto& line = *devices_.line;
+  // The belt runs only while the station picks from it: a held or stopped station lets no bit by.
+  const bool run = s == State::kExecute;
+  if (belt_status_.connected || run) {
+    if (const Status b = line.runBelt(run); !b) {
+      if (run) {
+        abortFor(StopReason::kBeltFault, "belt", b.error().message);
+        return;
+      }
+      log::warn(kLog, "belt not stopped: " + b.error().message);
+    }
+  }
+  if (s == State::kStopped || s == State::kAborted || s == State::kComplete || s == State::kResetting) line.stop();
+  if (run) conv_idle_since_ = clock_.now();
+  // Back from Held or Suspended: a pick planned before is stale (the belt stood meanwhile).
+  if (run && (step_ == Step::kConvAbove || step_ == Step::kConvWait || step_ == Step::kConvDescend)) step_ = Step::kConvChoose;
+}
+
+void Supervisor::conveyorChecks() {
+  auto& line = *devices_.line;
+  belt_status_ = line.beltStatus();
+  counters_.belt_speed_mm_s = belt_status_.speed_mm_s;
+  counters_.bits_tracked = line.tracked();
+  const auto stats = line.stats();
+  counters_.last_perception_ms = stats.last_frame_ms;
+  counters_.parts_seen = stats.last_seen;
+  if (auto f = line.takeFault()) {
+    using K = conveyor::LineFault::Kind;
+    const bool in_safety_state = state_ == State::kAborting || state_ == State::kAborted || state_ == State::kStopped;
+    if (!in_safety_state)
+      abortFor(f->kind == K::kCameraLost    ? StopReason::kCameraLost
+               : f->kind == K::kCameraFault ? StopReason::kCameraFault
+                                            : StopReason::kPerceptionFailed,
+               f->kind == K::kVisionFailed ? "perception" : "camera", f->text);
+  }
+  // A live camera that stops giving frames is a timeout, as the depth camera's capture.
+  if (line.running() && state_ == State::kExecute && stats.frames > 0 &&
+      toMs(clock_.now() - stats.last_frame_at) > line.config().camera.capture_timeout_ms +
+                                                  1000.0 * clock_.scale())  // + the vision's own time, on the station clock
+    abortFor(StopReason::kCameraTimeout, "camera", "no frame for " + std::to_string(static_cast<int>(toMs(clock_.now() - stats.last_frame_at))) + " ms");
+  // Bits past the reach window: missed, each reported. A track never confirmed is a sighting, not a
+  // bit (a real one is seen on many frames while it crosses the view).
+  for (const auto& t : line.passed()) {
+    if (!t.confirmed) {
+      log::debug(kLog, "unconfirmed track " + std::to_string(t.id) + " passed the reach window");
+      continue;
+    }
+    ++counters_.bits_missed;
+    warning_ = Warning::kBitMissed;
+    const auto& names = line.classNames();
+    log::warn(kLog, "bit " + std::to_string(t.id) + " (" + names[static_cast<size_t>(t.classId())] +
+                        ") left the reach window unpicked; missed " + std::to_string(counters_.bits_missed));
+  }
+}
+
+void Supervisor::conveyorPlaced() {
+  ++counters_.parts_placed;
+  ++placed_this_run_;
+  attempt_open_ = false;
+  if (plan_->class_id >= 0 && plan_->class_id < Counters::kClassCounters)
+    ++counters_.class_placed[static_cast<size_t>(plan_->class_id)];
+  if (conv_reject_) ++counters_.bits_rejected;
+}
+
+bool Supervisor::runConveyorStep() {
+  const TimePoint now = clock_.now();
+  auto& line = *devices_.line;
+  const auto& cfg = line.config();
+  const auto& pick = cfg.pick;
+  switch (step_) {
+    case Step::kConvChoose: {
+      const Pose from = robot_status_.base_T_tcp;
+      const double v = config_.robot.max_speed_mm_s, a = config_.robot.max_accel_mm_s2;
+      const auto reach = [&](const cv::Point2d& at, double angle_deg) {
+        const Pose above = liftedBy(graspOnBelt(pick, at, angle_deg), config_.cycle.approach_mm);
+        return motion::profileSeconds(motion::travelMm(from, above), v * pick.approach_speed, a * pick.approach_speed);
+      };
+      const double descend_s = motion::profileSeconds(config_.cycle.approach_mm, v * pick.descend_speed, a * pick.descend_speed);
+      const double close_s = config_.gripper.close_time_ms / 1000.0;
+      plan_ = line.plan(reach, descend_s, close_s);
+      if (!plan_) {
+        // A standing belt brings nothing new: bits on it none can take are the operator's.
+        const bool empty = line.beltEmpty();
+        const bool stuck = !empty && belt_status_.speed_mm_s == 0 && line.stats().last_seen > 0 &&
+                           toS(now - conv_idle_since_) > cfg.empty_belt_s;
+        if (empty || stuck) {
+          stop_reason_ = stuck ? StopReason::kNoGraspablePart : StopReason::kBeltEmpty;
+          if (stuck) warning_ = Warning::kNothingFound;
+          log::info(kLog, std::string("suspending: ") + text(stop_reason_) +
+                              (stuck ? " (bits seen on the standing belt, none the robot can take: out of reach, cut off by the view's edge, or not oriented)" : ""));
+          enter(State::kSuspending);
+        }
+        return false;
+      }
+      conv_idle_since_ = now;
+      if (!cycle_active_) {
+        cycle_active_ = true;
+        cycle_start_ = now;
+      }
+      conv_grasp_ = graspOnBelt(pick, plan_->at_mm, plan_->angle_deg);
+      conv_reject_ = plan_->class_share < pick.min_class_share || plan_->class_id < 0 ||
+                     plan_->class_id >= static_cast<int>(cfg.sorting.slot_of_class.size()) ||
+                     cfg.sorting.slot_of_class[static_cast<size_t>(plan_->class_id)] == cfg.sorting.reject_slot;
+      conv_slot_ = plan_->class_share < pick.min_class_share ? cfg.sorting.reject_slot
+                                                             : cfg.sorting.slot_of_class[static_cast<size_t>(plan_->class_id)];
+      conv_place_ = placeFor(config_.cycle.place_poses[static_cast<size_t>(conv_slot_)], pick, *plan_, conv_grasp_);
+      if (log::enabled(log::Level::kDebug)) {
+        std::ostringstream m;
+        m.precision(1);
+        m << std::fixed << "chose bit " << plan_->track_id << " at (" << plan_->at_mm.x << ", " << plan_->at_mm.y
+          << ") mm on the belt, descend in " << toMs(plan_->descend_at - now) << " ms, close in "
+          << toMs(plan_->close_at - now) << " ms";
+        log::debug(kLog, m.str());
+      }
+      startMove(liftedBy(conv_grasp_, config_.cycle.approach_mm), pick.approach_speed, Step::kConvAbove);
+      return true;
+    }
+    case Step::kConvAbove:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      if (now > plan_->descend_at + fromMs(pick.lead_ms)) {
+        // Came late: the bit has moved on from where the fingers would meet it. Choose again.
+        log::warn(kLog, "late above bit " + std::to_string(plan_->track_id) + " by " +
+                            std::to_string(static_cast<int>(toMs(now - plan_->descend_at))) + " ms: choosing again");
+        step_ = Step::kConvChoose;
+        return true;
+      }
+      step_ = Step::kConvWait;
+      return true;
+    case Step::kConvWait:
+      if (now < plan_->descend_at) return false;
+      startMove(conv_grasp_, pick.descend_speed, Step::kConvDescend);
+      return true;
+    case Step::kConvDescend:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      if (attempt_open_) {
+        ++counters_.parts_failed;
+        log::warn(kLog, "a grasp attempt left open since before the last Reset counts as failed");
+      }
+      ++counters_.grasp_attempts;
+      attempt_open_ = true;
+      return gripperTo(true, Step::kConvClose);
+    case Step::kConvClose:
+      if (gripper_status_.state == GripperState::kMoving || gripper_status_.state == GripperState::kUnknown) {
+        if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "close timed out");
+        return false;
+      }
+      step_ = Step::kConvVerify;
+      return true;
+    case Step::kConvVerify:
+      if (gripper_status_.state == GripperState::kHolding) {
+        line.picked(plan_->track_id);
+        counters_.last_grasp = conv_grasp_;
+        counters_.last_score = plan_->class_share;
+        counters_.last_class = plan_->class_id;
+        counters_.last_angle_deg = plan_->angle_deg;
+        counters_.last_heading_deg = plan_->heading_deg;
+        startMove(liftedBy(conv_grasp_, config_.cycle.lift_mm), 1.0, Step::kConvLift);
+        return true;
+      }
+      ++counters_.parts_failed;
+      attempt_open_ = false;
+      warning_ = Warning::kGraspFailed;
+      line.failed(plan_->track_id);
+      log::warn(kLog, "grasp failed on bit " + std::to_string(plan_->track_id) + " at " + poseText(conv_grasp_));
+      return gripperTo(false, Step::kConvMissOpen);
+    case Step::kConvMissOpen:
+      if (!gripperOpened("open timed out")) return false;
+      startMove(liftedBy(conv_grasp_, config_.cycle.approach_mm), 1.0, Step::kConvMissRetreat);
+      return true;
+    case Step::kConvMissRetreat:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      finishCycle(false);
+      step_ = Step::kConvChoose;  // the bit is still tracked: it may be tried again while in reach
+      return true;
+    case Step::kConvLift:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      if (gripper_status_.state != GripperState::kHolding) {
+        ++counters_.parts_failed;
+        attempt_open_ = false;
+        abortFor(StopReason::kPartLost, "gripper", "bit lost while lifting");
+        return false;
+      }
+      startMove(liftedBy(conv_place_, config_.cycle.approach_mm), 1.0, Step::kConvPlaceAbove);
+      return true;
+    case Step::kConvPlaceAbove:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      startMove(conv_place_, 0.5, Step::kConvPlace);
+      return true;
+    case Step::kConvPlace:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      if (gripper_status_.state != GripperState::kHolding) {
+        ++counters_.parts_failed;
+        attempt_open_ = false;
+        abortFor(StopReason::kPartLost, "gripper", "bit lost while carrying it to its slot");
+        return false;
+      }
+      return gripperTo(false, Step::kConvRelease);
+    case Step::kConvRelease: {
+      if (!gripperOpened("release timed out")) return false;
+      conveyorPlaced();
+      if (conv_reject_) warning_ = Warning::kBitRejected;
+      std::ostringstream s;
+      s.precision(1);
+      s << std::fixed << "bit " << plan_->track_id << " (" << line.classNames()[static_cast<size_t>(plan_->class_id)]
+        << ", votes " << plan_->class_share * 100 << " %) to slot " << conv_slot_ << (conv_reject_ ? " (reject)" : "")
+        << ", angle " << plan_->angle_deg << " deg, heading " << plan_->heading_deg << " deg";
+      log::info(kLog, s.str());
+      startMove(liftedBy(conv_place_, config_.cycle.approach_mm), 1.0, Step::kConvRetreat);
+      return true;
+    }
+    case Step::kConvRetreat:
+      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      finishCycle(true);
+      step_ = Step::kConvChoose;
+      return state_ == State::kExecute;
+    default:
+      step_ = Step::kConvChoose;
+      return true;
+  }
+}
+
+}  // namespace picker

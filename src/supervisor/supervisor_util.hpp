@@ -1,0 +1,26 @@
+#pragma once
+// Small helpers the supervisor's translation units share.
+#include <sstream>
+#include <string>
+
+#include "core/pose.hpp"
+
+namespace picker::detail {
+
+inline std::string poseText(const Pose& p) {
+  const Eigen::Vector3d t = p.translation();
+  const Eigen::Vector3d r = rpyDegFromRotation(p.linear());
+  std::ostringstream s;
+  s.precision(1);
+  s << std::fixed << "(" << t.x() << ", " << t.y() << ", " << t.z() << ") mm, rpy (" << r.x()
+    << ", " << r.y() << ", " << r.z() << ") deg";
+  return s.str();
+}
+
+inline Pose liftedBy(const Pose& p, double mm) {
+  Pose out = p;
+  out.translation().z() += mm;
+  return out;
+}
+
+}  // namespace picker::detail
