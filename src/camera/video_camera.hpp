@@ -3,6 +3,7 @@
 // pipelines and video files; and a folder of images replayed in name order. Resolution, frame rate
 // and exposure are asked of the device from the config, and every frame is checked against the
 // configured size (the pixel-to-belt calibration holds for that size only).
+#include <atomic>
 #include <memory>
 #include <string>
 #include <vector>
@@ -31,7 +32,7 @@ class VideoCamera final : public Camera2D {
   std::unique_ptr<cv::VideoCapture> capture_;
   std::vector<std::string> files_;  // folder backend
   size_t next_file_ = 0;
-  bool connected_ = false;
+  std::atomic<bool> connected_{false};  // read by the supervisor while the vision worker captures
   uint64_t sequence_ = 0;
 };
 

@@ -99,22 +99,29 @@ GraspReport ConveyorCell::close(const Pose& base_T_tcp, double, TimePoint at) {
     r.detail = "the gripper does not point down at the belt";
     return r;
   }
+  // The TCP in bit i's frame: along its axis and across it; with its length and widest width.
+  struct InBit {
+    const BitType* type;
+    Eigen::Vector2d axis;
+    double along, across, half_w, distance;
+  };
+  const auto inBit = [&](size_t i) {
+    const auto& b = belt_.bits()[i];
+    const BitType& t = types[static_cast<size_t>(b.class_id)];
+    const Eigen::Vector2d axis(std::cos(rad(b.heading_deg)), std::sin(rad(b.heading_deg)));
+    const Eigen::Vector2d d = p.head<2>() - Eigen::Vector2d(b.belt_mm.x + travel, b.belt_mm.y);
+    return InBit{&t, axis, d.dot(axis), d.x() * -axis.y() + d.y() * axis.x(), widestMm(t) / 2, d.norm()};
+  };
   int best = -1, between = 0;
   double best_d = 1e9;
   for (size_t i = 0; i < belt_.bits().size(); ++i) {
     if (!on_belt_[i]) continue;
-    const auto& b = belt_.bits()[i];
-    const BitType& t = types[static_cast<size_t>(b.class_id)];
-    const Eigen::Vector2d c(b.belt_mm.x + travel, b.belt_mm.y);
-    const Eigen::Vector2d axis(std::cos(rad(b.heading_deg)), std::sin(rad(b.heading_deg)));
-    const Eigen::Vector2d d = p.head<2>() - c;
-    const double along = d.dot(axis), across = d.x() * -axis.y() + d.y() * axis.x();
-    const double half_w = widestMm(t) / 2;
+    const InBit g = inBit(i);
     // Inside the jaws' span: a bit the closing fingers would touch.
-    if (std::abs(along) <= t.length_mm / 2 && std::abs(across) <= o_.stroke_mm / 2 + half_w) {
+    if (std::abs(g.along) <= g.type->length_mm / 2 && std::abs(g.across) <= o_.stroke_mm / 2 + g.half_w) {
       ++between;
-      if (d.norm() < best_d) {
-        best_d = d.norm();
+      if (g.distance < best_d) {
+        best_d = g.distance;
         best = static_cast<int>(i);
       }
     }
@@ -123,13 +130,10 @@ GraspReport ConveyorCell::close(const Pose& base_T_tcp, double, TimePoint at) {
     r.detail = "no bit between the jaws";
     return r;
   }
-  const auto& b = belt_.bits()[static_cast<size_t>(best)];
-  const BitType& t = types[static_cast<size_t>(b.class_id)];
-  const Eigen::Vector2d c(b.belt_mm.x + travel, b.belt_mm.y);
-  const Eigen::Vector2d axis(std::cos(rad(b.heading_deg)), std::sin(rad(b.heading_deg)));
-  const Eigen::Vector2d d = p.head<2>() - c;
-  const double along = d.dot(axis), across = d.x() * -axis.y() + d.y() * axis.x();
-  const double half_w = widestMm(t) / 2;
+  const InBit g = inBit(static_cast<size_t>(best));
+  const BitType& t = *g.type;
+  const Eigen::Vector2d& axis = g.axis;
+  const double along = g.along, across = g.across, half_w = g.half_w;
   const Eigen::Vector2d closing = Eigen::Vector2d(x.x(), x.y()).normalized();
   const double square_err = std::asin(std::min(1.0, std::abs(closing.dot(axis)))) * 180 / kPi;
   r.part = best;
