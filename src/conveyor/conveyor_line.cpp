@@ -4,6 +4,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "core/log.hpp"
+
 namespace picker::conveyor {
 
 namespace {
@@ -26,6 +28,11 @@ ConveyorLine::ConveyorLine(ConveyorConfig config, LineDevices devices, const Clo
       clock_(clock),
       tracker_(trackerOptions(config_, *devices_.vision)) {
   for (const auto& k : config_.detector.classes) class_names_.push_back(k.name);
+  const TrackerOptions o = trackerOptions(config_, *devices_.vision);
+  if (config_.pick.window_to_mm < o.view_to_mm)
+    log::warn("conveyor", "pick.window_mm ends at " + std::to_string(static_cast<int>(config_.pick.window_to_mm)) +
+                              " mm, inside the camera's view (to " + std::to_string(static_cast<int>(o.view_to_mm)) +
+                              " mm): a bit may pass the window before it has been seen often enough to count as missed");
 }
 
 ConveyorLine::~ConveyorLine() { stop(); }

@@ -167,8 +167,9 @@ TEST_F(ConveyorStation, SortsEveryBitOffAStoppedBelt) {
 }
 
 TEST_F(ConveyorStation, ABitTheRobotCannotReachInTimeIsCountedMissedAndReported) {
-  // The reach window shorter than the robot's cycle: some bits go by.
-  edit("    window_mm: [-80, 180]", "    window_mm: [-80, 0]");
+  // Bits closer than the robot's cycle (60 mm of belt, 0.6 s, against 1.7 s) and a short window
+  // (its end past the view's, so every bit is confirmed before it goes): some bits go by.
+  edit("    window_mm: [-80, 180]", "    window_mm: [-80, 100]");
   edit("    pitch_mm: 200", "    pitch_mm: 60");
   build();
   pickAll();
