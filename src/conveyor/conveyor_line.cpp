@@ -26,9 +26,10 @@ ConveyorLine::ConveyorLine(ConveyorConfig config, LineDevices devices, const Clo
     : config_(std::move(config)),
       devices_(std::move(devices)),
       clock_(clock),
-      tracker_(trackerOptions(config_, *devices_.vision)) {
+      tracker_options_(trackerOptions(config_, *devices_.vision)),
+      tracker_(tracker_options_) {
   for (const auto& k : config_.detector.classes) class_names_.push_back(k.name);
-  const TrackerOptions o = trackerOptions(config_, *devices_.vision);
+  const TrackerOptions& o = tracker_options_;
   if (config_.pick.window_to_mm < o.view_to_mm)
     log::warn("conveyor", "pick.window_mm ends at " + std::to_string(static_cast<int>(config_.pick.window_to_mm)) +
                               " mm, inside the camera's view (to " + std::to_string(static_cast<int>(o.view_to_mm)) +
@@ -50,12 +51,11 @@ void ConveyorLine::start() {
   stop();
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    tracker_ = BitTracker(trackerOptions(config_, *devices_.vision));
+    tracker_ = BitTracker(tracker_options_);
     fault_.reset();
     failures_.clear();
     stats_ = LineStats{};
-    started_at_ = clock_.now();
-    stats_.last_bit_at = started_at_;
+    stats_.last_bit_at = clock_.now();
   }
   quit_ = false;
   worker_ = std::thread([this] { work(); });
@@ -78,11 +78,6 @@ LineStats ConveyorLine::stats() const {
   return stats_;
 }
 
-double ConveyorLine::travelNow(BeltStatus* s) {
-  *s = devices_.belt->status();
-  return s->travel_mm;
-}
-
 void ConveyorLine::work() {
   const auto fail = [this](LineFault::Kind kind, const std::string& text) {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -94,8 +89,7 @@ void ConveyorLine::work() {
     TimePoint next = clock_.now();
     while (!quit_) {
       const TimePoint t_belt = clock_.now();
-      BeltStatus belt;
-      const double travel_before = travelNow(&belt);
+      const BeltStatus belt = devices_.belt->status();
       const auto wall0 = std::chrono::steady_clock::now();
       auto frame = devices_.camera->capture();
       if (!frame) {
@@ -105,7 +99,7 @@ void ConveyorLine::work() {
       }
       // The encoder at the exposure: read just before the capture, moved on by the time to the
       // frame's stamp, back by the camera's latency.
-      const double travel = travel_before + belt.speed_mm_s * (toS(frame->stamp - t_belt) - config_.camera.latency_ms / 1000.0);
+      const double travel = belt.travel_mm + belt.speed_mm_s * (toS(frame->stamp - t_belt) - config_.camera.latency_ms / 1000.0);
       auto found = devices_.vision->process(frame->bgr);
       if (!found) {
         fail(LineFault::Kind::kVisionFailed, found.error().message);
@@ -141,9 +135,9 @@ void ConveyorLine::work() {
 }
 
 std::optional<PickPlan> ConveyorLine::plan(const ReachTime& reach, double descend_s, double close_s) {
-  BeltStatus belt;
   const TimePoint now = clock_.now();
-  const double travel = travelNow(&belt);
+  const BeltStatus belt = devices_.belt->status();
+  const double travel = belt.travel_mm;
   const double v = belt.speed_mm_s;
   const auto& p = config_.pick;
   std::lock_guard<std::mutex> lock(mutex_);
@@ -199,8 +193,7 @@ void ConveyorLine::failed(int track_id) {
 }
 
 std::vector<Track> ConveyorLine::passed() {
-  BeltStatus belt;
-  const double travel = travelNow(&belt);
+  const double travel = devices_.belt->status().travel_mm;
   std::lock_guard<std::mutex> lock(mutex_);
   return tracker_.dropPassed(travel, config_.pick.window_to_mm);
 }

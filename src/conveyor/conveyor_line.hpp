@@ -95,11 +95,11 @@ class ConveyorLine {
 
  private:
   void work();
-  double travelNow(BeltStatus* s);
   ConveyorConfig config_;
   LineDevices devices_;
   const Clock& clock_;
   std::vector<std::string> class_names_;
+  TrackerOptions tracker_options_;  // the config's, with the view from the calibration
   mutable std::mutex mutex_;  // tracker_, stats_, fault_
   BitTracker tracker_;
   LineStats stats_;
@@ -107,7 +107,6 @@ class ConveyorLine {
   std::map<int, int> failures_;  // per track id
   std::atomic<bool> quit_{false};
   std::thread worker_;
-  TimePoint started_at_{};
 };
 
 }  // namespace picker::conveyor

@@ -433,7 +433,7 @@ void Supervisor::runState() {
       // A scan from before the stop or abort is stale: the bin may have changed since.
       if (ready(scan_job_)) scan_job_.get();
       if (devices_.line) {
-        if (const Status c = conveyorStart(); !c) return;
+        conveyorStart();
         complete();
         break;
       }

@@ -159,8 +159,7 @@ class Supervisor {
   bool runConveyorStep();
   void conveyorEnter(packml::State s);
   void conveyorChecks();
-  void conveyorPlaced();
-  Status conveyorStart();
+  void conveyorStart();
 
   StationConfig config_;
   Devices devices_;
@@ -212,7 +211,6 @@ class Supervisor {
   std::optional<conveyor::PickPlan> plan_;
   Pose conv_grasp_ = Pose::Identity(), conv_place_ = Pose::Identity();
   int conv_slot_ = 0;
-  bool conv_reject_ = false;
   TimePoint conv_idle_since_{};  // the last plan, or the start: nothing to pick since
 
   // PLC exchange.

@@ -46,14 +46,13 @@ Pose placeFor(const Pose& slot, const conveyor::PickConfig& p, const conveyor::P
 
 }  // namespace
 
-Status Supervisor::conveyorStart() {
+void Supervisor::conveyorStart() {
   plan_.reset();
   conv_idle_since_ = clock_.now();
   step_ = Step::kConvChoose;
   devices_.line->start();
   log::info(kLog, "cycle armed: belt at " + std::to_string(static_cast<int>(devices_.line->config().belt.speed_mm_s)) +
                       " mm/s, target " + (target_count_ ? std::to_string(target_count_) : std::string("until the belt is empty")));
-  return success();
 }
 
 void Supervisor::conveyorEnter(State s) {
@@ -112,15 +111,6 @@ void Supervisor::conveyorChecks() {
   }
 }
 
-void Supervisor::conveyorPlaced() {
-  ++counters_.parts_placed;
-  ++placed_this_run_;
-  attempt_open_ = false;
-  if (plan_->class_id >= 0 && plan_->class_id < Counters::kClassCounters)
-    ++counters_.class_placed[static_cast<size_t>(plan_->class_id)];
-  if (conv_reject_) ++counters_.bits_rejected;
-}
-
 bool Supervisor::runConveyorStep() {
   const TimePoint now = clock_.now();
   auto& line = *devices_.line;
@@ -157,11 +147,12 @@ bool Supervisor::runConveyorStep() {
         cycle_start_ = now;
       }
       conv_grasp_ = graspOnBelt(pick, plan_->at_mm, plan_->angle_deg);
-      conv_reject_ = plan_->class_share < pick.min_class_share || plan_->class_id < 0 ||
-                     plan_->class_id >= static_cast<int>(cfg.sorting.slot_of_class.size()) ||
-                     cfg.sorting.slot_of_class[static_cast<size_t>(plan_->class_id)] == cfg.sorting.reject_slot;
-      conv_slot_ = plan_->class_share < pick.min_class_share ? cfg.sorting.reject_slot
-                                                             : cfg.sorting.slot_of_class[static_cast<size_t>(plan_->class_id)];
+      {
+        // An unsure class, or one with no slot of its own, goes to the reject slot.
+        const bool unsure = plan_->class_share < pick.min_class_share || plan_->class_id < 0 ||
+                            plan_->class_id >= static_cast<int>(cfg.sorting.slot_of_class.size());
+        conv_slot_ = unsure ? cfg.sorting.reject_slot : cfg.sorting.slot_of_class[static_cast<size_t>(plan_->class_id)];
+      }
       conv_place_ = placeFor(config_.cycle.place_poses[static_cast<size_t>(conv_slot_)], pick, *plan_, conv_grasp_);
       if (log::enabled(log::Level::kDebug)) {
         std::ostringstream m;
@@ -256,12 +247,21 @@ bool Supervisor::runConveyorStep() {
       return gripperTo(false, Step::kConvRelease);
     case Step::kConvRelease: {
       if (!gripperOpened("release timed out")) return false;
-      conveyorPlaced();
-      if (conv_reject_) warning_ = Warning::kBitRejected;
+      // Placed once it is out of the gripper in its slot, as a bin station's part.
+      const bool rejected = conv_slot_ == cfg.sorting.reject_slot;
+      ++counters_.parts_placed;
+      ++placed_this_run_;
+      attempt_open_ = false;
+      if (plan_->class_id >= 0 && plan_->class_id < Counters::kClassCounters)
+        ++counters_.class_placed[static_cast<size_t>(plan_->class_id)];
+      if (rejected) {
+        ++counters_.bits_rejected;
+        warning_ = Warning::kBitRejected;
+      }
       std::ostringstream s;
       s.precision(1);
       s << std::fixed << "bit " << plan_->track_id << " (" << line.classNames()[static_cast<size_t>(plan_->class_id)]
-        << ", votes " << plan_->class_share * 100 << " %) to slot " << conv_slot_ << (conv_reject_ ? " (reject)" : "")
+        << ", votes " << plan_->class_share * 100 << " %) to slot " << conv_slot_ << (rejected ? " (reject)" : "")
         << ", angle " << plan_->angle_deg << " deg, heading " << plan_->heading_deg << " deg";
       log::info(kLog, s.str());
       startMove(liftedBy(conv_place_, config_.cycle.approach_mm), 1.0, Step::kConvRetreat);
