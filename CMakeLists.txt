@@ -113,7 +113,7 @@ picker_library(picker_conveyor
   DEPS picker_core picker_calibration opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio opencv_dnn)
 
 picker_library(picker_modbus
-  SOURCES io/modbus/server.cpp io/modbus/frame_validator.cpp io/dio/modbus_remote_io.cpp
+  SOURCES io/modbus/server.cpp io/modbus/frame_validator.cpp io/dio/modbus_remote_io.cpp io/belt/modbus_belt.cpp
   DEPS picker_supervisor PkgConfig::MODBUS)
 
 picker_library(picker_services

@@ -19,10 +19,13 @@ robot:
   home: {position_mm: [450, -120, 200], rpy_deg: [180, 0, 0]}
   move_timeout_ms: 5000
 
-# A small parallel gripper: jaws open 16 mm around a 1/4 inch hex shank.
+# A small parallel gripper: jaws open 16 mm around a 1/4 inch hex shank. The fingers' footprint
+# (width across the closing axis, thickness along it) is what the pick plan keeps off neighbours.
 gripper:
   backend: sim
   stroke_mm: 16
+  finger_width_mm: 8
+  finger_thickness_mm: 3
   close_time_ms: 100
   command_timeout_ms: 2000
 
@@ -126,6 +129,9 @@ conveyor:
     pad_px: 6
 
   belt:
+    # sim: the simulated belt. A real one: backend modbus-tcp, with a modbus section naming the
+    # drive's address, run coil, speed register, encoder count registers and fault input (every
+    # key: docs/configuration.md, conveyor.belt.modbus).
     backend: sim
     speed_mm_s: 100
 

@@ -1,11 +1,14 @@
 #include "services/device_factory.hpp"
 
+#include "io/belt/modbus_belt.hpp"
+
 #include "calibration/calibration_file.hpp"
 #include "core/log.hpp"
 #include "camera/file_camera.hpp"
 #include "camera/openni2_camera.hpp"
 #include "camera/video_camera.hpp"
 #include "conveyor/conveyor_line.hpp"
+#include "io/belt/modbus_belt.hpp"
 #include "io/dio/modbus_remote_io.hpp"
 #include "io/gripper/canopen_gripper.hpp"
 #include "io/gripper/dio_gripper.hpp"
@@ -73,7 +76,7 @@ Expected<Station> buildConveyorStation(const StationConfig& config) {
   if (!cc) return cc.error();
   const auto& c = cc.value();
   Station s;
-  const bool any_sim = c.camera.backend == Camera2dConfig::Backend::kSim || c.belt.backend == "sim" ||
+  const bool any_sim = c.camera.backend == Camera2dConfig::Backend::kSim || c.belt.backend == BeltConfig::Backend::kSim ||
                        config.robot.backend == "sim" || config.gripper.backend == "sim";
   if (any_sim)
     s.clock = std::make_unique<ScaledClock>(config.sim.time_scale);
@@ -92,7 +95,7 @@ Expected<Station> buildConveyorStation(const StationConfig& config) {
     o.camera.noise_sigma = c.sim.noise_sigma;
     o.camera.min_gap_mm = c.sim.min_gap_mm;
     o.base_T_belt = c.pick.base_T_belt;
-    o.stroke_mm = config.gripper.stroke_mm;
+    o.jaws = {config.gripper.stroke_mm, config.gripper.finger_width_mm, config.gripper.finger_thickness_mm};
     s.conveyor_cell = std::make_shared<sim::ConveyorCell>(o, *s.clock);
     log::info("sim", "belt: " + std::to_string(s.conveyor_cell->bits().size()) + " bits, seed " +
                          std::to_string(config.sim.seed) + (o.in_view ? ", under the camera (stopped belt)" : ", upstream of the camera"));
@@ -102,12 +105,16 @@ Expected<Station> buildConveyorStation(const StationConfig& config) {
     line.camera = std::make_unique<sim::SimCamera2D>(c.camera_fault, *s.clock, s.conveyor_cell);
   else
     line.camera = std::make_unique<VideoCamera>(c.camera, *s.clock);
-  line.belt = std::make_unique<sim::SimBeltDrive>(c.belt.fault, *s.clock, s.conveyor_cell);
+  if (c.belt.backend == BeltConfig::Backend::kModbusTcp)
+    line.belt = std::make_unique<ModbusBelt>(c.belt.modbus);
+  else
+    line.belt = std::make_unique<sim::SimBeltDrive>(c.belt.fault, *s.clock, s.conveyor_cell);
   auto vision = conveyor::ConveyorVision::create(c);
   if (!vision) return Error{"conveyor vision: " + vision.error().message};
   line.vision = std::move(vision.value());
   if (auto a = buildArm(config, s, s.conveyor_cell); !a) return a.error();
-  s.devices.line = std::make_unique<conveyor::ConveyorLine>(c, std::move(line), *s.clock);
+  const motion::Jaws jaws{config.gripper.stroke_mm, config.gripper.finger_width_mm, config.gripper.finger_thickness_mm};
+  s.devices.line = std::make_unique<conveyor::ConveyorLine>(c, std::move(line), *s.clock, jaws);
   return s;
 }
 

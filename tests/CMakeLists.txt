@@ -25,7 +25,7 @@ picker_test(supervisor_test SOURCES unit/supervisor/packml_test.cpp unit/supervi
 picker_test(fault_matrix_test SOURCES unit/supervisor/fault_matrix_test.cpp
             DEPS picker_supervisor picker_modbus picker_dds)
 picker_test(modbus_test SOURCES unit/modbus/word_codec_test.cpp unit/modbus/frame_validator_test.cpp
-            unit/modbus/server_test.cpp unit/dio/modbus_remote_io_test.cpp DEPS picker_modbus)
+            unit/modbus/server_test.cpp unit/dio/modbus_remote_io_test.cpp unit/belt/modbus_belt_test.cpp DEPS picker_modbus)
 picker_test(sim_test SOURCES unit/sim/renderer_test.cpp unit/sim/sim_cell_test.cpp unit/sim/sim_robot_test.cpp unit/sim/conveyor_test.cpp
             unit/sim/conveyor_cell_test.cpp
             DEPS picker_sim opencv_calib3d)
@@ -34,10 +34,12 @@ picker_test(perception_test SOURCES unit/perception/reference_data_test.cpp unit
             unit/perception/recognition_test.cpp unit/perception/face_fit_test.cpp
             DEPS picker_perception picker_sim)
 picker_test(conveyor_test SOURCES unit/conveyor/bit_orientation_test.cpp unit/conveyor/conveyor_vision_test.cpp unit/conveyor/bit_tracker_test.cpp
+            unit/conveyor/grasp_offset_test.cpp
             DEPS picker_conveyor picker_sim)
 # The conveyor station end to end on the simulated belt, as pickerd builds it. Alone: the grasps on
 # a moving belt are timed by the supervisor's tick, which a loaded machine delays.
-picker_test(conveyor_station_test SERIAL SOURCES unit/conveyor/conveyor_station_test.cpp DEPS picker_services)
+picker_test(conveyor_station_test SERIAL SOURCES unit/conveyor/conveyor_station_test.cpp unit/conveyor/conveyor_fault_matrix_test.cpp
+            DEPS picker_services)
 picker_test(calibration_test SOURCES unit/calibration/hand_eye_test.cpp unit/calibration/intrinsics_test.cpp
             unit/calibration/pixel_to_world_test.cpp unit/calibration/calibration_file_test.cpp
             DEPS picker_calibration picker_sim)
@@ -69,7 +71,7 @@ find_program(VALGRIND valgrind)
 if(VALGRIND)
   add_test(NAME valgrind.modbus_server
            COMMAND ${VALGRIND} --error-exitcode=1 --leak-check=full --errors-for-leak-kinds=definite,indirect
-                   $<TARGET_FILE:modbus_test> --gtest_filter=ServerTest.*:ModbusRemoteIo.*)
+                   $<TARGET_FILE:modbus_test> --gtest_filter=ServerTest.*:ModbusRemoteIo.*:ModbusBelt.*)
   set_tests_properties(valgrind.modbus_server PROPERTIES TIMEOUT 600)
   # Every row of the fault matrix: no leak, no invalid access, in any fault or its recovery.
   add_test(NAME valgrind.fault_matrix

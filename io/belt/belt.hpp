@@ -10,7 +10,7 @@ namespace picker {
 
 struct BeltStatus {
   bool connected = false;
-  bool running = false;
+  bool running = false;    // the drive has been told to run (a non-zero speed)
   double speed_mm_s = 0;   // measured (encoder)
   double travel_mm = 0;    // encoder reading, millimetres of belt since connect
   std::string fault;       // empty when none

@@ -31,7 +31,12 @@ const Track* BitTracker::find(int id) const {
 }
 
 void BitTracker::update(double travel_mm, const std::vector<Observation>& observations) {
-  if (frame_ == 0) first_travel_ = travel_mm;
+  if (frame_ == 0) first_travel_ = last_travel_ = travel_mm;
+  // Near the view's ends a bit may be coming in or going out, cut off: unseen there is no miss.
+  // On a belt that has not moved since the last frame nothing comes or goes.
+  const bool moved = std::abs(travel_mm - last_travel_) > 0.5;
+  last_travel_ = travel_mm;
+  const double margin = moved ? o_.view_margin_mm : 0;
   ++frame_;
   // Greedy nearest pairs within the gate, closest first: bits lie apart by more than their width,
   // the gate is less, so a pair is seldom contested.
@@ -61,7 +66,13 @@ void BitTracker::update(double travel_mm, const std::vector<Observation>& observ
       t.oriented = true;
       t.angle_deg = ob.angle_deg;
       t.heading_deg = ob.heading_deg;
+      t.length_mm = ob.length_mm;
+      t.width_mm = ob.width_mm;
       t.best_score = ob.score;
+    } else if (!t.oriented) {
+      t.angle_deg = ob.angle_deg;  // the box's: an outline for the neighbours' sake
+      t.length_mm = ob.length_mm;
+      t.width_mm = ob.width_mm;
     }
     t.confirmed = t.confirmed || t.hits >= o_.confirm_hits;
   };
@@ -73,13 +84,17 @@ void BitTracker::update(double travel_mm, const std::vector<Observation>& observ
   for (size_t i = 0; i < tracks_.size(); ++i) {
     if (track_used[i]) continue;
     const double along = alongAt(tracks_[i], travel_mm);
-    if (along > o_.view_from_mm + o_.view_margin_mm && along < o_.view_to_mm - o_.view_margin_mm) ++tracks_[i].misses;
+    if (along > o_.view_from_mm + margin && along < o_.view_to_mm - margin) ++tracks_[i].misses;
   }
-  const auto before = tracks_.size();
   tracks_.erase(std::remove_if(tracks_.begin(), tracks_.end(),
-                               [&](const Track& t) { return !t.confirmed && t.misses >= o_.max_misses; }),
+                               [&](const Track& t) {
+                                 const bool drop = !t.confirmed && t.misses >= o_.max_misses;
+                                 const bool vanish = t.confirmed && t.misses >= o_.vanish_misses;
+                                 dropped_ += drop;
+                                 vanished_ += vanish;
+                                 return drop || vanish;
+                               }),
                 tracks_.end());
-  dropped_ += static_cast<int>(before - tracks_.size());
   for (size_t j = 0; j < observations.size(); ++j) {
     if (obs_used[j] || observations[j].clipped) continue;
     // Only once the belt has carried in all that lies in view: a bit already there at the start, or

@@ -19,9 +19,12 @@ struct TrackerOptions {
   double gate_mm = 6;                  // a detection this close to a track's place is that bit
   int confirm_hits = 2;                // seen this often before it may be picked
   int max_misses = 3;                  // unconfirmed, unseen this often where the camera looks: dropped
+  // Confirmed, unseen this often in a row where the camera looks: gone (taken by hand, or a
+  // second track of a bit picked). On a moving belt a bit crosses the view in fewer frames.
+  int vanish_misses = 20;
   // The camera's view along the travel, world mm: where a track is expected to be seen.
   double view_from_mm = -80, view_to_mm = 80;
-  double view_margin_mm = 15;          // near the view's edges a bit may be cut off: not a miss
+  double view_margin_mm = 15;          // near the view's edges a bit may be cut off: not a miss (on a moving belt)
   // Bits enter upstream: a first sighting this near the view's downstream end is a piece of a bit
   // leaving (its centre not the bit's), not a new bit; once the belt has carried a view's length
   // past (before that, and on a standing belt, what lies there was there at the start).
@@ -34,6 +37,7 @@ struct Observation {
   cv::Point2d position_mm;  // world, at the frame's capture
   bool oriented = false;
   double angle_deg = 0, heading_deg = 0;
+  double length_mm = 0, width_mm = 0;  // its outline's sides
   bool clipped = false;  // cut off by the frame's edge: its centre is not the bit's, so it is not used
 };
 
@@ -45,6 +49,7 @@ struct Track {
   bool confirmed = false;
   bool oriented = false;
   double angle_deg = 0, heading_deg = 0, best_score = 0;
+  double length_mm = 0, width_mm = 0;  // from the same sighting as the angle
   int first_frame = 0, last_frame = 0;
 
   int classId() const;
@@ -74,13 +79,14 @@ class BitTracker {
 
   int framesSeen() const { return frame_; }
   int dropped() const { return dropped_; }  // unconfirmed tracks the camera did not see again
+  int vanished() const { return vanished_; }  // confirmed ones it stopped seeing in its view
 
  private:
   TrackerOptions o_;
   std::vector<Track> tracks_;
-  std::vector<cv::Point2d> gone_;
-  double first_travel_ = 0;  // belt positions of passed tracks, until they leave the view
-  int next_id_ = 1, frame_ = 0, dropped_ = 0;
+  std::vector<cv::Point2d> gone_;  // belt positions of passed tracks, until they leave the view
+  double first_travel_ = 0, last_travel_ = 0;  // at the first frame, and the last
+  int next_id_ = 1, frame_ = 0, dropped_ = 0, vanished_ = 0;
 };
 
 }  // namespace picker::conveyor

@@ -56,6 +56,29 @@ void readOrientation(MapReader m, OrientationOptions& o) {
 
 namespace {
 
+void readModbusBelt(MapReader m, ModbusBeltConfig& k) {
+  k.address = m.text("address", k.address, "modbus-tcp belt: the drive's (or coupler's) address");
+  k.port = m.integer("port", k.port, 1, 65535, "", "its TCP port");
+  k.unit_id = m.integer("unit_id", k.unit_id, 0, 255, "", "its Modbus unit id");
+  k.poll_ms = m.number("poll_ms", k.poll_ms, 1, 1000, "ms", "one exchange (run, speed, encoder, fault) every this long");
+  k.response_timeout_ms = m.number("response_timeout_ms", k.response_timeout_ms, 10, 5000, "ms",
+                                   "no answer this long: the drive is lost (and tried again every 500 ms)");
+  k.run_coil = m.integer("run_coil", k.run_coil, 0, 65535, "", "coil address (0-based): on runs the belt");
+  k.speed_register = m.integer("speed_register", k.speed_register, 0, 65535, "", "holding register address: the set speed");
+  k.speed_units_per_mm_s = m.number("speed_units_per_mm_s", k.speed_units_per_mm_s, 0.001, 1000, "",
+                                    "the speed register's units per mm/s (10: tenths of a mm/s)");
+  k.encoder_register = m.integer("encoder_register", k.encoder_register, 0, 65534, "",
+                                 "input register address: the encoder's 32-bit count, in it and the next");
+  k.encoder_word_order = m.choice("encoder_word_order", "abcd", {"abcd", "cdab"}, "the count's word order (abcd: high word first)") == "abcd"
+                             ? WordOrder::kAbcd
+                             : WordOrder::kCdab;
+  k.counts_per_mm = m.number("counts_per_mm", k.counts_per_mm, 0.001, 100000, "counts/mm",
+                             "encoder counts per millimetre of belt (negative travel: swap the encoder's channels)");
+  k.fault_input = m.integer("fault_input", k.fault_input, -1, 65535, "",
+                            "discrete input address, on while the drive is in fault; -1: the drive has none");
+  m.finish();
+}
+
 void readCamera(MapReader cam, ConveyorConfig& c) {
   using B = Camera2dConfig::Backend;
   const std::string backend = cam.choice("backend", "sim", {"sim", "v4l2", "gstreamer", "file", "folder"},
@@ -100,8 +123,9 @@ void readPick(MapReader m, PickConfig& p) {
                                "the voted class's share of a bit's votes below which it is rejected, not sorted");
   p.attempts_per_bit = m.integer("attempts_per_bit", p.attempts_per_bit, 1, 100, "",
                                  "failed grasps on one bit before it is left: to pass by (counted missed) or, on a standing belt, to the operator");
-  p.clearance_mm = m.number("clearance_mm", p.clearance_mm, 0, 200, "mm",
-                            "a bit with another's centre this near (the jaws may catch both) is taken after the clear ones");
+  p.neighbour_margin_mm = m.number("neighbour_margin_mm", p.neighbour_margin_mm, 0, 50, "mm",
+                                   "each neighbour's seen outline is grown by this before the fingers' footprint is checked against it "
+                                   "(the vision's error); a bit the fingers cannot reach without touching one is taken after the clear ones");
   m.finish();
 }
 
@@ -131,6 +155,9 @@ void readTracking(MapReader m, TrackerOptions& t) {
   t.gate_mm = m.number("gate_mm", t.gate_mm, 0.5, 100, "mm", "a detection this near a tracked bit's place on the belt is that bit");
   t.confirm_hits = m.integer("confirm_hits", t.confirm_hits, 1, 100, "frames", "seen this often before it may be picked");
   t.max_misses = m.integer("max_misses", t.max_misses, 1, 100, "frames", "an unconfirmed bit not seen this often where the camera looks is dropped");
+  t.vanish_misses = m.integer("vanish_misses", t.vanish_misses, 1, 10000, "frames",
+                              "a confirmed bit not seen this often in a row where the camera looks has gone (taken by hand, "
+                              "or a second sighting of one picked) and is dropped");
   m.finish();
 }
 
@@ -173,9 +200,16 @@ Expected<ConveyorConfig> loadConveyorConfig(const std::string& path, std::vector
     readOrientation(cv.map("orientation"), c.orientation);
     {
       auto b = cv.map("belt");
-      c.belt.backend = b.choice("backend", "sim", {"sim"}, "the belt's drive and encoder: the simulated belt");
+      c.belt.backend = b.choice("backend", "sim", {"sim", "modbus-tcp"},
+                                "the belt's drive and encoder: the simulated belt, or a Modbus TCP drive or coupler (the modbus section)") == "sim"
+                           ? BeltConfig::Backend::kSim
+                           : BeltConfig::Backend::kModbusTcp;
       c.belt.speed_mm_s = b.number("speed_mm_s", c.belt.speed_mm_s, 0, 2000, "mm/s", "the belt's speed while the station runs; 0: a stopped belt (the seed's case)");
+      c.belt.stall_timeout_ms = b.number("stall_timeout_ms", c.belt.stall_timeout_ms, 50, 60000, "ms",
+                                         "the drive runs but its encoder counts no travel this long: the belt is stalled or "
+                                         "its encoder lost, and the station aborts (StopReason 26)");
       c.belt.fault = config::readFault(b.map("fault"));
+      readModbusBelt(b.map("modbus"), c.belt.modbus);
       b.finish();
     }
     readPick(cv.map("pick"), c.pick);

@@ -12,6 +12,7 @@
 #include "conveyor/bit_tracker.hpp"
 #include "camera/camera2d.hpp"
 #include "core/config.hpp"
+#include "io/belt/belt_config.hpp"
 #include "core/error.hpp"
 
 namespace picker::config {
@@ -20,11 +21,6 @@ struct KeyDoc;
 
 namespace picker::conveyor {
 
-struct BeltConfig {
-  std::string backend = "sim";
-  double speed_mm_s = 100;  // the set speed while the station runs
-  FaultInjection fault;
-};
 
 // Where and how the robot takes bits off the belt. Belt frame: origin under the image's centre on
 // the belt's surface, x along the travel, y across (the image's up), z up; the calibration's
@@ -38,7 +34,7 @@ struct PickConfig {
   double lead_ms = 60;          // the robot waits above the bit at least this long (timing margin)
   double min_class_share = 0.6;  // of the class votes: below, the bit is picked and rejected
   int attempts_per_bit = 2;      // failed grasps on one bit before it is left to pass (or to the operator)
-  double clearance_mm = 20;      // a bit with another's centre this near is taken after the clear ones
+  double neighbour_margin_mm = 1.5;  // neighbours' outlines grown by this against the fingers' footprint
 };
 
 // Class to place slot (an index into cycle.place_poses); a class with none goes to reject_slot.

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "core/log.hpp"
+#include "motion/jaw_footprint.hpp"
 
 namespace picker::conveyor {
 
@@ -22,10 +23,37 @@ TrackerOptions trackerOptions(const ConveyorConfig& c, const ConveyorVision& vis
 
 }  // namespace
 
-ConveyorLine::ConveyorLine(ConveyorConfig config, LineDevices devices, const Clock& clock)
+std::optional<double> graspOffset(const Track& t, const std::vector<Track>& tracks, const motion::Jaws& jaws, double margin) {
+  const double a = t.heading_deg * CV_PI / 180;
+  const cv::Point2d axis(std::cos(a), std::sin(a));
+  std::vector<cv::RotatedRect> near;
+  const double reach = t.length_mm / 2 + jaws.stroke_mm / 2 + jaws.finger_thickness_mm + jaws.finger_width_mm;
+  for (const Track& o : tracks) {
+    if (o.id == t.id) continue;
+    const double len = std::max({o.length_mm, o.width_mm, 1.0}), wid = std::max(o.width_mm, 1.0);
+    if (std::hypot(o.belt_mm.x - t.belt_mm.x, o.belt_mm.y - t.belt_mm.y) > reach + len / 2 + margin) continue;
+    near.push_back(motion::outline(o.belt_mm, o.angle_deg, len, wid, margin));
+  }
+  const auto clearAt = [&](double s) {
+    const motion::JawFootprint f = motion::jawFootprint(t.belt_mm + axis * s, t.angle_deg + 90, jaws);
+    return std::none_of(near.begin(), near.end(), [&](const cv::RotatedRect& n) {
+      return motion::overlaps(n, f.sweep) || motion::overlaps(n, f.fingers[0]) || motion::overlaps(n, f.fingers[1]);
+    });
+  };
+  constexpr double kStepMm = 0.5, kOnBitMm = 1.0;
+  const double most = std::max(0.0, t.length_mm / 2 - jaws.finger_width_mm / 2 - kOnBitMm);
+  for (double s = 0; s <= most + 1e-9; s += kStepMm) {
+    if (clearAt(s)) return s;
+    if (s > 0 && clearAt(-s)) return -s;
+  }
+  return std::nullopt;
+}
+
+ConveyorLine::ConveyorLine(ConveyorConfig config, LineDevices devices, const Clock& clock, motion::Jaws jaws)
     : config_(std::move(config)),
       devices_(std::move(devices)),
       clock_(clock),
+      jaws_(jaws),
       tracker_options_(trackerOptions(config_, *devices_.vision)),
       tracker_(tracker_options_) {
   for (const auto& k : config_.detector.classes) class_names_.push_back(k.name);
@@ -36,7 +64,10 @@ ConveyorLine::ConveyorLine(ConveyorConfig config, LineDevices devices, const Clo
                               " mm): a bit may pass the window before it has been seen often enough to count as missed");
 }
 
-ConveyorLine::~ConveyorLine() { stop(); }
+ConveyorLine::~ConveyorLine() {
+  quit_ = true;
+  if (worker_.joinable()) worker_.join();
+}
 
 Status ConveyorLine::connect() {
   if (!devices_.camera->connected())
@@ -47,23 +78,45 @@ Status ConveyorLine::connect() {
 
 Status ConveyorLine::runBelt(bool on) { return devices_.belt->run(on ? config_.belt.speed_mm_s : 0); }
 
-void ConveyorLine::start() {
+Status ConveyorLine::start() {
   stop();
+  if (worker_.joinable()) return Error{"the camera has not returned from its last capture"};
+  stuck_warned_ = false;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     tracker_ = BitTracker(tracker_options_);
     fault_.reset();
     failures_.clear();
     stats_ = LineStats{};
-    stats_.last_bit_at = clock_.now();
+    stats_.last_bit_at = stats_.last_frame_at = clock_.now();  // a camera that never gives a frame times out too
   }
   quit_ = false;
-  worker_ = std::thread([this] { work(); });
+  done_ = false;
+  worker_ = std::thread([this] {
+    work();
+    done_ = true;
+  });
+  return success();
 }
 
 void ConveyorLine::stop() {
   quit_ = true;
-  if (worker_.joinable()) worker_.join();
+  if (!worker_.joinable()) return;
+  // A capture that never returns must not hold the supervisor's tick: the worker is left to end
+  // when it does, and start() refuses until then.
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
+  while (!done_ && std::chrono::steady_clock::now() < give_up) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  if (done_) {
+    worker_.join();
+  } else if (!stuck_warned_) {
+    stuck_warned_ = true;
+    log::warn("conveyor", "the vision worker is still inside a capture; left to finish");
+  }
+}
+
+std::shared_ptr<const LineView> ConveyorLine::lastView() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return view_;
 }
 
 std::optional<LineFault> ConveyorLine::takeFault() {
@@ -97,6 +150,14 @@ void ConveyorLine::work() {
         fail(lost ? LineFault::Kind::kCameraLost : LineFault::Kind::kCameraFault, frame.error().message);
         return;
       }
+      if (frame->bgr.size() != config_.image_size || frame->bgr.type() != CV_8UC3) {
+        fail(LineFault::Kind::kCameraFault, "the camera gave a " + std::to_string(frame->bgr.cols) + " x " +
+                                                std::to_string(frame->bgr.rows) + " image of " + std::to_string(frame->bgr.channels()) +
+                                                " channel(s); conveyor.camera.image_size is " +
+                                                std::to_string(config_.image_size.width) + " x " +
+                                                std::to_string(config_.image_size.height) + ", 8-bit colour");
+        return;
+      }
       // The encoder at the exposure: read just before the capture, moved on by the time to the
       // frame's stamp, back by the camera's latency.
       const double travel = belt.travel_mm + belt.speed_mm_s * (toS(frame->stamp - t_belt) - config_.camera.latency_ms / 1000.0);
@@ -105,9 +166,14 @@ void ConveyorLine::work() {
         fail(LineFault::Kind::kVisionFailed, found.error().message);
         return;
       }
+      auto view = std::make_shared<LineView>();
+      view->at = frame->stamp;
+      view->time = std::chrono::system_clock::now();
+      view->bgr = frame->bgr;
+      view->bits = found.value();
       std::vector<Observation> obs;
       for (const auto& b : found.value())
-        obs.push_back({b.class_id, b.score, b.position_mm, b.oriented, b.angle_deg, b.heading_deg,
+        obs.push_back({b.class_id, b.score, b.position_mm, b.oriented, b.angle_deg, b.heading_deg, b.length_mm, b.width_mm,
                        // the belt runs along the image's x: a bit at the left or right edge is cut off
                        (b.edges & (BitResult::kLeft | BitResult::kRight)) != 0});
       {
@@ -118,6 +184,11 @@ void ConveyorLine::work() {
         stats_.last_seen = static_cast<int>(obs.size());
         stats_.last_frame_at = frame->stamp;
         if (!obs.empty()) stats_.last_bit_at = frame->stamp;
+        view->frame = ++views_;
+        view->vision_ms = stats_.last_frame_ms;
+        view->tracked = static_cast<int>(std::count_if(tracker_.tracks().begin(), tracker_.tracks().end(),
+                                                       [](const Track& t) { return t.confirmed; }));
+        view_ = std::move(view);
       }
       next += period;
       const TimePoint now = clock_.now();
@@ -148,19 +219,22 @@ std::optional<PickPlan> ConveyorLine::plan(const ReachTime& reach, double descen
   for (const Track& t : tracks) {
     if (!t.confirmed || !t.oriented) continue;
     if (const auto f = failures_.find(t.id); f != failures_.end() && f->second >= p.attempts_per_bit) continue;
-    const bool clear = std::none_of(tracks.begin(), tracks.end(), [&](const Track& o) {
-      return o.id != t.id && std::hypot(o.belt_mm.x - t.belt_mm.x, o.belt_mm.y - t.belt_mm.y) < p.clearance_mm;
-    });
+    const std::optional<double> offset = graspOffset(t, tracks, jaws_, p.neighbour_margin_mm);
+    const bool clear = offset.has_value();
+    // The fingers' point on the belt, carried with it like the bit's middle.
+    Track aim = t;
+    const double h = t.heading_deg * CV_PI / 180;
+    aim.belt_mm += cv::Point2d(std::cos(h), std::sin(h)) * offset.value_or(0);
     const double x0 = tracker_.alongAt(t, travel);
     // Seconds from now until the fingers meet: the reach, the wait above, the descent and the
     // close, or later where the bit must first come into the window.
     double tau = 0;
     for (int k = 0; k < 4; ++k) {
-      const cv::Point2d above = tracker_.worldAt(t, travel + v * (tau - descend_s - close_s));
+      const cv::Point2d above = tracker_.worldAt(aim, travel + v * (tau - descend_s - close_s));
       tau = reach(above, t.angle_deg) + p.lead_ms / 1000.0 + descend_s + close_s;
     }
     if (v > 0 && x0 + v * tau < p.window_from_mm) tau = (p.window_from_mm - x0) / v;
-    const cv::Point2d at = tracker_.worldAt(t, travel + v * tau);
+    const cv::Point2d at = tracker_.worldAt(aim, travel + v * tau);
     if (at.x < p.window_from_mm || at.x > p.window_to_mm) continue;  // out of reach
     // The one that leaves the window first, of the clear ones where there are any.
     if ((clear && !best_clear) || (clear == best_clear && x0 > best_x)) {
@@ -171,6 +245,8 @@ std::optional<PickPlan> ConveyorLine::plan(const ReachTime& reach, double descen
       plan.class_id = t.classId();
       plan.class_share = t.classShare();
       plan.at_mm = at;
+      plan.offset_mm = offset.value_or(0);
+      plan.clear = clear;
       plan.angle_deg = t.angle_deg;
       plan.heading_deg = t.heading_deg;
       plan.close_at = now + fromMs(tau * 1000);
@@ -206,7 +282,12 @@ int ConveyorLine::tracked() const {
 
 bool ConveyorLine::beltEmpty() const {
   std::lock_guard<std::mutex> lock(mutex_);
-  return tracker_.tracks().empty() && toS(clock_.now() - stats_.last_bit_at) > config_.empty_belt_s;
+  // Only while frames come: a camera that has stopped giving them sees no bits, which is its
+  // timeout to report, not an empty belt.
+  const TimePoint now = clock_.now();
+  const bool none = std::none_of(tracker_.tracks().begin(), tracker_.tracks().end(), [](const Track& t) { return t.confirmed; });
+  return none && toS(now - stats_.last_bit_at) > config_.empty_belt_s &&
+         toMs(now - stats_.last_frame_at) < config_.camera.capture_timeout_ms;
 }
 
 }  // namespace picker::conveyor

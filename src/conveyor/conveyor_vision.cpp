@@ -84,6 +84,16 @@ Expected<std::vector<BitResult>> ConveyorVision::process(const cv::Mat& bgr, Vis
       r.heading_deg = r.angle_deg;
     }
     r.position_mm = toWorld(r.center_px);
+    {
+      // The sides through the calibration: from the middle to the middle of a long and a short side.
+      const double a = r.angle_deg * CV_PI / 180;
+      const cv::Point2d along(std::cos(a), -std::sin(a)), across(std::sin(a), std::cos(a));  // image y down
+      const double len_px = o.found ? std::max(o.rect.size.width, o.rect.size.height) : std::max(d.box_px.width, d.box_px.height);
+      const double wid_px = o.found ? std::min(o.rect.size.width, o.rect.size.height) : std::min(d.box_px.width, d.box_px.height);
+      const auto dist = [](const cv::Point2d& p, const cv::Point2d& q) { return std::hypot(p.x - q.x, p.y - q.y); };
+      r.length_mm = 2 * dist(toWorld(r.center_px + along * (len_px / 2)), r.position_mm);
+      r.width_mm = 2 * dist(toWorld(r.center_px + across * (wid_px / 2)), r.position_mm);
+    }
     // At an edge: the box reaches it, or the outline found around it does (a box regressed
     // short of a cut-off bit still has the bit's visible end at the edge).
     constexpr double kBoxEdgePx = 2, kOutlineEdgePx = 3;

@@ -30,6 +30,7 @@ struct BitResult {
   double angle_deg = 0;    // Eq. 9, [0, 180), counter-clockwise as seen (image y up)
   double heading_deg = 0;  // shank to tip, [0, 360)
   cv::Point2d position_mm; // the centre on the belt (calibration's frame)
+  double length_mm = 0, width_mm = 0;  // the outline's sides on the belt (the box's, not oriented)
   // The frame's edges the bit reaches (kLeft | kTop | kRight | kBottom): part of it may lie
   // outside, and with it the true centre and class. Where the belt carries bits across that
   // edge, a tracker waits for the frame that sees it whole; across the belt, the view holds the

@@ -169,8 +169,10 @@ cv::Mat belt(cv::RNG& rng, const ConveyorCameraOptions& o) {
 }
 
 // A bit's box, grown by the gap, where no other's lies: it is taken (true), else left (false).
+// Each claimed box is grown by half the gap on every side, so two grown boxes that do not meet
+// leave at least the whole gap between the bits.
 bool claim(const cv::RotatedRect& obb, float gap_px, std::vector<cv::RotatedRect>* taken) {
-  const cv::RotatedRect grown(obb.center, cv::Size2f(obb.size.width + 2 * gap_px, obb.size.height + 2 * gap_px), obb.angle);
+  const cv::RotatedRect grown(obb.center, cv::Size2f(obb.size.width + gap_px, obb.size.height + gap_px), obb.angle);
   std::vector<cv::Point2f> cross;
   if (std::any_of(taken->begin(), taken->end(), [&](const cv::RotatedRect& t) {
         return cv::rotatedRectangleIntersection(grown, t, cross) != cv::INTERSECT_NONE;
@@ -319,31 +321,43 @@ SimBelt::SimBelt(uint64_t seed, int count, double from_mm, double to_mm, const C
   cv::RNG rng(seed * 0x9E3779B97F4A7C15ull + 7);
   const double ppm = camera.px_per_mm;
   const double half_h = (camera.height_px - 1) / 2.0;
-  std::vector<cv::RotatedRect> taken;  // in belt pixels: x = belt_mm.x * ppm, y as the image's
   constexpr int kTries = 300;
-  for (int k = 0; k < count; ++k) {
-    const int cls = camera.fixed_class >= 0 && camera.fixed_class < static_cast<int>(kBits.size())
-                        ? camera.fixed_class
-                        : rng.uniform(0, static_cast<int>(kBits.size()));
-    const BitType& b = kBits[static_cast<size_t>(cls)];
-    for (int attempt = 0; attempt < kTries; ++attempt) {
-      double heading = camera.fixed_heading_deg >= 0 ? std::fmod(camera.fixed_heading_deg, 360.0) : rng.uniform(0.0, 360.0);
-      if (heading >= 360) heading = 0;
-      const double lo = pitch_mm > 0 ? to_mm - (k + 1) * pitch_mm : from_mm, hi = pitch_mm > 0 ? to_mm - k * pitch_mm : to_mm;
-      const cv::Point2d mm(rng.uniform(lo, hi), rng.uniform(-half_h / ppm, half_h / ppm));
-      const cv::RotatedRect obb(cv::Point2f(static_cast<float>(mm.x * ppm), static_cast<float>(half_h - mm.y * ppm)),
-                                cv::Size2f(static_cast<float>(b.length_mm * ppm), static_cast<float>(widestOf(b) * ppm)),
-                                static_cast<float>(-heading));
-      cv::Point2f corners[4];
-      obb.points(corners);
-      if (std::any_of(std::begin(corners), std::end(corners),
-                      [&](const cv::Point2f& p) { return p.y < 1 || p.y > camera.height_px - 2; }))
-        continue;
-      if (!claim(obb, static_cast<float>(camera.min_gap_mm * ppm), &taken)) continue;
-      bits_.push_back({cls, mm, heading, rng.uniform(175.0, 215.0)});
-      break;
+  const auto lay = [&] {
+    std::vector<BeltBit> bits;
+    std::vector<cv::RotatedRect> taken;  // in belt pixels: x = belt_mm.x * ppm, y as the image's
+    for (int k = 0; k < count; ++k) {
+      const int cls = camera.fixed_class >= 0 && camera.fixed_class < static_cast<int>(kBits.size())
+                          ? camera.fixed_class
+                          : rng.uniform(0, static_cast<int>(kBits.size()));
+      const BitType& b = kBits[static_cast<size_t>(cls)];
+      for (int attempt = 0; attempt < kTries; ++attempt) {
+        double heading = camera.fixed_heading_deg >= 0 ? std::fmod(camera.fixed_heading_deg, 360.0) : rng.uniform(0.0, 360.0);
+        if (heading >= 360) heading = 0;
+        const double lo = pitch_mm > 0 ? to_mm - (k + 1) * pitch_mm : from_mm, hi = pitch_mm > 0 ? to_mm - k * pitch_mm : to_mm;
+        const cv::Point2d mm(rng.uniform(lo, hi), rng.uniform(-half_h / ppm, half_h / ppm));
+        const cv::RotatedRect obb(cv::Point2f(static_cast<float>(mm.x * ppm), static_cast<float>(half_h - mm.y * ppm)),
+                                  cv::Size2f(static_cast<float>(b.length_mm * ppm), static_cast<float>(widestOf(b) * ppm)),
+                                  static_cast<float>(-heading));
+        cv::Point2f corners[4];
+        obb.points(corners);
+        // Across the view always; along it too when the bits lie anywhere in [from_mm, to_mm].
+        if (std::any_of(std::begin(corners), std::end(corners), [&](const cv::Point2f& p) {
+              return p.y < 1 || p.y > camera.height_px - 2 ||
+                     (pitch_mm <= 0 && (p.x < from_mm * ppm || p.x > to_mm * ppm));
+            }))
+          continue;
+        if (!claim(obb, static_cast<float>(camera.min_gap_mm * ppm), &taken)) continue;
+        bits.push_back({cls, mm, heading, rng.uniform(175.0, 215.0)});
+        break;
+      }
     }
-  }
+    return bits;
+  };
+  bits_ = lay();
+  // Bits scattered in a stretch are laid again, whole, where one found no room: as a person
+  // scattering them spreads them out. A feeder's dosing is laid once.
+  for (int again = 1; pitch_mm <= 0 && again < 50 && static_cast<int>(bits_.size()) < count; ++again)
+    if (auto more = lay(); more.size() > bits_.size()) bits_ = std::move(more);
 }
 
 ConveyorImage SimBelt::frame(double travel_mm, uint64_t frame_seed) const { return frame(travel_mm, frame_seed, {}, camera_); }

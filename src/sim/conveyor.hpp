@@ -37,7 +37,7 @@ struct ConveyorCameraOptions {
   double exposure_ms = 8;      // motion blur: speed x exposure
   double noise_sigma = 3.0;    // sensor noise, grey levels
   double light_deg = 35;       // direction the light comes from, in the image plane; shadows fall away
-  double min_gap_mm = 1.0;     // between two bits' oriented boxes
+  double min_gap_mm = 2.0;     // between two bits' oriented boxes
   // For measured tests (the seed's 30 samples at set angles): every bit of this class and heading.
   int fixed_class = -1;               // -1: random
   double fixed_heading_deg = -1;      // < 0: random
@@ -80,10 +80,12 @@ struct BeltBit {
 
 class SimBelt {
  public:
-  // `pitch_mm` > 0: one bit in each pitch of belt counted back from to_mm (a feeder's dosing),
-  // else anywhere in [from_mm, to_mm].
+  // `pitch_mm` > 0: one bit's middle in each pitch of belt counted back from to_mm (a feeder's
+  // dosing), else each bit wholly inside [from_mm, to_mm].
   SimBelt(uint64_t seed, int count, double from_mm, double to_mm, const ConveyorCameraOptions& camera,
           double pitch_mm = 0);
+  // Bits laid by hand (a test's, or a commissioning engineer's arrangement).
+  SimBelt(std::vector<BeltBit> bits, const ConveyorCameraOptions& camera) : camera_(camera), bits_(std::move(bits)) {}
   const std::vector<BeltBit>& bits() const { return bits_; }
   // The camera's frame at encoder travel `travel_mm`; each truth's id indexes bits(). The belt's
   // texture and the sensor noise come from `frame_seed`.

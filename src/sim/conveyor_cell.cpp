@@ -12,9 +12,11 @@ double rad(double deg) { return deg * kPi / 180.0; }
 
 // Upstream of the camera's view, so every bit enters it whole; or, for a stopped belt, in it.
 SimBelt makeBelt(uint64_t seed, const ConveyorCellOptions& o) {
+  if (!o.layout.empty()) return SimBelt(o.layout, o.camera);
   const double half_view = (o.camera.width_px / o.camera.px_per_mm) / 2.0;
-  // Wholly in view: the longest bit's half length and a margin from each end.
-  if (o.in_view) return SimBelt(seed, o.bits, -half_view + 32, half_view - 32, o.camera);
+  // Wholly in view, 3 mm from its ends, as bits scattered on a standing belt under the camera (one
+  // the view's edge cuts is left to the operator: its centre is unknown).
+  if (o.in_view) return SimBelt(seed, o.bits, -half_view + 3, half_view - 3, o.camera);
   const double end = -half_view - 25.0;
   return SimBelt(seed, o.bits, end - o.bits * o.pitch_mm, end, o.camera, o.pitch_mm);
 }
@@ -112,23 +114,35 @@ GraspReport ConveyorCell::close(const Pose& base_T_tcp, double, TimePoint at) {
     const Eigen::Vector2d d = p.head<2>() - Eigen::Vector2d(b.belt_mm.x + travel, b.belt_mm.y);
     return InBit{&t, axis, d.dot(axis), d.x() * -axis.y() + d.y() * axis.x(), widestMm(t) / 2, d.norm()};
   };
-  int best = -1, between = 0;
+  // The bit aimed at: the nearest with the TCP over it or between it and where a finger lands.
+  int best = -1;
   double best_d = 1e9;
   for (size_t i = 0; i < belt_.bits().size(); ++i) {
     if (!on_belt_[i]) continue;
     const InBit g = inBit(i);
-    // Inside the jaws' span: a bit the closing fingers would touch.
-    if (std::abs(g.along) <= g.type->length_mm / 2 && std::abs(g.across) <= o_.stroke_mm / 2 + g.half_w) {
-      ++between;
-      if (g.distance < best_d) {
-        best_d = g.distance;
-        best = static_cast<int>(i);
-      }
+    if (std::abs(g.along) <= g.type->length_mm / 2 && std::abs(g.across) <= o_.jaws.stroke_mm / 2 + g.half_w &&
+        g.distance < best_d) {
+      best_d = g.distance;
+      best = static_cast<int>(i);
     }
   }
   if (best < 0) {
     r.detail = "no bit between the jaws";
     return r;
+  }
+  // Any other bit under a finger, or in what the closing fingers sweep.
+  const motion::JawFootprint jaws =
+      motion::jawFootprint({p.x(), p.y()}, std::atan2(x.y(), x.x()) * 180 / kPi, o_.jaws);
+  int landed_on = -1, swept = -1;
+  for (size_t i = 0; i < belt_.bits().size(); ++i) {
+    if (!on_belt_[i] || static_cast<int>(i) == best) continue;
+    const auto& b = belt_.bits()[i];
+    const BitType& t = types[static_cast<size_t>(b.class_id)];
+    const cv::RotatedRect shape = motion::outline({b.belt_mm.x + travel, b.belt_mm.y}, b.heading_deg, t.length_mm, widestMm(t));
+    if (motion::overlaps(shape, jaws.fingers[0]) || motion::overlaps(shape, jaws.fingers[1]))
+      landed_on = static_cast<int>(i);
+    else if (motion::overlaps(shape, jaws.sweep))
+      swept = static_cast<int>(i);
   }
   const InBit g = inBit(static_cast<size_t>(best));
   const BitType& t = *g.type;
@@ -137,9 +151,15 @@ GraspReport ConveyorCell::close(const Pose& base_T_tcp, double, TimePoint at) {
   const Eigen::Vector2d closing = Eigen::Vector2d(x.x(), x.y()).normalized();
   const double square_err = std::asin(std::min(1.0, std::abs(closing.dot(axis)))) * 180 / kPi;
   r.part = best;
-  if (between > 1) {
+  if (landed_on >= 0) {
+    r.outcome = GraspOutcome::kCollision;
+    r.part = landed_on;
+    why << "a finger lands on bit " << landed_on << " beside bit " << best;
+    r.detail = why.str();
+  } else if (swept >= 0) {
     r.outcome = GraspOutcome::kTwoParts;
-    r.detail = "two bits between the jaws";
+    why << "two bits between the jaws (" << best << " and " << swept << ")";
+    r.detail = why.str();
   } else if (p.z() < 0.5) {
     r.outcome = GraspOutcome::kCollision;
     why << "the fingers reach the belt (" << p.z() << " mm above it)";
@@ -152,7 +172,7 @@ GraspReport ConveyorCell::close(const Pose& base_T_tcp, double, TimePoint at) {
     r.outcome = GraspOutcome::kOffCentre;
     why << "the jaws are " << square_err << " deg from square to the bit";
     r.detail = why.str();
-  } else if (std::abs(across) > o_.stroke_mm / 2 - half_w) {
+  } else if (std::abs(across) > o_.jaws.stroke_mm / 2 - half_w) {
     r.outcome = GraspOutcome::kOffCentre;
     why << "the bit is " << across << " mm off the jaws' centre: a finger lands on it";
     r.detail = why.str();

@@ -10,6 +10,7 @@
 
 #include "core/clock.hpp"
 #include "core/pose.hpp"
+#include "motion/jaw_footprint.hpp"
 #include "sim/conveyor.hpp"
 #include "sim/grasp_world.hpp"
 
@@ -21,11 +22,12 @@ struct ConveyorCellOptions {
   double pitch_mm = 120;  // belt per bit: one lies somewhere in each pitch (a feeder's dosing)
   // The bits lie under the camera from the start (a stopped belt, the seed's case), not upstream.
   bool in_view = false;
+  std::vector<BeltBit> layout;  // where not empty: these bits, not `bits` drawn from the seed
   ConveyorCameraOptions camera;
   // The belt frame in the robot's base frame: origin under the image's centre on the belt's
   // surface, x along the travel, y across (the image's up), z up.
   Pose base_T_belt = Pose::Identity();
-  double stroke_mm = 16;            // the jaws' opening
+  motion::Jaws jaws;                 // the gripper's fingers: where they land and what they sweep
   double max_square_error_deg = 12;  // the closing axis against the bit's cross direction
   double grip_margin_mm = 2;        // the jaws hold this far inside the bit's ends
 };

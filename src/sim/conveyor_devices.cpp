@@ -40,6 +40,7 @@ Status SimBeltDrive::connect() {
 void SimBeltDrive::disconnect() {
   std::lock_guard<std::mutex> lock(mutex_);
   connected_ = false;
+  commanded_ = 0;
   cell_->run(0);  // a drive without its controller stops
 }
 
@@ -50,6 +51,7 @@ Status SimBeltDrive::run(double speed_mm_s) {
   if (auto s = faults_.onOperation("belt", &vanish); !s) {
     if (vanish) {
       connected_ = false;
+      commanded_ = 0;
       cell_->run(0);
     } else {
       fault_ = s.error().message;
@@ -57,6 +59,7 @@ Status SimBeltDrive::run(double speed_mm_s) {
     return s;
   }
   cell_->run(speed_mm_s);
+  commanded_ = speed_mm_s;
   return success();
 }
 
@@ -66,7 +69,7 @@ BeltStatus SimBeltDrive::status() {
   s.connected = connected_;
   s.fault = fault_;
   s.speed_mm_s = cell_->speed();
-  s.running = s.speed_mm_s != 0;
+  s.running = connected_ && commanded_ != 0;
   s.travel_mm = cell_->travel(clock_.now());
   return s;
 }

@@ -43,6 +43,7 @@ class SimBeltDrive final : public Belt {
   FaultInjector faults_;
   bool connected_ = false;
   std::string fault_;
+  double commanded_ = 0;  // the speed last set
 };
 
 }  // namespace picker::sim

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "conveyor/conveyor_config.hpp"
 #include "core/config.hpp"
 #include "supervisor/faults.hpp"
 #include "supervisor/packml.hpp"
@@ -20,6 +21,8 @@ enum class FaultBound {
   kGripperTimeout,    // gripper.command_timeout_ms
   kHeartbeatTimeout,  // plc.heartbeat_timeout_ms (wall clock)
   kRobotDeadline,     // robot.dds.deadline_ms (wall clock)
+  kFrameTimeout,      // conveyor.camera.capture_timeout_ms + a second of vision
+  kBeltStall,         // conveyor.belt.stall_timeout_ms
 };
 
 struct FaultCase {
@@ -34,8 +37,12 @@ struct FaultCase {
 };
 
 const std::vector<FaultCase>& faultMatrix();
+// The conveyor station's own devices (tests/unit/conveyor/conveyor_station_test.cpp injects them);
+// its robot, gripper, DIO and PLC link are the bin station's, handled by the same code.
+const std::vector<FaultCase>& conveyorFaultMatrix();
 const char* text(FaultBound b);
-double boundMs(FaultBound b, const StationConfig& c);
+// `conveyor`: the conveyor section, for its bounds.
+double boundMs(FaultBound b, const StationConfig& c, const conveyor::ConveyorConfig* conveyor = nullptr);
 std::string faultMatrixMarkdown();
 
 }  // namespace picker

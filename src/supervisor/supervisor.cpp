@@ -433,8 +433,7 @@ void Supervisor::runState() {
       // A scan from before the stop or abort is stale: the bin may have changed since.
       if (ready(scan_job_)) scan_job_.get();
       if (devices_.line) {
-        conveyorStart();
-        complete();
+        if (conveyorStart()) complete();
         break;
       }
       log::info(kLog, "cycle armed: part " + config_.parts[static_cast<size_t>(part_id_)].name +

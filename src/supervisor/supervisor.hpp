@@ -107,6 +107,11 @@ class Supervisor {
   bool cameraConnected() const { return camera_ok_; }                     // as of the last tick
   int partId() const { return part_id_; }
   std::shared_ptr<const ScanRecord> lastScan() const { return last_scan_; }  // null before the first
+  // Conveyor stations: the line's last frame (null before the first, and on a bin station), and
+  // the belt as of the last tick.
+  bool hasLine() const { return devices_.line != nullptr; }
+  std::shared_ptr<const conveyor::LineView> lineView() const;
+  const BeltStatus& beltStatus() const { return belt_status_; }
 
  private:
   enum class Step {
@@ -159,7 +164,7 @@ class Supervisor {
   bool runConveyorStep();
   void conveyorEnter(packml::State s);
   void conveyorChecks();
-  void conveyorStart();
+  bool conveyorStart();  // false: it aborted
 
   StationConfig config_;
   Devices devices_;
@@ -212,6 +217,7 @@ class Supervisor {
   Pose conv_grasp_ = Pose::Identity(), conv_place_ = Pose::Identity();
   int conv_slot_ = 0;
   TimePoint conv_idle_since_{};  // the last plan, or the start: nothing to pick since
+  int conv_waits_logged_ = 0;    // seconds of it logged (debug)
 
   // PLC exchange.
   uint16_t last_cmd_seq_ = 0;
@@ -236,6 +242,8 @@ class Supervisor {
   RobotStatus robot_status_;
   GripperStatus gripper_status_;
   BeltStatus belt_status_;  // conveyor stations, as of the last tick
+  double belt_travel_seen_ = 0;  // the encoder, and when it last changed while the belt ran
+  TimePoint belt_moved_at_{};
   bool camera_ok_ = false;
 };
 

@@ -46,13 +46,21 @@ Pose placeFor(const Pose& slot, const conveyor::PickConfig& p, const conveyor::P
 
 }  // namespace
 
-void Supervisor::conveyorStart() {
+std::shared_ptr<const conveyor::LineView> Supervisor::lineView() const {
+  return devices_.line ? devices_.line->lastView() : nullptr;
+}
+
+bool Supervisor::conveyorStart() {
   plan_.reset();
   conv_idle_since_ = clock_.now();
   step_ = Step::kConvChoose;
-  devices_.line->start();
+  if (const Status s = devices_.line->start(); !s) {
+    abortFor(StopReason::kCameraTimeout, "camera", s.error().message);
+    return false;
+  }
   log::info(kLog, "cycle armed: belt at " + std::to_string(static_cast<int>(devices_.line->config().belt.speed_mm_s)) +
                       " mm/s, target " + (target_count_ ? std::to_string(target_count_) : std::string("until the belt is empty")));
+  return true;
 }
 
 void Supervisor::conveyorEnter(State s) {
@@ -92,10 +100,25 @@ void Supervisor::conveyorChecks() {
                f->kind == K::kVisionFailed ? "perception" : "camera", f->text);
   }
   // A live camera that stops giving frames is a timeout, as the depth camera's capture.
-  if (line.running() && state_ == State::kExecute && stats.frames > 0 &&
+  if (line.running() && state_ == State::kExecute &&
       toMs(clock_.now() - stats.last_frame_at) > line.config().camera.capture_timeout_ms +
                                                   1000.0 * clock_.scale())  // + the vision's own time, on the station clock
     abortFor(StopReason::kCameraTimeout, "camera", "no frame for " + std::to_string(static_cast<int>(toMs(clock_.now() - stats.last_frame_at))) + " ms");
+  // A drive that runs while its encoder counts nothing: a stalled belt or a lost encoder. Every
+  // pick would be planned on a belt thought to stand, so the station stops.
+  const TimePoint now = clock_.now();
+  if (state_ == State::kExecute && belt_status_.running && line.config().belt.speed_mm_s > 0) {
+    if (belt_status_.travel_mm != belt_travel_seen_) {
+      belt_travel_seen_ = belt_status_.travel_mm;
+      belt_moved_at_ = now;
+    } else if (toMs(now - belt_moved_at_) > line.config().belt.stall_timeout_ms) {
+      abortFor(StopReason::kBeltFault, "belt",
+               "the belt runs but its encoder has counted no travel for " + std::to_string(static_cast<int>(toMs(now - belt_moved_at_))) +
+                   " ms (stalled belt or lost encoder)");
+    }
+  } else {
+    belt_moved_at_ = now;
+  }
   // Bits past the reach window: missed, each reported. A track never confirmed is a sighting, not a
   // bit (a real one is seen on many frames while it crosses the view).
   for (const auto& t : line.passed()) {
@@ -132,6 +155,13 @@ bool Supervisor::runConveyorStep() {
         const bool empty = line.beltEmpty();
         const bool stuck = !empty && belt_status_.speed_mm_s == 0 && line.stats().last_seen > 0 &&
                            toS(now - conv_idle_since_) > cfg.empty_belt_s;
+        if (log::enabled(log::Level::kDebug) && toS(now - conv_idle_since_) >= conv_waits_logged_ + 1) {
+          conv_waits_logged_ = static_cast<int>(toS(now - conv_idle_since_));
+          log::debug(kLog, "nothing to pick for " + std::to_string(conv_waits_logged_) + " s: " +
+                               std::to_string(line.tracked()) + " bits tracked, " + std::to_string(line.stats().last_seen) +
+                               " seen in the last frame, " + std::to_string(static_cast<int>(toMs(now - line.stats().last_frame_at))) +
+                               " ms ago, empty " + std::to_string(line.beltEmpty()));
+        }
         if (empty || stuck) {
           stop_reason_ = stuck ? StopReason::kNoGraspablePart : StopReason::kBeltEmpty;
           if (stuck) warning_ = Warning::kNothingFound;
@@ -142,6 +172,7 @@ bool Supervisor::runConveyorStep() {
         return false;
       }
       conv_idle_since_ = now;
+      conv_waits_logged_ = 0;
       if (!cycle_active_) {
         cycle_active_ = true;
         cycle_start_ = now;
@@ -158,7 +189,8 @@ bool Supervisor::runConveyorStep() {
         std::ostringstream m;
         m.precision(1);
         m << std::fixed << "chose bit " << plan_->track_id << " at (" << plan_->at_mm.x << ", " << plan_->at_mm.y
-          << ") mm on the belt, descend in " << toMs(plan_->descend_at - now) << " ms, close in "
+          << ") mm on the belt (" << plan_->offset_mm << " mm along it from its middle"
+          << (plan_->clear ? "" : ", no footprint clear of its neighbours") << "), descend in " << toMs(plan_->descend_at - now) << " ms, close in "
           << toMs(plan_->close_at - now) << " ms";
         log::debug(kLog, m.str());
       }

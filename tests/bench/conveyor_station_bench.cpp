@@ -5,7 +5,8 @@
 // the cycle time. The truth is the simulated cell's, read after each run.
 //   bench_conveyor_station RUNS SPEED [BITS] [SEED0] [CONFIG] [GAP_MM]
 // GAP_MM: the least gap between two bits on the simulated belt (conveyor.sim.min_gap_mm).
-// BENCH_VERBOSE=1 prints each wrong or missed bit.
+// BENCH_VERBOSE=1 prints each wrong or missed bit; BENCH_DEBUG=1 the station's debug log too;
+// BENCH_FRAMES=DIR writes each run's first camera frame there.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -13,8 +14,11 @@
 #include <sstream>
 #include <thread>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "bench_util.hpp"
 #include "conveyor/conveyor_config.hpp"
+#include "core/log.hpp"
 #include "services/device_factory.hpp"
 #include "sim/conveyor.hpp"
 
@@ -41,6 +45,7 @@ int main(int argc, char** argv) {
   const int seed0 = argc > 4 ? std::atoi(argv[4]) : 5001;
   const std::string source = argc > 5 ? argv[5] : PICKER_SOURCE_DIR "/firmware_cfg/conveyor.yaml";
   const double gap_mm = argc > 6 ? std::atof(argv[6]) : -1;
+  if (std::getenv("BENCH_DEBUG")) log::setMinimumLevel(log::Level::kDebug);
   const fs::path dir = fs::temp_directory_path() / ("picker-bench-conveyor-" + std::to_string(::getpid()));
   fs::create_directories(dir);
   fs::copy(fs::path(source).parent_path() / "models", dir / "models",
@@ -79,6 +84,8 @@ int main(int argc, char** argv) {
       return 1;
     }
     auto cell = station->conveyor_cell;
+    if (const char* frames = std::getenv("BENCH_FRAMES"))  // the camera's first view of each run, to look at
+      cv::imwrite(std::string(frames) + "/run" + std::to_string(r) + ".png", cell->render(station->clock->now(), 1).bgr);
     plc::PlcImage image;
     Supervisor sup(config.value(), std::move(station->devices), *station->clock, &image);
     const auto t0 = std::chrono::steady_clock::now();
@@ -132,8 +139,12 @@ int main(int argc, char** argv) {
     }
     if (std::getenv("BENCH_VERBOSE"))
       for (size_t i = 0; i < times.size(); ++i)
-        if (!times[i]) std::printf("  run %d bit %zu (%s): not placed\n", r, i,
-                                   sim::screwdriverBits()[static_cast<size_t>(cell->bits()[i].class_id)].name.c_str());
+        if (!times[i]) {
+          const auto& b = cell->bits()[i];
+          const Eigen::Vector3d at = cc->pick.base_T_belt.inverse() * cell->bitInBase(static_cast<int>(i), station->clock->now());
+          std::printf("  run %d bit %zu (%s): not placed, at (%.1f, %.1f) mm on the belt, heading %.1f deg\n", r, i,
+                      sim::screwdriverBits()[static_cast<size_t>(b.class_id)].name.c_str(), at.x(), at.y(), b.heading_deg);
+        }
     std::printf("run %d (seed %d): %zu bits, placed %zu, attempts %u, missed %u, %s\n", r, seed0 + r, cell->bits().size(),
                 done.size(), k.grasp_attempts, k.bits_missed, packml::name(sup.state()));
     std::fflush(stdout);

@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
     }
     std::vector<conveyor::Observation> obs;
     for (const auto& b : found.value())
-      obs.push_back({b.class_id, b.score, b.position_mm, b.oriented, b.angle_deg, b.heading_deg,
+      obs.push_back({b.class_id, b.score, b.position_mm, b.oriented, b.angle_deg, b.heading_deg, b.length_mm, b.width_mm,
                      // the simulated belt runs along the image's x
                      (b.edges & (conveyor::BitResult::kLeft | conveyor::BitResult::kRight)) != 0});
     tracker.update(travel, obs);

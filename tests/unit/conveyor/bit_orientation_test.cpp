@@ -41,7 +41,7 @@ TEST(BitOrientation, EveryBitTypeAtEveryQuarterHasItsAngleAndHeading) {
 TEST(BitOrientation, ABoxThatClipsANeighbourStillGivesItsOwnBit) {
   // Crowded belts: boxes of slanted bits hold corners of their neighbours.
   sim::ConveyorCameraOptions o;
-  o.min_gap_mm = 0.5;
+  o.min_gap_mm = 1.0;
   int checked = 0, right = 0;
   for (uint64_t seed = 1; seed <= 6; ++seed) {
     const auto img = sim::renderConveyorImage(seed, 16, o);

@@ -78,6 +78,32 @@ TEST(BitTracker, ASightingNeverSeenAgainIsDropped) {
   EXPECT_EQ(t.dropped(), 1);
 }
 
+// On a standing belt: a bit taken away by hand is not waited for.
+TEST(BitTracker, AConfirmedBitNoLongerSeenInTheViewHasGone) {
+  TrackerOptions o;
+  o.vanish_misses = 5;
+  BitTracker t(o);
+  for (int f = 0; f < 3; ++f) t.update(0, {seen(3, 0, 0), seen(5, 30, 20)});
+  ASSERT_EQ(t.tracks().size(), 2u);
+  for (int f = 0; f < 4; ++f) t.update(0, {seen(5, 30, 20)});
+  ASSERT_EQ(t.tracks().size(), 2u);  // four frames without it: not yet
+  t.update(0, {seen(5, 30, 20)});
+  ASSERT_EQ(t.tracks().size(), 1u);
+  EXPECT_EQ(t.tracks()[0].classId(), 5);
+  EXPECT_EQ(t.vanished(), 1);
+  EXPECT_EQ(t.dropped(), 0);
+}
+
+TEST(BitTracker, OnAStandingBeltASightingNearTheViewsEndIsDroppedToo) {
+  TrackerOptions o;
+  o.max_misses = 3;
+  BitTracker t(o);
+  t.update(0, {seen(3, 75, 0)});  // within the margin of the view's end (80 mm), once
+  for (int f = 1; f <= 3; ++f) t.update(0, {});
+  EXPECT_TRUE(t.tracks().empty());
+  EXPECT_EQ(t.dropped(), 1);
+}
+
 TEST(BitTracker, ABitNearTheViewsEndIsNotMissedThere) {
   BitTracker t({});
   t.update(0, {seen(3, 30, 0)});

@@ -2,132 +2,14 @@
 // the simulated belt's bits off it, moving or stopped, and sorts each into its class's slot, tip
 // along the slot; the PLC's registers count them; a lost camera or belt stops it with the reason.
 // The simulated cell's truth is read here only, after the run.
-#include <gtest/gtest.h>
-#include <unistd.h>
-
-#include <cmath>
-#include <filesystem>
-#include <fstream>
-#include <sstream>
-#include <thread>
-
-#include "conveyor/conveyor_config.hpp"
-#include "core/log.hpp"
-#include "io/modbus/register_map.hpp"
-#include "io/modbus/word_codec.hpp"
-#include "services/device_factory.hpp"
+#include "unit/conveyor/conveyor_station_fixture.hpp"
 
 namespace picker {
 namespace {
 
-namespace fs = std::filesystem;
+using test::ConveyorStation;
 using packml::Command;
 using packml::State;
-
-const std::string kCfgDir = PICKER_SOURCE_DIR "/firmware_cfg";
-
-std::string readFile(const std::string& p) {
-  std::ifstream in(p);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-class ConveyorStation : public ::testing::Test {
- protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("picker-conveyor-station-" + std::to_string(::getpid()) + "-" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::create_directories(dir_);
-    text_ = readFile(kCfgDir + "/conveyor.yaml");
-    edit("model: models/", "model: " + kCfgDir + "/models/");
-    edit("model: models/", "model: " + kCfgDir + "/models/");
-    edit("calibration_file: conveyor-calibration.yaml", "calibration_file: " + kCfgDir + "/conveyor-calibration.yaml");
-    edit("  time_scale: 1", "  time_scale: 2");
-    edit("  part_count: 12", "  part_count: 6");
-    edit("  empty_belt_s: 5", "  empty_belt_s: 3");
-  }
-  void TearDown() override {
-    sup_.reset();
-    station_.reset();
-    fs::remove_all(dir_);
-  }
-  void edit(const std::string& from, const std::string& to) {
-    const auto at = text_.find(from);
-    ASSERT_NE(at, std::string::npos) << from;
-    text_.replace(at, from.size(), to);
-  }
-  std::string write() {
-    const std::string p = (dir_ / "conveyor.yaml").string();
-    std::ofstream(p) << text_;
-    return p;
-  }
-  void build() {
-    if (std::getenv("PICKER_TEST_VERBOSE")) log::setMinimumLevel(log::Level::kDebug);
-    auto config = loadStation(write());
-    ASSERT_TRUE(config.ok()) << config.error().message;
-    config_ = config.value();
-    auto station = buildStation(config_);
-    ASSERT_TRUE(station.ok()) << station.error().message;
-    station_ = std::make_unique<Station>(std::move(station.value()));
-    cell_ = station_->conveyor_cell;
-    sup_ = std::make_unique<Supervisor>(config_, std::move(station_->devices), *station_->clock, &image_);
-  }
-  // Ticks at the configured period until `done` or `seconds` of wall time.
-  bool run(const std::function<bool()>& done, double seconds) {
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-    while (std::chrono::steady_clock::now() < end) {
-      sup_->tick();
-      if (done()) return true;
-      std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(config_.tick_ms));
-    }
-    return false;
-  }
-  bool reach(State s, double seconds) {
-    return run([&] { return sup_->state() == s; }, seconds);
-  }
-  Pose o_T_belt() const { return cell_->options().base_T_belt; }
-  std::array<uint16_t, plc::ir::kCount> inputs() { return image_.takeStatus().input; }
-  // Runs the belt until the station suspends for want of bits.
-  void pickAll() {
-    sup_->command(Command::kReset);
-    ASSERT_TRUE(reach(State::kIdle, 20)) << packml::name(sup_->state());
-    sup_->command(Command::kStart);
-    ASSERT_TRUE(reach(State::kSuspended, 120)) << packml::name(sup_->state()) << ", placed " << sup_->counters().parts_placed;
-    EXPECT_EQ(sup_->stopReason(), StopReason::kBeltEmpty);
-  }
-  // Every bit on the belt placed once, in its class's slot, tip along the slot's x.
-  void expectAllSorted() {
-    auto cc = conveyor::loadConveyorConfig(config_.source_file, nullptr, static_cast<int>(config_.cycle.place_poses.size()));
-    ASSERT_TRUE(cc.ok());
-    const auto placed = cell_->placed();
-    EXPECT_EQ(placed.size(), cell_->bits().size());
-    std::vector<int> times(cell_->bits().size(), 0);
-    for (const auto& p : placed) {
-      ++times[static_cast<size_t>(p.bit)];
-      int slot = -1;
-      double best = 1e9;
-      for (size_t s = 0; s < config_.cycle.place_poses.size(); ++s) {
-        const double d = (config_.cycle.place_poses[s].translation() - p.base_T_tcp.translation()).norm();
-        if (d < best) best = d, slot = static_cast<int>(s);
-      }
-      EXPECT_LT(best, 1.0);
-      EXPECT_EQ(slot, cc->sorting.slot_of_class[static_cast<size_t>(p.class_id)]) << "bit " << p.bit;
-      const Eigen::Vector3d x = config_.cycle.place_poses[static_cast<size_t>(slot)].linear().col(0);
-      const double slot_deg = std::atan2(x.y(), x.x()) * 180 / 3.14159265358979323846;
-      EXPECT_LT(std::abs(std::remainder(p.heading_deg - slot_deg, 360.0)), 3.0) << "bit " << p.bit << " heading " << p.heading_deg;
-    }
-    for (size_t i = 0; i < times.size(); ++i) EXPECT_EQ(times[i], 1) << "bit " << i;
-  }
-
-  fs::path dir_;
-  std::string text_;
-  StationConfig config_;
-  std::unique_ptr<Station> station_;
-  std::shared_ptr<sim::ConveyorCell> cell_;
-  plc::PlcImage image_;
-  std::unique_ptr<Supervisor> sup_;
-};
 
 TEST_F(ConveyorStation, SortsEveryBitOffTheMovingBelt) {
   build();
@@ -157,9 +39,10 @@ TEST_F(ConveyorStation, SortsEveryBitOffTheMovingBelt) {
   EXPECT_EQ(r[plc::ir::kBeltSpeed], 0);  // Suspended: the belt stands
 }
 
+// The seed's run: 12 bits scattered under the camera, a jaw's room apart.
 TEST_F(ConveyorStation, SortsEveryBitOffAStoppedBelt) {
   edit("    speed_mm_s: 100", "    speed_mm_s: 0");
-  edit("  part_count: 6", "  part_count: 8");
+  edit("  part_count: 6", "  part_count: 12");
   build();
   pickAll();
   expectAllSorted();
@@ -254,6 +137,11 @@ TEST_F(ConveyorStation, ConfigErrorsNameTheKey) {
   EXPECT_NE(error("    backend: sim\n    image_size", "    backend: v4l2\n    image_size").find("conveyor.camera.source"),
             std::string::npos);
   EXPECT_NE(error("  empty_belt_s: 3", "  empty_belt_s: 3\n  speed: 2").find("conveyor.speed"), std::string::npos);
+  EXPECT_NE(error("    backend: sim\n    speed_mm_s", "    backend: modbus-tcp\n    modbus: {port: 0}\n    speed_mm_s").find("conveyor.belt.modbus.port"),
+            std::string::npos);
+  EXPECT_NE(error("    backend: sim\n    speed_mm_s", "    backend: modbus-tcp\n    modbus: {counts_per_mm: 10, encoder: 3}\n    speed_mm_s")
+                .find("conveyor.belt.modbus.encoder"),
+            std::string::npos);
   EXPECT_EQ(error("  empty_belt_s: 3", "  empty_belt_s: 3"), "");
 }
 

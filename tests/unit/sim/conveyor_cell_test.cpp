@@ -2,6 +2,7 @@
 // them there, and a grasp holds a bit only with the jaws around it, square to it, at its height,
 // where it is when the fingers meet.
 #include <gtest/gtest.h>
+#include <opencv2/imgproc.hpp>
 
 #include <cmath>
 
@@ -107,6 +108,35 @@ TEST_F(Fixture, JawsAlongTheBitOrAboveItOrIntoTheBeltHoldNothing) {
   EXPECT_TRUE(cell.onBelt()[0]);
 }
 
+// Two bits laid by hand along the belt's x, the second `dy` mm across from the first and `dx` along.
+ConveyorCellOptions pair(double dx, double dy) {
+  ConveyorCellOptions o = options();
+  o.layout = {{0, {0, 0}, 0, 195}, {0, {dx, dy}, 0, 195}};
+  return o;
+}
+
+TEST(ConveyorCellJaws, AFingerLandingOnANeighbourHoldsNothing) {
+  ManualClock clock;
+  // Fingers 16 mm apart, 3 mm thick, 8 mm wide: one lands 8 to 11 mm across from the TCP.
+  const double half_w = widestMm(screwdriverBits()[0]) / 2;
+  ConveyorCellOptions o = pair(0, 10 + half_w);  // the neighbour's near edge 10 mm off the axis
+  ConveyorCell cell(o, clock);
+  const Pose square = tcpAt(o, {0, 0, 3}, 90);
+  const auto r = cell.close(square, 30, clock.now());
+  EXPECT_EQ(r.outcome, GraspOutcome::kCollision) << r.detail;
+  EXPECT_EQ(r.part, 1);
+  EXPECT_NE(r.detail.find("finger lands on bit 1"), std::string::npos) << r.detail;
+  EXPECT_TRUE(cell.onBelt()[0]);
+  // With the neighbour's end 1 mm past the finger's edge (4 mm along from the TCP), it holds.
+  ConveyorCell shifted(pair(4 + 1 + 12.5, 10 + half_w), clock);
+  const auto ok = shifted.close(square, 30, clock.now());
+  EXPECT_EQ(ok.outcome, GraspOutcome::kHolding) << ok.detail;
+  EXPECT_EQ(ok.part, 0);
+  // And with the neighbour beyond the finger's outer face (11 mm), it holds too.
+  ConveyorCell apart(pair(0, 11.5 + half_w), clock);
+  EXPECT_EQ(apart.close(square, 30, clock.now()).outcome, GraspOutcome::kHolding);
+}
+
 TEST_F(Fixture, ReleasedBitsAreRecordedWithTheirHeadingTurnedByTheGripper) {
   Eigen::Vector3d p = centre(clock.now());
   p.z() = 3;
@@ -126,13 +156,38 @@ TEST_F(Fixture, ReleasedBitsAreRecordedWithTheirHeadingTurnedByTheGripper) {
   EXPECT_FALSE(cell.holding());
 }
 
-TEST(ConveyorCellLayout, AStoppedBeltHasItsBitsUnderTheCamera) {
+// The seed's run: 12 bits scattered under the camera of a standing belt, each wholly in view and
+// with a jaw's room (6 mm) to every other.
+TEST(ConveyorCellLayout, AStoppedBeltHasTwelveBitsWhollyUnderTheCameraAJawApart) {
   ManualClock clock;
   ConveyorCellOptions o = options();
   o.in_view = true;
-  o.bits = 8;
-  ConveyorCell cell(o, clock);
-  EXPECT_GE(cell.render(clock.now(), 1).bits.size(), 6u);
+  o.bits = 12;
+  o.camera.min_gap_mm = 6;
+  const double ppm = o.camera.px_per_mm;
+  for (uint64_t seed = 1; seed <= 10; ++seed) {
+    o.seed = seed;
+    ConveyorCell cell(o, clock);
+    const auto truth = cell.render(clock.now(), seed).bits;
+    ASSERT_EQ(truth.size(), 12u) << "seed " << seed;
+    std::vector<cv::RotatedRect> grown;
+    for (const auto& t : truth) {
+      cv::Point2f corners[4];
+      t.obb_px.points(corners);
+      for (const auto& c : corners) {
+        EXPECT_GE(c.x, 0) << "seed " << seed << " bit " << t.id;
+        EXPECT_LE(c.x, o.camera.width_px - 1) << "seed " << seed << " bit " << t.id;
+      }
+      const float half_gap = static_cast<float>((6 - 0.2) / 2 * ppm);
+      grown.emplace_back(t.obb_px.center, cv::Size2f(t.obb_px.size.width + 2 * half_gap, t.obb_px.size.height + 2 * half_gap),
+                         t.obb_px.angle);
+    }
+    std::vector<cv::Point2f> cross;
+    for (size_t i = 0; i < grown.size(); ++i)
+      for (size_t j = i + 1; j < grown.size(); ++j)
+        EXPECT_EQ(cv::rotatedRectangleIntersection(grown[i], grown[j], cross), cv::INTERSECT_NONE)
+            << "seed " << seed << ": bits " << truth[i].id << " and " << truth[j].id << " closer than 6 mm";
+  }
 }
 
 TEST(ConveyorDevices, TheBeltDriveRunsTheCellAndReportsTheEncoder) {

@@ -98,7 +98,7 @@ TEST(Conveyor, EachSilhouetteHasTheAngleAndLengthItsTruthSays) {
   // What the orientation stage will measure, measured on the picture: the rendering and the truth
   // agree on where each bit lies.
   ConveyorCameraOptions o;
-  o.min_gap_mm = 4;  // a box of one bit holds no part of another
+  o.min_gap_mm = 8;  // a box of one bit holds no part of another
   int checked = 0;
   for (uint64_t seed = 100; seed < 110; ++seed) {
     const auto img = renderConveyorImage(seed, 8, o);

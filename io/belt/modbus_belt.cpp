@@ -1,0 +1,158 @@
+#include "io/belt/modbus_belt.hpp"
+
+#include <modbus/modbus.h>
+
+#include <cerrno>
+#include <cmath>
+#include <memory>
+
+#include "core/guarded.hpp"
+#include "core/log.hpp"
+#include "io/modbus/word_codec.hpp"
+
+namespace picker {
+
+namespace {
+
+using Ctx = std::unique_ptr<modbus_t, void (*)(modbus_t*)>;
+
+void closeAndFree(modbus_t* c) {
+  modbus_close(c);
+  modbus_free(c);
+}
+
+}  // namespace
+
+ModbusBelt::ModbusBelt(const ModbusBeltConfig& config) : config_(config) {}
+
+ModbusBelt::~ModbusBelt() { disconnect(); }
+
+Status ModbusBelt::connect() {
+  if (!thread_.joinable()) {
+    quit_ = false;
+    thread_ = std::thread([this] {
+      // After an exception: the drive reads as lost, and the poller starts again.
+      while (!quit_ && !runGuarded("belt", "belt drive poller", [this] { poll(); })) {
+        connected_ = false;
+        std::this_thread::sleep_for(std::chrono::milliseconds(500));
+      }
+    });
+  }
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(1);
+  while (std::chrono::steady_clock::now() < deadline) {
+    if (connected_) return success();
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return Error{"belt: drive " + config_.address + ":" + std::to_string(config_.port) + " does not answer"};
+}
+
+void ModbusBelt::disconnect() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    commanded_mm_s_ = 0;  // the poller's last exchange stops the belt
+  }
+  quit_ = true;
+  if (thread_.joinable()) thread_.join();
+  connected_ = false;
+}
+
+Status ModbusBelt::run(double speed_mm_s) {
+  if (!connected_) return Error{"belt: drive " + config_.address + " not connected"};
+  std::lock_guard<std::mutex> lock(mutex_);
+  commanded_mm_s_ = speed_mm_s;
+  return success();
+}
+
+BeltStatus ModbusBelt::status() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  BeltStatus s;
+  s.connected = connected_;
+  s.running = s.connected && commanded_mm_s_ != 0;
+  s.speed_mm_s = speed_mm_s_;
+  s.travel_mm = travel_mm_;
+  if (fault_on_) s.fault = "drive fault (discrete input " + std::to_string(config_.fault_input) + " on)";
+  return s;
+}
+
+void ModbusBelt::poll() {
+  Ctx ctx(nullptr, closeAndFree);
+  const auto period = std::chrono::duration<double, std::milli>(config_.poll_ms);
+  auto next_try = std::chrono::steady_clock::now();
+  bool have_count = false;
+  uint32_t last_count = 0;
+  auto last_at = std::chrono::steady_clock::now();
+  const auto lost = [&](const char* what) {
+    log::error("belt", std::string("belt drive lost (") + what + "): " + modbus_strerror(errno));
+    connected_ = false;
+    {
+      // A drive found again does not start by itself: it runs when told to, after the station's Reset.
+      std::lock_guard<std::mutex> lock(mutex_);
+      commanded_mm_s_ = 0;
+    }
+    ctx.reset();
+    have_count = false;
+    next_try = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
+  };
+  // One exchange: run and speed out, count and fault in. False: the drive did not answer.
+  const auto exchange = [&](double speed) {
+    const long units = std::min(65535L, std::lround(std::abs(speed) * config_.speed_units_per_mm_s));
+    uint16_t words[2];
+    uint8_t fault = 0;
+    const char* failed = modbus_write_bit(ctx.get(), config_.run_coil, speed != 0) != 1 ? "run coil"
+                         : modbus_write_register(ctx.get(), config_.speed_register, static_cast<uint16_t>(units)) != 1
+                             ? "speed register"
+                         : modbus_read_input_registers(ctx.get(), config_.encoder_register, 2, words) != 2 ? "encoder"
+                         : config_.fault_input >= 0 && modbus_read_input_bits(ctx.get(), config_.fault_input, 1, &fault) != 1
+                             ? "fault input"
+                             : nullptr;
+    if (failed) {
+      lost(failed);
+      return false;
+    }
+    const uint32_t count = plc::decodeU32(words, config_.encoder_word_order);
+    const auto now = std::chrono::steady_clock::now();
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (have_count) {
+      // Signed difference: a 32-bit counter wraps; the belt never moves 2^31 counts in one poll.
+      const double mm = static_cast<int32_t>(count - last_count) / config_.counts_per_mm;
+      travel_mm_ += mm;
+      const double dt = std::chrono::duration<double>(now - last_at).count();
+      if (dt > 0) speed_mm_s_ += (mm / dt - speed_mm_s_) * std::min(1.0, dt / 0.1);  // about 100 ms of smoothing
+    }
+    have_count = true;
+    last_count = count;
+    last_at = now;
+    fault_on_ = fault != 0;
+    return true;
+  };
+  while (!quit_) {
+    if (!ctx) {
+      if (std::chrono::steady_clock::now() < next_try) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        continue;
+      }
+      ctx.reset(modbus_new_tcp(config_.address.c_str(), config_.port));
+      if (!ctx) return;
+      modbus_set_slave(ctx.get(), config_.unit_id);
+      const auto us = static_cast<uint32_t>(config_.response_timeout_ms * 1000);
+      modbus_set_response_timeout(ctx.get(), us / 1000000, us % 1000000);
+      if (modbus_connect(ctx.get()) != 0) {
+        ctx.reset();
+        next_try = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
+        continue;
+      }
+      log::info("belt", "belt drive " + config_.address + ":" + std::to_string(config_.port) + " connected");
+    }
+    double speed = 0;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      speed = commanded_mm_s_;
+    }
+    if (!exchange(speed)) continue;
+    connected_ = true;
+    std::this_thread::sleep_for(period);
+  }
+  if (ctx) exchange(0);  // leaving: the belt stops
+}
+
+}  // namespace picker
