@@ -9,6 +9,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <atomic>
+#include <cmath>
 #include <condition_variable>
 #include <deque>
 #include <filesystem>
@@ -88,7 +89,8 @@ json statusJson(const StationSnapshot& s, const std::string& station, double upt
   j["last_score"] = c.last_score;
   j["devices"] = json::array();
   for (const auto& d : s.devices) j["devices"].push_back({{"name", d.name}, {"ok", d.ok}, {"detail", d.detail}});
-  j["last_scan_id"] = s.last_scan ? s.last_scan->id : 0;
+  // On a conveyor station the "scan" is the camera's last frame.
+  j["last_scan_id"] = s.line_view ? s.line_view->frame : s.last_scan ? s.last_scan->id : 0;
   j["faults"] = s.faults.size();
   if (!s.faults.empty()) {
     const Fault& f = s.faults.back();
@@ -104,6 +106,17 @@ json faultsJson(const StationSnapshot& s) {
     out.push_back({{"time", isoTime(it->time)}, {"code", static_cast<int>(it->code)}, {"reason", text(it->code)},
                    {"component", it->component}, {"text", it->text}});
   return {{"faults", out}};
+}
+
+json lineJson(const conveyor::LineView& v) {
+  json bits = json::array();
+  for (const auto& b : v.bits)
+    bits.push_back({{"class", b.class_name}, {"class_id", b.class_id}, {"score", b.score},
+                    {"box_px", {b.box_px.x, b.box_px.y, b.box_px.width, b.box_px.height}},
+                    {"position_mm", {b.position_mm.x, b.position_mm.y}}, {"angle_deg", b.angle_deg},
+                    {"heading_deg", b.heading_deg}, {"oriented", b.oriented}});
+  return {{"id", v.frame}, {"time", isoTime(v.time)}, {"kind", "conveyor"}, {"bits", bits}, {"tracked", v.tracked},
+          {"wall_ms", v.vision_ms}, {"has_picture", !v.bgr.empty()}};
 }
 
 json scanJson(const ScanRecord& r, const StationConfig& config) {
@@ -333,8 +346,17 @@ StationSnapshot snapshotOf(const Supervisor& sup) {
        : gs >= 0 && static_cast<size_t>(gs) < std::size(kGripperStates) ? kGripperStates[gs]
                          : "?"},
   };
+  if (sup.hasLine()) {
+    const BeltStatus& b = sup.beltStatus();
+    s.devices.push_back({"belt", b.connected && b.fault.empty(),
+                         !b.fault.empty() ? b.fault
+                         : !b.connected   ? "not connected"
+                         : b.running      ? "running, " + std::to_string(static_cast<int>(std::lround(b.speed_mm_s))) + " mm/s"
+                                          : "stopped"});
+  }
   s.faults.assign(sup.faults().entries().begin(), sup.faults().entries().end());
   s.last_scan = sup.lastScan();
+  s.line_view = sup.lineView();
   return s;
 }
 
@@ -527,6 +549,23 @@ bool WebView::Impl::streamStep(StreamSeen& seen, httplib::DataSink& sink) {
 }
 
 void WebView::Impl::scanPicture(const httplib::Request&, httplib::Response& res) {
+  if (const auto view = copy().line_view) {
+    // A conveyor station's: its camera's last frame, with what the vision found drawn on it.
+    if (view->bgr.empty()) return sendError(res, 404, "no frame with a picture yet");
+    std::lock_guard<std::mutex> l(picture_m);
+    if (picture_id != view->frame) {
+      cv::Mat picture = view->bgr.clone();
+      conveyor::drawBits(picture, view->bits);
+      std::vector<uchar> png;
+      if (!cv::imencode(".png", picture, png)) return sendError(res, 500, "the picture could not be encoded");
+      picture_png.assign(png.begin(), png.end());
+      picture_id = view->frame;
+    }
+    res.set_header("Cache-Control", "no-store");
+    res.set_header("X-Scan-Id", std::to_string(picture_id));
+    res.set_content(picture_png, "image/png");
+    return;
+  }
   const auto scan = copy().last_scan;
   if (!scan || scan->frame.depth.empty()) return sendError(res, 404, "no scan with a picture yet");
   std::lock_guard<std::mutex> l(picture_m);
@@ -652,7 +691,9 @@ void WebView::Impl::routes() {
   });
   s.Get("/api/v1/faults", [this](const httplib::Request&, httplib::Response& res) { sendJson(res, faultsJson(copy())); });
   s.Get("/api/v1/scan", [this](const httplib::Request&, httplib::Response& res) {
-    const auto scan = copy().last_scan;
+    const auto snap = copy();
+    if (snap.line_view) return sendJson(res, lineJson(*snap.line_view));
+    const auto scan = snap.last_scan;
     if (!scan) return sendError(res, 404, "no scan yet");
     sendJson(res, scanJson(*scan, *config));
   });

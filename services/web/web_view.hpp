@@ -36,6 +36,7 @@ struct StationSnapshot {
   std::vector<DeviceHealth> devices;
   std::vector<Fault> faults;  // oldest first
   std::shared_ptr<const ScanRecord> last_scan;
+  std::shared_ptr<const conveyor::LineView> line_view;  // conveyor stations: the camera's last frame
 };
 
 // Read on the supervisor's thread: the snapshot of it the view shows.

@@ -192,6 +192,16 @@ async function refreshScan(id) {
   try { r = await api("scan"); } catch (e) { return; }
   $("scan-id").textContent = "#" + r.id + ", " + r.time + (r.part ? ", part " + r.part : "");
   if (r.has_picture) $("scan-img").src = "/api/v1/scan/picture.png?id=" + (id || r.id);
+  if (r.kind === "conveyor") {  // the belt camera's last frame
+    const bits = r.bits || [];
+    kv($("scan-summary"), [["bits in the frame", bits.length], ["bits tracked", r.tracked], ["vision wall time", fixed(r.wall_ms, 0) + " ms"]]);
+    kv($("scan-timing"), []);
+    fill($("scan-rejected"), []);
+    $("scan-parts").tHead.innerHTML = "<tr><th>#</th><th>class, score</th><th>x, y (mm, belt)</th><th>angle, heading (deg)</th></tr>";
+    fill($("scan-parts"), bits.map((b, i) => row([i, b.class + " " + fixed(b.score, 2), b.position_mm.map((v) => v.toFixed(1)).join(", "),
+      fixed(b.angle_deg, 1) + ", " + fixed(b.heading_deg, 1)])));
+    return;
+  }
   const objects = r.objects || [], grasps = r.grasps || [];
   kv($("scan-summary"), [
     ["parts found", objects.length],

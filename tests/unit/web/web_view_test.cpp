@@ -267,6 +267,56 @@ TEST_F(WebViewTest, TheLastScanComesWithItsPicture) {
   EXPECT_EQ(img.rows, config.camera.intrinsics.height);
 }
 
+// A conveyor station's "scan" is its camera's last frame: the bits found in it, and the picture
+// with them drawn.
+TEST_F(WebViewTest, AConveyorStationShowsItsCamerasLastFrame) {
+  auto v = std::make_shared<conveyor::LineView>();
+  v->frame = 41;
+  v->time = std::chrono::system_clock::now();
+  v->bgr = cv::Mat(480, 640, CV_8UC3, cv::Scalar(60, 60, 60));
+  conveyor::BitResult b;
+  b.class_name = "PH2";
+  b.class_id = 9;
+  b.score = 0.97f;
+  b.box_px = {300, 200, 120, 30};
+  b.oriented = true;
+  b.rect_px = cv::RotatedRect({360, 215}, {110, 24}, 0);
+  b.center_px = {360, 215};
+  b.position_mm = {10.5, -3.25};
+  b.angle_deg = 0.5;
+  b.heading_deg = 180.5;
+  v->bits = {b};
+  v->tracked = 3;
+  snapshot.line_view = v;
+  view->publish(snapshot);
+  auto c = client();
+  auto st = c.Get("/api/v1/status");
+  ASSERT_TRUE(st);
+  EXPECT_EQ(body(st)["last_scan_id"], 41);
+  auto j = c.Get("/api/v1/scan");
+  ASSERT_TRUE(j);
+  ASSERT_EQ(j->status, 200);
+  const json s = body(j);
+  EXPECT_EQ(s["kind"], "conveyor");
+  EXPECT_EQ(s["id"], 41);
+  EXPECT_EQ(s["tracked"], 3);
+  ASSERT_EQ(s["bits"].size(), 1u);
+  EXPECT_EQ(s["bits"][0]["class"], "PH2");
+  EXPECT_DOUBLE_EQ(s["bits"][0]["position_mm"][1].get<double>(), -3.25);
+  EXPECT_DOUBLE_EQ(s["bits"][0]["heading_deg"].get<double>(), 180.5);
+  auto png = c.Get("/api/v1/scan/picture.png");
+  ASSERT_TRUE(png);
+  ASSERT_EQ(png->status, 200);
+  EXPECT_EQ(png->get_header_value("X-Scan-Id"), "41");
+  const cv::Mat img = cv::imdecode(std::vector<uchar>(png->body.begin(), png->body.end()), cv::IMREAD_COLOR);
+  ASSERT_EQ(img.size(), cv::Size(640, 480));
+  // The bit is drawn: the picture differs from the bare frame around it, not far from it.
+  cv::Mat diff;
+  cv::absdiff(img, v->bgr, diff);
+  EXPECT_GT(cv::countNonZero(diff.reshape(1)(cv::Rect(290 * 3, 190, 140 * 3, 50))), 0);
+  EXPECT_EQ(cv::countNonZero(diff.reshape(1)(cv::Rect(0, 400, 100 * 3, 80))), 0);
+}
+
 TEST_F(WebViewTest, CommandsAreRefusedInProductionAndWithoutTheToken) {
   std::vector<Command> executed;
   publish(packml::UnitMode::kProduction);
