@@ -6,8 +6,8 @@
 #include <cmath>
 #include <memory>
 
-#include "core/guarded.hpp"
 #include "core/log.hpp"
+#include "io/modbus/modbus_poller.hpp"
 #include "io/modbus/word_codec.hpp"
 
 namespace picker {
@@ -28,22 +28,8 @@ ModbusBelt::ModbusBelt(const ModbusBeltConfig& config) : config_(config) {}
 ModbusBelt::~ModbusBelt() { disconnect(); }
 
 Status ModbusBelt::connect() {
-  if (!thread_.joinable()) {
-    quit_ = false;
-    thread_ = std::thread([this] {
-      // After an exception: the drive reads as lost, and the poller starts again.
-      while (!quit_ && !runGuarded("belt", "belt drive poller", [this] { poll(); })) {
-        connected_ = false;
-        std::this_thread::sleep_for(std::chrono::milliseconds(500));
-      }
-    });
-  }
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(1);
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (connected_) return success();
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  return Error{"belt: drive " + config_.address + ":" + std::to_string(config_.port) + " does not answer"};
+  return startPoller(thread_, quit_, connected_, "belt", "belt drive poller", [this] { poll(); },
+                     "belt: drive " + config_.address + ":" + std::to_string(config_.port));
 }
 
 void ModbusBelt::disconnect() {

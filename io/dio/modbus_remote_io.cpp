@@ -5,8 +5,8 @@
 #include <cerrno>
 #include <chrono>
 
-#include "core/guarded.hpp"
 #include "core/log.hpp"
+#include "io/modbus/modbus_poller.hpp"
 
 namespace picker {
 
@@ -20,23 +20,8 @@ ModbusRemoteIo::ModbusRemoteIo(const DioConfig& config) : config_(config) {
 ModbusRemoteIo::~ModbusRemoteIo() { disconnect(); }
 
 Status ModbusRemoteIo::connect() {
-  if (!thread_.joinable()) {
-    quit_ = false;
-    thread_ = std::thread([this] {
-      // After an exception: the coupler reads as lost, and the poller starts again.
-      while (!quit_ && !runGuarded("dio", "remote I/O poller", [this] { run(); })) {
-        connected_ = false;
-        std::this_thread::sleep_for(std::chrono::milliseconds(500));
-      }
-    });
-  }
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(1);
-  while (std::chrono::steady_clock::now() < deadline) {
-    if (connected_) return success();
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  return Error{"dio: remote I/O coupler " + config_.remote_address + ":" + std::to_string(config_.remote_port) +
-               " does not answer"};
+  return startPoller(thread_, quit_, connected_, "dio", "remote I/O poller", [this] { run(); },
+                     "dio: remote I/O coupler " + config_.remote_address + ":" + std::to_string(config_.remote_port));
 }
 
 void ModbusRemoteIo::disconnect() {

@@ -549,40 +549,38 @@ bool WebView::Impl::streamStep(StreamSeen& seen, httplib::DataSink& sink) {
 }
 
 void WebView::Impl::scanPicture(const httplib::Request&, httplib::Response& res) {
-  if (const auto view = copy().line_view) {
-    // A conveyor station's: its camera's last frame, with what the vision found drawn on it.
-    if (view->bgr.empty()) return sendError(res, 404, "no frame with a picture yet");
+  // Drawn on a web thread once per scan (or frame), kept for the next request.
+  const auto serve = [&](uint64_t id, const std::function<cv::Mat()>& draw) {
     std::lock_guard<std::mutex> l(picture_m);
-    if (picture_id != view->frame) {
-      cv::Mat picture = view->bgr.clone();
-      conveyor::drawBits(picture, view->bits);
+    if (picture_id != id) {
       std::vector<uchar> png;
-      if (!cv::imencode(".png", picture, png)) return sendError(res, 500, "the picture could not be encoded");
+      if (!cv::imencode(".png", draw(), png)) return sendError(res, 500, "the picture could not be encoded");
       picture_png.assign(png.begin(), png.end());
-      picture_id = view->frame;
+      picture_id = id;
     }
     res.set_header("Cache-Control", "no-store");
     res.set_header("X-Scan-Id", std::to_string(picture_id));
     res.set_content(picture_png, "image/png");
-    return;
+  };
+  const auto snap = copy();
+  if (const auto& view = snap.line_view) {
+    // A conveyor station's: its camera's last frame, with what the vision found drawn on it.
+    if (view->bgr.empty()) return sendError(res, 404, "no frame with a picture yet");
+    return serve(view->frame, [&] {
+      cv::Mat picture = view->bgr.clone();
+      conveyor::drawBits(picture, view->bits);
+      return picture;
+    });
   }
-  const auto scan = copy().last_scan;
+  const auto& scan = snap.last_scan;
   if (!scan || scan->frame.depth.empty()) return sendError(res, 404, "no scan with a picture yet");
-  std::lock_guard<std::mutex> l(picture_m);
-  if (picture_id != scan->id) {
+  serve(scan->id, [&] {
     const perception::PartModel* model = nullptr;
     if (models && scan->part_index >= 0 && static_cast<size_t>(scan->part_index) < models->size())
       model = &(*models)[static_cast<size_t>(scan->part_index)];
-    cv::Mat picture = scan->result ? perception::renderResult(scan->frame, *scan->result, model, config->gripper.stroke_mm)
-                                   : perception::colorizeDepth(scan->frame);
-    std::vector<uchar> png;
-    if (!cv::imencode(".png", picture, png)) return sendError(res, 500, "the picture could not be encoded");
-    picture_png.assign(png.begin(), png.end());
-    picture_id = scan->id;
-  }
-  res.set_header("Cache-Control", "no-store");
-  res.set_header("X-Scan-Id", std::to_string(picture_id));
-  res.set_content(picture_png, "image/png");
+    return scan->result ? perception::renderResult(scan->frame, *scan->result, model, config->gripper.stroke_mm)
+                        : perception::colorizeDepth(scan->frame);
+  });
 }
 
 void WebView::Impl::scanFile(const httplib::Request& req, httplib::Response& res) {

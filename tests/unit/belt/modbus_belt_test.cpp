@@ -12,83 +12,33 @@
 
 #include "io/belt/modbus_belt.hpp"
 #include "io/modbus/word_codec.hpp"
+#include "unit/modbus/modbus_device_double.hpp"
 
 namespace picker {
 namespace {
 
-// A drive: coils, discrete inputs, holding and input registers (16 of each), served by
-// libmodbus's own receive/reply loop. The test sets the encoder count and the fault input.
-class Drive {
- public:
-  explicit Drive(int port) : port_(port) { start(); }
-  ~Drive() { stop(); }
-  void start() {
-    quit_ = false;
-    ctx_ = modbus_new_tcp("127.0.0.1", port_);
-    map_ = modbus_mapping_new(16, 16, 16, 16);
-    listen_ = modbus_tcp_listen(ctx_, 4);
-    ASSERT_GE(listen_, 0);
-    thread_ = std::thread([this] {
-      int client = -1;
-      while (!quit_) {
-        fd_set set;
-        FD_ZERO(&set);
-        FD_SET(listen_, &set);
-        if (client >= 0) FD_SET(client, &set);
-        timeval tv{0, 20000};
-        if (select(std::max(listen_, client) + 1, &set, nullptr, nullptr, &tv) <= 0) continue;
-        if (FD_ISSET(listen_, &set)) {
-          if (client >= 0) close(client);
-          client = modbus_tcp_accept(ctx_, &listen_);
-        } else if (client >= 0 && FD_ISSET(client, &set)) {
-          uint8_t q[MODBUS_TCP_MAX_ADU_LENGTH];
-          modbus_set_socket(ctx_, client);
-          const int n = modbus_receive(ctx_, q);
-          if (n > 0) {
-            plc::encodeU32(count, WordOrder::kCdab, &map_->tab_input_registers[4]);  // at 4 and 5, low word first
-            map_->tab_input_bits[7] = fault;
-            modbus_reply(ctx_, q, n, map_);
-            run_coil = map_->tab_bits[2];
-            speed_register = map_->tab_registers[3];
-          } else if (n < 0) {
-            close(client);
-            client = -1;
-          }
-        }
-      }
-      if (client >= 0) close(client);
-    });
-  }
-  void stop() {
-    quit_ = true;
-    if (thread_.joinable()) thread_.join();
-    if (listen_ >= 0) close(listen_);
-    listen_ = -1;
-    if (map_) modbus_mapping_free(map_);
-    map_ = nullptr;
-    if (ctx_) modbus_free(ctx_);
-    ctx_ = nullptr;
-  }
+// A drive: the encoder's count at input registers 4 and 5 (low word first), its fault at discrete
+// input 7, the run coil 2 and the speed register 3 as written.
+struct Drive {
+  explicit Drive(int port)
+      : device(port,
+               [this](modbus_mapping_t* m) {
+                 plc::encodeU32(count, WordOrder::kCdab, &m->tab_input_registers[4]);
+                 m->tab_input_bits[7] = fault;
+               },
+               [this](modbus_mapping_t* m) {
+                 run_coil = m->tab_bits[2];
+                 speed_register = m->tab_registers[3];
+               }) {}
+  void start() { device.start(); }
+  void stop() { device.stop(); }
   std::atomic<uint32_t> count{0};
   std::atomic<uint8_t> fault{0}, run_coil{0};
   std::atomic<uint16_t> speed_register{0};
-
- private:
-  int port_;
-  modbus_t* ctx_ = nullptr;
-  modbus_mapping_t* map_ = nullptr;
-  int listen_ = -1;
-  std::thread thread_;
-  std::atomic<bool> quit_{false};
+  test::ModbusDeviceDouble device;  // last: its thread reads the members above
 };
 
-bool eventually(const std::function<bool()>& pred, int ms = 2000) {
-  for (int i = 0; i < ms / 5; ++i) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  return false;
-}
+using test::eventually;
 
 ModbusBeltConfig driveConfig(int port) {
   ModbusBeltConfig c;

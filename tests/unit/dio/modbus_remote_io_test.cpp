@@ -9,80 +9,24 @@
 #include <thread>
 
 #include "io/dio/modbus_remote_io.hpp"
+#include "unit/modbus/modbus_device_double.hpp"
 
 namespace picker {
 namespace {
 
-// A coupler: 16 discrete inputs, 16 coils, served by libmodbus's own receive/reply loop.
-class Coupler {
- public:
-  explicit Coupler(int port) : port_(port) { start(); }
-  ~Coupler() { stop(); }
-  void start() {
-    quit_ = false;
-    ctx_ = modbus_new_tcp("127.0.0.1", port_);
-    map_ = modbus_mapping_new(16, 16, 0, 0);
-    for (int i = 0; i < 16; ++i) map_->tab_input_bits[i] = inputs_[i];
-    listen_ = modbus_tcp_listen(ctx_, 4);
-    ASSERT_GE(listen_, 0);
-    thread_ = std::thread([this] {
-      int client = -1;
-      while (!quit_) {
-        fd_set set;
-        FD_ZERO(&set);
-        FD_SET(listen_, &set);
-        if (client >= 0) FD_SET(client, &set);
-        timeval tv{0, 20000};
-        if (select(std::max(listen_, client) + 1, &set, nullptr, nullptr, &tv) <= 0) continue;
-        if (FD_ISSET(listen_, &set)) {
-          if (client >= 0) close(client);
-          client = modbus_tcp_accept(ctx_, &listen_);
-        } else if (client >= 0 && FD_ISSET(client, &set)) {
-          uint8_t q[MODBUS_TCP_MAX_ADU_LENGTH];
-          modbus_set_socket(ctx_, client);
-          const int n = modbus_receive(ctx_, q);
-          if (n > 0) {
-            for (int i = 0; i < 16; ++i) map_->tab_input_bits[i] = inputs_[i];
-            modbus_reply(ctx_, q, n, map_);
-            for (int i = 0; i < 16; ++i) coils_[i] = map_->tab_bits[i];
-          } else if (n < 0) {
-            close(client);
-            client = -1;
-          }
-        }
-      }
-      if (client >= 0) close(client);
-    });
-  }
-  void stop() {
-    quit_ = true;
-    if (thread_.joinable()) thread_.join();
-    if (listen_ >= 0) close(listen_);
-    listen_ = -1;
-    if (map_) modbus_mapping_free(map_);
-    map_ = nullptr;
-    if (ctx_) modbus_free(ctx_);
-    ctx_ = nullptr;
-  }
+// A coupler: 16 discrete inputs and 16 coils.
+struct Coupler {
+  explicit Coupler(int port)
+      : device(port, [this](modbus_mapping_t* m) { for (int i = 0; i < 16; ++i) m->tab_input_bits[i] = inputs_[i]; },
+               [this](modbus_mapping_t* m) { for (int i = 0; i < 16; ++i) coils_[i] = m->tab_bits[i]; }) {}
+  void start() { device.start(); }
+  void stop() { device.stop(); }
   std::atomic<uint8_t> inputs_[16] = {};
   std::atomic<uint8_t> coils_[16] = {};
-
- private:
-  int port_;
-  modbus_t* ctx_ = nullptr;
-  modbus_mapping_t* map_ = nullptr;
-  int listen_ = -1;
-  std::thread thread_;
-  std::atomic<bool> quit_{false};
+  test::ModbusDeviceDouble device;  // last: its thread reads the members above
 };
 
-bool eventually(const std::function<bool()>& pred, int ms = 2000) {
-  for (int i = 0; i < ms / 5; ++i) {
-    if (pred()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  return false;
-}
+using test::eventually;
 
 TEST(ModbusRemoteIo, MirrorsTheCouplerAndSurvivesItGoingAway) {
   const int port = 21000 + getpid() % 1000;
