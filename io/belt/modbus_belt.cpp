@@ -5,6 +5,7 @@
 #include <cerrno>
 #include <cmath>
 #include <memory>
+#include <stdexcept>
 
 #include "core/log.hpp"
 #include "io/modbus/modbus_poller.hpp"
@@ -43,8 +44,10 @@ void ModbusBelt::disconnect() {
 }
 
 Status ModbusBelt::run(double speed_mm_s) {
-  if (!connected_) return Error{"belt: drive " + config_.address + " not connected"};
+  if (speed_mm_s < 0) return Error{"belt: runs forward only (asked " + std::to_string(speed_mm_s) + " mm/s)"};
+  // Under the lock the poller takes to mark the drive lost: a speed set is never one from before.
   std::lock_guard<std::mutex> lock(mutex_);
+  if (!connected_) return Error{"belt: drive " + config_.address + " not connected"};
   commanded_mm_s_ = speed_mm_s;
   return success();
 }
@@ -67,21 +70,24 @@ void ModbusBelt::poll() {
   bool have_count = false;
   uint32_t last_count = 0;
   auto last_at = std::chrono::steady_clock::now();
+  // A drive found again does not start by itself: it runs when told to, after the station's Reset.
+  const auto forget = [&] {
+    std::lock_guard<std::mutex> lock(mutex_);
+    connected_ = false;
+    commanded_mm_s_ = 0;
+    speed_mm_s_ = 0;
+  };
+  forget();  // also after an exception restarted this poller
   const auto lost = [&](const char* what) {
     log::error("belt", std::string("belt drive lost (") + what + "): " + modbus_strerror(errno));
-    connected_ = false;
-    {
-      // A drive found again does not start by itself: it runs when told to, after the station's Reset.
-      std::lock_guard<std::mutex> lock(mutex_);
-      commanded_mm_s_ = 0;
-    }
+    forget();
     ctx.reset();
     have_count = false;
     next_try = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
   };
   // One exchange: run and speed out, count and fault in. False: the drive did not answer.
   const auto exchange = [&](double speed) {
-    const long units = std::min(65535L, std::lround(std::abs(speed) * config_.speed_units_per_mm_s));
+    const long units = std::min(65535L, std::lround(speed * config_.speed_units_per_mm_s));
     uint16_t words[2];
     uint8_t fault = 0;
     const char* failed = modbus_write_bit(ctx.get(), config_.run_coil, speed != 0) != 1 ? "run coil"
@@ -118,7 +124,7 @@ void ModbusBelt::poll() {
         continue;
       }
       ctx.reset(modbus_new_tcp(config_.address.c_str(), config_.port));
-      if (!ctx) return;
+      if (!ctx) throw std::runtime_error(std::string("modbus_new_tcp: ") + modbus_strerror(errno));  // tried again
       modbus_set_slave(ctx.get(), config_.unit_id);
       const auto us = static_cast<uint32_t>(config_.response_timeout_ms * 1000);
       modbus_set_response_timeout(ctx.get(), us / 1000000, us % 1000000);
@@ -135,7 +141,10 @@ void ModbusBelt::poll() {
       speed = commanded_mm_s_;
     }
     if (!exchange(speed)) continue;
-    connected_ = true;
+    if (!connected_) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      connected_ = true;
+    }
     std::this_thread::sleep_for(period);
   }
   if (ctx) exchange(0);  // leaving: the belt stops

@@ -20,7 +20,7 @@ class ModbusBelt final : public Belt {
   ~ModbusBelt() override;
   Status connect() override;  // starts polling; fails if the drive does not answer in 1 s
   void disconnect() override;  // the belt told to stop, then polling ends
-  Status run(double speed_mm_s) override;
+  Status run(double speed_mm_s) override;  // forward only: a negative speed is refused
   BeltStatus status() override;
 
  private:

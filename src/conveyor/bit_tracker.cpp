@@ -30,13 +30,13 @@ const Track* BitTracker::find(int id) const {
   return nullptr;
 }
 
+namespace {
+// Belt travel below which it has stood: the encoder's jitter, not motion.
+constexpr double kStoodMm = 0.5;
+}  // namespace
+
 void BitTracker::update(double travel_mm, const std::vector<Observation>& observations) {
-  if (frame_ == 0) first_travel_ = last_travel_ = travel_mm;
-  // Near the view's ends a bit may be coming in or going out, cut off: unseen there is no miss.
-  // On a belt that has not moved since the last frame nothing comes or goes.
-  const bool moved = std::abs(travel_mm - last_travel_) > 0.5;
-  last_travel_ = travel_mm;
-  const double margin = moved ? o_.view_margin_mm : 0;
+  if (frame_ == 0) first_travel_ = travel_mm;
   ++frame_;
   // Greedy nearest pairs within the gate, closest first: bits lie apart by more than their width,
   // the gate is less, so a pair is seldom contested.
@@ -61,6 +61,7 @@ void BitTracker::update(double travel_mm, const std::vector<Observation>& observ
     ++t.hits;
     t.misses = 0;
     t.last_frame = frame_;
+    t.seen_at_travel = travel_mm;
     if (ob.class_id >= 0 && ob.class_id < static_cast<int>(t.votes.size())) t.votes[static_cast<size_t>(ob.class_id)] += ob.score;
     if (ob.oriented && (!t.oriented || ob.score >= t.best_score)) {
       t.oriented = true;
@@ -84,12 +85,19 @@ void BitTracker::update(double travel_mm, const std::vector<Observation>& observ
   for (size_t i = 0; i < tracks_.size(); ++i) {
     if (track_used[i]) continue;
     const double along = alongAt(tracks_[i], travel_mm);
+    // Near the view's ends a bit may be coming in or going out, cut off: unseen there is no miss,
+    // unless the belt has not moved since it was last seen (nothing came or went).
+    const bool stood = std::abs(travel_mm - tracks_[i].seen_at_travel) < kStoodMm;
+    const double margin = stood ? 0 : o_.view_margin_mm;
     if (along > o_.view_from_mm + margin && along < o_.view_to_mm - margin) ++tracks_[i].misses;
   }
   tracks_.erase(std::remove_if(tracks_.begin(), tracks_.end(),
                                [&](const Track& t) {
                                  const bool drop = !t.confirmed && t.misses >= o_.max_misses;
-                                 const bool vanish = t.confirmed && t.misses >= o_.vanish_misses;
+                                 // Gone only from under a camera that kept looking at its place: on a
+                                 // moving belt a bit goes on, to be counted if it passes unpicked.
+                                 const bool vanish = t.confirmed && t.misses >= o_.vanish_misses &&
+                                                     std::abs(travel_mm - t.seen_at_travel) < kStoodMm;
                                  dropped_ += drop;
                                  vanished_ += vanish;
                                  return drop || vanish;

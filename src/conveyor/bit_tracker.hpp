@@ -19,8 +19,8 @@ struct TrackerOptions {
   double gate_mm = 6;                  // a detection this close to a track's place is that bit
   int confirm_hits = 2;                // seen this often before it may be picked
   int max_misses = 3;                  // unconfirmed, unseen this often where the camera looks: dropped
-  // Confirmed, unseen this often in a row where the camera looks: gone (taken by hand, or a
-  // second track of a bit picked). On a moving belt a bit crosses the view in fewer frames.
+  // Confirmed, unseen this often in a row where the camera looks, the belt standing since it was
+  // last seen: gone (taken by hand, or a second track of a bit picked).
   int vanish_misses = 20;
   // The camera's view along the travel, world mm: where a track is expected to be seen.
   double view_from_mm = -80, view_to_mm = 80;
@@ -51,6 +51,7 @@ struct Track {
   double angle_deg = 0, heading_deg = 0, best_score = 0;
   double length_mm = 0, width_mm = 0;  // from the same sighting as the angle
   int first_frame = 0, last_frame = 0;
+  double seen_at_travel = 0;  // the encoder when it was last seen
 
   int classId() const;
   double classShare() const;  // the voted class's share of all votes, [0, 1]
@@ -85,7 +86,7 @@ class BitTracker {
   TrackerOptions o_;
   std::vector<Track> tracks_;
   std::vector<cv::Point2d> gone_;  // belt positions of passed tracks, until they leave the view
-  double first_travel_ = 0, last_travel_ = 0;  // at the first frame, and the last
+  double first_travel_ = 0;  // the encoder at the first frame
   int next_id_ = 1, frame_ = 0, dropped_ = 0, vanished_ = 0;
 };
 

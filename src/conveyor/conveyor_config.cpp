@@ -125,7 +125,8 @@ void readPick(MapReader m, PickConfig& p) {
                                  "failed grasps on one bit before it is left: to pass by (counted missed) or, on a standing belt, to the operator");
   p.neighbour_margin_mm = m.number("neighbour_margin_mm", p.neighbour_margin_mm, 0, 50, "mm",
                                    "each neighbour's seen outline is grown by this before the fingers' footprint is checked against it "
-                                   "(the vision's error); a bit the fingers cannot reach without touching one is taken after the clear ones");
+                                   "(the vision's error); a bit the fingers cannot reach without touching one is not picked until they have gone "
+                                   "(on a standing belt: left to the operator, StopReason 21)");
   m.finish();
 }
 
@@ -156,8 +157,8 @@ void readTracking(MapReader m, TrackerOptions& t) {
   t.confirm_hits = m.integer("confirm_hits", t.confirm_hits, 1, 100, "frames", "seen this often before it may be picked");
   t.max_misses = m.integer("max_misses", t.max_misses, 1, 100, "frames", "an unconfirmed bit not seen this often where the camera looks is dropped");
   t.vanish_misses = m.integer("vanish_misses", t.vanish_misses, 1, 10000, "frames",
-                              "a confirmed bit not seen this often in a row where the camera looks has gone (taken by hand, "
-                              "or a second sighting of one picked) and is dropped");
+                              "a confirmed bit not seen this often in a row where the camera looks, the belt standing since it was "
+                              "last seen, has gone (taken by hand, or a second sighting of one picked) and is dropped");
   m.finish();
 }
 

@@ -100,8 +100,9 @@ Status ConveyorLine::start() {
 }
 
 void ConveyorLine::stop() {
-  quit_ = true;
+  const bool asked_before = quit_.exchange(true);
   if (!worker_.joinable()) return;
+  if (asked_before && stuck_warned_ && !done_) return;  // waited for once already
   // A capture that never returns must not hold the supervisor's tick: the worker is left to end
   // when it does, and start() refuses until then.
   const auto give_up = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
@@ -133,6 +134,7 @@ LineStats ConveyorLine::stats() const {
 
 void ConveyorLine::work() {
   const auto fail = [this](LineFault::Kind kind, const std::string& text) {
+    if (quit_) return;  // stopped meanwhile: a capture that failed late says nothing of the station now
     std::lock_guard<std::mutex> lock(mutex_);
     fault_ = LineFault{kind, text};
   };
@@ -214,17 +216,19 @@ std::optional<PickPlan> ConveyorLine::plan(const ReachTime& reach, double descen
   std::lock_guard<std::mutex> lock(mutex_);
   std::optional<PickPlan> best;
   double best_x = -1e18;
-  bool best_clear = false;
   const auto& tracks = tracker_.tracks();
   for (const Track& t : tracks) {
     if (!t.confirmed || !t.oriented) continue;
     if (const auto f = failures_.find(t.id); f != failures_.end() && f->second >= p.attempts_per_bit) continue;
+    // A bit the fingers cannot reach without coming down on a neighbour is not offered: it waits
+    // for its neighbours to go, or passes (counted missed), or on a standing belt is left to the
+    // operator.
     const std::optional<double> offset = graspOffset(t, tracks, jaws_, p.neighbour_margin_mm);
-    const bool clear = offset.has_value();
+    if (!offset) continue;
     // The fingers' point on the belt, carried with it like the bit's middle.
     Track aim = t;
     const double h = t.heading_deg * CV_PI / 180;
-    aim.belt_mm += cv::Point2d(std::cos(h), std::sin(h)) * offset.value_or(0);
+    aim.belt_mm += cv::Point2d(std::cos(h), std::sin(h)) * *offset;
     const double x0 = tracker_.alongAt(t, travel);
     // Seconds from now until the fingers meet: the reach, the wait above, the descent and the
     // close, or later where the bit must first come into the window.
@@ -236,17 +240,15 @@ std::optional<PickPlan> ConveyorLine::plan(const ReachTime& reach, double descen
     if (v > 0 && x0 + v * tau < p.window_from_mm) tau = (p.window_from_mm - x0) / v;
     const cv::Point2d at = tracker_.worldAt(aim, travel + v * tau);
     if (at.x < p.window_from_mm || at.x > p.window_to_mm) continue;  // out of reach
-    // The one that leaves the window first, of the clear ones where there are any.
-    if ((clear && !best_clear) || (clear == best_clear && x0 > best_x)) {
+    // The one that leaves the window first.
+    if (x0 > best_x) {
       best_x = x0;
-      best_clear = clear;
       PickPlan plan;
       plan.track_id = t.id;
       plan.class_id = t.classId();
       plan.class_share = t.classShare();
       plan.at_mm = at;
-      plan.offset_mm = offset.value_or(0);
-      plan.clear = clear;
+      plan.offset_mm = *offset;
       plan.angle_deg = t.angle_deg;
       plan.heading_deg = t.heading_deg;
       plan.close_at = now + fromMs(tau * 1000);

@@ -50,7 +50,6 @@ struct PickPlan {
   double class_share = 0;
   cv::Point2d at_mm;         // where the fingers close: on the bit's axis, off its middle where a neighbour is near
   double offset_mm = 0;      // that point from the bit's middle along its heading
-  bool clear = true;         // the fingers miss every neighbour seen
   double angle_deg = 0, heading_deg = 0;
   TimePoint close_at{};
   TimePoint descend_at{};  // when the robot leaves the point above it

@@ -184,6 +184,7 @@ GraspReport ConveyorCell::close(const Pose& base_T_tcp, double, TimePoint at) {
     r.outcome = GraspOutcome::kHolding;
     held_ = best;
     held_at_ = base_T_tcp;
+    held_along_ = along;
     on_belt_[static_cast<size_t>(best)] = false;
   }
   return r;
@@ -200,7 +201,9 @@ void ConveyorCell::release(const Pose& base_T_tcp) {
                                                                               std::sin(rad(b.heading_deg)), 0);
   double heading = (std::atan2(belt_axis.y(), belt_axis.x()) + turn) * 180 / kPi;
   heading = std::fmod(std::fmod(heading, 360.0) + 360.0, 360.0);
-  placed_.push_back({held_, b.class_id, base_T_tcp, heading});
+  // Its middle: held `along` from it towards the tip.
+  const Eigen::Vector3d tip_dir(std::cos(rad(heading)), std::sin(rad(heading)), 0);
+  placed_.push_back({held_, b.class_id, base_T_tcp, heading, base_T_tcp.translation() - held_along_ * tip_dir});
   held_ = -1;
 }
 

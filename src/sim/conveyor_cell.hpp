@@ -37,6 +37,7 @@ struct PlacedBit {
   int class_id = 0;
   Pose base_T_tcp = Pose::Identity();  // where the gripper let it go
   double heading_deg = 0;              // its shank-to-tip direction then, about the base z
+  Eigen::Vector3d middle = Eigen::Vector3d::Zero();  // where its middle came to lie, base frame
 };
 
 class ConveyorCell final : public GraspWorld {
@@ -75,6 +76,7 @@ class ConveyorCell final : public GraspWorld {
   std::vector<PlacedBit> placed_;
   int held_ = -1;
   Pose held_at_ = Pose::Identity();  // the TCP when it closed on the held bit
+  double held_along_ = 0;            // the TCP from the bit's middle towards its tip then
   double speed_ = 0;
   double travel_at_change_ = 0;
   TimePoint changed_at_{};

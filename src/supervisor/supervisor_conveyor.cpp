@@ -33,7 +33,8 @@ Pose graspOnBelt(const conveyor::PickConfig& p, const cv::Point2d& at, double an
   return p.base_T_belt * belt_T_tcp;
 }
 
-// The slot's pose turned about the base z so the bit lies along the slot's x, tip first.
+// The slot's pose turned about the base z so the bit lies along the slot's x, tip first, and moved
+// along it by where the fingers hold the bit, so that its middle comes to the slot's point.
 Pose placeFor(const Pose& slot, const conveyor::PickConfig& p, const conveyor::PickPlan& plan, const Pose& grasp) {
   const Eigen::Vector3d x = grasp.linear().col(0);
   const Eigen::Vector3d h = p.base_T_belt.linear() * Eigen::Vector3d(std::cos(plan.heading_deg * kPi / 180),
@@ -41,6 +42,9 @@ Pose placeFor(const Pose& slot, const conveyor::PickConfig& p, const conveyor::P
   const double turn = (std::atan2(x.y(), x.x()) - std::atan2(h.y(), h.x())) * 180 / kPi;
   Pose out = slot;
   out.linear() = rotZ(turn) * slot.linear();
+  Eigen::Vector3d along = slot.linear().col(0);
+  along.z() = 0;
+  if (along.norm() > 1e-9) out.translation() += along.normalized() * plan.offset_mm;
   return out;
 }
 
@@ -108,7 +112,10 @@ void Supervisor::conveyorChecks() {
   // pick would be planned on a belt thought to stand, so the station stops.
   const TimePoint now = clock_.now();
   if (state_ == State::kExecute && belt_status_.running && line.config().belt.speed_mm_s > 0) {
-    if (belt_status_.travel_mm != belt_travel_seen_) {
+    // Forward, by a tenth of what the set speed would carry the belt in the timeout (an encoder
+    // that dithers about one count, or runs backwards, is no progress).
+    const double progress_mm = std::max(0.5, 0.1 * line.config().belt.speed_mm_s * line.config().belt.stall_timeout_ms / 1000);
+    if (belt_status_.travel_mm - belt_travel_seen_ >= progress_mm) {
       belt_travel_seen_ = belt_status_.travel_mm;
       belt_moved_at_ = now;
     } else if (toMs(now - belt_moved_at_) > line.config().belt.stall_timeout_ms) {
@@ -117,6 +124,7 @@ void Supervisor::conveyorChecks() {
                    " ms (stalled belt or lost encoder)");
     }
   } else {
+    belt_travel_seen_ = belt_status_.travel_mm;
     belt_moved_at_ = now;
   }
   // Bits past the reach window: missed, each reported. A track never confirmed is a sighting, not a
@@ -190,7 +198,7 @@ bool Supervisor::runConveyorStep() {
         m.precision(1);
         m << std::fixed << "chose bit " << plan_->track_id << " at (" << plan_->at_mm.x << ", " << plan_->at_mm.y
           << ") mm on the belt (" << plan_->offset_mm << " mm along it from its middle"
-          << (plan_->clear ? "" : ", no footprint clear of its neighbours") << "), descend in " << toMs(plan_->descend_at - now) << " ms, close in "
+          << "), descend in " << toMs(plan_->descend_at - now) << " ms, close in "
           << toMs(plan_->close_at - now) << " ms";
         log::debug(kLog, m.str());
       }

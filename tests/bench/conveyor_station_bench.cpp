@@ -122,7 +122,7 @@ int main(int argc, char** argv) {
       int slot = -1;
       double best = 1e9;
       for (size_t s = 0; s < config->cycle.place_poses.size(); ++s) {
-        const double d = (config->cycle.place_poses[s].translation() - p.base_T_tcp.translation()).norm();
+        const double d = (config->cycle.place_poses[s].translation() - p.middle).norm();
         if (d < best) best = d, slot = static_cast<int>(s);
       }
       const Eigen::Vector3d x = config->cycle.place_poses[static_cast<size_t>(slot)].linear().col(0);

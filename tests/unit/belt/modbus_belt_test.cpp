@@ -61,6 +61,7 @@ TEST(ModbusBelt, RunsTheDriveAndCountsTheTravelAcrossTheCountersWrap) {
   ModbusBelt belt(driveConfig(port));
   EXPECT_FALSE(belt.run(100).ok());  // not connected
   ASSERT_TRUE(belt.connect());
+  EXPECT_FALSE(belt.run(-10).ok());  // forward only
   ASSERT_TRUE(belt.run(123.4).ok());
   EXPECT_TRUE(eventually([&] { return drive.run_coil == 1 && drive.speed_register == 1234; }));
   EXPECT_TRUE(belt.status().running);

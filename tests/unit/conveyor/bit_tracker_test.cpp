@@ -94,6 +94,17 @@ TEST(BitTracker, AConfirmedBitNoLongerSeenInTheViewHasGone) {
   EXPECT_EQ(t.dropped(), 0);
 }
 
+// On a moving belt an unseen bit goes on: it is counted when it passes, never dropped on the way.
+TEST(BitTracker, OnAMovingBeltAConfirmedBitUnseenDoesNotVanish) {
+  TrackerOptions o;
+  o.vanish_misses = 5;
+  BitTracker t(o);
+  for (int f = 0; f < 3; ++f) t.update(2.0 * f, {seen(3, -60 + 2.0 * f, 0)});
+  for (int f = 3; f < 30; ++f) t.update(2.0 * f, {});  // 2 mm a frame: still in view at the end
+  ASSERT_EQ(t.tracks().size(), 1u);
+  EXPECT_EQ(t.vanished(), 0);
+}
+
 TEST(BitTracker, OnAStandingBeltASightingNearTheViewsEndIsDroppedToo) {
   TrackerOptions o;
   o.max_misses = 3;

@@ -111,10 +111,11 @@ class ConveyorStation : public ::testing::Test {
       int slot = -1;
       double best = 1e9;
       for (size_t s = 0; s < config_.cycle.place_poses.size(); ++s) {
-        const double d = (config_.cycle.place_poses[s].translation() - p.base_T_tcp.translation()).norm();
+        const double d = (config_.cycle.place_poses[s].translation() - p.middle).norm();
         if (d < best) best = d, slot = static_cast<int>(s);
       }
-      EXPECT_LT(best, 1.0);
+      // Its middle on the slot's point, within what the fingers' landing on a moving bit allows.
+      EXPECT_LT(best, 3.0) << "bit " << p.bit;
       EXPECT_EQ(slot, cc->sorting.slot_of_class[static_cast<size_t>(p.class_id)]) << "bit " << p.bit;
       const Eigen::Vector3d x = config_.cycle.place_poses[static_cast<size_t>(slot)].linear().col(0);
       const double slot_deg = std::atan2(x.y(), x.x()) * 180 / 3.14159265358979323846;

@@ -137,6 +137,20 @@ TEST(ConveyorCellJaws, AFingerLandingOnANeighbourHoldsNothing) {
   EXPECT_EQ(apart.close(square, 30, clock.now()).outcome, GraspOutcome::kHolding);
 }
 
+TEST(ConveyorCellJaws, ABitHeldOffItsMiddleIsRecordedWhereItsMiddleLies) {
+  ManualClock clock;
+  ConveyorCellOptions o = pair(0, 40);
+  ConveyorCell cell(o, clock);
+  const Pose grasp = tcpAt(o, {5, 0, 3}, 90);  // 5 mm towards the tip (heading 0: +x)
+  ASSERT_EQ(cell.close(grasp, 30, clock.now()).outcome, GraspOutcome::kHolding);
+  Pose place = grasp;
+  place.translation() += Eigen::Vector3d(0, 100, 20);
+  cell.release(place);
+  ASSERT_EQ(cell.placed().size(), 1u);
+  const Eigen::Vector3d want = place.translation() - Eigen::Vector3d(5, 0, 0);
+  EXPECT_LT((cell.placed()[0].middle - want).norm(), 1e-6);
+}
+
 TEST_F(Fixture, ReleasedBitsAreRecordedWithTheirHeadingTurnedByTheGripper) {
   Eigen::Vector3d p = centre(clock.now());
   p.z() = 3;
