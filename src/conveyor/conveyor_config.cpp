@@ -168,7 +168,7 @@ void readSim(MapReader m, ConveyorSimConfig& s) {
   s.exposure_ms = m.number("exposure_ms", s.exposure_ms, 0, 100, "ms", "the simulated camera's exposure: motion blur at belt speed");
   s.noise_sigma = m.number("noise_sigma", s.noise_sigma, 0, 50, "grey levels", "the simulated camera's sensor noise");
   s.min_gap_mm = m.number("min_gap_mm", s.min_gap_mm, 0, 100, "mm",
-                          "simulated belt: the least gap between two bits' outlines (1 mm: touching; 6 mm: room for a jaw between them)");
+                          "simulated belt: the least gap between two bits' outlines (1 mm: touching; 6 mm: room for a finger between most pairs, though not beside a long bit lying parallel)");
   m.finish();
 }
 

@@ -48,7 +48,7 @@ struct ConveyorSimConfig {
   double px_per_mm = 4;   // the simulated camera's scale (the calibration file must agree)
   double exposure_ms = 4;  // motion blur: the belt's speed over this time
   double noise_sigma = 3;
-  double min_gap_mm = 6;  // between two bits' outlines: room for a jaw (a singulating feeder's spacing)
+  double min_gap_mm = 6;  // between two bits' outlines (a singulating feeder's spacing)
 };
 
 struct ConveyorConfig {
