@@ -13,12 +13,10 @@
 #include "conveyor/conveyor_line.hpp"
 #include "sim/conveyor_devices.hpp"
 #include "supervisor/fault_matrix.hpp"
+#include "unit/supervisor/fault_matrix_names.hpp"
 #include "unit/conveyor/conveyor_station_fixture.hpp"
 
 namespace picker {
-
-// gtest names a failing row by its id.
-void PrintTo(const FaultCase& f, std::ostream* os);
 
 namespace {
 
@@ -216,16 +214,8 @@ TEST_P(ConveyorFaultMatrix, ReachesTheDocumentedStateInTimeAndRecovers) {
   EXPECT_EQ(sup_->state(), State::kExecute) << f.id;
 }
 
-INSTANTIATE_TEST_SUITE_P(Rows, ConveyorFaultMatrix, ::testing::ValuesIn(conveyorFaultMatrix()),
-                         [](const ::testing::TestParamInfo<FaultCase>& i) {
-                           std::string n = i.param.id;
-                           for (char& ch : n)
-                             if (ch == '.') ch = '_';
-                           return n;
-                         });
+INSTANTIATE_TEST_SUITE_P(Rows, ConveyorFaultMatrix, ::testing::ValuesIn(conveyorFaultMatrix()), test::rowName);
 
 }  // namespace
-
-void PrintTo(const FaultCase& f, std::ostream* os) { *os << f.id; }
 
 }  // namespace picker

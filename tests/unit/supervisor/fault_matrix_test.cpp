@@ -16,6 +16,7 @@
 #include "motion/dds_robot.hpp"
 #include "motion/robot_link_server.hpp"
 #include "supervisor/fault_matrix.hpp"
+#include "unit/supervisor/fault_matrix_names.hpp"
 #include "unit/supervisor/supervisor_fixture.hpp"
 
 namespace picker {
@@ -48,13 +49,6 @@ StationConfig matrixConfig() {
 }
 
 bool isDds(const std::string& id) { return id.rfind("dds.", 0) == 0; }
-
-}  // namespace
-
-// gtest names a failing row by its id, not by the struct's bytes (its padding is uninitialised).
-void PrintTo(const FaultCase& f, std::ostream* os) { *os << f.id; }
-
-namespace {
 
 class FaultMatrix : public SupervisorTest, public ::testing::WithParamInterface<FaultCase> {
  protected:
@@ -286,13 +280,7 @@ TEST_P(FaultMatrix, ReachesTheDocumentedStateInTimeAndRecovers) {
   EXPECT_EQ(sup->state(), State::kExecute);
 }
 
-INSTANTIATE_TEST_SUITE_P(Rows, FaultMatrix, ::testing::ValuesIn(faultMatrix()),
-                         [](const ::testing::TestParamInfo<FaultCase>& i) {
-                           std::string n = i.param.id;
-                           for (char& ch : n)
-                             if (ch == '.') ch = '_';
-                           return n;
-                         });
+INSTANTIATE_TEST_SUITE_P(Rows, FaultMatrix, ::testing::ValuesIn(faultMatrix()), test::rowName);
 
 }  // namespace
 }  // namespace picker
