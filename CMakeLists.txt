@@ -79,7 +79,7 @@ picker_library(picker_supervisor
 # PCL templates are slow to build on two cores: all PCL code lives in few translation units.
 picker_library(picker_perception
   SOURCES src/perception/cloud_stages.cpp src/perception/recognition.cpp src/perception/pipeline.cpp
-          src/perception/face_fit.cpp src/perception/verification.cpp
+          src/perception/face_fit.cpp src/perception/verification.cpp src/perception/cluster_split.cpp
           src/perception/feature_recognition.cpp
           src/perception/result_io.cpp src/perception/scan_archive.cpp
   DEPS picker_core picker_camera ${PCL_LIBRARIES} opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d nlohmann_json::nlohmann_json)

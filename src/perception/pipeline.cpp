@@ -7,6 +7,7 @@
 #include <functional>
 
 #include "core/log.hpp"
+#include "perception/cluster_split.hpp"
 #include "perception/two_threads.hpp"
 #include "perception/verification.hpp"
 
@@ -41,65 +42,6 @@ double occupancyCellMm(const Pose& camera_T_bin, const PixelRays* rays, double v
   return cell;
 }
 
-// A cluster in two halves: 2-means seeded at its two points farthest apart.
-std::pair<Cloud::Ptr, Cloud::Ptr> splitInTwo(const Cloud& c) {
-  Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
-  for (const auto& p : c.points) centroid += p.getVector3fMap();
-  centroid /= static_cast<float>(c.size());
-  const auto farthest = [&](const Eigen::Vector3f& from) {
-    Eigen::Vector3f best = from;
-    float d = -1;
-    for (const auto& p : c.points) {
-      const float e = (p.getVector3fMap() - from).squaredNorm();
-      if (e > d) d = e, best = p.getVector3fMap();
-    }
-    return best;
-  };
-  Eigen::Vector3f a = farthest(centroid);
-  Eigen::Vector3f b = farthest(a);
-  std::vector<bool> in_a(c.size());
-  for (int it = 0; it < 8; ++it) {
-    Eigen::Vector3f sa = Eigen::Vector3f::Zero(), sb = Eigen::Vector3f::Zero();
-    size_t na = 0, nb = 0;
-    for (size_t i = 0; i < c.size(); ++i) {
-      const Eigen::Vector3f p = c.points[i].getVector3fMap();
-      in_a[i] = (p - a).squaredNorm() <= (p - b).squaredNorm();
-      if (in_a[i]) sa += p, ++na;
-      else sb += p, ++nb;
-    }
-    if (na == 0 || nb == 0) break;
-    a = sa / static_cast<float>(na);
-    b = sb / static_cast<float>(nb);
-  }
-  Cloud::Ptr ha(new Cloud), hb(new Cloud);
-  for (size_t i = 0; i < c.size(); ++i) (in_a[i] ? ha : hb)->push_back(c.points[i]);
-  return {ha, hb};
-}
-
-// Pieces whose centroids lie within radius_mm of the first of a group, each group as one cloud;
-// only groups of two or more.
-std::vector<Cloud::Ptr> piecesTogether(const std::vector<Cloud::Ptr>& pieces, double radius_mm) {
-  std::vector<Eigen::Vector3f> centre(pieces.size());
-  for (size_t k = 0; k < pieces.size(); ++k) {
-    Eigen::Vector4f cc;
-    pcl::compute3DCentroid(*pieces[k], cc);
-    centre[k] = cc.head<3>();
-  }
-  std::vector<bool> used(pieces.size(), false);
-  std::vector<Cloud::Ptr> groups;
-  for (size_t k = 0; k < pieces.size(); ++k) {
-    if (used[k]) continue;
-    Cloud::Ptr group(new Cloud(*pieces[k]));
-    bool joined = false;
-    for (size_t j = k + 1; j < pieces.size(); ++j) {
-      if (used[j] || (centre[j] - centre[k]).norm() > radius_mm) continue;
-      *group += *pieces[j];
-      used[j] = joined = true;
-    }
-    if (joined) groups.push_back(group);
-  }
-  return groups;
-}
 }  // namespace
 
 PipelineOptions pipelineOptionsFrom(const StationConfig& c) {
@@ -431,6 +373,49 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     RegistrationResult reg;
     bool accepted = false;
   };
+  // A block (a part with flat faces and no axis) is counted by its largest face's area.
+  double block_face_mm2 = 0;
+  if (model.symmetry == Symmetry::kNone && options_.split_blocks)
+    for (const auto& f : model.faces) block_face_mm2 = std::max(block_face_mm2, f.area_mm2);
+  const double count_cell_mm = options_.block_count_cell_mm;
+  SurfaceLabels surfaces;
+  if (block_face_mm2 > 0 && organized && rays) {
+    surfaces = smoothSurfaces(*cloud, plane.coefficients, po.above_plane_mm, options_.surface_jump_mm);
+    result.timing_ms["surfaces"] = surfaces.elapsed_ms;
+  }
+  const Eigen::Vector3f up = plane.coefficients.head<3>().normalized().cast<float>();
+  // Parts found in the pieces of one cluster: a piece holds slivers of its neighbours and lacks
+  // some of its own part, so each of the cluster's points goes to the part whose surface lies
+  // nearest it (within the pairing distance) and each part is refined on its own points.
+  const auto reassignAndRefine = [&](const Cloud& cluster, std::vector<Registered>& parts) {
+    std::vector<size_t> found;
+    for (size_t j = 0; j < parts.size(); ++j)
+      if (parts[j].accepted) found.push_back(j);
+    std::vector<Cloud::Ptr> own(found.size());
+    std::vector<Eigen::Affine3f> part_T_camera(found.size());
+    for (size_t j = 0; j < found.size(); ++j) {
+      own[j].reset(new Cloud);
+      part_T_camera[j] = parts[found[j]].reg.camera_T_part.inverse().cast<float>();
+    }
+    for (const auto& q : cluster.points) {
+      float best = static_cast<float>(ro.max_correspondence_mm * ro.max_correspondence_mm);
+      int owner = -1;
+      for (size_t j = 0; j < found.size(); ++j) {
+        const Eigen::Vector3f m = part_T_camera[j] * q.getVector3fMap();
+        const int at = model.grid->lookup(m, false);
+        if (at < 0) continue;
+        const float d = (model.grid->points[static_cast<size_t>(at)] - m).squaredNorm();
+        if (d < best) best = d, owner = static_cast<int>(j);
+      }
+      if (owner >= 0) own[static_cast<size_t>(owner)]->push_back(q);
+    }
+    for (size_t j = 0; j < found.size(); ++j) {
+      if (own[j]->size() < static_cast<size_t>(po.min_cluster_points)) continue;
+      Registered& r = parts[found[j]];
+      const RegistrationResult refit = refineOnCluster(*own[j], model, {r.reg.camera_T_part}, ro).front();
+      if (acceptable(refit)) r = {own[j], refit, true};
+    }
+  };
   std::function<void(Cloud::Ptr, int, std::vector<Registered>&)> register_or_split =
       [&](Cloud::Ptr c, int depth, std::vector<Registered>& out) {
         RegistrationResult reg = register_one(*c);
@@ -438,6 +423,31 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
         if (accepted || depth >= kSplits || c->size() < 2 * min_half) {
           out.push_back({c, reg, accepted});
           return;
+        }
+        if (depth == 0 && block_face_mm2 > 0) {
+          // Blocks side by side (cubes flat on the floor a few millimetres apart) come as one
+          // cluster with no necks, in as many pieces as the area they cover holds faces.
+          const int k = partsSideBySide(*c, up, block_face_mm2, count_cell_mm);
+          if (k >= 2) {
+            // First by the smooth surfaces the image shows (a block's top is one, and the gap
+            // beside it, however narrow, parts it from its neighbour's), then a surface that still
+            // holds several faces' area by where its points lie. The points on no surface (edges,
+            // steep sides) join the parts found when they are refined.
+            std::vector<Cloud::Ptr> pieces;
+            if (surfaces.count > 0)
+              for (const auto& s : bySurface(*c, surfaces, rays->intrinsics, static_cast<size_t>(po.min_cluster_points))) {
+                const int ks = partsSideBySide(*s, up, block_face_mm2, count_cell_mm);
+                if (ks < 2) pieces.push_back(s);
+                else for (const auto& p : splitInto(*s, ks, up)) pieces.push_back(p);
+              }
+            if (pieces.size() < 2) pieces = splitInto(*c, k, up);
+            std::vector<Registered> in_pieces;
+            for (const auto& p : pieces)
+              if (p->size() >= static_cast<size_t>(po.min_cluster_points)) register_or_split(p, depth + 1, in_pieces);
+            reassignAndRefine(*c, in_pieces);
+            out.insert(out.end(), in_pieces.begin(), in_pieces.end());
+            return;
+          }
         }
         if (depth == 0) {
           // First at its necks, where touching parts join: a cut along its longest extent puts
@@ -452,7 +462,8 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
             return;
           }
         }
-        auto [a, b] = splitInTwo(*c);
+        const auto halves = splitInto(*c, 2);
+        const Cloud::Ptr a = halves[0], b = halves[1];
         if (a->size() < min_half || b->size() < min_half) {
           out.push_back({c, reg, false});
           return;

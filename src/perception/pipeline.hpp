@@ -27,6 +27,13 @@ struct PipelineOptions {
   // its axis, in steps of axial_slide_step_mm up to axial_slide_mm either way. 0: not tried.
   double axial_slide_mm = 30.0;
   double axial_slide_step_mm = 5.0;
+  // A block (flat faces, no axis) that registration cannot explain is split into as many pieces
+  // as the area it covers seen from above holds the block's largest face (counted on a grid of
+  // block_count_cell_mm): first by the smooth surfaces of the depth image (neighbouring pixels
+  // within surface_jump_mm of each other), then by k-means across the floor. Off: split in two.
+  bool split_blocks = true;
+  double block_count_cell_mm = 4.0;
+  double surface_jump_mm = 6.0;
 };
 
 PipelineOptions pipelineOptionsFrom(const StationConfig& config);

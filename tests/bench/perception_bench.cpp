@@ -10,6 +10,7 @@
 #include "bench_util.hpp"
 #include "core/config.hpp"
 #include "perception/pipeline.hpp"
+#include "sim/scene_io.hpp"
 #include "sim/sim_cell.hpp"
 
 namespace {
@@ -69,6 +70,11 @@ int main(int argc, char** argv) {
         layers += cell.generate(scenario, count, part, static_cast<uint64_t>(first_seed + s)).layers;
         cell.computeVisibility();
         const auto frame = cell.render(noisy, static_cast<uint64_t>(first_seed - 999 + s));  // bin 1000 + s: frame s + 1
+        if (const char* dir = std::getenv("BENCH_SAVE")) {  // each scene as `picker sim scene` writes one
+          const std::string out = std::string(dir) + "/" + name + "-" + scenario_name + "-" + std::to_string(first_seed + s);
+          if (auto saved = sim::saveScene(out, cell, frame, static_cast<uint64_t>(first_seed + s), scenario_name); !saved)
+            return std::fprintf(stderr, "%s\n", saved.error().message.c_str()), 1;
+        }
         DepthFrame f;
         f.intrinsics = config->camera.intrinsics;
         f.depth = frame.depth;

@@ -6,6 +6,7 @@
 
 #include "core/config.hpp"
 #include "core/mesh.hpp"
+#include "perception/cluster_split.hpp"
 #include "perception/pipeline.hpp"
 #include "perception/verification.hpp"
 #include "sim/sim_cell.hpp"
@@ -555,6 +556,68 @@ TEST(BinOccupancy, CoversWhatStandsAboveTheFloor) {
   EXPECT_NEAR(r.max_height_mm, 15, 0.01);
   o.min_height_mm = 20;  // the block is lower than that
   EXPECT_EQ(binOccupancy(cloud, binFloorPlane(camera_T_bin), o).occupied_cells, 0);
+}
+
+// Two block tops side by side at the same height, a one-pixel gap between them at a depth mixed
+// between the tops and the floor: two surfaces, the gap and the floor on none. With no gap the
+// tops are one surface.
+TEST(SmoothSurfaces, AGapOfMixedPixelsPartsTwoTopsAtOneHeight) {
+  const auto image = [](bool gap) {
+    Cloud c(60, 40);
+    for (int v = 0; v < 40; ++v)
+      for (int u = 0; u < 60; ++u) {
+        const bool top = v >= 10 && v < 30 && u >= 8 && u < 52;
+        float z = top ? 950.0f + static_cast<float>((u + v) % 3) : 1000.0f;  // the tops +-1 mm
+        if (gap && top && u == 30) z = 968.0f;  // a pixel half on a top, half on the floor
+        c.at(u, v).getVector3fMap() = Eigen::Vector3f((u - 30) * 2.7f, (v - 20) * 2.7f, z);
+      }
+    return c;
+  };
+  const Eigen::Vector4d floor(0, 0, -1, 1000);  // z = 1000, its normal towards the camera
+  const SurfaceLabels two = smoothSurfaces(image(true), floor, 5.0, 6.0);
+  EXPECT_EQ(two.count, 2);
+  EXPECT_NE(two.at(15, 20), two.at(45, 20));
+  EXPECT_GT(two.at(15, 20), 0);
+  EXPECT_GT(two.at(45, 20), 0);
+  EXPECT_EQ(two.at(30, 20), 0);  // the gap
+  EXPECT_EQ(two.at(2, 2), 0);    // the floor
+  const SurfaceLabels one = smoothSurfaces(image(false), floor, 5.0, 6.0);
+  EXPECT_EQ(one.count, 1);
+  EXPECT_EQ(one.at(15, 20), one.at(45, 20));
+}
+
+// Cubes flat on the floor a few millimetres apart come as one cluster. Split by the smooth
+// surfaces of the image and by the area they cover, over three heaps of 30 cubes many more are
+// found than split in two, and few poses 10 mm or more from every cube.
+TEST(Pipeline, BlocksSideBySideAreSplitOneEach) {
+  const auto c = heap();
+  constexpr int kCube = 2;  // heap.yaml's parts
+  ASSERT_EQ(c.parts[kCube].name, "cube_block");
+  PipelineOptions halves = pipelineOptionsFrom(c);
+  halves.split_blocks = false;
+  auto split = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  auto in_two = Pipeline::create(halves, c.parts);
+  ASSERT_TRUE(split && in_two);
+  Match by_count, by_halves;
+  int visible = 0;
+  sim::SimCell cell(c);
+  for (uint64_t seed : {7000, 7001, 7002}) {
+    cell.generate("pile", 30, kCube, seed);
+    cell.computeVisibility();
+    for (const auto& p : cell.parts()) visible += p.in_bin && p.visible_fraction >= 0.5;
+    for (auto [pipeline, total] : {std::pair{split.value().get(), &by_count}, std::pair{in_two.value().get(), &by_halves}}) {
+      auto r = perceiveScene(cell, *pipeline, c, kCube, seed);
+      ASSERT_TRUE(r) << r.error().message;
+      const Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+      total->found += m.found;
+      total->false_positives += m.false_positives;
+    }
+  }
+  std::printf("of %d cubes at least half visible: split by count %d found (%d false positives), in two %d (%d)\n", visible,
+              by_count.found, by_count.false_positives, by_halves.found, by_halves.false_positives);
+  EXPECT_GE(by_count.found, by_halves.found + visible / 5);
+  EXPECT_GE(by_count.found, visible * 8 / 10);
+  EXPECT_LE(by_count.false_positives, 6);
 }
 
 // The free-space check on a rendered bobbin: its true pose is not contradicted; slid along its
