@@ -48,6 +48,21 @@ bool PixelRays::fits(const CameraIntrinsics& k) const {
          xy.size() == static_cast<size_t>(k.width) * static_cast<size_t>(k.height);
 }
 
+bool projectToPixel(const CameraIntrinsics& k, const Eigen::Vector3f& p, int& u, int& v) {
+  if (!(p.z() > 0)) return false;
+  double x = p.x() / p.z(), y = p.y() / p.z();
+  if (k.hasDistortion()) {
+    const double r2 = x * x + y * y;
+    const double radial = 1 + r2 * (k.k1 + r2 * (k.k2 + r2 * k.k3));
+    const double xd = x * radial + 2 * k.p1 * x * y + k.p2 * (r2 + 2 * x * x);
+    const double yd = y * radial + k.p1 * (r2 + 2 * y * y) + 2 * k.p2 * x * y;
+    x = xd, y = yd;
+  }
+  u = static_cast<int>(std::lround(k.fx * x + k.cx));
+  v = static_cast<int>(std::lround(k.fy * y + k.cy));
+  return u >= 0 && v >= 0 && u < k.width && v < k.height;
+}
+
 std::shared_ptr<const PixelRays> pixelRays(const CameraIntrinsics& k) {
   auto out = std::make_shared<PixelRays>();
   out->intrinsics = k;

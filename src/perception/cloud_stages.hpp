@@ -37,6 +37,9 @@ struct PixelRays {
   bool fits(const CameraIntrinsics& k) const;
 };
 std::shared_ptr<const PixelRays> pixelRays(const CameraIntrinsics& k);
+// A camera-frame point's pixel, with the camera's lens distortion (the Brown-Conrady model);
+// false when it lies behind the camera or outside the image.
+bool projectToPixel(const CameraIntrinsics& k, const Eigen::Vector3f& p, int& u, int& v);
 
 // An axis-aligned box of a frame: frame_T_camera maps camera points into it.
 struct Box {

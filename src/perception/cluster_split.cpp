@@ -105,8 +105,8 @@ int partsSideBySide(const Cloud& c, const Eigen::Vector3f& up, double face_area_
 std::vector<Cloud::Ptr> bySurface(const Cloud& c, const SurfaceLabels& surfaces, const CameraIntrinsics& k, size_t min_points) {
   std::unordered_map<int, Cloud::Ptr> groups;
   for (const auto& p : c.points) {
-    if (!(p.z > 0)) continue;
-    const int u = static_cast<int>(std::lround(k.fx * p.x / p.z + k.cx)), v = static_cast<int>(std::lround(k.fy * p.y / p.z + k.cy));
+    int u = 0, v = 0;
+    if (!projectToPixel(k, p.getVector3fMap(), u, v)) continue;
     const int l = surfaces.at(u, v);
     if (l == 0) continue;
     auto& g = groups[l];

@@ -12,22 +12,6 @@ constexpr double kMinFacingCos = 0.3;  // samples facing the camera within about
 constexpr int kNeighbourhood = 2;       // pixels each way around a sample's
 constexpr int kOwnReach = 3;            // pixels each way in which the part may hide itself
 
-// A camera-frame point's pixel, with the camera's lens distortion (the Brown-Conrady model).
-bool project(const CameraIntrinsics& k, const Eigen::Vector3f& p, int& u, int& v) {
-  if (!(p.z() > 0)) return false;
-  double x = p.x() / p.z(), y = p.y() / p.z();
-  if (k.hasDistortion()) {
-    const double r2 = x * x + y * y;
-    const double radial = 1 + r2 * (k.k1 + r2 * (k.k2 + r2 * k.k3));
-    const double xd = x * radial + 2 * k.p1 * x * y + k.p2 * (r2 + 2 * x * x);
-    const double yd = y * radial + k.p1 * (r2 + 2 * y * y) + 2 * k.p2 * x * y;
-    x = xd, y = yd;
-  }
-  u = static_cast<int>(std::lround(k.fx * x + k.cx));
-  v = static_cast<int>(std::lround(k.fy * y + k.cy));
-  return u >= 0 && v >= 0 && u < k.width && v < k.height;
-}
-
 }  // namespace
 
 FreeSpaceResult freeSpaceCheck(const PartModel& model, const Pose& camera_T_part, const Cloud& image,
@@ -50,7 +34,7 @@ FreeSpaceResult freeSpaceCheck(const PartModel& model, const Pose& camera_T_part
     const Eigen::Vector3f n = R * s.getNormalVector3fMap();
     if (n.dot(p) > -kMinFacingCos * p.norm()) continue;
     int u = 0, v = 0;
-    if (!project(k, p, u, v)) continue;
+    if (!projectToPixel(k, p, u, v)) continue;
     seen.push_back({u, v, p.norm()});
     u0 = std::min(u0, u), v0 = std::min(v0, v), u1 = std::max(u1, u), v1 = std::max(v1, v);
   }
