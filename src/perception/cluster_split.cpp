@@ -6,7 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <unordered_map>
+#include <map>
 #include <unordered_set>
 
 #include <opencv2/imgproc.hpp>
@@ -103,7 +103,7 @@ int partsSideBySide(const Cloud& c, const Eigen::Vector3f& up, double face_area_
 // A cluster's points grouped by the smooth surface their pixel lies on, the surfaces of at least
 // min_points; points on none (edges, steep sides) are left out.
 std::vector<Cloud::Ptr> bySurface(const Cloud& c, const SurfaceLabels& surfaces, const CameraIntrinsics& k, size_t min_points) {
-  std::unordered_map<int, Cloud::Ptr> groups;
+  std::map<int, Cloud::Ptr> groups;  // by label: the image's order
   for (const auto& p : c.points) {
     int u = 0, v = 0;
     if (!projectToPixel(k, p.getVector3fMap(), u, v)) continue;
@@ -113,12 +113,9 @@ std::vector<Cloud::Ptr> bySurface(const Cloud& c, const SurfaceLabels& surfaces,
     if (!g) g.reset(new Cloud);
     g->push_back(p);
   }
-  std::vector<std::pair<int, Cloud::Ptr>> kept;
-  for (auto& [l, g] : groups)
-    if (g->size() >= min_points) kept.emplace_back(l, g);
-  std::sort(kept.begin(), kept.end(), [](const auto& a, const auto& b) { return a.first < b.first; });  // the image's order
   std::vector<Cloud::Ptr> pieces;
-  for (auto& [l, g] : kept) pieces.push_back(g);
+  for (const auto& [l, g] : groups)
+    if (g->size() >= min_points) pieces.push_back(g);
   return pieces;
 }
 
