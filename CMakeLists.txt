@@ -51,6 +51,7 @@ endfunction()
 
 picker_library(picker_core
   SOURCES src/core/log.cpp src/core/config_reader.cpp src/core/config.cpp src/core/mesh.cpp src/core/camera_yaml.cpp
+          src/core/plc_codes.cpp
   DEPS Eigen3::Eigen yaml-cpp assimp::assimp Threads::Threads)
 
 # Field-bus device backends: CAN transport, the CANopen and pneumatic grippers.
@@ -72,16 +73,16 @@ picker_library(picker_sim
 target_include_directories(picker_sim SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 picker_library(picker_supervisor
-  SOURCES src/supervisor/packml.cpp src/supervisor/faults.cpp src/supervisor/fault_matrix.cpp src/supervisor/supervisor.cpp
-          src/supervisor/supervisor_conveyor.cpp io/modbus/register_map.cpp
-  DEPS picker_core picker_conveyor)
+  SOURCES src/supervisor/packml.cpp src/supervisor/fault_matrix.cpp src/supervisor/supervisor.cpp
+          src/supervisor/supervisor_conveyor.cpp
+  DEPS picker_core picker_conveyor picker_modbus)
 
 # PCL templates are slow to build on two cores: all PCL code lives in few translation units.
 picker_library(picker_perception
   SOURCES src/perception/cloud_stages.cpp src/perception/recognition.cpp src/perception/pipeline.cpp
           src/perception/face_fit.cpp src/perception/verification.cpp src/perception/cluster_split.cpp
           src/perception/feature_recognition.cpp
-          src/perception/result_io.cpp src/perception/scan_archive.cpp
+          src/perception/result_io.cpp src/perception/folder_scan_archive.cpp
   DEPS picker_core picker_camera ${PCL_LIBRARIES} opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d nlohmann_json::nlohmann_json)
 target_include_directories(picker_perception SYSTEM PUBLIC ${PCL_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(picker_perception PUBLIC ${PCL_DEFINITIONS})
@@ -113,8 +114,9 @@ picker_library(picker_conveyor
   DEPS picker_core picker_calibration opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio opencv_dnn)
 
 picker_library(picker_modbus
-  SOURCES io/modbus/server.cpp io/modbus/frame_validator.cpp io/dio/modbus_remote_io.cpp io/belt/modbus_belt.cpp
-  DEPS picker_supervisor PkgConfig::MODBUS)
+  SOURCES io/modbus/register_map.cpp io/modbus/plc_adapter.cpp io/modbus/server.cpp io/modbus/frame_validator.cpp io/dio/modbus_remote_io.cpp
+          io/belt/modbus_belt.cpp
+  DEPS picker_core PkgConfig::MODBUS)
 
 picker_library(picker_services
   SOURCES services/device_factory.cpp services/sd_notify.cpp services/telemetry.cpp

@@ -13,7 +13,7 @@
 #include "io/gripper/canopen_gripper.hpp"
 #include "io/gripper/dio_gripper.hpp"
 #include "motion/dds_robot.hpp"
-#include "perception/scan_archive.hpp"
+#include "perception/folder_scan_archive.hpp"
 #include "sim/conveyor_devices.hpp"
 #include "sim/sim_devices.hpp"
 

@@ -25,7 +25,8 @@ picker_test(supervisor_test SOURCES unit/supervisor/packml_test.cpp unit/supervi
 picker_test(fault_matrix_test SOURCES unit/supervisor/fault_matrix_test.cpp
             DEPS picker_supervisor picker_modbus picker_dds)
 picker_test(modbus_test SOURCES unit/modbus/word_codec_test.cpp unit/modbus/frame_validator_test.cpp
-            unit/modbus/server_test.cpp unit/dio/modbus_remote_io_test.cpp unit/belt/modbus_belt_test.cpp DEPS picker_modbus)
+            unit/modbus/server_test.cpp unit/modbus/plc_adapter_test.cpp unit/dio/modbus_remote_io_test.cpp unit/belt/modbus_belt_test.cpp
+            DEPS picker_modbus)
 picker_test(sim_test SOURCES unit/sim/renderer_test.cpp unit/sim/sim_cell_test.cpp unit/sim/sim_robot_test.cpp unit/sim/conveyor_test.cpp
             unit/sim/conveyor_cell_test.cpp
             DEPS picker_sim opencv_calib3d)
@@ -49,6 +50,12 @@ picker_test(devices_test SOURCES unit/devices/file_camera_test.cpp unit/devices/
             unit/devices/video_camera_test.cpp
             DEPS picker_camera picker_devices picker_dds picker_sim picker_conveyor opencv_videoio)
 # DDS tests use a domain of their own per process; the camera tests read tests/data.
+
+# The folders include each other one way (scripts/check-layers); the check itself must catch an
+# upward include.
+add_test(NAME layers.includes COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check-layers)
+add_test(NAME layers.catches_upward
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers/catches_upward.sh ${PROJECT_SOURCE_DIR}/scripts/check-layers)
 
 add_subdirectory(integration)
 add_subdirectory(bench)

@@ -1,15 +1,12 @@
 #pragma once
-// Gripper contract: open()/close() return at once; status() is polled. The numbering of
-// GripperState is the PLC register map's (GripperState input register).
+// Gripper contract: open()/close() return at once; status() is polled. GripperState is a PLC
+// code (GripperState input register): core/plc_codes.hpp.
 #include <string>
 
 #include "core/error.hpp"
+#include "core/plc_codes.hpp"
 
 namespace picker {
-
-enum class GripperState : int {
-  kUnknown = 0, kOpen = 1, kClosedEmpty = 2, kHolding = 3, kMoving = 4, kFault = 5,
-};
 
 struct GripperStatus {
   bool connected = false;

@@ -2,8 +2,7 @@
 
 #include <sstream>
 
-#include "supervisor/faults.hpp"
-#include "supervisor/packml.hpp"
+#include "core/plc_codes.hpp"
 
 namespace picker::plc {
 

@@ -5,6 +5,8 @@
 #include <string>
 #include <vector>
 
+#include "core/plc_codes.hpp"
+
 namespace picker::plc {
 
 enum class Table { kCoil, kDiscreteInput, kInputRegister, kHoldingRegister };
@@ -56,8 +58,6 @@ constexpr int kReady = 0, kRunning = 1, kHeld = 2, kSuspended = 3, kComplete = 4
 constexpr int kCount = 15;
 }  // namespace di
 
-// CmdResult / GripperResult values.
-enum class CommandResult : uint16_t { kAccepted = 0, kRejectedInState = 1, kInvalidValue = 2 };
 
 const std::vector<Entry>& registerMap();
 const Entry* find(Table table, int address);

@@ -45,7 +45,7 @@ constexpr size_t kArchiveSlack = 64u << 10;   // a tar file's headers and paddin
 constexpr size_t kArchivePerFile = 1024;
 constexpr std::string_view kBearer = "Bearer ";
 constexpr size_t kStampChars = 15;            // "20261220T054635" of a scan's folder name
-// The files of a saved scan (perception/scan_archive.hpp); nothing else in its folder is served.
+// The files of a saved scan (perception/folder_scan_archive.hpp); nothing else in its folder is served.
 const std::vector<std::pair<std::string, std::string>> kScanFiles = {
     {"annotated.png", "image/png"}, {"depth.png", "image/png"}, {"camera.yaml", "text/plain"},
     {"result.json", "application/json"}, {"reason.txt", "text/plain"}};

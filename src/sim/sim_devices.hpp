@@ -8,11 +8,11 @@
 #include "camera/camera.hpp"
 #include "core/clock.hpp"
 #include "core/fault_injection.hpp"
+#include "io/bin/bin_exchange.hpp"
 #include "io/dio/digital_io.hpp"
 #include "io/gripper/gripper.hpp"
 #include "motion/robot.hpp"
 #include "sim/sim_cell.hpp"
-#include "supervisor/bin_exchange.hpp"
 
 namespace picker::sim {
 

@@ -5,22 +5,9 @@
 #include <optional>
 #include <string>
 
+#include "core/plc_codes.hpp"
+
 namespace picker::packml {
-
-enum class State : int {
-  kClearing = 1, kStopped = 2, kStarting = 3, kIdle = 4, kSuspended = 5, kExecute = 6,
-  kStopping = 7, kAborting = 8, kAborted = 9, kHolding = 10, kHeld = 11, kUnholding = 12,
-  kSuspending = 13, kUnsuspending = 14, kResetting = 15, kCompleting = 16, kComplete = 17,
-};
-constexpr int kStateCount = 17;
-
-enum class Command : int {
-  kReset = 1, kStart = 2, kStop = 3, kHold = 4, kUnhold = 5, kSuspend = 6, kUnsuspend = 7,
-  kAbort = 8, kClear = 9,
-};
-constexpr int kCommandCount = 9;
-
-enum class UnitMode : int { kProduction = 1, kMaintenance = 2, kManual = 3 };
 
 struct Transition {
   State from;
@@ -95,12 +82,6 @@ std::optional<State> onComplete(State acting);
 // The robot is still: gripper commands from the PLC are allowed.
 bool robotStill(State s);
 
-const char* name(State s);
-const char* name(Command c);
-const char* name(UnitMode m);
-bool validState(int v);
-bool validCommand(int v);
-bool validUnitMode(int v);
 
 // Mermaid state diagram generated from the two tables (docs/packml.md).
 std::string mermaidDiagram();

@@ -5,7 +5,6 @@
 #include <sstream>
 
 #include "core/log.hpp"
-#include "io/modbus/word_codec.hpp"
 #include "supervisor/supervisor_util.hpp"
 
 namespace picker {
@@ -50,7 +49,7 @@ Supervisor::Supervisor(const StationConfig& config, Devices devices, const Clock
     : config_(config),
       devices_(std::move(devices)),
       clock_(clock),
-      plc_(plc),
+      plc_(plc ? std::make_unique<plc::PlcAdapter>(*plc, config.plc) : nullptr),
       fault_log_(static_cast<size_t>(config.diagnostics.fault_log_size)) {
   state_entered_ = clock_.now();
   last_tick_ = state_entered_;
@@ -207,7 +206,9 @@ void Supervisor::tick() {
       internalError("unknown exception");
     }
   };
-  guarded([this] { handlePlc(); });
+  guarded([this] {
+    if (plc_) plc_->take(*this, std::chrono::steady_clock::now());
+  });
   guarded([this] { handleDio(); });
   guarded([this] { checkDevices(); });
   guarded([this] { runState(); });
@@ -247,91 +248,28 @@ void Supervisor::internalError(const std::string& what) {
   }
 }
 
-void Supervisor::handlePlc() {
-  if (!plc_) return;
-  const plc::ControlImage c = plc_->control();
-  const auto real_now = std::chrono::steady_clock::now();
-  if (!plc_seen_) {  // the first image only sets the baseline: nothing latched at boot
-    plc_seen_ = true;
-    last_cmd_seq_ = c.holding[plc::hr::kCmdSeq];
-    last_gripper_seq_ = c.holding[plc::hr::kGripperSeq];
-    cmd_ack_ = last_cmd_seq_;
-    gripper_ack_ = last_gripper_seq_;
-    heartbeat_changes_seen_ = c.heartbeat_changes;
-  }
-  if (c.holding[plc::hr::kCmdSeq] != last_cmd_seq_) {
-    last_cmd_seq_ = c.holding[plc::hr::kCmdSeq];
-    const int mode = c.holding[plc::hr::kUnitMode];
-    const int cmd = c.holding[plc::hr::kCntrlCmd];
-    cmd_result_ = CommandResult::kAccepted;
-    if (mode != static_cast<int>(unit_mode_)) {
-      if (!packml::validUnitMode(mode)) {
-        cmd_result_ = CommandResult::kInvalidValue;
-      } else if (packml::robotStill(state_)) {
-        unit_mode_ = static_cast<packml::UnitMode>(mode);
-        log::info(kLog, std::string("unit mode ") + packml::name(unit_mode_));
-      } else {
-        cmd_result_ = CommandResult::kRejectedInState;
-      }
-    }
-    if (cmd_result_ == CommandResult::kAccepted && cmd != 0) {
-      cmd_result_ = packml::validCommand(cmd) ? command(static_cast<Command>(cmd))
-                                              : CommandResult::kInvalidValue;
-    }
-    cmd_ack_ = last_cmd_seq_;
-  }
-  if (c.holding[plc::hr::kGripperSeq] != last_gripper_seq_) {
-    last_gripper_seq_ = c.holding[plc::hr::kGripperSeq];
-    const int g = c.holding[plc::hr::kGripperCmd];
-    gripper_result_ = g == 0 ? CommandResult::kAccepted : gripperCommand(g);
-    gripper_ack_ = last_gripper_seq_;
-  }
-  static constexpr std::array<std::pair<int, Command>, 9> kCoilCommands = {{
-      {plc::coil::kReset, Command::kReset}, {plc::coil::kStart, Command::kStart},
-      {plc::coil::kStop, Command::kStop}, {plc::coil::kHold, Command::kHold},
-      {plc::coil::kUnhold, Command::kUnhold}, {plc::coil::kSuspend, Command::kSuspend},
-      {plc::coil::kUnsuspend, Command::kUnsuspend}, {plc::coil::kAbort, Command::kAbort},
-      {plc::coil::kClear, Command::kClear},
-  }};
-  for (const auto& [bit, cmd] : kCoilCommands) {
-    if (c.coils & (1u << bit)) {
-      command(cmd);
-      coils_handled_ |= 1u << bit;
-    }
-  }
-  if (c.coils & (1u << plc::coil::kBinExchanged)) {
-    coils_handled_ |= 1u << plc::coil::kBinExchanged;
-    binExchanged();
-  }
-  // Handled before the call: a call that throws is not repeated every tick.
-  if (c.coils & (1u << plc::coil::kGripperOpen)) {
-    coils_handled_ |= 1u << plc::coil::kGripperOpen;
-    gripper_result_ = gripperCommand(1);
-  }
-  if (c.coils & (1u << plc::coil::kGripperClose)) {
-    coils_handled_ |= 1u << plc::coil::kGripperClose;
-    gripper_result_ = gripperCommand(2);
-  }
-  // Heartbeat watchdog, on the wall clock: the PLC lives in real time.
-  if (c.heartbeat_changes != heartbeat_changes_seen_) {
-    heartbeat_changes_seen_ = c.heartbeat_changes;
-    heartbeat_armed_ = config_.plc.heartbeat_timeout_ms > 0;
-    heartbeat_last_change_ = real_now;
-    if (warning_ == Warning::kPlcHeartbeatLost) warning_ = Warning::kNone;
-  } else if (heartbeat_armed_ &&
-             real_now - heartbeat_last_change_ >
-                 std::chrono::duration<double, std::milli>(config_.plc.heartbeat_timeout_ms)) {
-    heartbeat_armed_ = false;  // re-arms on the next change
-    warning_ = Warning::kPlcHeartbeatLost;
-    log::error("plc", "PLC heartbeat lost");
-    Command action = Command::kHold;
-    if (config_.plc.heartbeat_loss_action == HeartbeatLossAction::kStop) action = Command::kStop;
-    if (config_.plc.heartbeat_loss_action == HeartbeatLossAction::kAbort) action = Command::kAbort;
-    if (packml::next(state_, action)) {
-      command(action);
-      fault(StopReason::kPlcHeartbeatLost, "plc", "no PlcHeartbeat change within " +
-                                                    std::to_string(static_cast<int>(config_.plc.heartbeat_timeout_ms)) + " ms");
-    }
+CommandResult Supervisor::setUnitMode(packml::UnitMode mode) {
+  if (mode == unit_mode_) return CommandResult::kAccepted;
+  if (!packml::robotStill(state_)) return CommandResult::kRejectedInState;
+  unit_mode_ = mode;
+  log::info(kLog, std::string("unit mode ") + packml::name(unit_mode_));
+  return CommandResult::kAccepted;
+}
+
+void Supervisor::plcHeartbeatSeen() {
+  if (warning_ == Warning::kPlcHeartbeatLost) warning_ = Warning::kNone;
+}
+
+void Supervisor::plcHeartbeatLost(double timeout_ms) {
+  warning_ = Warning::kPlcHeartbeatLost;
+  log::error("plc", "PLC heartbeat lost");
+  Command action = Command::kHold;
+  if (config_.plc.heartbeat_loss_action == HeartbeatLossAction::kStop) action = Command::kStop;
+  if (config_.plc.heartbeat_loss_action == HeartbeatLossAction::kAbort) action = Command::kAbort;
+  if (packml::next(state_, action)) {
+    command(action);
+    fault(StopReason::kPlcHeartbeatLost, "plc",
+          "no PlcHeartbeat change within " + std::to_string(static_cast<int>(timeout_ms)) + " ms");
   }
 }
 
@@ -419,10 +357,10 @@ void Supervisor::runState() {
       part_id_ = 0;
       place_slot_ = 0;
       if (plc_) {
-        const auto c = plc_->control();
-        part_id_ = c.holding[plc::hr::kPartId];
-        place_slot_ = c.holding[plc::hr::kPlaceSlot];
-        if (c.holding[plc::hr::kTargetCount] != 0) target_count_ = c.holding[plc::hr::kTargetCount];
+        const plc::RunRecipe r = plc_->recipe();
+        part_id_ = r.part_id;
+        place_slot_ = r.place_slot;
+        if (r.target_count != 0) target_count_ = r.target_count;
       }
       placed_this_run_ = 0;
       empty_scans_ = 0;
@@ -929,68 +867,39 @@ bool Supervisor::runCycleStep() {
 }
 
 void Supervisor::publish() {
-  if (!plc_) return;
-  plc::StatusImage s;
-  auto& r = s.input;
-  const WordOrder wo = config_.plc.word_order;
-  r[plc::ir::kStateCurrent] = static_cast<uint16_t>(state_);
-  r[plc::ir::kUnitModeCurrent] = static_cast<uint16_t>(unit_mode_);
-  r[plc::ir::kCmdAck] = cmd_ack_;
-  r[plc::ir::kCmdResult] = static_cast<uint16_t>(cmd_result_);
-  r[plc::ir::kStopReason] = static_cast<uint16_t>(stop_reason_);
-  r[plc::ir::kWarning] = static_cast<uint16_t>(warning_);
-  const auto real_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
-                           std::chrono::steady_clock::now() - started_real_).count();
-  r[plc::ir::kHeartbeat] = static_cast<uint16_t>(real_ms / 100);
-  plc::encodeU32(counters_.parts_placed, wo, &r[plc::ir::kPartsPlaced]);
-  plc::encodeU32(counters_.parts_failed, wo, &r[plc::ir::kPartsFailed]);
-  plc::encodeU32(counters_.bins_exchanged, wo, &r[plc::ir::kBinsExchanged]);
-  plc::encodeU32(counters_.cycles, wo, &r[plc::ir::kCycles]);
-  r[plc::ir::kPartsSeen] = static_cast<uint16_t>(counters_.parts_seen);
-  r[plc::ir::kCycleTimeMs] = static_cast<uint16_t>(std::min(65535.0, counters_.last_cycle_ms));
-  r[plc::ir::kPerceptionTimeMs] = static_cast<uint16_t>(std::min(65535.0, counters_.last_perception_ms));
-  r[plc::ir::kGripperState] = static_cast<uint16_t>(gripper_status_.state);
-  r[plc::ir::kGripperAck] = gripper_ack_;
-  r[plc::ir::kGripperResult] = static_cast<uint16_t>(gripper_result_);
-  r[plc::ir::kPartIdCurrent] = static_cast<uint16_t>(part_id_);
-  const Eigen::Vector3d t = counters_.last_grasp.translation();
-  const Eigen::Vector3d rpy = rpyDegFromRotation(counters_.last_grasp.linear());
-  for (int i = 0; i < 3; ++i) {
-    plc::encodeF32(static_cast<float>(t[i]), wo, &r[plc::ir::kLastGraspPose + 2 * i]);
-    plc::encodeF32(static_cast<float>(rpy[i]), wo, &r[plc::ir::kLastGraspPose + 6 + 2 * i]);
-  }
-  r[plc::ir::kLastScore] = static_cast<uint16_t>(std::lround(std::clamp(counters_.last_score, 0.0, 1.0) * 1000));
-  r[plc::ir::kBeltSpeed] = static_cast<uint16_t>(std::lround(std::clamp(std::abs(counters_.belt_speed_mm_s) * 10, 0.0, 65535.0)));
-  plc::encodeU32(counters_.bits_missed, wo, &r[plc::ir::kBitsMissed]);
-  plc::encodeU32(counters_.bits_rejected, wo, &r[plc::ir::kBitsRejected]);
-  r[plc::ir::kLastClass] = static_cast<uint16_t>(counters_.last_class + 1);
-  r[plc::ir::kLastAngle] = static_cast<uint16_t>(std::clamp<long>(std::lround(counters_.last_angle_deg * 100), 0, 17999));
-  r[plc::ir::kLastHeading] = static_cast<uint16_t>(std::clamp<long>(std::lround(counters_.last_heading_deg * 100), 0, 35999));
-  r[plc::ir::kBitsTracked] = static_cast<uint16_t>(std::clamp(counters_.bits_tracked, 0, 65535));
-  for (int i = 0; i < plc::ir::kClassPlacedWords; ++i)
-    r[plc::ir::kClassPlaced + i] = static_cast<uint16_t>(counters_.class_placed[static_cast<size_t>(i)] & 0xFFFF);
-  uint32_t d = 0;
-  const auto bit = [&d](int i, bool v) { if (v) d |= 1u << i; };
-  bit(plc::di::kReady, state_ == State::kIdle);
-  bit(plc::di::kRunning, state_ == State::kExecute);
-  bit(plc::di::kHeld, state_ == State::kHeld);
-  bit(plc::di::kSuspended, state_ == State::kSuspended);
-  bit(plc::di::kComplete, state_ == State::kComplete);
-  bit(plc::di::kStopped, state_ == State::kStopped);
-  bit(plc::di::kAborted, state_ == State::kAborted);
-  bit(plc::di::kPartInGripper, gripper_status_.state == GripperState::kHolding);
-  bit(plc::di::kGripperOpen, gripper_status_.state == GripperState::kOpen);
-  bit(plc::di::kGripperClosed, gripper_status_.state == GripperState::kHolding ||
-                                   gripper_status_.state == GripperState::kClosedEmpty);
-  bit(plc::di::kHeartbeatBit, (real_ms / 500) % 2 == 1);
-  bit(plc::di::kRobotMoving, robot_status_.moving);
-  bit(plc::di::kCameraOk, camera_ok_);
-  bit(plc::di::kRobotOk, robot_status_.connected && robot_status_.fault.empty());
-  bit(plc::di::kWarningActive, warning_ != Warning::kNone);
-  s.discrete = d;
-  s.coils_handled = coils_handled_;
-  coils_handled_ = 0;
-  plc_->exchange(s);
+  if (plc_) plc_->publish(plcStatus(), std::chrono::steady_clock::now());
+}
+
+plc::StationStatus Supervisor::plcStatus() const {
+  plc::StationStatus s;
+  s.state = state_;
+  s.unit_mode = unit_mode_;
+  s.stop_reason = stop_reason_;
+  s.warning = warning_;
+  s.part_id = part_id_;
+  s.parts_placed = counters_.parts_placed;
+  s.parts_failed = counters_.parts_failed;
+  s.bins_exchanged = counters_.bins_exchanged;
+  s.cycles = counters_.cycles;
+  s.parts_seen = counters_.parts_seen;
+  s.last_cycle_ms = counters_.last_cycle_ms;
+  s.last_perception_ms = counters_.last_perception_ms;
+  s.gripper = gripper_status_.state;
+  s.last_grasp = counters_.last_grasp;
+  s.last_score = counters_.last_score;
+  s.robot_moving = robot_status_.moving;
+  s.robot_ok = robot_status_.connected && robot_status_.fault.empty();
+  s.camera_ok = camera_ok_;
+  s.belt_speed_mm_s = counters_.belt_speed_mm_s;
+  s.bits_missed = counters_.bits_missed;
+  s.bits_rejected = counters_.bits_rejected;
+  s.last_class = counters_.last_class;
+  s.last_angle_deg = counters_.last_angle_deg;
+  s.last_heading_deg = counters_.last_heading_deg;
+  s.bits_tracked = counters_.bits_tracked;
+  for (size_t i = 0; i < s.class_placed.size() && i < counters_.class_placed.size(); ++i)
+    s.class_placed[i] = counters_.class_placed[i];
+  return s;
 }
 
 }  // namespace picker

@@ -15,15 +15,15 @@
 #include "conveyor/conveyor_line.hpp"
 #include "core/clock.hpp"
 #include "core/config.hpp"
+#include "io/bin/bin_exchange.hpp"
 #include "io/dio/digital_io.hpp"
 #include "io/gripper/gripper.hpp"
-#include "io/modbus/plc_image.hpp"
+#include "io/modbus/plc_adapter.hpp"
 #include "motion/robot.hpp"
 #include "perception/perception.hpp"
-#include "supervisor/bin_exchange.hpp"
+#include "perception/scan_archive.hpp"
 #include "supervisor/faults.hpp"
 #include "supervisor/packml.hpp"
-#include "supervisor/scan_archive.hpp"
 
 namespace picker {
 
@@ -77,7 +77,7 @@ struct ScanRecord {
   double wall_ms = 0;
 };
 
-class Supervisor {
+class Supervisor final : public plc::PlcStation {
  public:
   Supervisor(const StationConfig& config, Devices devices, const Clock& clock,
              plc::PlcImage* plc = nullptr);
@@ -89,8 +89,8 @@ class Supervisor {
   void tick();
 
   // A command from any source; takes effect at once (the state changes in this call).
-  plc::CommandResult command(packml::Command c);
-  plc::CommandResult gripperCommand(int cmd);  // 1 open, 2 close
+  plc::CommandResult command(packml::Command c) override;
+  plc::CommandResult gripperCommand(int cmd) override;  // 1 open, 2 close
   // SIGTERM: Stop (or Abort when stopping is impossible), then done() once at rest.
   void requestShutdown();
   bool shutdownComplete() const;
@@ -136,10 +136,14 @@ class Supervisor {
   void abortFor(StopReason code, const std::string& component, const std::string& text);
   void internalError(const std::string& what);
   void settleAttempt();
-  void binExchanged();
+  // The PLC's requests that only it makes (plc::PlcStation).
+  plc::CommandResult setUnitMode(packml::UnitMode mode) override;
+  void binExchanged() override;
+  void plcHeartbeatSeen() override;
+  void plcHeartbeatLost(double timeout_ms) override;
+  plc::StationStatus plcStatus() const;
   Status checkAllDevices();
 
-  void handlePlc();
   void handleDio();
   void checkDevices();
   void runState();
@@ -169,7 +173,7 @@ class Supervisor {
   StationConfig config_;
   Devices devices_;
   const Clock& clock_;
-  plc::PlcImage* plc_;
+  std::unique_ptr<plc::PlcAdapter> plc_;  // null: no PLC
 
   packml::State state_ = packml::State::kStopped;
   packml::UnitMode unit_mode_ = packml::UnitMode::kProduction;
@@ -219,20 +223,8 @@ class Supervisor {
   TimePoint conv_idle_since_{};  // the last plan, or the start: nothing to pick since
   int conv_waits_logged_ = 0;    // seconds of it logged (debug)
 
-  // PLC exchange.
-  uint16_t last_cmd_seq_ = 0;
-  uint16_t last_gripper_seq_ = 0;
-  uint16_t cmd_ack_ = 0, gripper_ack_ = 0;
-  plc::CommandResult cmd_result_ = plc::CommandResult::kAccepted;
-  plc::CommandResult gripper_result_ = plc::CommandResult::kAccepted;
-  uint32_t coils_handled_ = 0;
-  uint64_t heartbeat_changes_seen_ = 0;
-  bool heartbeat_armed_ = false;
-  std::chrono::steady_clock::time_point heartbeat_last_change_{};
+  // DIO edges, and the heartbeat output on the wall clock.
   std::chrono::steady_clock::time_point started_real_ = std::chrono::steady_clock::now();
-  bool plc_seen_ = false;
-
-  // DIO edges.
   struct Debounced {
     bool stable = false, raw = false;
     std::chrono::steady_clock::time_point since{};

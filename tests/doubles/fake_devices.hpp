@@ -12,12 +12,12 @@
 
 #include "camera/camera.hpp"
 #include "core/clock.hpp"
+#include "io/bin/bin_exchange.hpp"
 #include "io/dio/digital_io.hpp"
 #include "io/gripper/gripper.hpp"
 #include "motion/robot.hpp"
 #include "perception/perception.hpp"
-#include "supervisor/bin_exchange.hpp"
-#include "supervisor/scan_archive.hpp"
+#include "perception/scan_archive.hpp"
 
 namespace picker::test {
 

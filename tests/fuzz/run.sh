@@ -29,7 +29,7 @@ case "$target" in
   modbus_request)
     "${cxx[@]}" -isystem /usr/include/modbus \
       "$src/tests/fuzz/modbus_request_fuzzer.cpp" "$src/io/modbus/frame_validator.cpp" \
-      "$src/io/modbus/register_map.cpp" "$src/src/supervisor/faults.cpp" "$src/src/supervisor/packml.cpp" \
+      "$src/io/modbus/register_map.cpp" "$src/src/core/plc_codes.cpp" \
       -lmodbus -o "$work/fuzzer"
     max_len=300 ;;
   config)

@@ -9,7 +9,7 @@
 #include "core/camera_yaml.hpp"
 #include "camera/file_camera.hpp"
 #include "perception/result_io.hpp"
-#include "perception/scan_archive.hpp"
+#include "perception/folder_scan_archive.hpp"
 
 namespace picker::perception {
 namespace {

@@ -1,4 +1,4 @@
-#include "supervisor/faults.hpp"
+#include "core/plc_codes.hpp"
 
 namespace picker {
 
@@ -65,3 +65,58 @@ const char* text(Warning w) {
 }
 
 }  // namespace picker
+
+namespace picker::packml {
+
+const char* name(State s) {
+  switch (s) {
+    case State::kClearing: return "Clearing";
+    case State::kStopped: return "Stopped";
+    case State::kStarting: return "Starting";
+    case State::kIdle: return "Idle";
+    case State::kSuspended: return "Suspended";
+    case State::kExecute: return "Execute";
+    case State::kStopping: return "Stopping";
+    case State::kAborting: return "Aborting";
+    case State::kAborted: return "Aborted";
+    case State::kHolding: return "Holding";
+    case State::kHeld: return "Held";
+    case State::kUnholding: return "Unholding";
+    case State::kSuspending: return "Suspending";
+    case State::kUnsuspending: return "Unsuspending";
+    case State::kResetting: return "Resetting";
+    case State::kCompleting: return "Completing";
+    case State::kComplete: return "Complete";
+  }
+  return "?";
+}
+
+const char* name(Command c) {
+  switch (c) {
+    case Command::kReset: return "Reset";
+    case Command::kStart: return "Start";
+    case Command::kStop: return "Stop";
+    case Command::kHold: return "Hold";
+    case Command::kUnhold: return "Unhold";
+    case Command::kSuspend: return "Suspend";
+    case Command::kUnsuspend: return "Unsuspend";
+    case Command::kAbort: return "Abort";
+    case Command::kClear: return "Clear";
+  }
+  return "?";
+}
+
+const char* name(UnitMode m) {
+  switch (m) {
+    case UnitMode::kProduction: return "Production";
+    case UnitMode::kMaintenance: return "Maintenance";
+    case UnitMode::kManual: return "Manual";
+  }
+  return "?";
+}
+
+bool validState(int v) { return v >= 1 && v <= kStateCount; }
+bool validCommand(int v) { return v >= 1 && v <= kCommandCount; }
+bool validUnitMode(int v) { return v >= 1 && v <= 3; }
+
+}  // namespace picker::packml

@@ -1,4 +1,4 @@
-#include "perception/scan_archive.hpp"
+#include "perception/folder_scan_archive.hpp"
 
 #include <chrono>
 #include <ctime>
