@@ -188,7 +188,7 @@ int demo(const ArgParser& a) {
     return fail("writing the recipe");
   if (!command(packml::Command::kStart)) return 1;
 
-  std::vector<double> cycle_s, perception_ms;
+  std::vector<double> cycle_s, robot_s, gripper_s, perception_ms;
   uint32_t last_cycles = plc::decodeU32(&ir[plc::ir::kCycles], wo);
   const uint32_t placed0 = plc::decodeU32(&ir[plc::ir::kPartsPlaced], wo);
   const uint32_t failed0 = plc::decodeU32(&ir[plc::ir::kPartsFailed], wo);
@@ -205,6 +205,8 @@ int demo(const ArgParser& a) {
     if (cycles != last_cycles) {
       last_cycles = cycles;
       cycle_s.push_back(ir[plc::ir::kCycleTimeMs] / 1000.0);
+      robot_s.push_back(ir[plc::ir::kCycleRobotMs] / 1000.0);
+      gripper_s.push_back(ir[plc::ir::kCycleGripperMs] / 1000.0);
       perception_ms.push_back(ir[plc::ir::kPerceptionTimeMs]);
       const float x = plc::decodeF32(&ir[plc::ir::kLastGraspPose], wo);
       const float y = plc::decodeF32(&ir[plc::ir::kLastGraspPose + 2], wo);
@@ -242,6 +244,11 @@ int demo(const ArgParser& a) {
   std::printf("success rate        %.1f %%\n", attempts ? 100.0 * placed / attempts : 0.0);
   std::printf("cycle time          mean %.2f s, p95 %.2f s (station clock, %zu cycles)\n", mean(cycle_s),
               percentile(cycle_s, 95), cycle_s.size());
+  if (!cycle_s.empty()) {
+    const double busy = mean(robot_s) + mean(gripper_s);
+    std::printf("robot busy          %.2f s of the mean cycle (%.0f %%): moving %.2f s, gripper %.2f s\n", busy,
+                mean(cycle_s) > 0 ? 100.0 * busy / mean(cycle_s) : 0.0, mean(robot_s), mean(gripper_s));
+  }
   std::printf("perception per scan mean %.0f ms, p95 %.0f ms (wall clock)\n", mean(perception_ms),
               percentile(perception_ms, 95));
   std::printf("wall time           %.1f s\n", std::chrono::duration<double>(SteadyClock::now() - t0).count());

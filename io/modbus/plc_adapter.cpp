@@ -115,6 +115,8 @@ void PlcAdapter::publish(const StationStatus& st, std::chrono::steady_clock::tim
   r[ir::kPartsSeen] = static_cast<uint16_t>(st.parts_seen);
   r[ir::kCycleTimeMs] = static_cast<uint16_t>(std::min(65535.0, st.last_cycle_ms));
   r[ir::kPerceptionTimeMs] = static_cast<uint16_t>(std::min(65535.0, st.last_perception_ms));
+  r[ir::kCycleRobotMs] = static_cast<uint16_t>(std::min(65535.0, st.last_cycle_robot_ms));
+  r[ir::kCycleGripperMs] = static_cast<uint16_t>(std::min(65535.0, st.last_cycle_gripper_ms));
   r[ir::kGripperState] = static_cast<uint16_t>(st.gripper);
   r[ir::kGripperAck] = gripper_ack_;
   r[ir::kGripperResult] = static_cast<uint16_t>(gripper_result_);

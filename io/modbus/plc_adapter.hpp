@@ -41,6 +41,7 @@ struct StationStatus {
   uint32_t parts_placed = 0, parts_failed = 0, bins_exchanged = 0, cycles = 0;
   int parts_seen = 0;
   double last_cycle_ms = 0, last_perception_ms = 0;
+  double last_cycle_robot_ms = 0, last_cycle_gripper_ms = 0;  // of last_cycle_ms, moving and gripping
   GripperState gripper = GripperState::kUnknown;
   Pose last_grasp = Pose::Identity();
   double last_score = 0;  // 0..1

@@ -49,6 +49,9 @@ const std::vector<Entry>& registerMap() {
       {T::kInputRegister, ir::kBitsTracked, 1, K::kU16, "BitsTracked", "conveyor: bits followed on the belt now (seen on two frames or more)"},
       {T::kInputRegister, ir::kClassPlaced, ir::kClassPlacedWords, K::kU16List, "ClassPlaced",
        "conveyor: bits placed per class, register 44 + class id (classes 0..15), wrapping at 65536"},
+      {T::kInputRegister, ir::kCycleRobotMs, 1, K::kU16, "CycleRobotMs",
+       "last cycle: ms the robot was moving (station clock); CycleTimeMs less this and CycleGripperMs is time spent waiting"},
+      {T::kInputRegister, ir::kCycleGripperMs, 1, K::kU16, "CycleGripperMs", "last cycle: ms the gripper was closing or opening (station clock)"},
 
       {T::kCoil, coil::kReset, 1, K::kBit, "Reset", "write 1: PackML Reset; cleared when handled"},
       {T::kCoil, coil::kStart, 1, K::kBit, "Start", "write 1: Start"},

@@ -39,9 +39,11 @@ constexpr int kStateCurrent = 0, kUnitModeCurrent = 1, kCmdAck = 2, kCmdResult =
               kLastGraspPose = 20, kLastScore = 32, kBinsExchanged = 33,
               // Conveyor stations (0 on a bin station).
               kBeltSpeed = 35, kBitsMissed = 36, kBitsRejected = 38, kLastClass = 40, kLastAngle = 41,
-              kLastHeading = 42, kBitsTracked = 43, kClassPlaced = 44;
+              kLastHeading = 42, kBitsTracked = 43, kClassPlaced = 44,
+              // Both kinds.
+              kCycleRobotMs = 60, kCycleGripperMs = 61;
 constexpr int kClassPlacedWords = 16;
-constexpr int kCount = 60;
+constexpr int kCount = 62;
 }  // namespace ir
 
 namespace coil {

@@ -577,6 +577,8 @@ bool Supervisor::moveDone(StopReason timeout_reason) {
       return false;
     }
     move_issued_ = true;
+    move_started_ = now;
+    move_timing_ = true;
     step_deadline_ = now + fromMs(config_.robot.move_timeout_ms);
     // The status read this tick predates the move.
     robot_status_.moving = true;
@@ -586,6 +588,8 @@ bool Supervisor::moveDone(StopReason timeout_reason) {
     if (now > step_deadline_) abortFor(timeout_reason, "robot", "move timed out");
     return false;
   }
+  if (move_timing_) cycle_robot_ms_ += toMs(now - move_started_);
+  move_timing_ = false;  // a step may ask again once its move is done: counted once
   return true;
 }
 
@@ -631,14 +635,23 @@ void Supervisor::failedAttempt(const std::string& why) {
   saveScan("grasp failed: " + why);
 }
 
+void Supervisor::beginCycle(TimePoint now) {
+  cycle_active_ = true;
+  cycle_start_ = now;
+  cycle_robot_ms_ = cycle_gripper_ms_ = 0;
+}
+
 void Supervisor::finishCycle(bool placed) {
   const TimePoint now = clock_.now();
   ++counters_.cycles;
   counters_.last_cycle_ms = toMs(now - cycle_start_);
+  counters_.last_cycle_robot_ms = cycle_robot_ms_;
+  counters_.last_cycle_gripper_ms = cycle_gripper_ms_;
   std::ostringstream s;
   s.precision(2);
   s << std::fixed << "cycle " << counters_.cycles << ": " << (placed ? "placed" : "gave up") << " in "
-    << counters_.last_cycle_ms / 1000.0 << " s, perception " << counters_.last_perception_ms
+    << counters_.last_cycle_ms / 1000.0 << " s (robot moving " << cycle_robot_ms_ / 1000.0 << " s, gripper "
+    << cycle_gripper_ms_ / 1000.0 << " s), perception " << counters_.last_perception_ms
     << " ms, placed " << counters_.parts_placed << ", failed " << counters_.parts_failed;
   log::info(kLog, s.str());
   cycle_active_ = false;
@@ -652,13 +665,17 @@ bool Supervisor::gripperTo(bool close, Step next) {
     return false;
   }
   gripper_status_.state = GripperState::kMoving;  // the status read this tick predates the command
+  gripper_started_ = clock_.now();
   step_ = next;
   step_deadline_ = clock_.now() + fromMs(config_.gripper.command_timeout_ms);
   return false;
 }
 
 bool Supervisor::gripperOpened(const char* timeout_text) {
-  if (gripper_status_.state == GripperState::kOpen) return true;
+  if (gripper_status_.state == GripperState::kOpen) {
+    cycle_gripper_ms_ += toMs(clock_.now() - gripper_started_);
+    return true;
+  }
   if (clock_.now() > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", timeout_text);
   return false;
 }
@@ -767,10 +784,7 @@ bool Supervisor::runCycleStep() {
         return false;
       }
       empty_scans_ = 0;
-      if (!cycle_active_) {
-        cycle_active_ = true;
-        cycle_start_ = now;
-      }
+      if (!cycle_active_) beginCycle(now);
       current_grasp_ = grasps[candidate_];
       startMove(withOffsetAlongApproach(current_grasp_.base_T_grasp, config_.cycle.approach_mm), 1.0,
                 Step::kApproach);
@@ -794,6 +808,7 @@ bool Supervisor::runCycleStep() {
         if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "close timed out");
         return false;
       }
+      cycle_gripper_ms_ += toMs(now - gripper_started_);
       step_ = Step::kVerify;
       return true;
     case Step::kVerify:
@@ -884,6 +899,8 @@ plc::StationStatus Supervisor::plcStatus() const {
   s.parts_seen = counters_.parts_seen;
   s.last_cycle_ms = counters_.last_cycle_ms;
   s.last_perception_ms = counters_.last_perception_ms;
+  s.last_cycle_robot_ms = counters_.last_cycle_robot_ms;
+  s.last_cycle_gripper_ms = counters_.last_cycle_gripper_ms;
   s.gripper = gripper_status_.state;
   s.last_grasp = counters_.last_grasp;
   s.last_score = counters_.last_score;

@@ -50,6 +50,7 @@ struct Counters {
   uint32_t cycles = 0;
   std::array<double, packml::kStateCount + 1> state_time_s{};  // index = state number
   double last_cycle_ms = 0;
+  double last_cycle_robot_ms = 0, last_cycle_gripper_ms = 0;  // of it, the robot moving and the gripper acting
   double last_perception_ms = 0;  // wall clock: capture + pipeline
   int parts_seen = 0;
   Pose last_grasp = Pose::Identity();
@@ -158,6 +159,7 @@ class Supervisor final : public plc::PlcStation {
   bool gripperTo(bool close, Step next);
   // True once the gripper is open; Aborted (GripperTimeout, `timeout_text`) past the step's deadline.
   bool gripperOpened(const char* timeout_text);
+  void beginCycle(TimePoint now);
   void finishCycle(bool placed);
   void failedAttempt(const std::string& why);
   void saveScan(const std::string& reason);
@@ -210,6 +212,10 @@ class Supervisor final : public plc::PlcStation {
   std::vector<Eigen::Vector3d> failed_at_;
   int empty_scans_ = 0;
   TimePoint cycle_start_{};
+  // Where the cycle's time goes: the robot's moves and the gripper's strokes, as the ticks saw them.
+  TimePoint move_started_{}, gripper_started_{};
+  bool move_timing_ = false;
+  double cycle_robot_ms_ = 0, cycle_gripper_ms_ = 0;
   bool cycle_active_ = false;
   GraspCandidate current_grasp_;
   int target_count_ = 0;

@@ -181,10 +181,7 @@ bool Supervisor::runConveyorStep() {
       }
       conv_idle_since_ = now;
       conv_waits_logged_ = 0;
-      if (!cycle_active_) {
-        cycle_active_ = true;
-        cycle_start_ = now;
-      }
+      if (!cycle_active_) beginCycle(now);
       conv_grasp_ = graspOnBelt(pick, plan_->at_mm, plan_->angle_deg);
       {
         // An unsure class, or one with no slot of its own, goes to the reject slot.
@@ -234,6 +231,7 @@ bool Supervisor::runConveyorStep() {
         if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "close timed out");
         return false;
       }
+      cycle_gripper_ms_ += toMs(now - gripper_started_);
       step_ = Step::kConvVerify;
       return true;
     case Step::kConvVerify:

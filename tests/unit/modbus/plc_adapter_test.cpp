@@ -90,6 +90,8 @@ StationStatus distinctiveStatus() {
   s.parts_seen = 9;
   s.last_cycle_ms = 4321.4;
   s.last_perception_ms = 80000;  // past 65535: saturates
+  s.last_cycle_robot_ms = 3210.6;
+  s.last_cycle_gripper_ms = 600;
   s.gripper = GripperState::kHolding;
   s.last_grasp = Pose::Identity();
   s.last_grasp.translation() = Eigen::Vector3d(101.5, -202.25, 303.0);
@@ -147,6 +149,8 @@ TEST_P(AdapterTest, EveryInputRegisterRowCarriesTheStatus) {
       {"PartsSeen", [&](const Entry& e) { EXPECT_EQ(r[e.address], 9); }},
       {"CycleTimeMs", [&](const Entry& e) { EXPECT_EQ(r[e.address], 4321); }},
       {"PerceptionTimeMs", [&](const Entry& e) { EXPECT_EQ(r[e.address], 65535); }},
+      {"CycleRobotMs", [&](const Entry& e) { EXPECT_EQ(r[e.address], 3210); }},
+      {"CycleGripperMs", [&](const Entry& e) { EXPECT_EQ(r[e.address], 600); }},
       {"GripperState", [&](const Entry& e) { EXPECT_EQ(r[e.address], 3); }},
       {"GripperAck", [&](const Entry& e) { EXPECT_EQ(r[e.address], 0); }},
       {"GripperResult", [&](const Entry& e) { EXPECT_EQ(r[e.address], 0); }},

@@ -52,9 +52,18 @@ TEST_F(SupervisorTest, PicksUntilTheBinIsEmptyThenSuspends) {
   EXPECT_EQ(sup->counters().parts_failed, 0u);
   EXPECT_EQ(sup->counters().cycles, 3u);
   EXPECT_GT(sup->counters().last_cycle_ms, 0);
+  // Where the cycle went: six moves of 0.5 s and two strokes of 0.2 s, each seen ending within a
+  // tick of 10 ms; the rest of the cycle is waiting.
+  const Counters& c = sup->counters();
+  EXPECT_GE(c.last_cycle_robot_ms, 6 * 500.0);
+  EXPECT_LE(c.last_cycle_robot_ms, 6 * 510.0);
+  EXPECT_GE(c.last_cycle_gripper_ms, 2 * 200.0);
+  EXPECT_LE(c.last_cycle_gripper_ms, 2 * 210.0);
+  EXPECT_LE(c.last_cycle_robot_ms + c.last_cycle_gripper_ms, c.last_cycle_ms);
   EXPECT_EQ(gripper->closes, 3);
   const auto s = status();
   EXPECT_EQ(plc::decodeU32(&s.input[plc::ir::kPartsPlaced], WordOrder::kAbcd), 3u);
+  EXPECT_EQ(s.input[plc::ir::kCycleRobotMs], static_cast<uint16_t>(c.last_cycle_robot_ms));
   EXPECT_EQ(s.input[plc::ir::kStopReason], static_cast<uint16_t>(StopReason::kBinEmpty));
   EXPECT_TRUE(s.discrete & (1u << plc::di::kSuspended));
   // Back home, out of the camera's way.
