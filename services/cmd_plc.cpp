@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "io/modbus/modbus_handle.hpp"
 #include "io/modbus/register_map.hpp"
 #include "io/modbus/word_codec.hpp"
 #include "services/cli.hpp"
@@ -25,42 +26,34 @@ using SteadyClock = std::chrono::steady_clock;
 
 class Client {
  public:
-  ~Client() {
-    if (ctx_) {
-      modbus_close(ctx_);
-      modbus_free(ctx_);
-    }
-  }
   bool connect(const std::string& host, int port, int unit, double wait_s) {
     const auto deadline = SteadyClock::now() + std::chrono::duration<double>(wait_s);
     while (true) {
-      ctx_ = modbus_new_tcp(host.c_str(), port);
-      if (!ctx_) return false;
-      modbus_set_response_timeout(ctx_, 2, 0);
-      modbus_set_slave(ctx_, unit);
-      if (modbus_connect(ctx_) == 0) return true;
-      error_ = modbus_strerror(errno);
-      modbus_free(ctx_);
-      ctx_ = nullptr;
+      auto c = plc::connectTcp(host, port, unit, std::chrono::seconds(2));
+      if (c) {
+        ctx_ = std::move(c.value());
+        return true;
+      }
+      error_ = c.error().message;
       if (SteadyClock::now() > deadline) return false;
       std::this_thread::sleep_for(std::chrono::milliseconds(200));
     }
   }
   bool readStatus(std::vector<uint16_t>& ir, uint32_t& di) {
     ir.assign(plc::ir::kCount, 0);
-    if (modbus_read_input_registers(ctx_, 0, plc::ir::kCount, ir.data()) != plc::ir::kCount) return fail();
+    if (modbus_read_input_registers(ctx_.get(), 0, plc::ir::kCount, ir.data()) != plc::ir::kCount) return fail();
     uint8_t bits[plc::di::kCount];
-    if (modbus_read_input_bits(ctx_, 0, plc::di::kCount, bits) != plc::di::kCount) return fail();
+    if (modbus_read_input_bits(ctx_.get(), 0, plc::di::kCount, bits) != plc::di::kCount) return fail();
     di = 0;
     for (int i = 0; i < plc::di::kCount; ++i) di |= (bits[i] ? 1u : 0u) << i;
     return true;
   }
   bool writeRegisters(int addr, const std::vector<uint16_t>& v) {
-    if (modbus_write_registers(ctx_, addr, static_cast<int>(v.size()), v.data()) != static_cast<int>(v.size()))
+    if (modbus_write_registers(ctx_.get(), addr, static_cast<int>(v.size()), v.data()) != static_cast<int>(v.size()))
       return fail();
     return true;
   }
-  bool writeRegister(int addr, uint16_t v) { return modbus_write_register(ctx_, addr, v) == 1 || fail(); }
+  bool writeRegister(int addr, uint16_t v) { return modbus_write_register(ctx_.get(), addr, v) == 1 || fail(); }
   const std::string& error() const { return error_; }
 
  private:
@@ -68,7 +61,7 @@ class Client {
     error_ = modbus_strerror(errno);
     return false;
   }
-  modbus_t* ctx_ = nullptr;
+  plc::ModbusConnection ctx_;
   std::string error_;
 };
 
@@ -103,8 +96,7 @@ int demo(const ArgParser& a) {
   const WordOrder wo = a.get("--word-order", "abcd") == "cdab" ? WordOrder::kCdab : WordOrder::kAbcd;
   Client c;
   if (!c.connect(host, port, std::stoi(a.get("--unit", "1")), std::stod(a.get("--connect-wait", "30")))) {
-    std::fprintf(stderr, "picker plc demo: cannot reach the station at %s:%d: %s\n", host.c_str(), port,
-                 c.error().c_str());
+    std::fprintf(stderr, "picker plc demo: the station: %s\n", c.error().c_str());
     return 1;
   }
   std::vector<uint16_t> ir;
@@ -277,7 +269,7 @@ int status(const ArgParser& a) {
   const int port = std::stoi(a.get("--port", "1502"));
   const WordOrder wo = a.get("--word-order", "abcd") == "cdab" ? WordOrder::kCdab : WordOrder::kAbcd;
   if (!c.connect(host, port, std::stoi(a.get("--unit", "1")), 0)) {
-    std::fprintf(stderr, "picker plc status: cannot reach %s:%d: %s\n", host.c_str(), port, c.error().c_str());
+    std::fprintf(stderr, "picker plc status: %s\n", c.error().c_str());
     return 1;
   }
   std::vector<uint16_t> ir;

@@ -4,25 +4,13 @@
 
 #include <cerrno>
 #include <cmath>
-#include <memory>
-#include <stdexcept>
 
 #include "core/log.hpp"
+#include "io/modbus/modbus_handle.hpp"
 #include "io/modbus/modbus_poller.hpp"
 #include "io/modbus/word_codec.hpp"
 
 namespace picker {
-
-namespace {
-
-using Ctx = std::unique_ptr<modbus_t, void (*)(modbus_t*)>;
-
-void closeAndFree(modbus_t* c) {
-  modbus_close(c);
-  modbus_free(c);
-}
-
-}  // namespace
 
 ModbusBelt::ModbusBelt(const ModbusBeltConfig& config) : config_(config) {}
 
@@ -64,7 +52,7 @@ BeltStatus ModbusBelt::status() {
 }
 
 void ModbusBelt::poll() {
-  Ctx ctx(nullptr, closeAndFree);
+  plc::ModbusConnection ctx;
   const auto period = std::chrono::duration<double, std::milli>(config_.poll_ms);
   auto next_try = std::chrono::steady_clock::now();
   bool have_count = false;
@@ -123,16 +111,13 @@ void ModbusBelt::poll() {
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
         continue;
       }
-      ctx.reset(modbus_new_tcp(config_.address.c_str(), config_.port));
-      if (!ctx) throw std::runtime_error(std::string("modbus_new_tcp: ") + modbus_strerror(errno));  // tried again
-      modbus_set_slave(ctx.get(), config_.unit_id);
-      const auto us = static_cast<uint32_t>(config_.response_timeout_ms * 1000);
-      modbus_set_response_timeout(ctx.get(), us / 1000000, us % 1000000);
-      if (modbus_connect(ctx.get()) != 0) {
-        ctx.reset();
+      auto c = plc::connectTcp(config_.address, config_.port, config_.unit_id,
+                               std::chrono::microseconds(std::lround(config_.response_timeout_ms * 1000)));
+      if (!c) {
         next_try = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
         continue;
       }
+      ctx = std::move(c.value());
       log::info("belt", "belt drive " + config_.address + ":" + std::to_string(config_.port) + " connected");
     }
     double speed = 0;

@@ -6,6 +6,7 @@
 #include <chrono>
 
 #include "core/log.hpp"
+#include "io/modbus/modbus_handle.hpp"
 #include "io/modbus/modbus_poller.hpp"
 
 namespace picker {
@@ -46,7 +47,7 @@ bool ModbusRemoteIo::output(int channel) const {
 }
 
 void ModbusRemoteIo::run() {
-  modbus_t* ctx = nullptr;
+  plc::ModbusConnection ctx;
   const auto period = std::chrono::duration<double, std::milli>(config_.poll_ms);
   std::vector<uint8_t> in(static_cast<size_t>(inputs_count_)), out;
   auto next_try = std::chrono::steady_clock::now();
@@ -56,29 +57,25 @@ void ModbusRemoteIo::run() {
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
         continue;
       }
-      ctx = modbus_new_tcp(config_.remote_address.c_str(), config_.remote_port);
-      modbus_set_slave(ctx, config_.remote_unit_id);
-      modbus_set_response_timeout(ctx, 0, 200000);
-      if (modbus_connect(ctx) != 0) {
-        modbus_free(ctx);
-        ctx = nullptr;
+      auto c = plc::connectTcp(config_.remote_address, config_.remote_port, config_.remote_unit_id,
+                               std::chrono::milliseconds(200));
+      if (!c) {
         next_try = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
         continue;
       }
+      ctx = std::move(c.value());
       log::info("dio", "remote I/O coupler " + config_.remote_address + " connected");
     }
     {
       std::lock_guard<std::mutex> lock(mutex_);
       out = outputs_;
     }
-    const bool ok = modbus_read_input_bits(ctx, 0, inputs_count_, in.data()) == inputs_count_ &&
-                    modbus_write_bits(ctx, 0, outputs_count_, out.data()) == outputs_count_;
+    const bool ok = modbus_read_input_bits(ctx.get(), 0, inputs_count_, in.data()) == inputs_count_ &&
+                    modbus_write_bits(ctx.get(), 0, outputs_count_, out.data()) == outputs_count_;
     if (!ok) {
       log::error("dio", std::string("remote I/O coupler lost: ") + modbus_strerror(errno));
       connected_ = false;
-      modbus_close(ctx);
-      modbus_free(ctx);
-      ctx = nullptr;
+      ctx.reset();
       next_try = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
       continue;
     }
@@ -88,10 +85,6 @@ void ModbusRemoteIo::run() {
     }
     connected_ = true;
     std::this_thread::sleep_for(period);
-  }
-  if (ctx) {
-    modbus_close(ctx);
-    modbus_free(ctx);
   }
 }
 

@@ -24,8 +24,11 @@ FrameCheck checkFrame(const uint8_t* buf, size_t len);
 enum class Verdict { kReply, kException, kIgnore };
 struct RequestCheck {
   Verdict verdict = Verdict::kReply;
-  uint8_t exception = 0;  // 1 illegal function, 2 illegal address, 3 illegal value
-  bool writes = false;
+  uint8_t exception = 0;  // MODBUS_EXCEPTION_ILLEGAL_FUNCTION, _DATA_ADDRESS or _DATA_VALUE
+  bool writes = false;    // the function writes (refused or not)
+  // A write to reply to: the range it writes, coils or holding registers.
+  bool writes_coils = false;
+  int write_address = 0, write_count = 0;
 };
 
 struct ValidatorConfig {

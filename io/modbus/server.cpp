@@ -21,6 +21,7 @@
 #include "core/guarded.hpp"
 #include "core/ipv4_net.hpp"
 #include "core/log.hpp"
+#include "io/modbus/modbus_handle.hpp"
 
 namespace picker::plc {
 namespace {
@@ -38,16 +39,6 @@ struct Connection {
   bool partial = false;
 };
 
-// RAII over libmodbus's context and mapping.
-struct ModbusContext {
-  modbus_t* ctx = nullptr;
-  modbus_mapping_t* map = nullptr;
-  ~ModbusContext() {
-    if (map) modbus_mapping_free(map);
-    if (ctx) modbus_free(ctx);
-  }
-};
-
 std::vector<Ipv4Net> nets(const std::vector<std::string>& texts) {
   std::vector<Ipv4Net> out;
   for (const auto& t : texts)
@@ -61,7 +52,10 @@ bool listed(const std::vector<Ipv4Net>& list, uint32_t peer) {
 }  // namespace
 
 struct ModbusServer::Impl {
-  ModbusContext modbus;
+  struct {
+    ModbusContext ctx;
+    ModbusMapping map;
+  } modbus;
   int listen_fd = -1;
   std::vector<Connection> connections;
   ~Impl() {
@@ -82,14 +76,14 @@ ModbusServer::~ModbusServer() { stop(); }
 
 Status ModbusServer::start() {
   auto& m = impl_->modbus;
-  m.ctx = modbus_new_tcp(config_.bind_address.c_str(), config_.port);
+  m.ctx.reset(modbus_new_tcp(config_.bind_address.c_str(), config_.port));
   if (!m.ctx) return Error{std::string("modbus_new_tcp: ") + modbus_strerror(errno)};
-  modbus_set_slave(m.ctx, config_.unit_id);
-  m.map = modbus_mapping_new(coil::kCount, di::kCount, hr::kCount, ir::kCount);
+  modbus_set_slave(m.ctx.get(), config_.unit_id);
+  m.map.reset(modbus_mapping_new(coil::kCount, di::kCount, hr::kCount, ir::kCount));
   if (!m.map) return Error{std::string("modbus_mapping_new: ") + modbus_strerror(errno)};
   const ControlImage c = image_.control();
   std::copy(c.holding.begin(), c.holding.end(), m.map->tab_registers);
-  impl_->listen_fd = modbus_tcp_listen(m.ctx, 16);
+  impl_->listen_fd = modbus_tcp_listen(m.ctx.get(), 16);
   if (impl_->listen_fd < 0) {
     const int err = errno;
     return Error{"cannot listen on " + config_.bind_address + ":" + std::to_string(config_.port) + ": " +
@@ -192,7 +186,7 @@ void ModbusServer::serve() {
         const uint8_t* frame = c.buffer.data();
         const RequestCheck rc = checkRequest(frame, fc.length, validator_, c.may_write);
         ++stats_.requests;
-        modbus_set_socket(m.ctx, c.fd);
+        modbus_set_socket(m.ctx.get(), c.fd);
         if (rc.verdict == Verdict::kIgnore) {
           ++stats_.ignored;
         } else if (rc.verdict == Verdict::kException) {
@@ -204,21 +198,15 @@ void ModbusServer::serve() {
                                   (config_.writers.empty() ? " (empty: this machine only)" : ""));
             c.write_refusal_logged = true;
           }
-          modbus_reply_exception(m.ctx, frame, rc.exception);
+          modbus_reply_exception(m.ctx.get(), frame, rc.exception);
         } else {
-          modbus_reply(m.ctx, frame, static_cast<int>(fc.length), m.map);
-          if (rc.writes) {
-            // Only the range written travels: the supervisor may have cleared other coils since.
-            const uint8_t f = frame[7];
-            const auto be16 = [&](size_t at) { return static_cast<int>((frame[at] << 8) | frame[at + 1]); };
-            const int first = f == 23 ? be16(12) : be16(8);
-            const int count = (f == 5 || f == 6) ? 1 : f == 23 ? be16(14) : be16(10);
-            for (int a = first; a < first + count; ++a) {
-              if (f == 5 || f == 15)
-                image_.setCoil(a, m.map->tab_bits[a] != 0);
-              else
-                image_.setHolding(a, m.map->tab_registers[a]);
-            }
+          modbus_reply(m.ctx.get(), frame, static_cast<int>(fc.length), m.map.get());
+          // Only the range written travels: the supervisor may have cleared other coils since.
+          for (int a = rc.write_address; rc.writes && a < rc.write_address + rc.write_count; ++a) {
+            if (rc.writes_coils)
+              image_.setCoil(a, m.map->tab_bits[a] != 0);
+            else
+              image_.setHolding(a, m.map->tab_registers[a]);
           }
         }
         c.buffer.erase(c.buffer.begin(), c.buffer.begin() + static_cast<std::ptrdiff_t>(fc.length));

@@ -9,21 +9,21 @@
 #include <thread>
 
 #include "bench_util.hpp"
+#include "io/modbus/modbus_handle.hpp"
 
 int main(int argc, char** argv) {
   const std::string build = argc > 1 ? argv[1] : PICKER_BUILD_DIR;
   const int rounds = argc > 2 ? std::atoi(argv[2]) : 200;
   const int port = 15000 + ::getpid() % 1000;
   picker::bench::Pickerd station(build, port);
-  modbus_t* c = nullptr;
-  for (int i = 0; i < 100; ++i) {
-    c = modbus_new_tcp("127.0.0.1", port);
-    modbus_set_slave(c, 1);
-    if (modbus_connect(c) == 0) break;
-    modbus_free(c);
-    c = nullptr;
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  picker::plc::ModbusConnection connection;
+  for (int i = 0; i < 100 && !connection; ++i) {
+    if (auto a = picker::plc::connectTcp("127.0.0.1", port, 1, std::chrono::milliseconds(500)))
+      connection = std::move(a.value());
+    else
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
+  modbus_t* const c = connection.get();
   if (!c) {
     std::fprintf(stderr, "command_latency: pickerd did not come up on port %d\n", port);
     return 1;
@@ -57,8 +57,7 @@ int main(int argc, char** argv) {
       std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
   }
-  modbus_close(c);
-  modbus_free(c);
+  connection.reset();
   std::printf("command-to-state latency over Modbus, %zu commands (Reset/Stop), tick 5 ms:\n", ms.size());
   std::printf("  p50 %.2f ms, p99 %.2f ms, max %.2f ms, rejected %d\n", picker::bench::percentile(ms, 50),
               picker::bench::percentile(ms, 99), *std::max_element(ms.begin(), ms.end()), rejected);

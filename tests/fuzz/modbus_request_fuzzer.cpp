@@ -11,13 +11,16 @@
 #include <vector>
 
 #include "io/modbus/frame_validator.hpp"
+#include "io/modbus/modbus_handle.hpp"
 #include "io/modbus/register_map.hpp"
 
 namespace {
 struct Server {
-  modbus_t* ctx = modbus_new_tcp("127.0.0.1", 1502);
-  modbus_mapping_t* map = modbus_mapping_new(picker::plc::coil::kCount, picker::plc::di::kCount,
-                                             picker::plc::hr::kCount, picker::plc::ir::kCount);
+  picker::plc::ModbusContext context{modbus_new_tcp("127.0.0.1", 1502)};
+  picker::plc::ModbusMapping mapping{modbus_mapping_new(picker::plc::coil::kCount, picker::plc::di::kCount,
+                                                        picker::plc::hr::kCount, picker::plc::ir::kCount)};
+  modbus_t* ctx = context.get();
+  modbus_mapping_t* map = mapping.get();
   int fds[2] = {-1, -1};
   picker::plc::ValidatorConfig config{1, {3, 2}};
   Server() {
@@ -49,6 +52,9 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       modbus_reply_exception(s.ctx, frame, rc.exception);
     } else if (rc.verdict == Verdict::kReply) {
       modbus_reply(s.ctx, frame, static_cast<int>(fc.length), s.map);
+      // The server copies this range out of the mapping: it must lie inside its table.
+      assert(!rc.writes || (rc.write_address >= 0 && rc.write_count >= 1 &&
+                            rc.write_address + rc.write_count <= (rc.writes_coils ? coil::kCount : hr::kCount)));
     }
     s.drain();
     for (int a = 0; a < hr::kCount; ++a) assert(holdingValueAllowed(a, s.map->tab_registers[a], s.config.limits));

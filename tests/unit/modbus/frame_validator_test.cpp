@@ -111,6 +111,36 @@ TEST(Request, ReadWriteMultipleIsChecked) {
   EXPECT_EQ(check(frame(1, {0x17, 0, 0, 0, 9, 0, 0, 0, 1, 2, 0, 77})).exception, 3);
 }
 
+// A write that passes names the range it writes, so the server copies only that into the image
+// without parsing the frame again.
+TEST(Request, AWriteNamesTheRangeItWrites) {
+  const auto single_coil = check(frame(1, {0x05, 0, 1, 0xFF, 0x00}));
+  EXPECT_EQ(single_coil.verdict, Verdict::kReply);
+  EXPECT_TRUE(single_coil.writes && single_coil.writes_coils);
+  EXPECT_EQ(single_coil.write_address, 1);
+  EXPECT_EQ(single_coil.write_count, 1);
+  const auto coils = check(frame(1, {0x0F, 0, 0, 0, 10, 2, 0b00000011, 0}));
+  EXPECT_TRUE(coils.writes_coils);
+  EXPECT_EQ(coils.write_address, 0);
+  EXPECT_EQ(coils.write_count, 10);
+  const auto reg = check(frame(1, {0x06, 0, 4, 0, 7}));
+  EXPECT_TRUE(reg.writes && !reg.writes_coils);
+  EXPECT_EQ(reg.write_address, 4);
+  EXPECT_EQ(reg.write_count, 1);
+  const auto regs = check(frame(1, {0x10, 0, 1, 0, 2, 4, 0, 9, 0, 1}));
+  EXPECT_FALSE(regs.writes_coils);
+  EXPECT_EQ(regs.write_address, 1);
+  EXPECT_EQ(regs.write_count, 2);
+  // Read 2 from 0, write 1 at 4: the written range, not the read one.
+  const auto rw = check(frame(1, {0x17, 0, 0, 0, 2, 0, 4, 0, 1, 2, 0, 5}));
+  EXPECT_EQ(rw.verdict, Verdict::kReply);
+  EXPECT_EQ(rw.write_address, 4);
+  EXPECT_EQ(rw.write_count, 1);
+  const auto read = check(frame(1, {0x03, 0, 0, 0, 9}));
+  EXPECT_FALSE(read.writes);
+  EXPECT_EQ(read.write_count, 0);
+}
+
 TEST(Request, NonWritersGetException1OnWritesOnly) {
   EXPECT_EQ(check(frame(1, {0x06, 0, 8, 0, 1}), false).exception, 1);
   EXPECT_EQ(check(frame(1, {0x0F, 0, 0, 0, 1, 1, 1}), false).exception, 1);

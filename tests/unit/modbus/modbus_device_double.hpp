@@ -13,6 +13,8 @@
 #include <functional>
 #include <thread>
 
+#include "io/modbus/modbus_handle.hpp"
+
 namespace picker::test {
 
 class ModbusDeviceDouble {
@@ -24,10 +26,10 @@ class ModbusDeviceDouble {
   ~ModbusDeviceDouble() { stop(); }
   void start() {
     quit_ = false;
-    ctx_ = modbus_new_tcp("127.0.0.1", port_);
-    map_ = modbus_mapping_new(16, 16, 16, 16);
-    before_(map_);
-    listen_ = modbus_tcp_listen(ctx_, 4);
+    ctx_.reset(modbus_new_tcp("127.0.0.1", port_));
+    map_.reset(modbus_mapping_new(16, 16, 16, 16));
+    before_(map_.get());
+    listen_ = modbus_tcp_listen(ctx_.get(), 4);
     ASSERT_GE(listen_, 0);
     thread_ = std::thread([this] {
       int client = -1;
@@ -40,15 +42,15 @@ class ModbusDeviceDouble {
         if (select(std::max(listen_, client) + 1, &set, nullptr, nullptr, &tv) <= 0) continue;
         if (FD_ISSET(listen_, &set)) {
           if (client >= 0) close(client);
-          client = modbus_tcp_accept(ctx_, &listen_);
+          client = modbus_tcp_accept(ctx_.get(), &listen_);
         } else if (client >= 0 && FD_ISSET(client, &set)) {
           uint8_t q[MODBUS_TCP_MAX_ADU_LENGTH];
-          modbus_set_socket(ctx_, client);
-          const int n = modbus_receive(ctx_, q);
+          modbus_set_socket(ctx_.get(), client);
+          const int n = modbus_receive(ctx_.get(), q);
           if (n > 0) {
-            before_(map_);
-            modbus_reply(ctx_, q, n, map_);
-            after_(map_);
+            before_(map_.get());
+            modbus_reply(ctx_.get(), q, n, map_.get());
+            after_(map_.get());
           } else if (n < 0) {
             close(client);
             client = -1;
@@ -63,17 +65,15 @@ class ModbusDeviceDouble {
     if (thread_.joinable()) thread_.join();
     if (listen_ >= 0) close(listen_);
     listen_ = -1;
-    if (map_) modbus_mapping_free(map_);
-    map_ = nullptr;
-    if (ctx_) modbus_free(ctx_);
-    ctx_ = nullptr;
+    map_.reset();
+    ctx_.reset();
   }
 
  private:
   int port_;
   Hook before_, after_;
-  modbus_t* ctx_ = nullptr;
-  modbus_mapping_t* map_ = nullptr;
+  plc::ModbusContext ctx_;
+  plc::ModbusMapping map_;
   int listen_ = -1;
   std::thread thread_;
   std::atomic<bool> quit_{false};

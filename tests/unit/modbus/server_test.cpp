@@ -12,6 +12,7 @@
 #include <thread>
 #include <vector>
 
+#include "io/modbus/modbus_handle.hpp"
 #include "io/modbus/server.hpp"
 
 namespace picker::plc {
@@ -40,12 +41,11 @@ class ServerTest : public ::testing::Test {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   modbus_t* client() {
-    modbus_t* ctx = modbus_new_tcp("127.0.0.1", server_->port());
-    modbus_set_response_timeout(ctx, 1, 0);
-    modbus_set_slave(ctx, 1);
-    EXPECT_EQ(modbus_connect(ctx), 0) << modbus_strerror(errno);
-    clients_.push_back(ctx);
-    return ctx;
+    auto c = connectTcp("127.0.0.1", server_->port(), 1, std::chrono::seconds(1));
+    EXPECT_TRUE(c) << c.error().message;
+    if (!c) return nullptr;
+    clients_.push_back(std::move(c.value()));
+    return clients_.back().get();
   }
   // A raw connection from a loopback address of our choice (all of 127.0.0.0/8 is this host).
   int rawFrom(const char* source) {
@@ -84,16 +84,13 @@ class ServerTest : public ::testing::Test {
   }
   int raw() { return rawFrom("127.0.0.1"); }
   void TearDown() override {
-    for (auto* c : clients_) {
-      modbus_close(c);
-      modbus_free(c);
-    }
+    clients_.clear();
     for (int fd : fds_) ::close(fd);
     if (server_) server_->stop();
   }
   PlcImage image_;
   std::unique_ptr<ModbusServer> server_;
-  std::vector<modbus_t*> clients_;
+  std::vector<ModbusConnection> clients_;
   std::vector<int> fds_;
 };
 
