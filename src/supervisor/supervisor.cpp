@@ -45,10 +45,12 @@ std::string malformedFrame(const DepthFrame& f) {
 }  // namespace
 
 Supervisor::Supervisor(const StationConfig& config, Devices devices, const Clock& clock,
-                       plc::PlcImage* plc)
+                       plc::PlcImage* plc, Executor* executor)
     : config_(config),
       devices_(std::move(devices)),
       clock_(clock),
+      own_executor_(executor ? nullptr : std::make_unique<ThreadExecutor>()),
+      executor_(executor ? *executor : *own_executor_),
       plc_(plc ? std::make_unique<plc::PlcAdapter>(*plc, config.plc) : nullptr),
       fault_log_(static_cast<size_t>(config.diagnostics.fault_log_size)) {
   state_entered_ = clock_.now();
@@ -456,7 +458,7 @@ void Supervisor::runResetting() {
     case 0:
       if (connect_job_.valid() && !ready(connect_job_)) return;  // an earlier check still runs
       if (scanRunning()) return;
-      connect_job_ = std::async(std::launch::async, [this]() -> Status {
+      connect_job_ = submit<Status>(executor_, [this]() -> Status {
         try {
           return checkAllDevices();
         } catch (const std::exception& e) {
@@ -519,7 +521,7 @@ void Supervisor::startScan() {
   const Pose base_T_camera = config_.camera.base_T_camera;
   const int part = part_id_;
   *scan_capturing_ = true;
-  scan_job_ = std::async(std::launch::async, [this, base_T_camera, part, capturing = scan_capturing_]() {
+  scan_job_ = submit<ScanOutcome>(executor_, [this, base_T_camera, part, capturing = scan_capturing_]() {
     ScanOutcome out;
     out.part_index = part;
     const auto t0 = std::chrono::steady_clock::now();

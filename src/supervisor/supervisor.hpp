@@ -15,6 +15,7 @@
 #include "conveyor/conveyor_line.hpp"
 #include "core/clock.hpp"
 #include "core/config.hpp"
+#include "core/executor.hpp"
 #include "io/bin/bin_exchange.hpp"
 #include "io/dio/digital_io.hpp"
 #include "io/gripper/gripper.hpp"
@@ -80,8 +81,9 @@ struct ScanRecord {
 
 class Supervisor final : public plc::PlcStation {
  public:
+  // `executor` runs the device check and the scans (null: a thread each); it outlives the supervisor.
   Supervisor(const StationConfig& config, Devices devices, const Clock& clock,
-             plc::PlcImage* plc = nullptr);
+             plc::PlcImage* plc = nullptr, Executor* executor = nullptr);
   ~Supervisor();
   Supervisor(const Supervisor&) = delete;
   Supervisor& operator=(const Supervisor&) = delete;
@@ -175,6 +177,8 @@ class Supervisor final : public plc::PlcStation {
   StationConfig config_;
   Devices devices_;
   const Clock& clock_;
+  std::unique_ptr<Executor> own_executor_;
+  Executor& executor_;
   std::unique_ptr<plc::PlcAdapter> plc_;  // null: no PLC
 
   packml::State state_ = packml::State::kStopped;

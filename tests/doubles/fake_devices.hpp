@@ -12,6 +12,7 @@
 
 #include "camera/camera.hpp"
 #include "core/clock.hpp"
+#include "core/executor.hpp"
 #include "io/bin/bin_exchange.hpp"
 #include "io/dio/digital_io.hpp"
 #include "io/gripper/gripper.hpp"
@@ -231,6 +232,25 @@ class FakeDio : public DigitalIo {
   std::array<bool, 16> in{}, out{};
   std::atomic<bool> connected_{false};
   std::atomic<bool> refuse_connect{false};
+};
+
+// Jobs run when the test says (runAll), on the test's thread: the same ticks, the same order.
+// While `held`, they wait in the queue (a scan still running, as the supervisor sees it).
+class ManualExecutor final : public Executor {
+ public:
+  void post(std::function<void()> job) override { queue_.push_back(std::move(job)); }
+  void runAll() {
+    while (!held && !queue_.empty()) {
+      auto job = std::move(queue_.front());
+      queue_.pop_front();
+      job();
+    }
+  }
+  size_t pending() const { return queue_.size(); }
+  bool held = false;
+
+ private:
+  std::deque<std::function<void()>> queue_;
 };
 
 }  // namespace picker::test

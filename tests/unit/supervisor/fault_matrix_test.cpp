@@ -52,6 +52,9 @@ bool isDds(const std::string& id) { return id.rfind("dds.", 0) == 0; }
 
 class FaultMatrix : public SupervisorTest, public ::testing::WithParamInterface<FaultCase> {
  protected:
+  // A hung camera blocks its job, and the station runs in wall-clock time (heartbeat, DDS, Modbus):
+  // the jobs run on threads, as in pickerd.
+  FaultMatrix() { jobs_on_threads_ = true; }
   struct Injection {
     At at;
     std::function<void()> inject;

@@ -62,15 +62,17 @@ class SupervisorTest : public ::testing::Test {
     d.gripper = std::move(gripper);
     d.perception = std::move(perception);
     d.dio = std::move(dio);
-    sup = std::make_unique<Supervisor>(config_, std::move(d), clock_, &image);
+    sup = std::make_unique<Supervisor>(config_, std::move(d), clock_, &image, jobs_on_threads_ ? nullptr : &jobs);
   }
-  // Ticks (10 ms of station time each) until the predicate holds; false after max ticks.
+  // Ticks (10 ms of station time each) until the predicate holds; false after max ticks. The jobs
+  // a tick posts (device check, scan) run right after it, unless they run on threads.
   bool tickUntil(const std::function<bool()>& pred, int max_ticks = 5000) {
     for (int i = 0; i < max_ticks; ++i) {
       sup->tick();
+      jobs.runAll();
       if (pred()) return true;
       clock_.advance(std::chrono::milliseconds(10));
-      if (i % 10 == 0) std::this_thread::sleep_for(std::chrono::microseconds(200));  // async workers
+      if (jobs_on_threads_ && i % 10 == 0) std::this_thread::sleep_for(std::chrono::microseconds(200));
     }
     return false;
   }
@@ -93,6 +95,9 @@ class SupervisorTest : public ::testing::Test {
   plc::PlcImage image;
   StationConfig config_;
   std::unique_ptr<Supervisor> sup;
+  // After `sup`: jobs never run are dropped first, so the supervisor's wait for them ends.
+  test::ManualExecutor jobs;
+  bool jobs_on_threads_ = false;  // a test whose devices block (a hung camera) needs threads
   test::FakeCamera* camera = nullptr;
   test::FakeRobot* robot = nullptr;
   std::unique_ptr<test::FakeRobot> served_robot_;

@@ -533,6 +533,35 @@ TEST_F(SupervisorTest, CoilTriggersAreClearedWhenHandled) {
   EXPECT_TRUE(image.takeStatus().coils_handled & (1u << plc::coil::kReset));
 }
 
+// A scan still running when the station stops is waited for before the device check, and its
+// result, from a bin that may have changed, is never used after the restart.
+TEST_F(SupervisorTest, AScanFromBeforeAStopIsNeverUsedAfterTheRestart) {
+  build();
+  perception->script = {test::FakePerception::parts(3), test::FakePerception::parts(2)};
+  toIdle();
+  jobs.held = true;
+  sup->command(Command::kStart);
+  ASSERT_TRUE(tickUntil([&] { return jobs.pending() == 1; })) << "the first scan is posted";
+  sup->command(Command::kStop);
+  ASSERT_TRUE(reach(State::kStopped));
+  ASSERT_EQ(sup->command(Command::kReset), CommandResult::kAccepted);
+  tickUntil([] { return false; }, 50);
+  EXPECT_EQ(sup->state(), State::kResetting) << "the device check waits for the scan";
+  EXPECT_EQ(jobs.pending(), 1u);
+  EXPECT_EQ(perception->scans, 0);
+  jobs.held = false;
+  ASSERT_TRUE(reach(State::kIdle));
+  EXPECT_EQ(perception->scans, 1);
+  sup->command(Command::kStart);
+  bool stale_used = false;
+  ASSERT_TRUE(tickUntil([&] {
+    stale_used = stale_used || sup->counters().parts_seen == 3;
+    return sup->counters().parts_seen == 2;
+  }));
+  EXPECT_FALSE(stale_used);
+  EXPECT_EQ(perception->scans, 2);
+}
+
 TEST_F(SupervisorTest, HeartbeatLossHoldsAndNamesTheReason) {
   StationConfig c = testConfig();
   c.robot.move_timeout_ms = 600000;  // station time runs far ahead of the wall clock here
@@ -543,9 +572,14 @@ TEST_F(SupervisorTest, HeartbeatLossHoldsAndNamesTheReason) {
   sup->command(Command::kStart);
   image.setHolding(plc::hr::kPlcHeartbeat, 1);  // arms the watchdog
   ASSERT_TRUE(reach(State::kExecute));
-  // Then silence, for longer than 80 ms of wall time.
+  // Then silence, for longer than 80 ms of wall time: the watchdog is on the wall clock.
   const auto t0 = std::chrono::steady_clock::now();
-  ASSERT_TRUE(tickUntil([&] { return sup->state() == State::kHolding || sup->state() == State::kHeld; }, 100000));
+  const auto held = [&] { return sup->state() == State::kHolding || sup->state() == State::kHeld; };
+  while (!held() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(5)) {
+    tickUntil([] { return false; }, 1);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_TRUE(held()) << packml::name(sup->state());
   EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(80));
   ASSERT_TRUE(reach(State::kHeld, 20000));
   EXPECT_EQ(sup->stopReason(), StopReason::kPlcHeartbeatLost);
