@@ -535,14 +535,16 @@ void Supervisor::startScan() {
       out.frame = std::move(frame.value());
       if (const std::string bad = malformedFrame(out.frame); !bad.empty()) {
         out.capture_error = "camera: " + bad;
-        out.malformed = true;
+        out.camera_fault = true;
         return out;
       }
     } catch (const std::exception& e) {
       out.capture_error = std::string("camera: exception in capture: ") + e.what();
+      out.camera_fault = true;
       return out;
     } catch (...) {
       out.capture_error = "camera: unknown exception in capture";
+      out.camera_fault = true;
       return out;
     }
     try {
@@ -718,7 +720,7 @@ bool Supervisor::runCycleStep() {
         attempts_this_cycle_ = 0;
         if (!scan_->capture_error.empty()) {
           const bool lost = !devices_.camera->connected();
-          abortFor(scan_->malformed ? StopReason::kCameraFault
+          abortFor(scan_->camera_fault ? StopReason::kCameraFault
                    : lost           ? StopReason::kCameraLost
                                     : StopReason::kCameraTimeout,
                    "camera", scan_->capture_error);

@@ -128,7 +128,9 @@ class Supervisor final : public plc::PlcStation {
     Expected<PerceptionResult> result = Error{"not run"};
     DepthFrame frame;
     std::string capture_error;
-    bool malformed = false;  // the camera answered, with a frame that cannot be a depth image
+    // Known where the capture failed: a frame that cannot be a depth image, or an exception, is a
+    // camera fault. An error the camera returned is told apart by whether it is still connected.
+    bool camera_fault = false;
     double wall_ms = 0;
     int part_index = 0;
   };

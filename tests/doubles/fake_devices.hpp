@@ -99,7 +99,7 @@ class FakeRobot : public Robot {
   double move_s = 0.5;
   bool never_finish = false;  // moves from now on never end (until stop())
   std::atomic<bool> throw_on_connect{false};
-  bool throw_on_status = false;
+  std::atomic<bool> throw_on_status{false};
   std::atomic<bool> refuse_connect{false};
   bool nan_pose = false;
   std::string fault;
@@ -182,7 +182,7 @@ class FakePerception : public Perception {
   PerceptionResult after;  // every scan once the script is done
   std::atomic<int> scans{0};
   bool fail = false;
-  bool throw_exception = false;
+  std::atomic<bool> throw_exception{false};
 };
 
 class FakeBinExchange : public BinExchange {

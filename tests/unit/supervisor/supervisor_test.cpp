@@ -416,7 +416,7 @@ TEST_F(SupervisorTest, AnExceptionInCaptureIsACameraFault) {
   camera->throw_on_capture = true;
   sup->command(Command::kStart);
   ASSERT_TRUE(reach(State::kAborted));
-  EXPECT_EQ(sup->stopReason(), StopReason::kCameraTimeout);
+  EXPECT_EQ(sup->stopReason(), StopReason::kCameraFault);
   EXPECT_EQ(sup->faults().entries().back().component, "camera");
   EXPECT_NE(sup->faults().entries().back().text.find("scripted camera exception"), std::string::npos);
 }
