@@ -386,6 +386,8 @@ void Supervisor::runState() {
     case State::kStopping:
       // Holding: safe stop at the next waypoint; Stopping: finish the current motion.
       if (!robot_status_.moving) {
+        if (move_timing_) cycle_robot_ms_ += toMs(now - move_started_);  // Held is not moving
+        move_timing_ = false;
         if (state_ == State::kStopping) {
           step_ = Step::kNone;
           pending_move_.reset();

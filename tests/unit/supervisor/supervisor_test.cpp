@@ -311,6 +311,9 @@ TEST_F(SupervisorTest, HoldWaitsForTheWaypointAndUnholdResumes) {
   sup->command(Command::kUnhold);
   ASSERT_TRUE(reach(State::kSuspended, 20000));
   EXPECT_EQ(sup->counters().parts_placed, 1u);
+  // The second spent in Held is not counted as the robot moving: six moves of 0.5 s.
+  EXPECT_LE(sup->counters().last_cycle_robot_ms, 6 * 510.0);
+  EXPECT_GE(sup->counters().last_cycle_ms, sup->counters().last_cycle_robot_ms + 1000);
 }
 
 // The PLC opens the gripper in Held while a part is carried: on Unhold the station does not go on to
