@@ -11,18 +11,15 @@ namespace picker::plc {
 using packml::Command;
 
 PlcAdapter::PlcAdapter(PlcImage& image, const PlcConfig& config)
-    : image_(image), word_order_(config.word_order), heartbeat_timeout_ms_(config.heartbeat_timeout_ms) {}
+    : image_(image), word_order_(config.word_order), heartbeat_timeout_ms_(config.heartbeat_timeout_ms) {
+  const ControlImage c = image_.control();
+  last_cmd_seq_ = cmd_ack_ = c.holding[hr::kCmdSeq];
+  last_gripper_seq_ = gripper_ack_ = c.holding[hr::kGripperSeq];
+  heartbeat_changes_seen_ = c.heartbeat_changes;
+}
 
 void PlcAdapter::take(PlcStation& station, std::chrono::steady_clock::time_point now) {
   const ControlImage c = image_.control();
-  if (!seen_) {
-    seen_ = true;
-    last_cmd_seq_ = c.holding[hr::kCmdSeq];
-    last_gripper_seq_ = c.holding[hr::kGripperSeq];
-    cmd_ack_ = last_cmd_seq_;
-    gripper_ack_ = last_gripper_seq_;
-    heartbeat_changes_seen_ = c.heartbeat_changes;
-  }
   takeCommandSequence(c, station);
   static constexpr std::array<std::pair<int, Command>, 9> kCoilCommands = {{
       {coil::kReset, Command::kReset}, {coil::kStart, Command::kStart}, {coil::kStop, Command::kStop},

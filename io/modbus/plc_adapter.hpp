@@ -64,6 +64,8 @@ struct RunRecipe {
 
 class PlcAdapter {
  public:
+  // The image as it is now (before the PLC server serves it) is the baseline: whatever the PLC
+  // writes after this, even before the first take, is a request.
   PlcAdapter(PlcImage& image, const PlcConfig& config);
   PlcAdapter(const PlcAdapter&) = delete;
   PlcAdapter& operator=(const PlcAdapter&) = delete;
@@ -82,7 +84,6 @@ class PlcAdapter {
   PlcImage& image_;
   const WordOrder word_order_;
   const double heartbeat_timeout_ms_;
-  bool seen_ = false;  // the first image sets the baseline: nothing latched at boot is taken
   uint16_t last_cmd_seq_ = 0, last_gripper_seq_ = 0;
   uint16_t cmd_ack_ = 0, gripper_ack_ = 0;
   CommandResult cmd_result_ = CommandResult::kAccepted;

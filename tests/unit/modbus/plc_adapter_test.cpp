@@ -251,9 +251,9 @@ class Adapter : public ::testing::Test {
 };
 
 TEST_F(Adapter, ACommandSequenceHandsTheModeThenTheCommandAndAcknowledgesIt) {
-  PlcAdapter adapter(image, config);
-  image.setHolding(hr::kCmdSeq, 5);  // before the first look: the baseline, not a command
+  image.setHolding(hr::kCmdSeq, 5);  // before the adapter: the baseline, not a command
   image.setHolding(hr::kCntrlCmd, 2);
+  PlcAdapter adapter(image, config);
   adapter.take(station, t0);
   EXPECT_TRUE(station.calls.empty());
 
@@ -278,6 +278,18 @@ TEST_F(Adapter, ACommandSequenceHandsTheModeThenTheCommandAndAcknowledgesIt) {
   EXPECT_EQ(r[ir::kCmdResult], 1);
   adapter.take(station, t0);  // no change of CmdSeq: nothing again
   EXPECT_EQ(station.calls.size(), 1u);
+}
+
+// pickerd serves the image before the supervisor's first tick: a PLC may write its first command
+// in between, and it is taken, not swallowed into the baseline (and acknowledged as if done).
+TEST_F(Adapter, ACommandWrittenBeforeTheFirstTakeIsTaken) {
+  PlcAdapter adapter(image, config);
+  image.setHolding(hr::kCntrlCmd, 1);
+  image.setHolding(hr::kCmdSeq, 1);
+  image.setHolding(hr::kGripperCmd, 1);
+  image.setHolding(hr::kGripperSeq, 1);
+  adapter.take(station, t0);
+  EXPECT_EQ(station.calls, (std::vector<std::string>{"mode Production", "command Reset", "gripper 1"}));
 }
 
 TEST_F(Adapter, ValuesOutOfRangeAreInvalidWithoutReachingTheStation) {
