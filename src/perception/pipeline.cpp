@@ -49,6 +49,7 @@ PipelineOptions pipelineOptionsFrom(const StationConfig& c) {
   o.perception = c.perception;
   o.gripper = c.gripper;
   o.approach_mm = c.cycle.approach_mm;
+  if (!c.cycle.place_poses.empty()) o.base_R_tool = c.cycle.place_poses.front().linear();
   o.bin = c.bin;
   return o;
 }
@@ -701,6 +702,7 @@ void Pipeline::finishWithGrasps(PerceptionResult& result, const PartModel& model
   go.max_covered = po.max_covered;
   go.camera_T_bin = camera_T_bin;
   go.bin_inner_mm = bin_inner;
+  if (options_.base_R_tool) go.camera_R_tool = base_T_camera.linear().transpose() * *options_.base_R_tool;
   auto grasps = selectGrasps(result.objects, model, scene, base_T_camera, go);
   result.timing_ms["grasps"] = grasps.elapsed_ms;
   result.grasps = std::move(grasps.grasps);

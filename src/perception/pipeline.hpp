@@ -17,6 +17,9 @@ struct PipelineOptions {
   PerceptionConfig perception;
   GripperConfig gripper;
   double approach_mm = 100.0;
+  // The tool's orientation (base frame) the robot comes from and goes back to: the first place
+  // pose. Of grasps equally good, the one the wrist turns least to reach is taken.
+  std::optional<Eigen::Matrix3d> base_R_tool;
   std::optional<BinConfig> bin;  // absent: the bin is found in the image
   double model_spacing_mm = 3.0;
   // Explaining away (rotational parts): rounds of clustering again the points that no found part

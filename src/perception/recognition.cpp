@@ -54,6 +54,11 @@ Eigen::Matrix3d principalAxes(const std::vector<Eigen::Vector3d>& pts, Eigen::Ve
   return axes;
 }
 
+// How far (rad) the wrist turns from the tool orientation `from` to a grasp's.
+double wristTurn(const Pose& camera_T_grasp, const Eigen::Matrix3d& from) {
+  return Eigen::AngleAxisd(from.transpose() * camera_T_grasp.linear()).angle();
+}
+
 Eigen::Matrix3d rotationTaking(const Eigen::Vector3d& from, const Eigen::Vector3d& to) {
   return Eigen::Quaterniond::FromTwoVectors(from, to).toRotationMatrix();
 }
@@ -1023,9 +1028,20 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
         const Pose spin(Eigen::AngleAxisd(2 * M_PI * s / spins, Eigen::Vector3d::UnitZ()));
         trials.push_back(obj.camera_T_part * spin * g.part_T_grasp);
       }
-      // Most vertical approach first.
-      std::sort(trials.begin(), trials.end(), [&](const Pose& a, const Pose& b) {
-        return a.linear().col(2).dot(down_in_camera) > b.linear().col(2).dot(down_in_camera);
+      // A parallel gripper's jaws are alike: the grasp turned half a turn about its approach is the
+      // same grasp, and the fingers' footprint the same.
+      if (o.kind == GripperKind::kParallel && o.camera_R_tool)
+        for (Pose& t : trials) {
+          const Pose flipped = t * Pose(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()));
+          if (wristTurn(flipped, *o.camera_R_tool) < wristTurn(t, *o.camera_R_tool)) t = flipped;
+        }
+      // Most vertical approach first (to a thousandth of its cosine); of those, the least turn of
+      // the wrist from where the tool comes from.
+      const auto steepness = [&](const Pose& p) { return std::lround(1000.0 * p.linear().col(2).dot(down_in_camera)); };
+      std::stable_sort(trials.begin(), trials.end(), [&](const Pose& a, const Pose& b) {
+        const long sa = steepness(a), sb = steepness(b);
+        if (sa != sb) return sa > sb;
+        return o.camera_R_tool && wristTurn(a, *o.camera_R_tool) < wristTurn(b, *o.camera_R_tool);
       });
       for (const Pose& camera_T_grasp : trials) {
         if (angleBetweenDeg(camera_T_grasp.linear().col(2), down_in_camera) > o.approach_cone_deg) {

@@ -247,6 +247,10 @@ struct GraspOptions {
   std::optional<Pose> camera_T_bin;
   Eigen::Vector2d bin_inner_mm{0, 0};
   int spins = 24;  // trial spins about a symmetric part's axis
+  // The tool's orientation the robot comes from (camera frame). Of trials that approach equally
+  // steeply, the one nearest it in rotation is tried first; a parallel gripper's grasp is also
+  // taken turned half a turn about its approach (the jaws are alike) when that turns the wrist less.
+  std::optional<Eigen::Matrix3d> camera_R_tool;
   // A part more of whose camera-facing side than this something else hides is not grasped: it lies
   // under another (PerceivedPart::covered). 1: every part.
   double max_covered = 1.0;

@@ -343,6 +343,48 @@ TEST(Grasps, AFingerThatWouldHitANeighbourRejectsTheGrasp) {
   EXPECT_EQ(wide_blocked.rejected_collision, 1);
 }
 
+// Of grasps that approach equally steeply, the one the wrist turns least to from the tool's
+// orientation: a standing bobbin's top grasp is spun to it, a parallel grasp is taken turned half a
+// turn about its approach when that is nearer.
+TEST(Grasps, OfEquallySteepGraspsTheWristTurnsLeast) {
+  Pose base_T_camera = Pose::Identity();
+  base_T_camera.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const auto toolYawed = [&](double deg) {  // pointing down, turned about the vertical
+    const Eigen::Matrix3d base_R_tool = (Eigen::AngleAxisd(deg * M_PI / 180, Eigen::Vector3d::UnitZ()) *
+                                         Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
+                                            .toRotationMatrix();
+    return Eigen::Matrix3d(base_T_camera.linear().transpose() * base_R_tool);
+  };
+  const auto turnDeg = [](const GraspResult& g, const Eigen::Matrix3d& tool) {
+    EXPECT_EQ(g.grasps.size(), 1u);
+    if (g.grasps.empty()) return 999.0;
+    return Eigen::AngleAxisd(tool.transpose() * g.grasps[0].camera_T_grasp.linear()).angle() * 180 / M_PI;
+  };
+  // A cheese bobbin standing (its axis up, towards the camera): 24 spins of its top grasp.
+  PerceivedPart bobbin;
+  bobbin.camera_T_part.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  bobbin.camera_T_part.translation() = Eigen::Vector3d(0, 0, 900);
+  bobbin.symmetric = true;
+  GraspOptions o;
+  const Eigen::Matrix3d tool = toolYawed(37);
+  EXPECT_GT(turnDeg(selectGrasps({bobbin}, shippedModel(0), Cloud(), base_T_camera, o), tool), 20.0)
+      << "without the tool's orientation, the first spin";
+  o.camera_R_tool = tool;
+  EXPECT_LE(turnDeg(selectGrasps({bobbin}, shippedModel(0), Cloud(), base_T_camera, o), tool), 7.5 + 1e-6)
+      << "within half a spin step";
+  // A cube lying turned 170 deg about the vertical: its grasp from above, turned half a turn.
+  PerceivedPart cube;
+  cube.camera_T_part.linear() = (Eigen::AngleAxisd(170 * M_PI / 180, Eigen::Vector3d::UnitZ()) *
+                                 Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()))
+                                    .toRotationMatrix();
+  cube.camera_T_part.translation() = Eigen::Vector3d(30, -20, 900);
+  GraspOptions c;
+  const Eigen::Matrix3d straight = toolYawed(0);
+  EXPECT_NEAR(turnDeg(selectGrasps({cube}, shippedModel(2), Cloud(), base_T_camera, c), straight), 170.0, 1e-6);
+  c.camera_R_tool = straight;
+  EXPECT_NEAR(turnDeg(selectGrasps({cube}, shippedModel(2), Cloud(), base_T_camera, c), straight), 10.0, 1e-6);
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Poses, Refinement,
     ::testing::Combine(::testing::Bool(),
