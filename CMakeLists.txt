@@ -136,7 +136,7 @@ add_custom_command(
   DEPENDS ${PICKER_WEB_ASSET_PATHS} ${PROJECT_SOURCE_DIR}/services/web/embed_assets.cmake
   COMMENT "Embedding the web view's pages" VERBATIM)
 picker_library(picker_web
-  SOURCES services/web/web_view.cpp ${PROJECT_BINARY_DIR}/generated/web_assets.cpp
+  SOURCES services/web/web_view.cpp services/web/web_json.cpp services/web/snapshot.cpp ${PROJECT_BINARY_DIR}/generated/web_assets.cpp
   DEPS picker_supervisor picker_perception picker_calibration PkgConfig::HTTPLIB PkgConfig::LIBARCHIVE PkgConfig::LIBCRYPTO
        nlohmann_json::nlohmann_json)
 target_compile_definitions(picker_web PRIVATE PICKER_VERSION="${PROJECT_VERSION}")

@@ -6,7 +6,6 @@
 #include <openssl/crypto.h>
 #include <openssl/sha.h>
 #include <sys/stat.h>
-#include <yaml-cpp/yaml.h>
 
 #include <atomic>
 #include <cmath>
@@ -23,12 +22,11 @@
 #include <sstream>
 #include <thread>
 
-#include "calibration/calibration_file.hpp"
-#include "core/config_reader.hpp"
 #include "core/log.hpp"
-#include "io/modbus/register_map.hpp"
 #include "perception/result_io.hpp"
+#include "services/web/bounded_pool.hpp"
 #include "services/web/web_assets.hpp"
+#include "services/web/web_json.hpp"
 
 namespace picker::web {
 namespace fs = std::filesystem;
@@ -52,191 +50,6 @@ const std::vector<std::pair<std::string, std::string>> kScanFiles = {
 // Folder names the archive writes: a UTC stamp and a counter.
 const std::regex kScanId("^[0-9]{8}T[0-9]{6}-[0-9]{6}$");
 
-std::string isoTime(std::chrono::system_clock::time_point t) {
-  const std::time_t tt = std::chrono::system_clock::to_time_t(t);
-  std::tm tm{};
-  gmtime_r(&tt, &tm);
-  char out[32];
-  std::strftime(out, sizeof out, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return out;
-}
-
-json code(int c, const char* text) { return {{"code", c}, {"text", text}}; }
-
-// Texts from devices and faults may hold bytes that are not UTF-8: they are replaced, never thrown.
-std::string dump(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
-
-json statusJson(const StationSnapshot& s, const std::string& station, double uptime_s) {
-  const auto& c = s.counters;
-  json j;
-  j["api"] = 1;
-  j["station"] = station;
-  j["version"] = PICKER_VERSION;
-  j["uptime_s"] = uptime_s;
-  j["state"] = {{"code", static_cast<int>(s.state)}, {"name", packml::name(s.state)}};
-  j["unit_mode"] = {{"code", static_cast<int>(s.unit_mode)}, {"name", packml::name(s.unit_mode)}};
-  j["stop_reason"] = code(static_cast<int>(s.stop_reason), text(s.stop_reason));
-  j["warning"] = code(static_cast<int>(s.warning), text(s.warning));
-  j["part_id"] = s.part_id;
-  j["parts_placed"] = c.parts_placed;
-  j["parts_failed"] = c.parts_failed;
-  j["grasp_attempts"] = c.grasp_attempts;
-  j["cycles"] = c.cycles;
-  j["bins_exchanged"] = c.bins_exchanged;
-  j["cycle_ms"] = c.last_cycle_ms;
-  j["perception_ms"] = c.last_perception_ms;
-  j["parts_seen"] = c.parts_seen;
-  j["last_score"] = c.last_score;
-  j["devices"] = json::array();
-  for (const auto& d : s.devices) j["devices"].push_back({{"name", d.name}, {"ok", d.ok}, {"detail", d.detail}});
-  // On a conveyor station the "scan" is the camera's last frame.
-  j["last_scan_id"] = s.line_view ? s.line_view->frame : s.last_scan ? s.last_scan->id : 0;
-  j["faults"] = s.faults.size();
-  if (!s.faults.empty()) {
-    const Fault& f = s.faults.back();
-    j["last_fault"] = {{"code", static_cast<int>(f.code)}, {"text", f.text}, {"component", f.component},
-                       {"time", isoTime(f.time)}};
-  }
-  return j;
-}
-
-json faultsJson(const StationSnapshot& s) {
-  json out = json::array();
-  for (auto it = s.faults.rbegin(); it != s.faults.rend(); ++it)
-    out.push_back({{"time", isoTime(it->time)}, {"code", static_cast<int>(it->code)}, {"reason", text(it->code)},
-                   {"component", it->component}, {"text", it->text}});
-  return {{"faults", out}};
-}
-
-json lineJson(const conveyor::LineView& v) {
-  json bits = json::array();
-  for (const auto& b : v.bits)
-    bits.push_back({{"class", b.class_name}, {"class_id", b.class_id}, {"score", b.score},
-                    {"box_px", {b.box_px.x, b.box_px.y, b.box_px.width, b.box_px.height}},
-                    {"position_mm", {b.position_mm.x, b.position_mm.y}}, {"angle_deg", b.angle_deg},
-                    {"heading_deg", b.heading_deg}, {"oriented", b.oriented}});
-  return {{"id", v.frame}, {"time", isoTime(v.time)}, {"kind", "conveyor"}, {"bits", bits}, {"tracked", v.tracked},
-          {"wall_ms", v.vision_ms}, {"has_picture", !v.bgr.empty()}};
-}
-
-json scanJson(const ScanRecord& r, const StationConfig& config) {
-  json j = r.result ? perception::resultToJson(*r.result) : json::object();
-  j["id"] = r.id;
-  j["time"] = isoTime(r.time);
-  j["part_index"] = r.part_index;
-  if (r.part_index >= 0 && static_cast<size_t>(r.part_index) < config.parts.size())
-    j["part"] = config.parts[static_cast<size_t>(r.part_index)].name;
-  j["wall_ms"] = r.wall_ms;
-  if (!r.error.empty()) j["error"] = r.error;
-  j["has_picture"] = !r.frame.depth.empty();
-  return j;
-}
-
-json interfaceJson() {
-  static const char* kTables[] = {"coil", "discrete input", "input register", "holding register"};
-  static const char* kKinds[] = {"bit", "u16", "u32", "6 x f32"};
-  json regs = json::array();
-  for (const auto& e : plc::registerMap()) {
-    json r{{"table", kTables[static_cast<int>(e.table)]}, {"address", e.address}, {"size", e.words},
-           {"type", kKinds[static_cast<int>(e.kind)]}, {"name", e.name}, {"meaning", e.meaning}};
-    if (e.table == plc::Table::kHoldingRegister) r["range"] = {e.min, e.max};
-    regs.push_back(r);
-  }
-  json states = json::array();
-  for (int v = 1; v <= packml::kStateCount; ++v)
-    states.push_back({{"code", v}, {"name", packml::name(static_cast<packml::State>(v))}});
-  json transitions = json::array();
-  for (const auto& t : packml::kTransitions)
-    transitions.push_back({{"from", packml::name(t.from)}, {"command", packml::name(t.command)}, {"to", packml::name(t.to)}});
-  for (const auto& c : packml::kCompletions)
-    transitions.push_back({{"from", packml::name(c.acting)}, {"command", "state complete"}, {"to", packml::name(c.done)}});
-  json reasons = json::array();
-  for (const auto& r : allStopReasons()) reasons.push_back(code(static_cast<int>(r.code), r.text));
-  json warnings = json::array();
-  for (const auto& w : allWarnings()) warnings.push_back(code(static_cast<int>(w.code), w.text));
-  return {{"registers", regs}, {"states", states}, {"transitions", transitions}, {"stop_reasons", reasons},
-          {"warnings", warnings}};
-}
-
-// Every value in the configuration file, with its line: what the station runs on, as written.
-void walkYaml(const YAML::Node& n, const std::string& path, json& out, const std::map<std::string, std::string>& meaning) {
-  const auto emit = [&](const std::string& value) {
-    const std::string generic = std::regex_replace(path, std::regex("\\[[0-9]+\\]"), "[i]");
-    json e{{"key", path}, {"value", value}, {"line", n.Mark().line + 1}};
-    if (auto it = meaning.find(generic); it != meaning.end()) e["meaning"] = it->second;
-    out.push_back(e);
-  };
-  if (n.IsMap()) {
-    for (const auto& kv : n) walkYaml(kv.second, path.empty() ? kv.first.as<std::string>() : path + "." + kv.first.as<std::string>(), out, meaning);
-  } else if (n.IsSequence()) {
-    const bool scalars = std::all_of(n.begin(), n.end(), [](const YAML::Node& e) { return e.IsScalar(); });
-    if (scalars) {
-      std::string v = "[";
-      for (size_t i = 0; i < n.size(); ++i) v += (i ? ", " : "") + n[i].as<std::string>();
-      emit(v + "]");
-    } else {
-      for (size_t i = 0; i < n.size(); ++i) walkYaml(n[i], path + "[" + std::to_string(i) + "]", out, meaning);
-    }
-  } else if (n.IsScalar()) {
-    emit(n.as<std::string>());
-  } else {
-    emit("");
-  }
-}
-
-json configJson(const StationConfig& config) {
-  json j{{"file", config.source_file}, {"entries", json::array()}};
-  std::vector<config::KeyDoc> docs;
-  std::map<std::string, std::string> meaning;
-  if (parseStationConfig(config.source_file, &docs))
-    for (const auto& d : docs) meaning[d.path] = d.meaning;
-  try {
-    walkYaml(YAML::LoadFile(config.source_file), "", j["entries"], meaning);
-  } catch (const std::exception& e) {
-    j["error"] = std::string("cannot read it again: ") + e.what();
-  }
-  return j;
-}
-
-std::string reportStem(const std::string& calibration_file) {
-  const fs::path p(calibration_file);
-  return (p.parent_path() / p.stem()).string() + "_report";
-}
-
-json calibrationJson(const StationConfig& config) {
-  json j;
-  const Pose& b = config.camera.base_T_camera;
-  json m = json::array();
-  for (int r = 0; r < 4; ++r) m.push_back({b(r, 0), b(r, 1), b(r, 2), b(r, 3)});
-  j["base_T_camera"] = m;
-  const auto& k = config.camera.intrinsics;
-  j["intrinsics"] = {{"width", k.width}, {"height", k.height}, {"fx", k.fx}, {"fy", k.fy}, {"cx", k.cx}, {"cy", k.cy}};
-  j["file"] = config.camera.calibration_file;
-  if (config.camera.calibration_file.empty()) {
-    j["source"] = "station configuration (camera.base_T_camera): no calibration file configured";
-    return j;
-  }
-  j["source"] = config.camera.calibration_file;
-  auto c = calibration::readCalibrationFile(config.camera.calibration_file);
-  if (!c) {
-    j["error"] = c.error().message;
-    return j;
-  }
-  j["kind"] = c->kind;
-  if (c->rms_px >= 0) j["rms_px"] = c->rms_px;
-  if (!c->per_view_errors_px.empty()) j["per_view_errors_px"] = c->per_view_errors_px;
-  if (!c->setup.empty()) j["setup"] = c->setup;
-  if (!c->method.empty()) j["method"] = c->method;
-  if (c->rms_rotation_deg >= 0) j["rms_rotation_deg"] = c->rms_rotation_deg;
-  if (c->rms_translation_mm >= 0) j["rms_translation_mm"] = c->rms_translation_mm;
-  if (c->rms_mm >= 0) j["rms_mm"] = c->rms_mm;
-  const std::string stem = reportStem(config.camera.calibration_file);
-  j["has_report_picture"] = fs::is_regular_file(stem + ".png");
-  std::ifstream report(stem + ".txt");
-  if (report) j["report"] = std::string(std::istreambuf_iterator<char>(report), {});
-  return j;
-}
-
 std::string readFile(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
   return std::string(std::istreambuf_iterator<char>(in), {});
@@ -258,107 +71,7 @@ void sendError(httplib::Response& res, int status, const std::string& why) {
 
 void sendJson(httplib::Response& res, const json& j) { res.set_content(dump(j), "application/json"); }
 
-// cpp-httplib's ThreadPool queues every accepted connection without bound. This one holds at most
-// as many as it has workers: beyond that the listener waits before accepting more, and further
-// clients wait in the kernel's backlog, which costs pickerd no memory.
-class BoundedPool final : public httplib::TaskQueue {
- public:
-  // `stopping`: once set, a connection is queued at once, so that the listener sees the server
-  // stop rather than wait for room.
-  BoundedPool(size_t workers, const std::atomic<bool>& stopping) : limit_(workers), stopping_(stopping) {
-    for (size_t i = 0; i < workers; ++i) threads_.emplace_back([this] { work(); });
-  }
-  ~BoundedPool() override = default;
-  void enqueue(std::function<void()> fn) override {
-    std::unique_lock<std::mutex> l(m_);
-    while (!room_.wait_for(l, kStopPoll, [&] { return jobs_.size() < limit_ || shutdown_ || stopping_.load(); })) {
-    }
-    jobs_.push_back(std::move(fn));
-    ready_.notify_one();
-  }
-  void shutdown() override {
-    {
-      std::lock_guard<std::mutex> l(m_);
-      shutdown_ = true;
-    }
-    ready_.notify_all();
-    room_.notify_all();
-    for (auto& t : threads_) t.join();
-  }
-
- private:
-  void work() {
-    while (true) {
-      std::function<void()> fn;
-      {
-        std::unique_lock<std::mutex> l(m_);
-        ready_.wait(l, [&] { return !jobs_.empty() || shutdown_; });
-        if (jobs_.empty()) return;  // shut down and drained
-        fn = std::move(jobs_.front());
-        jobs_.pop_front();
-      }
-      room_.notify_one();
-      fn();
-    }
-  }
-  static constexpr std::chrono::milliseconds kStopPoll{100};
-  const size_t limit_;
-  const std::atomic<bool>& stopping_;
-  std::mutex m_;
-  std::condition_variable ready_, room_;
-  std::deque<std::function<void()>> jobs_;
-  std::vector<std::thread> threads_;
-  bool shutdown_ = false;
-};
-
 }  // namespace
-
-const char* name(Command c) {
-  switch (c) {
-    case Command::kReset: return "reset";
-    case Command::kStart: return "start";
-    case Command::kStop: return "stop";
-    case Command::kGripperOpen: return "gripper_open";
-    case Command::kGripperClose: return "gripper_close";
-  }
-  return "?";
-}
-
-StationSnapshot snapshotOf(const Supervisor& sup) {
-  StationSnapshot s;
-  s.state = sup.state();
-  s.unit_mode = sup.unitMode();
-  s.stop_reason = sup.stopReason();
-  s.warning = sup.warning();
-  s.part_id = sup.partId();
-  s.counters = sup.counters();
-  const auto& r = sup.robotStatus();
-  const auto& g = sup.gripperStatus();
-  static const char* kGripperStates[] = {"unknown", "open", "closed, empty", "holding a part", "moving", "fault"};
-  const int gs = static_cast<int>(g.state);
-  s.devices = {
-      {"camera", sup.cameraConnected(), sup.cameraConnected() ? "connected" : "not connected"},
-      {"robot", r.connected && r.fault.empty(),
-       !r.fault.empty() ? r.fault : !r.connected ? "not connected" : r.moving ? "moving" : "still"},
-      {"gripper", g.connected && g.fault.empty(),
-       !g.fault.empty()  ? g.fault
-       : !g.connected    ? "not connected"
-       : gs >= 0 && static_cast<size_t>(gs) < std::size(kGripperStates) ? kGripperStates[gs]
-                         : "?"},
-  };
-  if (sup.hasLine()) {
-    const BeltStatus& b = sup.beltStatus();
-    s.devices.push_back({"belt", b.connected && b.fault.empty(),
-                         !b.fault.empty() ? b.fault
-                         : !b.connected   ? "not connected"
-                         : b.running      ? "running, " + std::to_string(static_cast<int>(std::lround(b.speed_mm_s))) + " mm/s"
-                                          : "stopped"});
-  }
-  s.faults.assign(sup.faults().entries().begin(), sup.faults().entries().end());
-  s.last_scan = sup.lastScan();
-  s.line_view = sup.lineView();
-  return s;
-}
 
 struct WebView::Impl {
   const StationConfig* config = nullptr;
