@@ -54,6 +54,11 @@ picker_library(picker_core
           src/core/plc_codes.cpp
   DEPS Eigen3::Eigen yaml-cpp assimp::assimp Threads::Threads)
 
+# Robot paths and their timing, and the pick sequence (src/motion): no device, no library but core.
+picker_library(picker_motion
+  SOURCES src/motion/path_profile.cpp src/motion/pick_sequence.cpp
+  DEPS picker_core)
+
 # Field-bus device backends: CAN transport, the CANopen and pneumatic grippers.
 picker_library(picker_devices
   SOURCES io/can/can_bus.cpp io/gripper/canopen_gripper.cpp io/gripper/dio_gripper.cpp
@@ -63,19 +68,19 @@ picker_library(picker_devices
 idlc_generate(TARGET picker_msgs FILES io/dds/picker_msgs.idl DEFAULT_EXTENSIBILITY final)
 picker_library(picker_dds
   SOURCES io/dds/dds_link.cpp src/motion/robot_link_messages.cpp src/motion/dds_robot.cpp src/motion/robot_link_server.cpp
-  DEPS picker_core picker_msgs CycloneDDS::ddsc)
+  DEPS picker_core picker_motion picker_msgs CycloneDDS::ddsc)
 
 picker_library(picker_sim
   SOURCES src/sim/physics.cpp src/sim/depth_renderer.cpp src/sim/sim_cell.cpp src/sim/sim_devices.cpp
           src/sim/scene_io.cpp src/sim/can_gripper_sim.cpp src/sim/conveyor.cpp src/sim/conveyor_cell.cpp
           src/sim/conveyor_devices.cpp
-  DEPS picker_core picker_devices embree PkgConfig::BULLET opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+  DEPS picker_core picker_motion picker_devices embree PkgConfig::BULLET opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
 target_include_directories(picker_sim SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 
 picker_library(picker_supervisor
   SOURCES src/supervisor/packml.cpp src/supervisor/fault_matrix.cpp src/supervisor/supervisor.cpp
-          src/supervisor/supervisor_conveyor.cpp
-  DEPS picker_core picker_conveyor picker_modbus)
+          src/supervisor/supervisor_cycle.cpp src/supervisor/supervisor_plc.cpp src/supervisor/supervisor_conveyor.cpp
+  DEPS picker_core picker_motion picker_conveyor picker_modbus)
 
 # PCL templates are slow to build on two cores: all PCL code lives in few translation units.
 picker_library(picker_perception

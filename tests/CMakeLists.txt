@@ -20,6 +20,8 @@ endfunction()
 
 picker_test(core_test SOURCES unit/core/config_test.cpp unit/core/ipv4_net_test.cpp unit/core/pose_test.cpp unit/core/mesh_test.cpp unit/core/log_test.cpp
             DEPS picker_core)
+picker_test(motion_test SOURCES unit/motion/path_profile_test.cpp unit/motion/pick_sequence_test.cpp
+            DEPS picker_motion)
 picker_test(supervisor_test SOURCES unit/supervisor/packml_test.cpp unit/supervisor/supervisor_test.cpp
             DEPS picker_supervisor)
 picker_test(fault_matrix_test SOURCES unit/supervisor/fault_matrix_test.cpp

@@ -303,6 +303,10 @@ void readCycle(MapReader m, CycleConfig& c) {
     c.place_poses.push_back(p.selfPose());
   c.approach_mm = m.number("approach_mm", 100, 0, 1000, "mm", "approach distance above a grasp");
   c.lift_mm = m.number("lift_mm", 150, 0, 2000, "mm", "lift after grasping");
+  c.blend_mm = m.number("blend_mm", CycleConfig{}.blend_mm, 0, 500, "mm",
+                        "how far from a point the robot passes without stopping (above the grasp, the lift, above "
+                        "and leaving the place) its path may round the corner; never more than half of either "
+                        "segment; 0: it stops at every point");
   c.target_count = m.integer("target_count", 0, 0, 1000000, "parts", "parts to place; 0 until the bin is empty");
   c.max_retries = m.integer("max_retries", 3, 0, 100, "", "grasp candidates tried per cycle after the first");
   c.failed_grasp_radius_mm = m.number("failed_grasp_radius_mm", 20, 0, 1000, "mm",

@@ -248,6 +248,9 @@ struct CycleConfig {
   std::vector<Pose> place_poses;  // base_T_tcp at release
   double approach_mm = 100.0;
   double lift_mm = 150.0;
+  // Zone at the points the robot passes without stopping (above the grasp, the lift, above the
+  // place, leaving the place): motion/path.hpp. 0 stops at every point.
+  double blend_mm = 50.0;
   int target_count = 0;  // 0 = until the bin is empty
   int max_retries = 3;
   // A grasp that failed is not tried again within this of where it failed until a part has been

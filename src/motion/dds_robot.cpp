@@ -1,5 +1,6 @@
 #include "motion/dds_robot.hpp"
 
+#include <algorithm>
 #include <thread>
 
 #include "core/log.hpp"
@@ -24,7 +25,7 @@ struct DdsRobot::Impl {
   bool have_state = false;
   TimePoint last_state{};
   Pose tcp = Pose::Identity();
-  uint32_t last_request_id = 0;
+  uint32_t last_request_id = 0, active_request_id = 0, waypoints_passed = 0;
   LinkMotionStatus motion_status = LinkMotionStatus::kIdle;
   bool tool_closed = false;
   std::string fault;
@@ -45,6 +46,8 @@ struct DdsRobot::Impl {
       }
       tcp = st->base_T_tcp;
       last_request_id = st->last_request_id;
+      active_request_id = st->active_request_id;
+      waypoints_passed = st->waypoints_passed;
       motion_status = st->motion_status;
       tool_closed = st->tool_closed;
       fault = st->fault;
@@ -74,9 +77,13 @@ struct DdsRobot::Impl {
     log::error("robot", why);
   }
 
-  Status send(LinkRequestKind kind, const std::vector<Pose>& waypoints, double speed, uint32_t* id_out) {
+  Status send(LinkRequestKind kind, const motion::Path& path, uint32_t* id_out) {
     std::vector<geometry_msgs_msg_dds__Pose_> poses;
-    for (const auto& p : waypoints) poses.push_back(dds::toMsg(p));
+    std::vector<double> speeds;
+    for (const auto& p : path.points) {
+      poses.push_back(dds::toMsg(p.pose));
+      speeds.push_back(std::clamp(p.speed_fraction, 0.01, 1.0));
+    }
     picker_msgs_msg_dds__MotionRequest_ m{};
     m.header.stamp = dds::nowStamp();
     m.header.frame_id = const_cast<char*>("base");
@@ -85,7 +92,11 @@ struct DdsRobot::Impl {
     m.waypoints._buffer = poses.data();
     m.waypoints._length = m.waypoints._maximum = static_cast<uint32_t>(poses.size());
     m.waypoints._release = false;
-    m.speed_fraction = speed;
+    m.speed_fraction = speeds.empty() ? 1.0 : speeds.front();
+    m.speed_fractions._buffer = speeds.data();
+    m.speed_fractions._length = m.speed_fractions._maximum = static_cast<uint32_t>(speeds.size());
+    m.speed_fractions._release = false;
+    m.blend_mm = path.blend_mm;
     if (id_out) *id_out = m.id;
     return dds::write(writer, &m, topics.motion_request);
   }
@@ -159,25 +170,24 @@ void DdsRobot::disconnect() {
   impl_->reader.reset();
 }
 
-Status DdsRobot::moveThrough(const std::vector<Pose>& waypoints, double speed_fraction) {
+Status DdsRobot::moveAlong(const motion::Path& path) {
   std::lock_guard<std::mutex> lock(impl_->mutex);
   auto& d = *impl_;
   d.poll();
   if (!d.connected) return Error{d.lost.empty() ? "robot (dds): not connected" : d.lost};
   if (!d.fault.empty()) return Error{"robot (dds): in fault: " + d.fault};
   if (!d.malformed.empty()) return Error{"robot (dds): malformed " + d.malformed};
-  if (waypoints.empty()) return Error{"robot (dds): a move needs at least one waypoint"};
-  if (waypoints.size() > kMaxLinkWaypoints)
-    return Error{"robot (dds): " + std::to_string(waypoints.size()) + " waypoints in one move, the link carries at most " +
+  if (path.points.empty()) return Error{"robot (dds): a move needs at least one waypoint"};
+  if (path.points.size() > kMaxLinkWaypoints)
+    return Error{"robot (dds): " + std::to_string(path.points.size()) + " waypoints in one move, the link carries at most " +
                  std::to_string(kMaxLinkWaypoints)};
+  if (!(path.blend_mm >= 0.0 && path.blend_mm <= kMaxLinkBlendMm))
+    return Error{"robot (dds): blend " + std::to_string(path.blend_mm) + " mm is not in [0, " +
+                 std::to_string(static_cast<int>(kMaxLinkBlendMm)) + "]"};
   uint32_t id = 0;
-  if (auto s = d.send(LinkRequestKind::kMove, waypoints, std::clamp(speed_fraction, 0.01, 1.0), &id); !s) return s;
+  if (auto s = d.send(LinkRequestKind::kMove, path, &id); !s) return s;
   d.pending_id = id;
   return success();
-}
-
-Status DdsRobot::moveTo(const Pose& base_T_tcp, double speed_fraction) {
-  return moveThrough({base_T_tcp}, speed_fraction);
 }
 
 void DdsRobot::stop() {
@@ -185,7 +195,7 @@ void DdsRobot::stop() {
   auto& d = *impl_;
   if (!d.writer) return;
   uint32_t id = 0;
-  if (d.send(LinkRequestKind::kStop, {}, 1.0, &id)) d.pending_id = id;
+  if (d.send(LinkRequestKind::kStop, {}, &id)) d.pending_id = id;
 }
 
 RobotStatus DdsRobot::status() {
@@ -203,6 +213,8 @@ RobotStatus DdsRobot::status() {
   if (s.fault.empty() && !d.malformed.empty()) s.fault = "robot (dds): malformed " + d.malformed;
   if (s.fault.empty() && d.motion_status == LinkMotionStatus::kFault) s.fault = "robot (dds): the robot reports a fault";
   s.moving = d.last_request_id != d.pending_id || d.motion_status == LinkMotionStatus::kMoving;
+  // Points passed count for the request this end sent last, nothing older.
+  if (d.active_request_id == d.pending_id || d.last_request_id == d.pending_id) s.waypoints_passed = d.waypoints_passed;
   return s;
 }
 
@@ -221,7 +233,7 @@ Status DdsRobot::clearFault() {
     std::lock_guard<std::mutex> lock(d.mutex);
     d.malformed.clear();
     uint32_t id = 0;
-    if (auto s = d.send(LinkRequestKind::kClearFault, {}, 1.0, &id); !s) return s;
+    if (auto s = d.send(LinkRequestKind::kClearFault, {}, &id); !s) return s;
     d.pending_id = id;
   }
   const TimePoint until = d.clock.now() + fromMs(1000);
@@ -244,7 +256,7 @@ Status DdsRobot::setTool(bool closed) {
   auto& d = *impl_;
   if (!d.connected) return Error{"robot (dds): not connected"};
   uint32_t id = 0;
-  if (auto s = d.send(closed ? LinkRequestKind::kToolClose : LinkRequestKind::kToolOpen, {}, 1.0, &id); !s) return s;
+  if (auto s = d.send(closed ? LinkRequestKind::kToolClose : LinkRequestKind::kToolOpen, {}, &id); !s) return s;
   d.pending_id = id;
   return success();
 }

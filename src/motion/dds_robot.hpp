@@ -26,9 +26,8 @@ class DdsRobot final : public Robot {
   ~DdsRobot() override;
   Status connect() override;
   void disconnect() override;
-  Status moveTo(const Pose& base_T_tcp, double speed_fraction) override;
-  // A waypoint sequence in one request; status().moving until the last is reached.
-  Status moveThrough(const std::vector<Pose>& waypoints, double speed_fraction);
+  // The whole path in one request: the robot blends it (docs/robot-link.md).
+  Status moveAlong(const motion::Path& path) override;
   void stop() override;
   RobotStatus status() override;
   // Reconnects first when the robot was lost, then asks the robot to clear its fault.

@@ -44,13 +44,24 @@ Expected<LinkRequest> decodeMotionRequest(const picker_msgs_msg_dds__MotionReque
   if (m.waypoints._length == 0 || m.waypoints._buffer == nullptr) return Error{where + "a move names no waypoint"};
   if (m.waypoints._length > kMaxLinkWaypoints)
     return Error{where + std::to_string(m.waypoints._length) + " waypoints, at most " + std::to_string(kMaxLinkWaypoints)};
-  if (!finite(m.speed_fraction) || m.speed_fraction <= 0.0 || m.speed_fraction > 1.0)
+  const auto speedOk = [](double f) { return finite(f) && f > 0.0 && f <= 1.0; };
+  if (!speedOk(m.speed_fraction))
     return Error{where + "speed_fraction " + std::to_string(m.speed_fraction) + " is not in (0, 1]"};
-  r.speed_fraction = m.speed_fraction;
+  const uint32_t speeds = m.speed_fractions._buffer ? m.speed_fractions._length : 0;
+  if (speeds != 0 && speeds != m.waypoints._length)
+    return Error{where + std::to_string(speeds) + " speed_fractions for " + std::to_string(m.waypoints._length) +
+                 " waypoints: give one per waypoint, or none"};
+  if (!finite(m.blend_mm) || m.blend_mm < 0.0 || m.blend_mm > kMaxLinkBlendMm)
+    return Error{where + "blend_mm " + std::to_string(m.blend_mm) + " is not in [0, " +
+                 std::to_string(static_cast<int>(kMaxLinkBlendMm)) + "]"};
+  r.path.blend_mm = m.blend_mm;
   for (uint32_t i = 0; i < m.waypoints._length; ++i) {
     auto p = decodePose(m.waypoints._buffer[i]);
     if (!p) return Error{where + "waypoint " + std::to_string(i) + ": " + p.error().message};
-    r.waypoints.push_back(p.value());
+    const double f = speeds ? m.speed_fractions._buffer[i] : m.speed_fraction;
+    if (!speedOk(f))
+      return Error{where + "speed_fractions[" + std::to_string(i) + "] " + std::to_string(f) + " is not in (0, 1]"};
+    r.path.points.push_back({p.value(), f});
   }
   return r;
 }
@@ -64,6 +75,8 @@ Expected<LinkState> decodeRobotState(const picker_msgs_msg_dds__RobotState_& s) 
     return Error{"robot state: unknown motion_status " + std::to_string(s.motion_status)};
   st.motion_status = static_cast<LinkMotionStatus>(s.motion_status);
   st.last_request_id = s.last_request_id;
+  st.active_request_id = s.active_request_id;
+  st.waypoints_passed = s.waypoints_passed;
   st.tool_closed = s.tool_closed;
   if (s.fault) st.fault.assign(s.fault, strnlen(s.fault, kMaxFaultChars));
   return st;

@@ -2,14 +2,15 @@
 // What the two ends of the DDS robot link accept from each other. A sample arrives from the
 // network: whatever Cyclone DDS deserializes is checked here before a pose reaches a robot or the
 // station. A motion target must be finite with a unit quaternion (a zero or scaled one is not
-// taken as identity), a move names at least one waypoint, the speed lies in (0, 1], and a kind
-// or motion status is one the link defines.
+// taken as identity), a move names at least one waypoint, every speed lies in (0, 1], the blend is
+// finite and at most kMaxLinkBlendMm, and a kind or motion status is one the link defines.
 #include <cstdint>
 #include <string>
 #include <vector>
 
 #include "core/error.hpp"
 #include "core/pose.hpp"
+#include "motion/path.hpp"
 #include "picker_msgs.h"
 
 namespace picker {
@@ -19,17 +20,20 @@ enum class LinkMotionStatus : uint8_t { kIdle = 0, kMoving = 1, kDone = 2, kFaul
 
 // The most waypoints one request may carry: a pick's approach, grasp and retreat need a handful.
 inline constexpr uint32_t kMaxLinkWaypoints = 64;
+// A larger blend is no zone but a wrong unit (metres taken as millimetres, say).
+inline constexpr double kMaxLinkBlendMm = 500.0;
 
 struct LinkRequest {
   uint32_t id = 0;
   LinkRequestKind kind = LinkRequestKind::kStop;
-  std::vector<Pose> waypoints;  // millimetres, in the robot base frame
-  double speed_fraction = 1.0;
+  motion::Path path;  // millimetres, in the robot base frame
 };
 
 struct LinkState {
   Pose base_T_tcp = Pose::Identity();
   uint32_t last_request_id = 0;
+  uint32_t active_request_id = 0;
+  uint32_t waypoints_passed = 0;
   LinkMotionStatus motion_status = LinkMotionStatus::kIdle;
   bool tool_closed = false;
   std::string fault;

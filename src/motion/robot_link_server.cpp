@@ -1,6 +1,5 @@
 #include "motion/robot_link_server.hpp"
 
-#include <deque>
 #include <mutex>
 
 #include "core/guarded.hpp"
@@ -20,9 +19,7 @@ struct RobotLinkServer::Impl {
   std::atomic<bool> running{false}, silent{false};
   std::atomic<uint64_t> handled{0};
   // Executor state (the server thread only).
-  std::deque<Pose> queue;
-  double speed = 1.0;
-  uint32_t active_id = 0, last_id = 0;
+  uint32_t active_id = 0, last_id = 0, passed = 0;
   LinkMotionStatus motion = LinkMotionStatus::kIdle;
   bool tool_closed = false;
   std::string fault;
@@ -40,16 +37,13 @@ struct RobotLinkServer::Impl {
     LinkRequest& r = decoded.value();
     switch (r.kind) {
       case LinkRequestKind::kMove:
-        queue.assign(r.waypoints.begin(), r.waypoints.end());
-        speed = r.speed_fraction;
         active_id = r.id;
-        if (auto s = robot.moveTo(queue.front(), speed); !s) return failed(r.id, s.error().message);
-        queue.pop_front();
+        passed = 0;
+        if (auto s = robot.moveAlong(r.path); !s) return failed(r.id, s.error().message);
         motion = LinkMotionStatus::kMoving;
         break;
       case LinkRequestKind::kStop:
         robot.stop();
-        queue.clear();
         active_id = 0;
         last_id = r.id;
         motion = LinkMotionStatus::kStopped;
@@ -69,7 +63,6 @@ struct RobotLinkServer::Impl {
   }
 
   void failed(uint32_t id, const std::string& why) {
-    queue.clear();
     active_id = 0;
     last_id = id;
     motion = LinkMotionStatus::kFault;
@@ -82,12 +75,9 @@ struct RobotLinkServer::Impl {
       if (motion != LinkMotionStatus::kFault) failed(active_id ? active_id : last_id, st.fault);
       return;
     }
-    if (motion != LinkMotionStatus::kMoving || st.moving) return;
-    if (!queue.empty()) {
-      if (auto s = robot.moveTo(queue.front(), speed); !s) return failed(active_id, s.error().message);
-      queue.pop_front();
-      return;
-    }
+    if (motion != LinkMotionStatus::kMoving) return;
+    passed = static_cast<uint32_t>(st.waypoints_passed);
+    if (st.moving) return;
     last_id = active_id;
     active_id = 0;
     motion = LinkMotionStatus::kDone;
@@ -100,6 +90,8 @@ struct RobotLinkServer::Impl {
     s.tcp.header = s.header;
     s.tcp.pose = dds::toMsg(st.base_T_tcp);
     s.last_request_id = last_id;
+    s.active_request_id = active_id;
+    s.waypoints_passed = passed;
     s.motion_status = static_cast<uint8_t>(motion);
     s.tool_closed = tool_closed;
     s.fault = const_cast<char*>(fault.c_str());

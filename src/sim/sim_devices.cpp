@@ -1,42 +1,15 @@
 #include "sim/sim_devices.hpp"
 
-#include "motion/move_estimate.hpp"
-
 #include <cmath>
+
+#include "motion/move_estimate.hpp"
 
 #include "core/log.hpp"
 
 namespace picker::sim {
-namespace {
-using motion::travelMm;
-using motion::profileSeconds;
-
-// Trapezoid (or triangle) profile: fraction of the distance covered at time t.
-double profileS(double t, double dist, double v, double a) {
-  if (dist <= 0) return 1.0;
-  const double t_acc = v / a;
-  const double d_acc = 0.5 * a * t_acc * t_acc;
-  if (2 * d_acc >= dist) {  // triangle
-    const double tp = std::sqrt(dist / a);
-    if (t <= tp) return 0.5 * a * t * t / dist;
-    if (t >= 2 * tp) return 1.0;
-    const double td = 2 * tp - t;
-    return (dist - 0.5 * a * td * td) / dist;
-  }
-  const double t_flat = (dist - 2 * d_acc) / v;
-  if (t <= t_acc) return 0.5 * a * t * t / dist;
-  if (t <= t_acc + t_flat) return (d_acc + v * (t - t_acc)) / dist;
-  const double total = 2 * t_acc + t_flat;
-  if (t >= total) return 1.0;
-  const double td = total - t;
-  return (dist - 0.5 * a * td * td) / dist;
-}
-
-}  // namespace
 
 SimRobot::SimRobot(const RobotConfig& config, const Clock& clock)
-    : config_(config), clock_(clock), faults_(config.fault) {
-  from_ = to_ = config.home;
+    : config_(config), clock_(clock), faults_(config.fault), profile_(config.home) {
   start_ = clock.now();
 }
 
@@ -53,22 +26,19 @@ void SimRobot::disconnect() {
 }
 
 double SimRobot::moveDurationS(const Pose& a, const Pose& b, double v, double acc) {
-  return profileSeconds(travelMm(a, b), v, acc);
+  return motion::profileSeconds(motion::travelMm(a, b), v, acc);
 }
 
-Pose SimRobot::poseAt(TimePoint t) const {
+motion::PathProfile::Sample SimRobot::sampleAt(TimePoint t) const {
   const double elapsed = toS(t - start_) - faults_.latencyMs() / 1000.0;
-  const double s = elapsed <= 0 ? 0.0 : profileS(elapsed, dist_, v_, a_);
-  Pose p = Pose::Identity();
-  p.translation() = from_.translation() + s * (to_.translation() - from_.translation());
-  p.linear() = Eigen::Quaterniond(from_.linear()).slerp(s, Eigen::Quaterniond(to_.linear())).toRotationMatrix();
-  return p;
+  return profile_.at(elapsed <= 0 ? 0.0 : elapsed);
 }
 
-Status SimRobot::moveTo(const Pose& target, double speed_fraction) {
+Status SimRobot::moveAlong(const motion::Path& path) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (!connected_) return Error{"robot: not connected"};
   if (!fault_.empty()) return Error{"robot: in fault: " + fault_};
+  if (path.points.empty()) return Error{"robot: a path needs at least one point"};
   bool vanish = false;
   if (auto s = faults_.onOperation("robot", &vanish); !s) {
     if (vanish) connected_ = false;
@@ -76,24 +46,18 @@ Status SimRobot::moveTo(const Pose& target, double speed_fraction) {
     return s;
   }
   const TimePoint now = clock_.now();
-  from_ = poseAt(now);
-  to_ = target;
+  profile_ = motion::PathProfile(sampleAt(now).pose, path, {config_.max_speed_mm_s, config_.max_accel_mm_s2});
   start_ = now;
-  const double f = std::clamp(speed_fraction, 0.01, 1.0);
-  v_ = config_.max_speed_mm_s * f;
-  a_ = config_.max_accel_mm_s2 * f;
-  dist_ = travelMm(from_, to_);
-  duration_s_ = profileSeconds(dist_, v_, a_) + faults_.latencyMs() / 1000.0;
+  duration_s_ = profile_.durationS() + faults_.latencyMs() / 1000.0;
   return success();
 }
 
 void SimRobot::stop() {
   std::lock_guard<std::mutex> lock(mutex_);
   const TimePoint now = clock_.now();
-  from_ = to_ = poseAt(now);  // a kinematic robot stops where it is
+  profile_ = motion::PathProfile(sampleAt(now).pose);  // a kinematic robot stops where it is
   start_ = now;
   duration_s_ = 0;
-  dist_ = 0;
 }
 
 RobotStatus SimRobot::status() {
@@ -102,7 +66,9 @@ RobotStatus SimRobot::status() {
   const TimePoint now = clock_.now();
   s.connected = connected_;
   s.moving = connected_ && toS(now - start_) < duration_s_;
-  s.base_T_tcp = poseAt(now);
+  const motion::PathProfile::Sample at = sampleAt(now);
+  s.base_T_tcp = at.pose;
+  s.waypoints_passed = at.passed;
   s.fault = fault_;
   return s;
 }
@@ -115,12 +81,12 @@ Status SimRobot::clearFault() {
 
 Pose SimRobot::tcp() {
   std::lock_guard<std::mutex> lock(mutex_);
-  return poseAt(clock_.now());
+  return sampleAt(clock_.now()).pose;
 }
 
 Pose SimRobot::tcpAt(TimePoint t) {
   std::lock_guard<std::mutex> lock(mutex_);
-  return poseAt(t);
+  return sampleAt(t).pose;
 }
 
 SimGripper::SimGripper(const GripperConfig& config, const CycleConfig& cycle, const Clock& clock,

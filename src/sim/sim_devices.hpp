@@ -11,37 +11,38 @@
 #include "io/bin/bin_exchange.hpp"
 #include "io/dio/digital_io.hpp"
 #include "io/gripper/gripper.hpp"
+#include "motion/path_profile.hpp"
 #include "motion/robot.hpp"
 #include "sim/sim_cell.hpp"
 
 namespace picker::sim {
 
-// Trapezoidal Cartesian moves (translation and rotation share one profile).
+// Cartesian paths under trapezoidal profiles (motion/path_profile.hpp).
 class SimRobot final : public Robot {
  public:
   SimRobot(const RobotConfig& config, const Clock& clock);
   Status connect() override;
   void disconnect() override;
-  Status moveTo(const Pose& base_T_tcp, double speed_fraction) override;
+  Status moveAlong(const motion::Path& path) override;
   void stop() override;
   RobotStatus status() override;
   Status clearFault() override;
   Pose tcp();  // current pose, for the sim gripper
-  Pose tcpAt(TimePoint t);  // as the current move's profile has it then
+  Pose tcpAt(TimePoint t);  // as the current path's profile has it then
   // Duration of a move from a to b at a speed fraction, from the profile alone.
   static double moveDurationS(const Pose& a, const Pose& b, double v_mm_s, double a_mm_s2);
 
  private:
-  Pose poseAt(TimePoint t) const;
+  motion::PathProfile::Sample sampleAt(TimePoint t) const;
   RobotConfig config_;
   const Clock& clock_;
   std::mutex mutex_;
   FaultInjector faults_;
   bool connected_ = false;
   std::string fault_;
-  Pose from_ = Pose::Identity(), to_ = Pose::Identity();
+  motion::PathProfile profile_;
   TimePoint start_{};
-  double duration_s_ = 0, v_ = 1, a_ = 1, dist_ = 0;
+  double duration_s_ = 0;
 };
 
 class SimGripper final : public Gripper {

@@ -20,6 +20,7 @@
 #include "io/dio/digital_io.hpp"
 #include "io/gripper/gripper.hpp"
 #include "io/modbus/plc_adapter.hpp"
+#include "motion/pick_sequence.hpp"
 #include "motion/robot.hpp"
 #include "perception/perception.hpp"
 #include "perception/scan_archive.hpp"
@@ -118,8 +119,8 @@ class Supervisor final : public plc::PlcStation {
 
  private:
   enum class Step {
-    kNone, kScan, kWaitScan, kChoose, kApproach, kDescend, kClose, kVerify, kLift, kPlaceAbove,
-    kPlace, kRelease, kRetreat, kMissOpen, kMissRetreat,
+    kNone, kScan, kWaitScan, kChoose,
+    kSequence,  // the pick sequence (motion/pick_sequence.hpp) runs
     // A conveyor station's cycle.
     kConvChoose, kConvAbove, kConvWait, kConvDescend, kConvClose, kConvVerify, kConvLift, kConvPlaceAbove,
     kConvPlace, kConvRelease, kConvRetreat, kConvMissOpen, kConvMissRetreat,
@@ -153,8 +154,16 @@ class Supervisor final : public plc::PlcStation {
   void checkDevices();
   void runState();
   void runResetting();
+  void runStarting();
   void runExecute();
   bool runCycleStep();  // false when the cycle is stalled waiting
+  // The scan's result taken once it is ready (false: not yet, or the station stopped for it).
+  bool takeScan();
+  bool chooseGrasp(TimePoint now);
+  bool nothingToPick();
+  bool beginSequence(motion::StepId first, TimePoint now);
+  bool advanceSequence(TimePoint now);
+  void onSequenceEvent(motion::Event e, TimePoint now);
   void startScan();
   bool scanRunning() const;
   void startMove(const Pose& target, double speed, Step next);
@@ -169,7 +178,6 @@ class Supervisor final : public plc::PlcStation {
   void saveScan(const std::string& reason);
   void recordScan(const ScanOutcome& s);
   void publish();
-  Pose withOffsetAlongApproach(const Pose& grasp, double mm) const;
   // Conveyor stations (supervisor_conveyor.cpp).
   bool runConveyorStep();
   void conveyorEnter(packml::State s);
@@ -224,6 +232,11 @@ class Supervisor final : public plc::PlcStation {
   double cycle_robot_ms_ = 0, cycle_gripper_ms_ = 0;
   bool cycle_active_ = false;
   GraspCandidate current_grasp_;
+  motion::PickSequence sequence_;
+  double sequence_robot_ms0_ = 0, sequence_gripper_ms0_ = 0;  // the sequence's totals at the cycle's start
+  bool at_place_ = false;  // the robot stands at the place pose, the part just released
+  // When the last part was released: the next cycle's time runs from then while the station goes on.
+  std::optional<TimePoint> next_cycle_from_;
   int target_count_ = 0;
   int placed_this_run_ = 0;
   int part_id_ = 0;

@@ -1,5 +1,7 @@
 #pragma once
 // Small helpers the supervisor's translation units share.
+#include <chrono>
+#include <future>
 #include <sstream>
 #include <string>
 
@@ -15,6 +17,11 @@ inline std::string poseText(const Pose& p) {
   s << std::fixed << "(" << t.x() << ", " << t.y() << ", " << t.z() << ") mm, rpy (" << r.x()
     << ", " << r.y() << ", " << r.z() << ") deg";
   return s.str();
+}
+
+template <typename T>
+bool ready(const std::future<T>& f) {
+  return f.valid() && f.wait_for(std::chrono::seconds(0)) == std::future_status::ready;
 }
 
 inline Pose liftedBy(const Pose& p, double mm) {

@@ -1,6 +1,7 @@
 #pragma once
 // Test doubles of the device interfaces (tests only): scripted, observable, driven by a clock
 // the test advances.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -52,7 +53,8 @@ class FakeCamera : public Camera {
   std::atomic<bool> malformed{false};        // 7 depth values for 4 x 2 pixels
 };
 
-// Moves take `move_s` of the clock; stop() halts at once.
+// A path takes `move_s` of the clock, its points passed evenly on the way; stop() halts at once.
+// `targets` holds every point of every path in order, `paths` the paths.
 class FakeRobot : public Robot {
  public:
   explicit FakeRobot(const Clock& c) : clock_(c) {}
@@ -63,17 +65,22 @@ class FakeRobot : public Robot {
     return success();
   }
   void disconnect() override { connected_ = false; }
-  Status moveTo(const Pose& target, double) override {
+  Status moveAlong(const motion::Path& path) override {
     std::lock_guard<std::mutex> l(m_);
     if (!connected_) return Error{"robot: not connected"};
-    targets.push_back(target);
-    pose_ = target;
-    until_ = never_finish ? TimePoint::max() : clock_.now() + fromMs(move_s * 1000);
+    if (path.points.empty()) return Error{"robot: empty path"};
+    for (const auto& p : path.points) targets.push_back(p.pose);
+    paths.push_back(path);
+    pose_ = path.points.back().pose;
+    points_ = passed_when_still_ = path.points.size();
+    started_ = clock_.now();
+    until_ = never_finish ? TimePoint::max() : started_ + fromMs(move_s * 1000);
     return success();
   }
   void stop() override {
     std::lock_guard<std::mutex> l(m_);
     ++stops;
+    passed_when_still_ = passedLocked();
     until_ = clock_.now();
   }
   RobotStatus status() override {
@@ -82,6 +89,7 @@ class FakeRobot : public Robot {
     RobotStatus s;
     s.connected = connected_;
     s.moving = clock_.now() < until_;
+    s.waypoints_passed = passedLocked();
     s.base_T_tcp = pose_;
     if (nan_pose) s.base_T_tcp.translation().x() = std::nan("");
     s.fault = fault;
@@ -95,6 +103,7 @@ class FakeRobot : public Robot {
   std::mutex m_;
   bool connected_ = false;
   std::vector<Pose> targets;
+  std::vector<motion::Path> paths;
   int stops = 0;
   double move_s = 0.5;
   bool never_finish = false;  // moves from now on never end (until stop())
@@ -104,7 +113,16 @@ class FakeRobot : public Robot {
   bool nan_pose = false;
   std::string fault;
   Pose pose_ = Pose::Identity();
-  TimePoint until_{};
+  TimePoint until_{}, started_{};
+  size_t points_ = 0, passed_when_still_ = 0;
+
+ private:
+  size_t passedLocked() const {
+    if (clock_.now() >= until_) return passed_when_still_;
+    if (until_ == TimePoint::max() || points_ == 0) return 0;
+    const double f = toS(clock_.now() - started_) / toS(until_ - started_);
+    return std::min(points_ - 1, static_cast<size_t>(f * static_cast<double>(points_)));
+  }
 };
 
 // Closing succeeds or not from a script; takes `close_s` of the clock.

@@ -7,8 +7,8 @@
 // Cyclone is Debian's uninstrumented libddsc: the run explores the decoders over the samples
 // Cyclone accepts and checks that what it builds from them is sound; it is no fuzzing of Cyclone.
 // Property checked: whatever the bytes, the decoder refuses them or returns what a robot may act
-// on (finite poses with rotations, a defined kind and status, 1 to kMaxLinkWaypoints waypoints, a
-// speed in (0, 1]).
+// on (finite poses with rotations, a defined kind and status, 1 to kMaxLinkWaypoints waypoints,
+// every speed in (0, 1], a blend in [0, kMaxLinkBlendMm]).
 //
 // PICKER_DDS_WRITE_SEEDS=DIR makes the binary write the seed corpus (valid samples) and exit.
 #include <dds/ddsi/ddsi_cdrstream.h>
@@ -98,6 +98,8 @@ void writeSeeds(const std::string& dir) {
   s.joint_names = {2, 2, names, false};
   s.joint_positions = {2, 2, joints, false};
   s.last_request_id = 7;
+  s.active_request_id = 8;
+  s.waypoints_passed = 1;
   s.motion_status = 1;
   s.fault = const_cast<char*>("");
   writeSeed(dir, "robot_state_moving", 0, picker_msgs_msg_dds__RobotState__desc, &s);
@@ -111,9 +113,14 @@ void writeSeeds(const std::string& dir) {
   m.kind = 0;
   m.waypoints = {3, 3, poses, false};
   m.speed_fraction = 0.5;
+  double speeds[3] = {1.0, 1.0, 0.3};
+  m.speed_fractions = {3, 3, speeds, false};
+  m.blend_mm = 50;
   writeSeed(dir, "motion_request_move", 1, picker_msgs_msg_dds__MotionRequest__desc, &m);
   m.kind = 1;
   m.waypoints = {0, 0, nullptr, false};
+  m.speed_fractions = {0, 0, nullptr, false};
+  m.blend_mm = 0;
   writeSeed(dir, "motion_request_stop", 1, picker_msgs_msg_dds__MotionRequest__desc, &m);
 }
 
@@ -142,9 +149,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
           if (!r) return;
           check(r->id == m.id);
           if (r->kind != picker::LinkRequestKind::kMove) return;
-          check(!r->waypoints.empty() && r->waypoints.size() <= picker::kMaxLinkWaypoints);
-          check(r->speed_fraction > 0.0 && r->speed_fraction <= 1.0);
-          for (const auto& p : r->waypoints) check(usable(p));
+          check(!r->path.points.empty() && r->path.points.size() <= picker::kMaxLinkWaypoints);
+          check(r->path.blend_mm >= 0.0 && r->path.blend_mm <= picker::kMaxLinkBlendMm);
+          for (const auto& p : r->path.points) {
+            check(p.speed_fraction > 0.0 && p.speed_fraction <= 1.0);
+            check(usable(p.pose));
+          }
         });
   } else {
     receive<picker_msgs_msg_dds__RobotState_>(picker_msgs_msg_dds__RobotState__desc, data, size, bswap, xcdr,

@@ -94,16 +94,32 @@ TEST(DdsRobot, MovesTheRobotThroughTheLink) {
   EXPECT_LT(Eigen::AngleAxisd(s.base_T_tcp.linear().transpose() * target.linear()).angle(), 1e-4);
 }
 
-TEST(DdsRobot, AWaypointSequenceEndsAtTheLastWaypoint) {
+// The whole path goes in one request, blended by the robot's end; the station hears the points
+// passed on the way and the end.
+TEST(DdsRobot, ABlendedPathIsFollowedToItsLastWaypointAndItsProgressComesBack) {
   Link link;
   DdsRobot robot(link.config);
   ASSERT_TRUE(robot.connect());
-  const std::vector<Pose> path = {poseFromXyzRpyDeg({400, 0, 450}, {180, 0, 0}),
-                                  poseFromXyzRpyDeg({450, 80, 400}, {180, 0, 0}),
-                                  poseFromXyzRpyDeg({500, -60, 350}, {180, 0, 90})};
-  ASSERT_TRUE(robot.moveThrough(path, 1.0));
-  ASSERT_TRUE(waitIdle(robot));
-  EXPECT_LT((robot.status().base_T_tcp.translation() - path.back().translation()).norm(), 0.01);
+  motion::Path path{{{poseFromXyzRpyDeg({400, 0, 450}, {180, 0, 0}), 1.0},
+                     {poseFromXyzRpyDeg({450, 80, 400}, {180, 0, 0}), 0.8},
+                     {poseFromXyzRpyDeg({500, -60, 350}, {180, 0, 90}), 0.3}},
+                    40.0};
+  ASSERT_TRUE(robot.moveAlong(path));
+  EXPECT_EQ(robot.status().waypoints_passed, 0u) << "nothing of this request passed before the robot says so";
+  size_t most = 0;
+  bool saw_partial = false;
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  while (robot.status().moving && std::chrono::steady_clock::now() < until) {
+    const size_t passed = robot.status().waypoints_passed;
+    EXPECT_GE(passed, most) << "points passed never go back";
+    most = std::max(most, passed);
+    saw_partial = saw_partial || (passed > 0 && passed < 3);
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_FALSE(robot.status().moving);
+  EXPECT_TRUE(saw_partial) << "the link reports the points passed while the path is under way";
+  EXPECT_EQ(robot.status().waypoints_passed, 3u);
+  EXPECT_LT((robot.status().base_T_tcp.translation() - path.points.back().pose.translation()).norm(), 0.01);
   ASSERT_TRUE(robot.setTool(true));
   std::this_thread::sleep_for(std::chrono::milliseconds(100));
   EXPECT_TRUE(robot.toolClosed());
@@ -225,10 +241,38 @@ TEST(RobotLinkMessages, AMoveIsDecodedInMillimetresWithItsSpeed) {
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_EQ(r->id, 41u);
   EXPECT_EQ(r->kind, LinkRequestKind::kMove);
-  ASSERT_EQ(r->waypoints.size(), 2u);
-  EXPECT_LT((r->waypoints[0].translation() - Eigen::Vector3d(400, -100, 300)).norm(), 1e-9);
-  EXPECT_NEAR(r->waypoints[0].linear()(1, 1), -1.0, 1e-12) << "180 deg about x";
-  EXPECT_DOUBLE_EQ(r->speed_fraction, 0.5);
+  ASSERT_EQ(r->path.points.size(), 2u);
+  EXPECT_LT((r->path.points[0].pose.translation() - Eigen::Vector3d(400, -100, 300)).norm(), 1e-9);
+  EXPECT_NEAR(r->path.points[0].pose.linear()(1, 1), -1.0, 1e-12) << "180 deg about x";
+  EXPECT_DOUBLE_EQ(r->path.points[0].speed_fraction, 0.5);
+  EXPECT_DOUBLE_EQ(r->path.points[1].speed_fraction, 0.5) << "no per-waypoint speeds: speed_fraction for all";
+  EXPECT_DOUBLE_EQ(r->path.blend_mm, 0.0);
+}
+
+TEST(RobotLinkMessages, PerWaypointSpeedsAndTheBlendAreDecodedAndChecked) {
+  geometry_msgs_msg_dds__Pose_ poses[2] = {rosPose(0.4, -0.1, 0.3, 1, 0, 0, 0), rosPose(0.5, 0, 0.25, 1, 0, 0, 0)};
+  double speeds[2] = {1.0, 0.3};
+  auto m = moveRequest(poses, 2, 1.0);
+  m.speed_fractions = {2, 2, speeds, false};
+  m.blend_mm = 50;
+  auto r = decodeMotionRequest(m);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_DOUBLE_EQ(r->path.points[1].speed_fraction, 0.3);
+  EXPECT_DOUBLE_EQ(r->path.blend_mm, 50.0);
+  speeds[1] = 0;
+  ASSERT_FALSE(decodeMotionRequest(m));
+  EXPECT_NE(decodeMotionRequest(m).error().message.find("speed_fractions[1] 0.000000 is not in (0, 1]"), std::string::npos);
+  speeds[1] = 0.3;
+  m.speed_fractions._length = 1;
+  ASSERT_FALSE(decodeMotionRequest(m));
+  EXPECT_NE(decodeMotionRequest(m).error().message.find("1 speed_fractions for 2 waypoints"), std::string::npos);
+  m.speed_fractions._length = 2;
+  for (const double bad : {-1.0, 501.0, std::numeric_limits<double>::quiet_NaN()}) {
+    m.blend_mm = bad;
+    auto b = decodeMotionRequest(m);
+    ASSERT_FALSE(b) << bad;
+    EXPECT_NE(b.error().message.find("blend_mm"), std::string::npos) << b.error().message;
+  }
 }
 
 TEST(RobotLinkMessages, WhatNoRobotShouldActOnIsRefusedWithTheFieldNamed) {

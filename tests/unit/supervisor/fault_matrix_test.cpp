@@ -259,8 +259,15 @@ TEST_P(FaultMatrix, ReachesTheDocumentedStateInTimeAndRecovers) {
     EXPECT_TRUE(heldPart()) << f.id << ": PartInGripper not reported";
   }
   const Counters& k = sup->counters();
-  EXPECT_EQ(k.parts_placed + k.parts_failed + (heldPart() ? 1u : 0u), k.grasp_attempts)
-      << f.id << ": placed " << k.parts_placed << ", failed " << k.parts_failed << ", attempts " << k.grasp_attempts;
+  const uint32_t settled = k.parts_placed + k.parts_failed + (heldPart() ? 1u : 0u);
+  if (f.state == State::kHeld || f.state == State::kExecute) {  // inside a cycle: a grasp under way is open
+    EXPECT_GE(k.grasp_attempts, settled) << f.id;
+    EXPECT_LE(k.grasp_attempts, settled + 1)
+        << f.id << ": placed " << k.parts_placed << ", failed " << k.parts_failed << ", attempts " << k.grasp_attempts;
+  } else {
+    EXPECT_EQ(settled, k.grasp_attempts)
+        << f.id << ": placed " << k.parts_placed << ", failed " << k.parts_failed << ", attempts " << k.grasp_attempts;
+  }
 
   // Recovery: the cause goes, then the documented commands, back to Execute.
   in.heal();

@@ -52,11 +52,11 @@ TEST_F(SupervisorTest, PicksUntilTheBinIsEmptyThenSuspends) {
   EXPECT_EQ(sup->counters().parts_failed, 0u);
   EXPECT_EQ(sup->counters().cycles, 3u);
   EXPECT_GT(sup->counters().last_cycle_ms, 0);
-  // Where the cycle went: six moves of 0.5 s and two strokes of 0.2 s, each seen ending within a
+  // Where the cycle went: two paths of 0.5 s and two strokes of 0.2 s, each seen ending within a
   // tick of 10 ms; the rest of the cycle is waiting.
   const Counters& c = sup->counters();
-  EXPECT_GE(c.last_cycle_robot_ms, 6 * 500.0);
-  EXPECT_LE(c.last_cycle_robot_ms, 6 * 510.0);
+  EXPECT_GE(c.last_cycle_robot_ms, 2 * 500.0);
+  EXPECT_LE(c.last_cycle_robot_ms, 2 * 510.0);
   EXPECT_GE(c.last_cycle_gripper_ms, 2 * 200.0);
   EXPECT_LE(c.last_cycle_gripper_ms, 2 * 210.0);
   EXPECT_LE(c.last_cycle_robot_ms + c.last_cycle_gripper_ms, c.last_cycle_ms);
@@ -68,6 +68,18 @@ TEST_F(SupervisorTest, PicksUntilTheBinIsEmptyThenSuspends) {
   EXPECT_TRUE(s.discrete & (1u << plc::di::kSuspended));
   // Back home, out of the camera's way.
   EXPECT_TRUE(robot->targets.back().isApprox(config_.robot.home));
+  // Home at Reset; each cycle a pick path and a carry path; home. The first pick starts from home
+  // (above the grasp, the grasp); the next ones leave the place pose in the same path, since the
+  // next scan was ready at the release.
+  ASSERT_EQ(robot->paths.size(), 1u + 3 * 2 + 1);
+  EXPECT_EQ(robot->paths[1].points.size(), 2u);
+  EXPECT_EQ(robot->paths[2].points.size(), 3u);
+  EXPECT_EQ(robot->paths[3].points.size(), 3u);
+  Pose above_place = config_.cycle.place_poses[0];
+  above_place.translation().z() += config_.cycle.approach_mm;
+  EXPECT_TRUE(robot->paths[3].points[0].pose.isApprox(above_place));
+  EXPECT_DOUBLE_EQ(robot->paths[3].blend_mm, config_.cycle.blend_mm);
+  EXPECT_TRUE(robot->paths[6].points.back().pose.isApprox(config_.cycle.place_poses[0]));
 }
 
 // The PLC server listens before the first tick: what a PLC reads at boot is already the
