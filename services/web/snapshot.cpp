@@ -25,6 +25,7 @@ StationSnapshot snapshotOf(const Supervisor& sup) {
   s.stop_reason = sup.stopReason();
   s.warning = sup.warning();
   s.part_id = sup.partId();
+  s.step = sup.cycleStep();
   s.counters = sup.counters();
   const auto& r = sup.robotStatus();
   const auto& g = sup.gripperStatus();

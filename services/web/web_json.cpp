@@ -46,6 +46,7 @@ json statusJson(const StationSnapshot& s, const std::string& station, double upt
   j["stop_reason"] = code(static_cast<int>(s.stop_reason), text(s.stop_reason));
   j["warning"] = code(static_cast<int>(s.warning), text(s.warning));
   j["part_id"] = s.part_id;
+  j["step"] = s.step;
   j["parts_placed"] = c.parts_placed;
   j["parts_failed"] = c.parts_failed;
   j["grasp_attempts"] = c.grasp_attempts;

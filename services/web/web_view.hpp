@@ -32,6 +32,7 @@ struct StationSnapshot {
   StopReason stop_reason = StopReason::kNone;
   Warning warning = Warning::kNone;
   int part_id = 0;
+  std::string step = "none";  // Supervisor::cycleStep
   Counters counters;
   std::vector<DeviceHealth> devices;
   std::vector<Fault> faults;  // oldest first

@@ -110,6 +110,10 @@ class Supervisor final : public plc::PlcStation {
   const GripperStatus& gripperStatus() const { return gripper_status_; }  // as of the last tick
   bool cameraConnected() const { return camera_ok_; }                     // as of the last tick
   int partId() const { return part_id_; }
+  // Where the cycle is: a pick sequence step's name (motion/pick_sequence.cpp), "waiting for the
+  // scan", "choosing a grasp", "conveyor cycle"; "none" outside a cycle (Execute, Holding, Held,
+  // Unholding, Stopping).
+  const char* cycleStep() const;
   std::shared_ptr<const ScanRecord> lastScan() const { return last_scan_; }  // null before the first
   // Conveyor stations: the line's last frame (null before the first, and on a bin station), and
   // the belt as of the last tick.

@@ -158,6 +158,20 @@ void Supervisor::runExecute() {
     if (!(devices_.line ? runConveyorStep() : runCycleStep())) break;
 }
 
+const char* Supervisor::cycleStep() const {
+  const bool in_cycle = state_ == State::kExecute || state_ == State::kHolding || state_ == State::kHeld ||
+                        state_ == State::kUnholding || state_ == State::kStopping;
+  if (!in_cycle) return "none";
+  switch (step_) {
+    case Step::kNone: return "none";
+    case Step::kScan:
+    case Step::kWaitScan: return "waiting for the scan";
+    case Step::kChoose: return "choosing a grasp";
+    case Step::kSequence: return sequence_.stepName();
+    default: return "conveyor cycle";
+  }
+}
+
 bool Supervisor::runCycleStep() {
   switch (step_) {
     case Step::kNone:

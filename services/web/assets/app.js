@@ -146,6 +146,7 @@ function showStatus(s) {
   $("unit-mode").textContent = s.unit_mode.name + " (" + s.unit_mode.code + ")";
   $("stop-reason").textContent = s.stop_reason.code + ": " + s.stop_reason.text;
   $("warning").textContent = s.warning.code + ": " + s.warning.text;
+  $("cycle-step").textContent = s.step;
   $("part-id").textContent = s.part_id;
   $("last-fault").textContent = s.last_fault ? s.last_fault.time + " " + s.last_fault.component + ": " + s.last_fault.text : "none";
   $("placed").textContent = s.parts_placed;

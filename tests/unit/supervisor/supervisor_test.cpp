@@ -292,6 +292,26 @@ TEST_F(SupervisorTest, AbortStopsMotionAtOnceAndKeepsTheGripper) {
   EXPECT_EQ(sup->stopReason(), StopReason::kAbortCommand);
 }
 
+// What the web view shows as the cycle's step: the sequence's step while in a cycle, held with it,
+// and none outside one.
+TEST_F(SupervisorTest, TheCycleStepSaysWhereTheCycleIs) {
+  build();
+  perception->script = {test::FakePerception::parts(1)};
+  toIdle();
+  EXPECT_STREQ(sup->cycleStep(), "none");
+  sup->command(Command::kStart);
+  ASSERT_TRUE(tickUntil([&] { return robot->status().moving && robot->paths.size() == 2; }));
+  EXPECT_STREQ(sup->cycleStep(), "approach");
+  ASSERT_TRUE(tickUntil([&] { return gripper->closes == 1; }));
+  EXPECT_STREQ(sup->cycleStep(), "close");
+  sup->command(Command::kHold);
+  ASSERT_TRUE(reach(State::kHeld));
+  EXPECT_STREQ(sup->cycleStep(), "close");
+  sup->command(Command::kUnhold);
+  ASSERT_TRUE(reach(State::kSuspended, 20000));
+  EXPECT_STREQ(sup->cycleStep(), "none");
+}
+
 TEST_F(SupervisorTest, StopFinishesTheCurrentMotion) {
   build();
   perception->script = {test::FakePerception::parts(2)};

@@ -111,6 +111,7 @@ TEST_F(WebViewTest, StatusCarriesTheDocumentedFields) {
   snapshot.stop_reason = StopReason::kBinEmpty;
   snapshot.warning = Warning::kNothingFound;
   snapshot.devices = {{"camera", true, "connected"}, {"robot", false, "not connected"}};
+  snapshot.step = "descend";
   publish(packml::UnitMode::kMaintenance, packml::State::kSuspended);
   auto r = client().Get("/api/v1/status");
   ASSERT_TRUE(r);
@@ -126,6 +127,7 @@ TEST_F(WebViewTest, StatusCarriesTheDocumentedFields) {
   EXPECT_EQ(j["stop_reason"]["text"], text(StopReason::kBinEmpty));
   EXPECT_EQ(j["warning"]["code"], 3);
   EXPECT_EQ(j["parts_placed"], 7);
+  EXPECT_EQ(j["step"], "descend");
   EXPECT_EQ(j["parts_failed"], 1);
   EXPECT_DOUBLE_EQ(j["cycle_ms"].get<double>(), 5500);
   EXPECT_EQ(j["station"], config.name);
