@@ -22,4 +22,11 @@ struct Path {
   static Path to(const Pose& pose, double speed_fraction) { return Path{{{pose, speed_fraction}}, 0.0}; }
 };
 
+// The pose `mm` straight up (base z) from `p`: lifts, and the points above grasps and place poses.
+inline Pose liftedBy(const Pose& p, double mm) {
+  Pose out = p;
+  out.translation().z() += mm;
+  return out;
+}
+
 }  // namespace picker::motion

@@ -25,7 +25,6 @@ class PathProfile {
   PathProfile(const Pose& from, const Path& path, const Limits& limits);
 
   double durationS() const { return duration_s_; }
-  size_t points() const { return segments_.size(); }
 
   struct Sample {
     Pose pose;

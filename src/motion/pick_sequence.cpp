@@ -4,17 +4,6 @@
 #include <stdexcept>
 
 namespace picker::motion {
-namespace {
-
-Pose lifted(const Pose& p, double mm) {
-  Pose out = p;
-  out.translation().z() += mm;
-  return out;
-}
-
-double msBetween(TimePoint a, TimePoint b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
-
-}  // namespace
 
 std::vector<SequenceStep> standardPickSteps(const SequenceOptions& o) {
   using enum StepId;
@@ -80,15 +69,15 @@ std::vector<SequenceStep> standardPickSteps(const SequenceOptions& o) {
 
 Pose pointOf(Waypoint w, const CycleGeometry& g) {
   switch (w) {
-    case Waypoint::kAboveLastPlace: return lifted(g.last_place, g.approach_mm);
+    case Waypoint::kAboveLastPlace: return liftedBy(g.last_place, g.approach_mm);
     case Waypoint::kAboveGrasp: {
       Pose p = g.grasp;
       p.translation() -= g.grasp.linear().col(2) * g.approach_mm;  // back along the approach (grasp z)
       return p;
     }
     case Waypoint::kGrasp: return g.grasp;
-    case Waypoint::kLifted: return lifted(g.grasp, g.lift_mm);
-    case Waypoint::kAbovePlace: return lifted(g.place, g.approach_mm);
+    case Waypoint::kLifted: return liftedBy(g.grasp, g.lift_mm);
+    case Waypoint::kAbovePlace: return liftedBy(g.place, g.approach_mm);
     case Waypoint::kPlace: return g.place;
     case Waypoint::kNone: break;
   }
@@ -128,7 +117,7 @@ void PickSequence::resume(TimePoint now) {
 
 void PickSequence::robotStopped(TimePoint now) {
   if (!timing_move_) return;
-  robot_ms_ += msBetween(move_started_, now);
+  robot_ms_ += toMs(now - move_started_);
   timing_move_ = false;
 }
 
@@ -193,7 +182,7 @@ Advance PickSequence::runMove(const SequenceStep& s, const RobotStatus& robot, G
   }
   if (reached > chain_index_) {
     if (!robot.moving && timing_move_) {
-      robot_ms_ += msBetween(move_started_, now);
+      robot_ms_ += toMs(now - move_started_);
       timing_move_ = false;
     }
     return finish(s, s.next);
@@ -217,7 +206,7 @@ Advance PickSequence::runGrip(const SequenceStep& s, GripperState gripper, TimeP
     return a;
   }
   if (timing_grip_) {
-    gripper_ms_ += msBetween(grip_started_, now);
+    gripper_ms_ += toMs(now - grip_started_);
     timing_grip_ = false;
   }
   if (s.grip == GripAction::kClose && gripper != GripperState::kHolding) {

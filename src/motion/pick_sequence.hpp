@@ -110,7 +110,6 @@ class PickSequence {
   bool active() const { return current_ != StepId::kEnd; }
   StepId step() const { return current_; }
   const char* stepName() const;
-  const CycleGeometry& geometry() const { return geometry_; }
 
   // One transition at most. The caller issues `move` or `grip` at once; the status it passes next
   // (this tick or the next) must already reflect it.

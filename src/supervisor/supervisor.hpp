@@ -212,7 +212,6 @@ class Supervisor final : public plc::PlcStation {
 
   // Cycle.
   Step step_ = Step::kNone;
-  Step resume_step_ = Step::kNone;  // step interrupted by Hold
   std::optional<Pose> pending_move_;
   double pending_speed_ = 1.0;
   TimePoint step_deadline_{};

@@ -10,7 +10,7 @@
 
 namespace picker {
 
-using detail::liftedBy;
+using motion::liftedBy;
 using detail::poseText;
 using packml::State;
 

@@ -24,10 +24,5 @@ bool ready(const std::future<T>& f) {
   return f.valid() && f.wait_for(std::chrono::seconds(0)) == std::future_status::ready;
 }
 
-inline Pose liftedBy(const Pose& p, double mm) {
-  Pose out = p;
-  out.translation().z() += mm;
-  return out;
-}
 
 }  // namespace picker::detail
