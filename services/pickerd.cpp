@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "core/config.hpp"
+#include "core/guarded.hpp"
 #include "core/log.hpp"
 #include "io/modbus/server.hpp"
 #include "services/device_factory.hpp"
@@ -151,6 +152,7 @@ int main(int argc, char** argv) {
   auto last_web = next - kWebPeriod;
   packml::State web_state = supervisor.state();
   packml::UnitMode web_mode = supervisor.unitMode();
+  ExceptionGuard views("pickerd");
   while (true) {
     if (g_restart && !restart_announced) {
       restart_announced = true;
@@ -170,9 +172,10 @@ int main(int argc, char** argv) {
       supervisor.requestShutdown();
       shutdown_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
     }
-    supervisor.tick();
-    if (telemetry) telemetry->maybePublish(supervisor);
-    if (webview) {
+    supervisor.tick();  // catches its own
+    // The views of the station: what they throw is logged (once per text), never the loop's end.
+    if (telemetry) views.run("telemetry", [&] { telemetry->maybePublish(supervisor); });
+    if (webview) views.run("the web view", [&] {
       webview->takeCommands([&](web::Command c) { return webCommand(supervisor, c); });
       // A page shows at most a few updates a second: a snapshot every kWebPeriod, and at once
       // on a change of state or mode (the mode decides who may command), keeps the tick's share small.
@@ -183,7 +186,7 @@ int main(int argc, char** argv) {
         web_state = supervisor.state();
         web_mode = supervisor.unitMode();
       }
-    }
+    });
     if (supervisor.shutdownComplete()) break;
     const auto now = std::chrono::steady_clock::now();
     if (now > shutdown_deadline) {

@@ -19,6 +19,7 @@ function(picker_test name)
 endfunction()
 
 picker_test(core_test SOURCES unit/core/config_test.cpp unit/core/ipv4_net_test.cpp unit/core/pose_test.cpp unit/core/mesh_test.cpp unit/core/log_test.cpp
+            unit/core/guarded_test.cpp
             DEPS picker_core)
 picker_test(motion_test SOURCES unit/motion/path_profile_test.cpp unit/motion/pick_sequence_test.cpp
             DEPS picker_motion)

@@ -20,6 +20,10 @@ PlcAdapter::PlcAdapter(PlcImage& image, const PlcConfig& config)
 
 void PlcAdapter::take(PlcStation& station, std::chrono::steady_clock::time_point now) {
   const ControlImage c = image_.control();
+  if (c.server_faults != server_faults_seen_) {
+    server_faults_seen_ = c.server_faults;
+    station.plcInterfaceFault(c.last_server_fault);
+  }
   takeCommandSequence(c, station);
   static constexpr std::array<std::pair<int, Command>, 9> kCoilCommands = {{
       {coil::kReset, Command::kReset}, {coil::kStart, Command::kStart}, {coil::kStop, Command::kStop},

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdint>
 #include <optional>
+#include <string>
 
 #include "core/config.hpp"
 #include "core/plc_codes.hpp"
@@ -26,6 +27,8 @@ class PlcStation {
   // PlcHeartbeat changed (after a loss too), and the first tick it has not for `timeout_ms`.
   virtual void plcHeartbeatSeen() = 0;
   virtual void plcHeartbeatLost(double timeout_ms) = 0;
+  // The PLC server threw and restarted, dropping the PLC's connection: a request may be lost.
+  virtual void plcInterfaceFault(const std::string& text) = 0;
 
  protected:
   ~PlcStation() = default;
@@ -90,6 +93,7 @@ class PlcAdapter {
   CommandResult gripper_result_ = CommandResult::kAccepted;
   uint32_t coils_handled_ = 0;
   uint64_t heartbeat_changes_seen_ = 0;
+  uint64_t server_faults_seen_ = 0;
   bool heartbeat_armed_ = false;
   std::chrono::steady_clock::time_point heartbeat_last_change_{};
   std::optional<std::chrono::steady_clock::time_point> started_;  // the first publish: Heartbeat 0

@@ -4,6 +4,7 @@
 #include <array>
 #include <cstdint>
 #include <mutex>
+#include <string>
 
 #include "io/modbus/register_map.hpp"
 
@@ -13,6 +14,8 @@ struct ControlImage {  // written by the PLC
   std::array<uint16_t, hr::kCount> holding{};
   uint32_t coils = 0;  // bit i = coil i currently 1 (a trigger not yet handled)
   uint64_t heartbeat_changes = 0;  // writes that changed PlcHeartbeat, since start
+  uint64_t server_faults = 0;      // times the server threw and restarted, since start
+  std::string last_server_fault;   // the latest one's text
 };
 
 struct StatusImage {  // written by the supervisor
@@ -54,6 +57,12 @@ class PlcImage {
       control_.coils |= (1u << address);
     else
       control_.coils &= ~(1u << address);
+  }
+  // The server threw and restarts: every connection was dropped.
+  void reportServerFault(const std::string& text) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++control_.server_faults;
+    control_.last_server_fault = text;
   }
   ControlImage control() const {
     std::lock_guard<std::mutex> lock(mutex_);

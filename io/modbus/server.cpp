@@ -106,13 +106,18 @@ void ModbusServer::stop() {
 }
 
 // The serving loop again after an exception, with every connection closed: the PLC reconnects.
+// The station hears of it through the image: a request may have been lost with the connection.
 void ModbusServer::run() {
   while (!quit_) {
-    if (runGuarded(kLog, "PLC server", [this] { serve(); })) break;
+    std::string what;
+    if (runGuarded(kLog, "PLC server", [this] { serve(); }, &what)) break;
     ++stats_.restarts;
+    const size_t dropped = impl_->connections.size();
     for (auto& c : impl_->connections) ::close(c.fd);
     impl_->connections.clear();
     stats_.open = 0;
+    image_.reportServerFault("the Modbus server threw (" + what + "); it restarted and dropped " +
+                             std::to_string(dropped) + " connection" + (dropped == 1 ? "" : "s"));
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
 }
@@ -185,7 +190,9 @@ void ModbusServer::serve() {
         c.partial = false;
         const uint8_t* frame = c.buffer.data();
         const RequestCheck rc = checkRequest(frame, fc.length, validator_, c.may_write);
-        ++stats_.requests;
+        if (++stats_.requests == static_cast<uint64_t>(config_.fault_throw_after_requests))
+          throw std::runtime_error("request " + std::to_string(stats_.requests) +
+                                   " threw (fault injection plc.fault.throw_after_requests)");
         modbus_set_socket(m.ctx.get(), c.fd);
         if (rc.verdict == Verdict::kIgnore) {
           ++stats_.ignored;

@@ -280,11 +280,12 @@ Status FileCamera::connect() {
 void FileCamera::disconnect() { connected_ = false; }
 
 Expected<DepthFrame> FileCamera::capture() {
-  if (!connected_) return Error{"camera (file): not connected"};
+  if (!connected_) return Error{"camera (file): not connected", ErrorCode::kDisconnected};
   if (next_ >= files_.size()) {
     if (!config_.loop) {
       connected_ = false;
-      return Error{"camera (file): the recording has ended after " + std::to_string(files_.size()) + " frames"};
+      return Error{"camera (file): the recording has ended after " + std::to_string(files_.size()) + " frames",
+                   ErrorCode::kDisconnected};
     }
     next_ = 0;
   }
@@ -295,7 +296,7 @@ Expected<DepthFrame> FileCamera::capture() {
   const std::string& file = files_[next_++];
   auto frame = isPcd(file) ? readPcdFrame(file, have_intrinsics_ ? &intrinsics_ : nullptr)
                            : readDepthImageFrame(file, intrinsics_);
-  if (!frame) return Error{"camera (file): " + frame.error().message};
+  if (!frame) return Error{"camera (file): " + frame.error().message, ErrorCode::kBadData};
   last_ = clock_.now();
   frame->stamp = last_;
   frame->sequence = ++sequence_;

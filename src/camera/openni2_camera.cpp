@@ -127,7 +127,7 @@ Status readFrame(openni::VideoStream& stream, openni::VideoFrameRef& frame, doub
   int ready = -1;
   const int ms = static_cast<int>(std::ceil(timeout_ms));
   if (openni::OpenNI::waitForAnyStream(streams, 1, &ready, ms) != openni::STATUS_OK)
-    return Error{std::string("no ") + what + " frame within " + std::to_string(ms) + " ms"};
+    return Error{std::string("no ") + what + " frame within " + std::to_string(ms) + " ms", ErrorCode::kTimeout};
   if (stream.readFrame(&frame) != openni::STATUS_OK || !frame.isValid())
     return Error{std::string("reading the ") + what + " frame failed: " + lastError()};
   return success();
@@ -234,16 +234,21 @@ void OpenNi2Camera::onDeviceDisconnected(const std::string& uri) {
 
 Expected<DepthFrame> OpenNi2Camera::capture() {
   std::lock_guard<std::mutex> lock(impl_->mutex);
-  if (!impl_->connected || !impl_->dev) return Error{"camera (openni2): not connected"};
+  if (!impl_->connected || !impl_->dev) return Error{"camera (openni2): not connected", ErrorCode::kDisconnected};
   auto& dev = *impl_->dev;
   openni::VideoFrameRef depth;
   if (auto s = readFrame(dev.depth, depth, impl_->timeout_ms, "depth"); !s) {
-    if (dev.device.isFile()) impl_->connected = false;  // the recording has ended
-    return Error{"camera (openni2) " + impl_->uri + ": " + s.error().message};
+    Error e = prefixed("camera (openni2) " + impl_->uri + ": ", s.error());
+    if (dev.device.isFile()) {  // the recording has ended
+      impl_->connected = false;
+      e.code = ErrorCode::kDisconnected;
+    }
+    return e;
   }
   const auto format = depth.getVideoMode().getPixelFormat();
   if (format != openni::PIXEL_FORMAT_DEPTH_1_MM && format != openni::PIXEL_FORMAT_DEPTH_100_UM)
-    return Error{"camera (openni2): depth stream pixel format " + std::to_string(format) + " is not a depth format"};
+    return Error{"camera (openni2): depth stream pixel format " + std::to_string(format) + " is not a depth format",
+                 ErrorCode::kBadData};
   DepthFrame f;
   auto& k = f.intrinsics;
   k.width = depth.getWidth();
@@ -268,7 +273,7 @@ Expected<DepthFrame> OpenNi2Camera::capture() {
   if (dev.has_ir) {
     openni::VideoFrameRef ir;
     if (auto s = readFrame(dev.ir, ir, impl_->timeout_ms, "IR"); !s)
-      return Error{"camera (openni2) " + impl_->uri + ": " + s.error().message};
+      return prefixed("camera (openni2) " + impl_->uri + ": ", s.error());
     if (ir.getWidth() == k.width && ir.getHeight() == k.height &&
         ir.getVideoMode().getPixelFormat() == openni::PIXEL_FORMAT_GRAY16)
       f.intensity = copyPixels(ir);

@@ -232,6 +232,11 @@ void readPlc(MapReader m, PlcConfig& p) {
                          "clients whose writes (commands) are taken; empty: this machine only (127.0.0.0/8). "
                          "Commissioning: name the PLC",
                          address_or_any, "IPv4 addresses or networks, or any");
+  auto fault = m.map("fault");
+  p.fault_throw_after_requests =
+      fault.integer("throw_after_requests", 0, 0, 1000000, "requests",
+                    "fault injection: request N throws inside the Modbus server, as a defect would; 0 never");
+  fault.finish();
   m.finish();
 }
 
@@ -355,6 +360,8 @@ FaultInjection readFault(MapReader m) {
   f.latency_ms = m.number("latency_ms", 0, 0, 60000, "ms", "added to every operation");
   f.disconnect_after_ops = m.integer("disconnect_after_ops", 0, 0, 1000000, "operations",
                                      "device vanishes during operation N; 0 never");
+  f.throw_after_ops = m.integer("throw_after_ops", 0, 0, 1000000, "operations",
+                                "operation N throws an exception, once, as a driver's defect would; 0 never");
   m.finish();
   return f;
 }

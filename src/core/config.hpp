@@ -19,6 +19,7 @@ struct FaultInjection {
   int fail_after_ops = 0;        // 0 = never; else the Nth operation and all later ones fail
   double latency_ms = 0.0;       // added to every operation
   int disconnect_after_ops = 0;  // 0 = never; else the device vanishes during operation N
+  int throw_after_ops = 0;       // 0 = never; else operation N throws (once)
 };
 
 struct CameraIntrinsics {
@@ -200,6 +201,7 @@ struct PlcConfig {
   WordOrder word_order = WordOrder::kAbcd;
   std::vector<std::string> allow_clients;  // addresses or networks; empty: any
   std::vector<std::string> writers;        // addresses, networks or "any"; empty: loopback only
+  int fault_throw_after_requests = 0;      // fault injection: request N throws in the server; 0 never
 };
 
 struct GraspConfig {

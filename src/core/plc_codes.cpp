@@ -32,6 +32,8 @@ const std::vector<StopReasonInfo>& allStopReasons() {
       {StopReason::kCameraFault, "camera fault: a malformed image (its size, type or intrinsics), or a capture error"},
       {StopReason::kBeltFault, "conveyor belt drive lost or in fault"},
       {StopReason::kBeltEmpty, "no bit on the belt for conveyor.empty_belt_s (conveyor station)"},
+      {StopReason::kPlcInterfaceFault,
+       "PLC interface fault: the Modbus server threw and restarted, dropping every connection (a request may be lost)"},
   };
   return v;
 }

@@ -37,6 +37,7 @@ enum class StopReason : uint16_t {
   kCameraFault = 25,
   kBeltFault = 26,
   kBeltEmpty = 27,
+  kPlcInterfaceFault = 28,
 };
 
 enum class Warning : uint16_t {

@@ -174,7 +174,7 @@ Status DdsRobot::moveAlong(const motion::Path& path) {
   std::lock_guard<std::mutex> lock(impl_->mutex);
   auto& d = *impl_;
   d.poll();
-  if (!d.connected) return Error{d.lost.empty() ? "robot (dds): not connected" : d.lost};
+  if (!d.connected) return Error{d.lost.empty() ? "robot (dds): not connected" : d.lost, ErrorCode::kDisconnected};
   if (!d.fault.empty()) return Error{"robot (dds): in fault: " + d.fault};
   if (!d.malformed.empty()) return Error{"robot (dds): malformed " + d.malformed};
   if (path.points.empty()) return Error{"robot (dds): a move needs at least one waypoint"};
@@ -254,7 +254,7 @@ Status DdsRobot::clearFault() {
 Status DdsRobot::setTool(bool closed) {
   std::lock_guard<std::mutex> lock(impl_->mutex);
   auto& d = *impl_;
-  if (!d.connected) return Error{"robot (dds): not connected"};
+  if (!d.connected) return Error{"robot (dds): not connected", ErrorCode::kDisconnected};
   uint32_t id = 0;
   if (auto s = d.send(closed ? LinkRequestKind::kToolClose : LinkRequestKind::kToolOpen, {}, &id); !s) return s;
   d.pending_id = id;

@@ -6,7 +6,10 @@
 #include <cstddef>
 #include <string>
 
+#include <memory>
+
 #include "core/error.hpp"
+#include "core/guarded.hpp"
 #include "core/pose.hpp"
 #include "motion/path.hpp"
 
@@ -37,6 +40,32 @@ class Robot {
   virtual void stop() = 0;
   virtual RobotStatus status() = 0;
   virtual Status clearFault() = 0;
+};
+
+// A robot whose calls never throw: an exception in the driver is a fault of the robot, named, in
+// the status it gives and in the Error of the call that threw.
+class GuardedRobot final : public Robot {
+ public:
+  explicit GuardedRobot(std::unique_ptr<Robot> robot) : robot_(std::move(robot)) {}
+  Status connect() override { return guard_.call("connect", [&] { return robot_->connect(); }); }
+  void disconnect() override { guard_.run("disconnect", [&] { robot_->disconnect(); }); }
+  Status moveAlong(const motion::Path& path) override {
+    return guard_.call("moveAlong", [&] { return robot_->moveAlong(path); });
+  }
+  void stop() override { guard_.run("stop", [&] { robot_->stop(); }); }
+  RobotStatus status() override {
+    return guard_.call("status", [&] { return robot_->status(); }, [](std::string text) {
+      RobotStatus s;
+      s.connected = true;  // it answered, with an exception: a fault, not a lost link
+      s.fault = std::move(text);
+      return s;
+    });
+  }
+  Status clearFault() override { return guard_.call("clearFault", [&] { return robot_->clearFault(); }); }
+
+ private:
+  std::unique_ptr<Robot> robot_;
+  ExceptionGuard guard_{"robot"};
 };
 
 }  // namespace picker

@@ -23,6 +23,8 @@ struct RobotLinkServer::Impl {
   LinkMotionStatus motion = LinkMotionStatus::kIdle;
   bool tool_closed = false;
   std::string fault;
+  ExceptionGuard guard{"robot-link"};
+  RobotStatus last_status;
 
   Impl(const RobotLinkServerOptions& o, Robot& r) : options(o), robot(r), topics(robotLinkTopics(o.ns)) {}
 
@@ -98,15 +100,26 @@ struct RobotLinkServer::Impl {
     dds::write(writer, &s, topics.robot_state);
   }
 
+  void serveOnce() {
+    auto n = dds::takeEach<picker_msgs_msg_dds__MotionRequest_>(
+        reader, [&](const picker_msgs_msg_dds__MotionRequest_& m) { handle(m); });
+    if (!n) log::error("robot-link", n.error().message);
+    last_status = robot.status();
+    advance(last_status);
+    if (!silent) publish(last_status);
+  }
+
+  // An exception (in the robot's driver or here) loses the request under way: the robot stops and
+  // the link reports a fault, which stays until the station clears it. The loop goes on, so the
+  // station hears why instead of a silent link.
   void loop() {
     auto next = std::chrono::steady_clock::now();
     while (running) {
-      auto n = dds::takeEach<picker_msgs_msg_dds__MotionRequest_>(
-          reader, [&](const picker_msgs_msg_dds__MotionRequest_& m) { handle(m); });
-      if (!n) log::error("robot-link", n.error().message);
-      const RobotStatus st = robot.status();
-      advance(st);
-      if (!silent) publish(st);
+      guard.call("the serving loop", [&] { serveOnce(); }, [&](const std::string& text) {
+        guard.run("stop", [&] { robot.stop(); });
+        if (motion != LinkMotionStatus::kFault || fault != text) failed(active_id ? active_id : last_id, text);
+        if (!silent) guard.run("publish", [&] { publish(last_status); });  // the pose last known
+      });
       next += std::chrono::microseconds(static_cast<int64_t>(options.period_ms * 1000));
       std::this_thread::sleep_until(next);
     }
@@ -133,7 +146,7 @@ Status RobotLinkServer::start() {
   if (!w) return w.error();
   d.writer = std::move(w.value());
   d.running = true;
-  d.thread = std::thread([&d] { runGuarded("robot-link", "robot link server", [&d] { d.loop(); }); });
+  d.thread = std::thread([&d] { d.loop(); });
   return success();
 }
 

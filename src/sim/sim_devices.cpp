@@ -36,7 +36,7 @@ motion::PathProfile::Sample SimRobot::sampleAt(TimePoint t) const {
 
 Status SimRobot::moveAlong(const motion::Path& path) {
   std::lock_guard<std::mutex> lock(mutex_);
-  if (!connected_) return Error{"robot: not connected"};
+  if (!connected_) return Error{"robot: not connected", ErrorCode::kDisconnected};
   if (!fault_.empty()) return Error{"robot: in fault: " + fault_};
   if (path.points.empty()) return Error{"robot: a path needs at least one point"};
   bool vanish = false;
@@ -181,7 +181,7 @@ Status SimCamera::connect() {
 void SimCamera::disconnect() { connected_ = false; }
 
 Expected<DepthFrame> SimCamera::capture() {
-  if (!connected_) return Error{"camera: not connected"};
+  if (!connected_) return Error{"camera: not connected", ErrorCode::kDisconnected};
   bool vanish = false;
   if (auto s = faults_.onOperation("camera", &vanish); !s) {
     if (vanish) connected_ = false;

@@ -1,5 +1,6 @@
 #include "supervisor/fault_matrix.hpp"
 
+#include <iterator>
 #include <sstream>
 
 namespace picker {
@@ -34,7 +35,7 @@ const std::vector<FaultCase>& faultMatrix() {
       {"robot.garbage", "robot", "answers garbage: a NaN pose", "in Execute", State::kAborted, R::kRobotFault,
        B::kTick, "once the robot reports a finite pose: Clear, then Reset"},
       {"robot.throw", "robot", "throws an exception from its status (on the supervisor's tick)", "in Execute",
-       State::kAborted, R::kInternalError, B::kTick,
+       State::kAborted, R::kRobotFault, B::kTick,
        "logged once, however often it throws; once it stops: Clear, then Reset; pickerd stays up"},
       {"robot.part_in_gripper", "robot", "drops mid-operation while the gripper holds a part",
        "carrying a part", State::kAborted, R::kRobotLost, B::kTick,
@@ -46,6 +47,8 @@ const std::vector<FaultCase>& faultMatrix() {
        R::kGripperTimeout, B::kGripperTimeout, "Clear, then Reset opens it"},
       {"gripper.drop", "gripper", "drops mid-operation", "during a grasp", State::kAborted, R::kGripperFault,
        B::kTick, kClearReset},
+      {"gripper.throw", "gripper", "throws an exception from its close (on the supervisor's tick)", "during a grasp",
+       State::kAborted, R::kGripperFault, B::kTick, "Clear, then Reset opens it; pickerd stays up"},
       {"dio.connect", "DIO coupler", "fails to connect", "at Reset", State::kAborted, R::kDeviceCheckFailed,
        B::kStepTimeout, kClearReset},
       {"dio.drop", "DIO coupler", "drops mid-operation", "in Execute", State::kAborted, R::kDioLost, B::kTick,
@@ -55,6 +58,10 @@ const std::vector<FaultCase>& faultMatrix() {
        "plc.heartbeat_loss_action (hold, the default; stop or abort): the heartbeat again, then Unhold"},
       {"plc.garbage", "PLC link", "answers garbage: a corrupt Modbus frame", "in Execute", State::kExecute,
        R::kNone, B::kTick, "none needed: that connection is closed and the station runs on"},
+      {"plc.throw", "PLC link", "throws an exception inside the Modbus server (on its thread)", "in Execute",
+       State::kHeld, R::kPlcInterfaceFault, B::kTick,
+       "the server serves again at once, and the PLC reconnects; as for a lost heartbeat, "
+       "plc.heartbeat_loss_action (hold, the default; stop or abort) decides: then Unhold; pickerd stays up"},
       {"dds.connect", "DDS robot link", "fails to connect: no robot answers", "at Reset", State::kAborted,
        R::kDeviceCheckFailed, B::kStepTimeout, kClearReset},
       {"dds.silence", "DDS robot link", "stops answering: no robot state within the deadline", "in Execute",
@@ -62,6 +69,9 @@ const std::vector<FaultCase>& faultMatrix() {
       {"dds.garbage", "DDS robot link", "answers garbage: a robot state with a NaN pose", "in Execute", State::kAborted,
        R::kRobotFault, B::kTick,
        "Clear (later good states alone do not clear it), then Reset"},
+      {"dds.throw", "DDS robot link", "throws an exception inside the robot's link server (its robot driver, on the "
+       "server's thread)", "in Execute", State::kAborted, R::kRobotFault, B::kTick,
+       "the robot stops and its link reports the fault; Clear clears it, then Reset"},
   };
   return m;
 }
@@ -93,6 +103,36 @@ const std::vector<FaultCase>& conveyorFaultMatrix() {
        State::kAborted, R::kBeltFault, B::kBeltStall, "once the encoder counts again: Clear, then Reset"},
   };
   return m;
+}
+
+const char* name(Component c) {
+  switch (c) {
+    case Component::kCamera: return "camera";
+    case Component::kPerception: return "perception";
+    case Component::kRobot: return "robot";
+    case Component::kGripper: return "gripper";
+    case Component::kDio: return "dio";
+    case Component::kBelt: return "belt";
+    case Component::kPlc: return "plc";
+  }
+  return "?";
+}
+
+StopReason stopReasonFor(Component c, ErrorCode code) {
+  using R = StopReason;
+  using E = ErrorCode;
+  switch (c) {
+    case Component::kCamera:
+      return code == E::kDisconnected ? R::kCameraLost : code == E::kTimeout ? R::kCameraTimeout : R::kCameraFault;
+    case Component::kPerception: return code == E::kTimeout ? R::kPerceptionTimeout : R::kPerceptionFailed;
+    case Component::kRobot:
+      return code == E::kDisconnected ? R::kRobotLost : code == E::kTimeout ? R::kRobotTimeout : R::kRobotFault;
+    case Component::kGripper: return code == E::kTimeout ? R::kGripperTimeout : R::kGripperFault;
+    case Component::kDio: return R::kDioLost;
+    case Component::kBelt: return R::kBeltFault;
+    case Component::kPlc: return R::kPlcInterfaceFault;
+  }
+  return R::kInternalError;
 }
 
 const char* text(FaultBound b) {
@@ -149,6 +189,25 @@ std::string faultMatrixMarkdown() {
     << "(`tests/unit/conveyor/conveyor_station_test.cpp` injects each into the station as pickerd builds\n"
     << "it from firmware_cfg/conveyor.yaml and checks it as above; the belt also stops with the fault):\n\n";
   table(conveyorFaultMatrix());
+  o << "\n## From a device's error to the StopReason\n\n"
+    << "A device or stage that fails says what kind of failure it saw (`ErrorCode` in\n"
+    << "`src/core/error.hpp`); `stopReasonFor` in `src/supervisor/fault_matrix.cpp` turns it into the\n"
+    << "StopReason. An exception thrown inside a device call or a worker thread is caught there and is\n"
+    << "the `exception` kind, named with its component in the fault log.\n\n| component |";
+  const ErrorCode codes[] = {ErrorCode::kFailed, ErrorCode::kDisconnected, ErrorCode::kTimeout, ErrorCode::kRefused,
+                             ErrorCode::kBadData, ErrorCode::kException};
+  for (const ErrorCode e : codes) o << " " << name(e) << " |";
+  o << "\n|---|";
+  for (size_t i = 0; i < std::size(codes); ++i) o << "---|";
+  o << "\n";
+  for (const Component c : {Component::kCamera, Component::kPerception, Component::kRobot, Component::kGripper,
+                            Component::kDio, Component::kBelt, Component::kPlc}) {
+    o << "| " << name(c) << " |";
+    for (const ErrorCode e : codes) o << " " << static_cast<int>(stopReasonFor(c, e)) << " |";
+    o << "\n";
+  }
+  o << "\nThe numbers are StopReason codes (docs/plc-interface.md). A failure at Reset's device check\n"
+    << "is 15 (device check failed) whatever its kind, with the device's text.\n";
   o << "\nThe Modbus server's own answers to bad frames (exception codes, dropped connections, byte and\n"
     << "idle timeouts) are in docs/plc-interface.md.\n";
   return o.str();

@@ -5,9 +5,17 @@
 #include <deque>
 #include <string>
 
+#include "core/error.hpp"
 #include "core/plc_codes.hpp"
 
 namespace picker {
+
+// Who returned an Error, for the StopReason it maps to.
+enum class Component { kCamera, kPerception, kRobot, kGripper, kDio, kBelt, kPlc };
+const char* name(Component c);
+// The StopReason a component's Error stops the station with: the device that saw the failure says
+// what kind it was (core/error.hpp), and this one table (fault_matrix.cpp, documented in docs/faults.md) turns that into the code the PLC reads.
+StopReason stopReasonFor(Component c, ErrorCode code);
 
 struct Fault {
   StopReason code = StopReason::kNone;

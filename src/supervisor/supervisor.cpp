@@ -21,12 +21,26 @@ motion::SequenceOptions sequenceOptions(const StationConfig& c) {
   return o;
 }
 
+// Every device behind a catch: a driver's exception is that device's fault, never the tick's.
+template <class Guarded, class Device>
+void guard(std::unique_ptr<Device>& d) {
+  if (d) d = std::make_unique<Guarded>(std::move(d));
+}
+
+Devices guarded(Devices d) {
+  guard<GuardedCamera>(d.camera);
+  guard<GuardedRobot>(d.robot);
+  guard<GuardedGripper>(d.gripper);
+  guard<GuardedDigitalIo>(d.dio);
+  return d;
+}
+
 }  // namespace
 
 Supervisor::Supervisor(const StationConfig& config, Devices devices, const Clock& clock,
                        plc::PlcImage* plc, Executor* executor)
     : config_(config),
-      devices_(std::move(devices)),
+      devices_(guarded(std::move(devices))),
       clock_(clock),
       own_executor_(executor ? nullptr : std::make_unique<ThreadExecutor>()),
       executor_(executor ? *executor : *own_executor_),
@@ -181,6 +195,8 @@ void Supervisor::fault(StopReason code, const std::string& component, const std:
   fault_log_.add({code, text_, component, std::chrono::system_clock::now()});
   log::error(component, std::string(text(code)) + ": " + text_);
 }
+
+void Supervisor::abortOn(Component c, const Error& e) { abortFor(stopReasonFor(c, e.code), name(c), e.message); }
 
 void Supervisor::abortFor(StopReason code, const std::string& component, const std::string& t) {
   fault(code, component, t);
@@ -344,7 +360,7 @@ void Supervisor::runState() {
       // Out of the camera's way and ready for a refill: go home.
       if (phase_ == 0 && !robot_status_.moving) {
         const Status s = devices_.robot->moveTo(config_.robot.home, 1.0);
-        if (!s) return abortFor(StopReason::kRobotFault, "robot", s.error().message);
+        if (!s) return abortOn(Component::kRobot, s.error());
         phase_ = 1;
         phase_deadline_ = now + fromMs(config_.robot.move_timeout_ms);
       } else if (phase_ == 1) {
@@ -451,9 +467,9 @@ void Supervisor::runResetting() {
       const Status s = connect_job_.get();
       if (!s) return abortFor(StopReason::kDeviceCheckFailed, "supervisor", s.error().message);
       if (auto c = devices_.robot->clearFault(); !c)
-        return abortFor(StopReason::kRobotFault, "robot", c.error().message);
+        return abortOn(Component::kRobot, c.error());
       const Status m = devices_.robot->moveTo(config_.robot.home, 1.0);
-      if (!m) return abortFor(StopReason::kRobotFault, "robot", m.error().message);
+      if (!m) return abortOn(Component::kRobot, m.error());
       phase_ = 2;
       phase_deadline_ = now + fromMs(config_.robot.move_timeout_ms);
       break;
@@ -470,7 +486,7 @@ void Supervisor::runResetting() {
         return;
       }
       if (const Status g = devices_.gripper->open(); !g)
-        return abortFor(StopReason::kGripperFault, "gripper", g.error().message);
+        return abortOn(Component::kGripper, g.error());
       phase_ = 3;
       phase_deadline_ = now + fromMs(config_.gripper.command_timeout_ms);
       break;
@@ -500,7 +516,7 @@ bool Supervisor::moveDone(StopReason timeout_reason) {
     if (robot_status_.moving) return false;
     const Status s = devices_.robot->moveTo(*pending_move_, pending_speed_);
     if (!s) {
-      abortFor(StopReason::kRobotFault, "robot", s.error().message);
+      abortOn(Component::kRobot, s.error());
       return false;
     }
     move_issued_ = true;
@@ -522,7 +538,7 @@ bool Supervisor::moveDone(StopReason timeout_reason) {
 
 bool Supervisor::gripperTo(bool close, Step next) {
   if (const Status s = close ? devices_.gripper->close() : devices_.gripper->open(); !s) {
-    abortFor(StopReason::kGripperFault, "gripper", s.error().message);
+    abortOn(Component::kGripper, s.error());
     return false;
   }
   gripper_status_.state = GripperState::kMoving;  // the status read this tick predates the command

@@ -132,10 +132,7 @@ class Supervisor final : public plc::PlcStation {
   struct ScanOutcome {
     Expected<PerceptionResult> result = Error{"not run"};
     DepthFrame frame;
-    std::string capture_error;
-    // Known where the capture failed: a frame that cannot be a depth image, or an exception, is a
-    // camera fault. An error the camera returned is told apart by whether it is still connected.
-    bool camera_fault = false;
+    std::optional<Error> capture_error;  // its code says lost, timed out or faulty
     double wall_ms = 0;
     int part_index = 0;
   };
@@ -144,6 +141,8 @@ class Supervisor final : public plc::PlcStation {
   void complete();
   void fault(StopReason code, const std::string& component, const std::string& text);
   void abortFor(StopReason code, const std::string& component, const std::string& text);
+  // A component's Error: its StopReason by the one table (supervisor/faults.hpp), its text as given.
+  void abortOn(Component c, const Error& e);
   void internalError(const std::string& what);
   void settleAttempt();
   // The PLC's requests that only it makes (plc::PlcStation).
@@ -151,6 +150,9 @@ class Supervisor final : public plc::PlcStation {
   void binExchanged() override;
   void plcHeartbeatSeen() override;
   void plcHeartbeatLost(double timeout_ms) override;
+  void plcInterfaceFault(const std::string& text) override;
+  // What PLC heartbeat loss, and a PLC server restart, do (plc.heartbeat_loss_action).
+  packml::Command plcLossAction() const;
   plc::StationStatus plcStatus() const;
   Status checkAllDevices();
 

@@ -49,34 +49,23 @@ void Supervisor::startScan() {
     ScanOutcome out;
     out.part_index = part;
     const auto t0 = std::chrono::steady_clock::now();
-    try {
-      auto frame = devices_.camera->capture();
-      *capturing = false;
-      if (!frame) {
-        out.capture_error = frame.error().message;
-        return out;
-      }
-      out.frame = std::move(frame.value());
-      if (const std::string bad = malformedFrame(out.frame); !bad.empty()) {
-        out.capture_error = "camera: " + bad;
-        out.camera_fault = true;
-        return out;
-      }
-    } catch (const std::exception& e) {
-      out.capture_error = std::string("camera: exception in capture: ") + e.what();
-      out.camera_fault = true;
+    auto frame = devices_.camera->capture();  // a GuardedCamera: it does not throw
+    *capturing = false;
+    if (!frame) {
+      out.capture_error = frame.error();
       return out;
-    } catch (...) {
-      out.capture_error = "camera: unknown exception in capture";
-      out.camera_fault = true;
+    }
+    out.frame = std::move(frame.value());
+    if (const std::string bad = malformedFrame(out.frame); !bad.empty()) {
+      out.capture_error = Error{"camera: " + bad, ErrorCode::kBadData};
       return out;
     }
     try {
       out.result = devices_.perception->perceive(out.frame, base_T_camera, part);
     } catch (const std::exception& e) {
-      out.result = Error{std::string("exception: ") + e.what()};
+      out.result = Error{std::string("exception: ") + e.what(), ErrorCode::kException};
     } catch (...) {
-      out.result = Error{"unknown exception"};
+      out.result = Error{"unknown exception", ErrorCode::kException};
     }
     out.wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     return out;
@@ -94,8 +83,8 @@ void Supervisor::recordScan(const ScanOutcome& s) {
   r->time = std::chrono::system_clock::now();
   r->part_index = s.part_index;
   r->wall_ms = s.wall_ms;
-  if (!s.capture_error.empty()) {
-    r->error = s.capture_error;
+  if (s.capture_error) {
+    r->error = s.capture_error->message;
   } else {
     r->frame = s.frame;
     if (s.result)
@@ -206,18 +195,14 @@ bool Supervisor::takeScan() {
   recordScan(*scan_);
   candidate_ = 0;
   attempts_this_cycle_ = 0;
-  if (!scan_->capture_error.empty()) {
-    const bool lost = !devices_.camera->connected();
-    abortFor(scan_->camera_fault ? StopReason::kCameraFault
-             : lost           ? StopReason::kCameraLost
-                              : StopReason::kCameraTimeout,
-             "camera", scan_->capture_error);
+  if (scan_->capture_error) {
+    abortOn(Component::kCamera, *scan_->capture_error);
     return false;
   }
   counters_.last_perception_ms = scan_->wall_ms;
   if (!scan_->result) {
     saveScan("perception failed");
-    abortFor(StopReason::kPerceptionFailed, "perception", scan_->result.error().message);
+    abortOn(Component::kPerception, scan_->result.error());
     return false;
   }
   counters_.parts_seen = static_cast<int>(scan_->result->objects.size());
@@ -319,7 +304,7 @@ bool Supervisor::advanceSequence(TimePoint now) {
   onSequenceEvent(a.event, now);
   if (a.move) {
     if (const Status s = devices_.robot->moveAlong(*a.move); !s) {
-      abortFor(StopReason::kRobotFault, "robot", s.error().message);
+      abortOn(Component::kRobot, s.error());
       return false;
     }
     // The status read this tick predates the path.
@@ -329,7 +314,7 @@ bool Supervisor::advanceSequence(TimePoint now) {
   if (a.grip != motion::GripAction::kNone) {
     const bool close = a.grip == motion::GripAction::kClose;
     if (const Status s = close ? devices_.gripper->close() : devices_.gripper->open(); !s) {
-      abortFor(StopReason::kGripperFault, "gripper", s.error().message);
+      abortOn(Component::kGripper, s.error());
       return false;
     }
     gripper_status_.state = GripperState::kMoving;  // the status read this tick predates the command

@@ -25,16 +25,36 @@ void Supervisor::plcHeartbeatSeen() {
   if (warning_ == Warning::kPlcHeartbeatLost) warning_ = Warning::kNone;
 }
 
+Command Supervisor::plcLossAction() const {
+  switch (config_.plc.heartbeat_loss_action) {
+    case HeartbeatLossAction::kHold: return Command::kHold;
+    case HeartbeatLossAction::kStop: return Command::kStop;
+    case HeartbeatLossAction::kAbort: return Command::kAbort;
+  }
+  return Command::kHold;
+}
+
 void Supervisor::plcHeartbeatLost(double timeout_ms) {
   warning_ = Warning::kPlcHeartbeatLost;
   log::error("plc", "PLC heartbeat lost");
-  Command action = Command::kHold;
-  if (config_.plc.heartbeat_loss_action == HeartbeatLossAction::kStop) action = Command::kStop;
-  if (config_.plc.heartbeat_loss_action == HeartbeatLossAction::kAbort) action = Command::kAbort;
+  const Command action = plcLossAction();
   if (packml::next(state_, action)) {
     command(action);
     fault(StopReason::kPlcHeartbeatLost, "plc",
           "no PlcHeartbeat change within " + std::to_string(static_cast<int>(timeout_ms)) + " ms");
+  }
+}
+
+// The PLC's link broke as a lost heartbeat breaks it, and the station answers alike: a command the
+// PLC sent just then may be lost, so a running station does not run on as if it had none.
+void Supervisor::plcInterfaceFault(const std::string& text) {
+  const Command action = plcLossAction();
+  if (packml::next(state_, action)) {
+    command(action);
+    fault(StopReason::kPlcInterfaceFault, "plc", text);
+  } else {  // nothing runs: logged, the state and its reason kept
+    fault_log_.add({StopReason::kPlcInterfaceFault, text, "plc", std::chrono::system_clock::now()});
+    log::error("plc", std::string(picker::text(StopReason::kPlcInterfaceFault)) + ": " + text);
   }
 }
 

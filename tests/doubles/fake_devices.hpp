@@ -7,6 +7,7 @@
 #include <cmath>
 #include <deque>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <thread>
 #include <vector>
@@ -37,7 +38,8 @@ class FakeCamera : public Camera {
     while (hang) std::this_thread::sleep_for(std::chrono::milliseconds(1));
     if (throw_on_capture) throw std::runtime_error("scripted camera exception");
     if (drop_on_capture) connected_ = false;
-    if (!connected_) return Error{"camera: not connected"};
+    if (!connected_) return Error{"camera: not connected", ErrorCode::kDisconnected};
+    if (fail_with) return *fail_with;
     DepthFrame f;
     f.intrinsics.width = 4;
     f.intrinsics.height = 2;
@@ -51,6 +53,7 @@ class FakeCamera : public Camera {
   std::atomic<bool> hang{false};             // a capture blocks while set
   std::atomic<bool> drop_on_capture{false};  // the camera vanishes in the next capture
   std::atomic<bool> malformed{false};        // 7 depth values for 4 x 2 pixels
+  std::optional<Error> fail_with;            // every capture returns it, the camera connected
 };
 
 // A path takes `move_s` of the clock, its points passed evenly on the way; stop() halts at once.
@@ -67,7 +70,7 @@ class FakeRobot : public Robot {
   void disconnect() override { connected_ = false; }
   Status moveAlong(const motion::Path& path) override {
     std::lock_guard<std::mutex> l(m_);
-    if (!connected_) return Error{"robot: not connected"};
+    if (!connected_) return Error{"robot: not connected", ErrorCode::kDisconnected};
     if (path.points.empty()) return Error{"robot: empty path"};
     for (const auto& p : path.points) targets.push_back(p.pose);
     paths.push_back(path);
@@ -143,6 +146,7 @@ class FakeGripper : public Gripper {
   }
   Status close() override {
     ++closes;
+    if (throw_on_close) throw std::runtime_error("scripted gripper exception");
     bool ok = true;
     if (!outcomes.empty()) {
       ok = outcomes.front();
@@ -165,6 +169,7 @@ class FakeGripper : public Gripper {
   std::deque<bool> outcomes;  // front: next close
   std::atomic<bool> refuse_connect{false};
   bool never_finish = false;  // closes from now on never end
+  std::atomic<bool> throw_on_close{false};
   GripperState target_ = GripperState::kUnknown;
   TimePoint until_{};
 };
@@ -256,7 +261,10 @@ class FakeDio : public DigitalIo {
 // While `held`, they wait in the queue (a scan still running, as the supervisor sees it).
 class ManualExecutor final : public Executor {
  public:
-  void post(std::function<void()> job) override { queue_.push_back(std::move(job)); }
+  void post(std::function<void()> job) override {
+    if (throw_on_post) throw std::runtime_error("scripted executor exception");
+    queue_.push_back(std::move(job));
+  }
   void runAll() {
     while (!held && !queue_.empty()) {
       auto job = std::move(queue_.front());
@@ -266,6 +274,7 @@ class ManualExecutor final : public Executor {
   }
   size_t pending() const { return queue_.size(); }
   bool held = false;
+  bool throw_on_post = false;  // the supervisor's own machinery fails: an internal error
 
  private:
   std::deque<std::function<void()>> queue_;

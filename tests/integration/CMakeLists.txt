@@ -15,6 +15,10 @@ set_tests_properties(integration.package PROPERTIES ENVIRONMENT "${PICKER_IT_ENV
 add_test(NAME integration.real_backends COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/real_backends_test.py)
 set_tests_properties(integration.real_backends PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300
                      RESOURCE_LOCK pickerd)
+# pickerd with exceptions injected in the capture, a robot move and the Modbus server.
+add_test(NAME integration.exceptions COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/exceptions_test.py)
+set_tests_properties(integration.exceptions PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300
+                     RESOURCE_LOCK pickerd)
 add_test(NAME integration.calib COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/calib_test.sh)
 set_tests_properties(integration.calib PROPERTIES ENVIRONMENT "${PICKER_IT_ENV}" TIMEOUT 300)
 # Every reference recording is the one its MANIFEST names, byte for byte, and nothing else is there.

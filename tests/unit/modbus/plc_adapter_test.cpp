@@ -74,6 +74,7 @@ class RecordingStation final : public PlcStation {
   void binExchanged() override { calls.push_back("bin exchanged"); }
   void plcHeartbeatSeen() override { calls.push_back("heartbeat seen"); }
   void plcHeartbeatLost(double ms) override { calls.push_back("heartbeat lost " + std::to_string(int(ms))); }
+  void plcInterfaceFault(const std::string& text) override { calls.push_back("interface fault: " + text); }
 };
 
 StationStatus distinctiveStatus() {
@@ -364,6 +365,24 @@ TEST_F(Adapter, TheHeartbeatWatchdogArmsOnTheFirstChangeAndFiresOncePerLoss) {
   adapter.take(station, t0 + milliseconds(9300));
   EXPECT_EQ(station.calls.size(), 4u);
   EXPECT_EQ(station.calls[3], "heartbeat lost 200");
+}
+
+TEST_F(Adapter, EachServerRestartIsOneInterfaceFaultBeforeTheRequestsOfThatTick) {
+  PlcAdapter adapter(image, config);
+  adapter.take(station, t0);
+  EXPECT_TRUE(station.calls.empty());
+  image.reportServerFault("first");
+  image.setCoil(coil::kStop, true);
+  const auto tick = [&] {
+    adapter.take(station, t0);
+    adapter.publish({}, t0);
+  };
+  tick();
+  tick();  // reported once
+  image.reportServerFault("second");
+  image.reportServerFault("third");  // two restarts between ticks: the latest text, once
+  tick();
+  EXPECT_EQ(station.calls, (std::vector<std::string>{"interface fault: first", "command Stop", "interface fault: third"}));
 }
 
 TEST_F(Adapter, TheRecipeIsWhatThePlcWrote) {

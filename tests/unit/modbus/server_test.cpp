@@ -113,6 +113,33 @@ TEST_F(ServerTest, ServesStatusAndTakesWrites) {
   EXPECT_TRUE(eventually([&] { return (image_.control().coils & (1u << coil::kStart)) != 0; }));
 }
 
+// A defect inside the server (here its fault injection) costs the connections, not the server:
+// it serves again at once, and the station hears of it through the image.
+TEST_F(ServerTest, AnExceptionInsideTheServerDropsTheConnectionsReportsItAndServesAgain) {
+  PlcConfig c;
+  c.fault_throw_after_requests = 2;
+  start(c);
+  const int other = raw();
+  EXPECT_EQ(readOne(other), 4);
+  const int fd = raw();
+  waitOpen(2);
+  EXPECT_EQ(readOne(fd), -1) << "request 2 throws: no reply";
+  char b;
+  EXPECT_EQ(::recv(fd, &b, 1, 0), 0) << "its connection closed";
+  EXPECT_EQ(::recv(other, &b, 1, 0), 0) << "and every other";
+  EXPECT_TRUE(eventually([&] { return image_.control().server_faults == 1; }));
+  const ControlImage after = image_.control();
+  EXPECT_NE(after.last_server_fault.find("request 2 threw"), std::string::npos) << after.last_server_fault;
+  EXPECT_NE(after.last_server_fault.find("dropped 2 connections"), std::string::npos) << after.last_server_fault;
+  EXPECT_EQ(server_->stats().restarts.load(), 1u);
+  // Serving again, for good: request 3 and on are answered.
+  std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  const int again = raw();
+  EXPECT_EQ(readOne(again), 4);
+  EXPECT_EQ(readOne(again), 4);
+  EXPECT_EQ(image_.control().server_faults, 1u);
+}
+
 TEST_F(ServerTest, OutOfRangeWriteGetsException3AndChangesNothing) {
   start();
   modbus_t* c = client();

@@ -115,6 +115,15 @@ class FaultMatrix : public SupervisorTest, public ::testing::WithParamInterface<
 
   // A connection to the station's Modbus server that sends a frame no Modbus client would.
   bool corruptFrameIsDropped() {
+    const uint8_t garbage[] = {0x00, 0x01, 0x13, 0x37, 0x00, 0x06, 0x01, 0x03, 0x00, 0x00, 0x00, 0x01};
+    return sentFrameClosesTheConnection(garbage, sizeof garbage);
+  }
+  // A good request (read one holding register), which the server's fault injection throws in.
+  bool requestDropsTheConnection() {
+    const uint8_t read[] = {0x00, 0x01, 0x00, 0x00, 0x00, 0x06, 0x01, 0x03, 0x00, 0x00, 0x00, 0x01};
+    return sentFrameClosesTheConnection(read, sizeof read);
+  }
+  bool sentFrameClosesTheConnection(const uint8_t* frame, size_t size) {
     const int fd = ::socket(AF_INET, SOCK_STREAM, 0);
     sockaddr_in a{};
     a.sin_family = AF_INET;
@@ -123,8 +132,7 @@ class FaultMatrix : public SupervisorTest, public ::testing::WithParamInterface<
     if (::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) return false;
     timeval tv{2, 0};
     ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-    const uint8_t garbage[] = {0x00, 0x01, 0x13, 0x37, 0x00, 0x06, 0x01, 0x03, 0x00, 0x00, 0x00, 0x01};
-    ::send(fd, garbage, sizeof garbage, MSG_NOSIGNAL);
+    ::send(fd, frame, size, MSG_NOSIGNAL);
     char b;
     const bool closed = ::recv(fd, &b, 1, 0) == 0;
     ::close(fd);
@@ -151,13 +159,16 @@ class FaultMatrix : public SupervisorTest, public ::testing::WithParamInterface<
         {"gripper.connect", {At::kReset, [&] { gripper->refuse_connect = true; }, [&] { gripper->refuse_connect = false; }}},
         {"gripper.timeout", {At::kGrasp, [&] { gripper->never_finish = true; }, [&] { gripper->never_finish = false; }}},
         {"gripper.drop", {At::kGrasping, [&] { gripper->disconnect(); }, [] {}}},
+        {"gripper.throw", {At::kGrasp, [&] { gripper->throw_on_close = true; }, [&] { gripper->throw_on_close = false; }}},
         {"dio.connect", {At::kReset, [&] { dio->refuse_connect = true; }, [&] { dio->refuse_connect = false; }}},
         {"dio.drop", {At::kExecute, [&] { dio->disconnect(); }, [] {}}},
         {"plc.heartbeat", {At::kExecute, [&] { beating_ = false; }, [&] { beating_ = true; }}},
         {"plc.garbage", {At::kExecute, [&] { EXPECT_TRUE(corruptFrameIsDropped()); }, [] {}}},
+        {"plc.throw", {At::kExecute, [&] { EXPECT_TRUE(requestDropsTheConnection()); }, [] {}}},
         {"dds.connect", {At::kReset, [] {}, [&] { startLinkServer(); }}},
         {"dds.silence", {At::kExecute, [&] { link_->setSilent(true); }, [&] { link_->setSilent(false); }}},
         {"dds.garbage", {At::kExecute, [&] { publishMalformedState(); }, [] {}}},
+        {"dds.throw", {At::kExecute, [&] { robot->throw_on_status = true; }, [&] { robot->throw_on_status = false; }}},
     };
   }
 
@@ -183,10 +194,12 @@ TEST_P(FaultMatrix, ReachesTheDocumentedStateInTimeAndRecovers) {
   if (isDds(f.id)) station_robot = std::make_unique<DdsRobot>(c.robot);
   build(c, std::move(station_robot));
   perception->after = test::FakePerception::parts(3);  // a bin that never empties
-  if (f.id == std::string("dds.silence") || f.id == std::string("dds.garbage")) startLinkServer();
-  if (f.id == std::string("plc.garbage")) {
+  if (f.id == std::string("dds.silence") || f.id == std::string("dds.garbage") || f.id == std::string("dds.throw"))
+    startLinkServer();
+  if (f.id == std::string("plc.garbage") || f.id == std::string("plc.throw")) {
     PlcConfig p = c.plc;
     p.port = 0;
+    if (f.id == std::string("plc.throw")) p.fault_throw_after_requests = 1;
     server_ = std::make_unique<plc::ModbusServer>(p, image, plc::WriteLimits{1, 1});
     ASSERT_TRUE(server_->start());
   }

@@ -386,6 +386,28 @@ TEST_F(SupervisorTest, CameraLostAborts) {
   EXPECT_EQ(sup->faults().entries().back().component, "camera");
 }
 
+// The camera says what kind of failure it saw; the StopReason follows from that alone, not from
+// asking the camera afterwards whether it is still connected (it is, here, in every case).
+TEST_F(SupervisorTest, TheKindOfACaptureErrorNamesTheStopReason) {
+  const std::pair<ErrorCode, StopReason> cases[] = {
+      {ErrorCode::kTimeout, StopReason::kCameraTimeout},
+      {ErrorCode::kDisconnected, StopReason::kCameraLost},
+      {ErrorCode::kFailed, StopReason::kCameraFault},
+      {ErrorCode::kBadData, StopReason::kCameraFault},
+  };
+  for (const auto& [code, reason] : cases) {
+    build();
+    toIdle();
+    camera->fail_with = Error{"scripted capture error", code};
+    sup->command(Command::kStart);
+    ASSERT_TRUE(reach(State::kAborted, 50)) << name(code);
+    EXPECT_EQ(sup->stopReason(), reason) << name(code);
+    EXPECT_TRUE(camera->connected());
+    EXPECT_EQ(sup->faults().entries().back().component, "camera");
+    EXPECT_EQ(sup->faults().entries().back().text, "scripted capture error");
+  }
+}
+
 TEST_F(SupervisorTest, RobotFaultAborts) {
   build();
   toIdle();
@@ -465,24 +487,51 @@ TEST_F(SupervisorTest, AnExceptionInTheDeviceCheckFailsTheReset) {
   EXPECT_NE(sup->faults().entries().back().text.find("scripted robot connect exception"), std::string::npos);
 }
 
-TEST_F(SupervisorTest, AnExceptionInTheTickIsAnInternalErrorAndTheTickGoesOn) {
+// A device's exception is that device's fault, with its component; only the station's own code
+// failing is an internal error.
+TEST_F(SupervisorTest, AnExceptionInADevicesStatusIsThatDevicesFaultLoggedOnce) {
   build();
   toIdle();
   sup->command(Command::kStart);
   ASSERT_TRUE(reach(State::kExecute));
   robot->throw_on_status = true;
   ASSERT_TRUE(reach(State::kAborted, 50));
-  EXPECT_EQ(sup->stopReason(), StopReason::kInternalError);
+  EXPECT_EQ(sup->stopReason(), StopReason::kRobotFault);
   const size_t logged = sup->faults().entries().size();
-  EXPECT_NE(sup->faults().entries().back().text.find("scripted robot status exception"), std::string::npos);
+  EXPECT_EQ(sup->faults().entries().back().component, "robot");
+  EXPECT_NE(sup->faults().entries().back().text.find("exception in status: scripted robot status exception"),
+            std::string::npos)
+      << sup->faults().entries().back().text;
   for (int i = 0; i < 20; ++i) sup->tick();  // the same exception every tick: logged once
   EXPECT_EQ(sup->faults().entries().size(), logged);
   EXPECT_EQ(sup->state(), State::kAborted);
-  EXPECT_EQ(status().input[plc::ir::kStopReason], static_cast<uint16_t>(StopReason::kInternalError));
+  EXPECT_EQ(status().input[plc::ir::kStopReason], static_cast<uint16_t>(StopReason::kRobotFault));
   robot->throw_on_status = false;
   sup->command(Command::kClear);
   ASSERT_TRUE(reach(State::kStopped));
   toIdle();
+}
+
+TEST_F(SupervisorTest, AnExceptionInTheTickIsAnInternalErrorAndTheTickGoesOn) {
+  build();
+  perception->after = test::FakePerception::parts(3);
+  toIdle();
+  jobs.throw_on_post = true;  // the scan cannot be started
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kAborted, 50));
+  EXPECT_EQ(sup->stopReason(), StopReason::kInternalError);
+  EXPECT_EQ(sup->faults().entries().back().component, "supervisor");
+  EXPECT_NE(sup->faults().entries().back().text.find("scripted executor exception"), std::string::npos);
+  const size_t logged = sup->faults().entries().size();
+  for (int i = 0; i < 20; ++i) sup->tick();
+  EXPECT_EQ(sup->faults().entries().size(), logged);
+  EXPECT_EQ(status().input[plc::ir::kStopReason], static_cast<uint16_t>(StopReason::kInternalError));
+  jobs.throw_on_post = false;
+  sup->command(Command::kClear);
+  ASSERT_TRUE(reach(State::kStopped));
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(tickUntil([&] { return sup->counters().parts_placed >= 1; })) << packml::name(sup->state());
 }
 
 TEST_F(SupervisorTest, EstopOpeningAbortsAndClearWaitsForIt) {
