@@ -5,7 +5,11 @@
 
 namespace picker::motion {
 
-std::vector<SequenceStep> standardPickSteps(const SequenceOptions& o) {
+namespace {
+
+// The two cycles share their steps and differ in the approach, what follows the release, and the
+// words for a part lost.
+std::vector<SequenceStep> pickSteps(const SequenceOptions& o, bool belt) {
   using enum StepId;
   const auto move = [&](StepId id, const char* name, Waypoint w, double speed, bool fly_by, StepId next) {
     SequenceStep s;
@@ -29,10 +33,10 @@ std::vector<SequenceStep> standardPickSteps(const SequenceOptions& o) {
     s.timeout_text = timeout_text;
     return s;
   };
-  constexpr const char* kLostCarrying = "part lost while carrying it to the place pose";
+  const char* lost_carrying = belt ? "bit lost while carrying it to its slot" : "part lost while carrying it to the place pose";
   std::vector<SequenceStep> steps;
   steps.push_back(move(kLeavePlace, "leave the place", Waypoint::kAboveLastPlace, 1.0, true, kApproach));
-  steps.push_back(move(kApproach, "approach", Waypoint::kAboveGrasp, 1.0, true, kDescend));
+  steps.push_back(move(kApproach, "approach", Waypoint::kAboveGrasp, o.approach_speed, !belt, belt ? kWaitAbove : kDescend));
   steps.push_back(move(kDescend, "descend", Waypoint::kGrasp, o.descend_speed, false, kClose));
   SequenceStep close = grip(kClose, "close", GripAction::kClose, kLift, "close timed out");
   close.on_start = Event::kGraspStarted;
@@ -42,17 +46,17 @@ std::vector<SequenceStep> standardPickSteps(const SequenceOptions& o) {
   SequenceStep lift = move(kLift, "lift", Waypoint::kLifted, 1.0, true, kAbovePlace);
   lift.needs_part = true;
   lift.on_end = Event::kClearOfBin;
-  lift.lost_text = "part lost while lifting";
+  lift.lost_text = belt ? "bit lost while lifting" : "part lost while lifting";
   steps.push_back(lift);
   SequenceStep above = move(kAbovePlace, "above the place", Waypoint::kAbovePlace, 1.0, true, kPlace);
   above.needs_part = true;
-  above.lost_text = kLostCarrying;
+  above.lost_text = lost_carrying;
   steps.push_back(above);
   SequenceStep place = move(kPlace, "place", Waypoint::kPlace, o.place_speed, false, kRelease);
   place.needs_part = true;
-  place.lost_text = kLostCarrying;
+  place.lost_text = lost_carrying;
   steps.push_back(place);
-  SequenceStep release = grip(kRelease, "release", GripAction::kOpen, kEnd, "release timed out");
+  SequenceStep release = grip(kRelease, "release", GripAction::kOpen, belt ? kRetreat : kEnd, "release timed out");
   release.on_end = Event::kPlaced;
   steps.push_back(release);
   SequenceStep miss_open = grip(kMissOpen, "open after a miss", GripAction::kOpen, kMissRetreat, "open timed out");
@@ -64,8 +68,19 @@ std::vector<SequenceStep> standardPickSteps(const SequenceOptions& o) {
   SequenceStep retreat = move(kRetreat, "retreat", Waypoint::kAboveLastPlace, 1.0, false, kEnd);
   retreat.on_end = Event::kRetreated;
   steps.push_back(retreat);
+  SequenceStep wait;  // a bin's approach never comes here
+  wait.id = kWaitAbove;
+  wait.name = "wait for the part";
+  wait.waits = true;
+  wait.next = kDescend;
+  steps.push_back(wait);
   return steps;
 }
+
+}  // namespace
+
+std::vector<SequenceStep> standardPickSteps(const SequenceOptions& o) { return pickSteps(o, false); }
+std::vector<SequenceStep> conveyorPickSteps(const SequenceOptions& o) { return pickSteps(o, true); }
 
 Pose pointOf(Waypoint w, const CycleGeometry& g) {
   switch (w) {
@@ -143,6 +158,11 @@ Advance PickSequence::startStep(TimePoint now) {
   Advance a;
   a.progressed = true;
   a.event = s.on_start;
+  if (s.waits && now > geometry_.go_at + geometry_.late_after) {
+    a = finish(s, StepId::kEnd);
+    a.event = Event::kLate;
+    return a;
+  }
   if (s.move != Waypoint::kNone) {
     const auto in_chain = std::find(chain_.begin() + static_cast<std::ptrdiff_t>(std::min(chain_index_, chain_.size())),
                                     chain_.end(), current_);
@@ -217,10 +237,16 @@ Advance PickSequence::runGrip(const SequenceStep& s, GripperState gripper, TimeP
   return finish(s, s.next);
 }
 
+Advance PickSequence::runWait(const SequenceStep& s, TimePoint now) {
+  if (now < geometry_.go_at) return {};
+  return finish(s, s.next);
+}
+
 Advance PickSequence::advance(const RobotStatus& robot, GripperState gripper, TimePoint now) {
   if (!active()) return {};
   if (!started_) return startStep(now);
   const SequenceStep& s = at(current_);
+  if (s.waits) return runWait(s, now);
   if (s.move != Waypoint::kNone) return runMove(s, robot, gripper, now);
   if (s.grip != GripAction::kNone) return runGrip(s, gripper, now);
   return finish(s, s.next);

@@ -1,6 +1,6 @@
 #pragma once
-// The bin-picking cycle as data: each step (standardPickSteps) names where the TCP goes and how
-// fast, whether the robot passes that point without stopping, what the gripper does, whether the
+// The picking cycle as data: each step (standardPickSteps for a bin, conveyorPickSteps for parts
+// that come on a belt) names where the TCP goes and how fast, whether the robot passes that point without stopping, what the gripper does, whether the
 // part must stay in the gripper, how long the step may take and where the sequence goes next.
 // PickSequence runs the table and touches no device: the supervisor calls advance() with what it
 // read from the robot and the gripper this tick, carries out the path or the gripper command it is
@@ -35,6 +35,7 @@ enum class GripAction : uint8_t { kNone, kClose, kOpen };
 
 enum class StepId : uint8_t {
   kLeavePlace, kApproach, kDescend, kClose, kLift, kAbovePlace, kPlace, kRelease, kMissOpen, kMissRetreat, kRetreat,
+  kWaitAbove,  // a conveyor's: above where the part will be, until it comes
   kEnd,
 };
 
@@ -48,6 +49,7 @@ enum class Event : uint8_t {
   kPlaced,        // released at the place pose
   kRetry,         // back above a missed grasp: the next candidate may be tried
   kRetreated,     // above the last place pose with the gripper empty
+  kLate,          // above the grasp after the part's time there (it has moved on): the sequence ends
 };
 
 struct SequenceStep {
@@ -58,6 +60,7 @@ struct SequenceStep {
   bool fly_by = false;  // the robot passes the point without stopping when the next step moves too
   GripAction grip = GripAction::kNone;
   bool needs_part = false;  // the gripper must hold the part while the step runs, or the part is lost
+  bool waits = false;       // no motion: the step ends at CycleGeometry::go_at, or at once with kLate
   Event on_start = Event::kNone, on_end = Event::kNone;
   StepId next = StepId::kEnd;
   StepId if_empty = StepId::kEnd;  // after a close that holds nothing
@@ -69,10 +72,15 @@ struct SequenceStep {
 
 struct SequenceOptions {
   std::chrono::milliseconds move_timeout{15000}, gripper_timeout{3000};
-  double descend_speed = 0.3;  // the last of the approach, into the parts
+  double approach_speed = 1.0;  // to above the grasp
+  double descend_speed = 0.3;   // the last of the approach, into the parts
   double place_speed = 0.5;
 };
+// A bin's: the next part is taken on the way back from the place, blended through above the grasp.
 std::vector<SequenceStep> standardPickSteps(const SequenceOptions& options);
+// A belt's: the robot waits above where the part will be and descends to meet it; after the
+// release it retreats above the slot, from where the next part is planned.
+std::vector<SequenceStep> conveyorPickSteps(const SequenceOptions& options);
 
 struct CycleGeometry {
   Pose grasp = Pose::Identity();
@@ -81,6 +89,9 @@ struct CycleGeometry {
   double approach_mm = 100.0;
   double lift_mm = 150.0;
   double blend_mm = 0.0;
+  // A moving part (kWaitAbove): when the descent starts, and how late above the grasp is too late.
+  TimePoint go_at{};
+  std::chrono::milliseconds late_after{0};
 };
 Pose pointOf(Waypoint w, const CycleGeometry& g);
 
@@ -128,6 +139,7 @@ class PickSequence {
   Advance startStep(TimePoint now);
   Advance runMove(const SequenceStep& s, const RobotStatus& robot, GripperState gripper, TimePoint now);
   Advance runGrip(const SequenceStep& s, GripperState gripper, TimePoint now);
+  Advance runWait(const SequenceStep& s, TimePoint now);
   Advance finish(const SequenceStep& s, StepId next);
   Path chainFrom(StepId first);
 

@@ -14,11 +14,15 @@ using detail::ready;
 namespace {
 const char* kLog = "supervisor";
 
-motion::SequenceOptions sequenceOptions(const StationConfig& c) {
+// A bin's cycle, or a belt's, with the line's approach and descent speeds.
+std::vector<motion::SequenceStep> pickSteps(const StationConfig& c, const conveyor::ConveyorLine* line) {
   motion::SequenceOptions o;
   o.move_timeout = std::chrono::milliseconds(static_cast<int64_t>(c.robot.move_timeout_ms));
   o.gripper_timeout = std::chrono::milliseconds(static_cast<int64_t>(c.gripper.command_timeout_ms));
-  return o;
+  if (!line) return motion::standardPickSteps(o);
+  o.approach_speed = line->config().pick.approach_speed;
+  o.descend_speed = line->config().pick.descend_speed;
+  return motion::conveyorPickSteps(o);
 }
 
 // Every device behind a catch: a driver's exception is that device's fault, never the tick's.
@@ -38,15 +42,16 @@ Devices guarded(Devices d) {
 }  // namespace
 
 Supervisor::Supervisor(const StationConfig& config, Devices devices, const Clock& clock,
-                       plc::PlcImage* plc, Executor* executor)
+                       plc::PlcImage* plc, Executor* executor, const Clock* wall_clock)
     : config_(config),
       devices_(guarded(std::move(devices))),
       clock_(clock),
+      wall_(wall_clock ? *wall_clock : steady_),
       own_executor_(executor ? nullptr : std::make_unique<ThreadExecutor>()),
       executor_(executor ? *executor : *own_executor_),
       plc_(plc ? std::make_unique<plc::PlcAdapter>(*plc, config.plc) : nullptr),
       fault_log_(static_cast<size_t>(config.diagnostics.fault_log_size)),
-      sequence_(motion::standardPickSteps(sequenceOptions(config))) {
+      sequence_(pickSteps(config, devices_.line.get())) {
   state_entered_ = clock_.now();
   last_tick_ = state_entered_;
   log::info(kLog, std::string("state ") + packml::name(state_) + " (boot), ready for Reset");
@@ -82,7 +87,6 @@ void Supervisor::enter(State s) {
     case State::kAborting:
       at_place_ = false;
       devices_.robot->stop();  // at once; the gripper is left as it is
-      pending_move_.reset();
       sequence_.reset();
       break;
     case State::kResetting:
@@ -94,7 +98,6 @@ void Supervisor::enter(State s) {
       at_place_ = false;  // the robot goes home
       break;
     case State::kUnholding:
-      step_deadline_ = now + fromMs(config_.cycle.step_timeout_ms);
       sequence_.resume(now);
       break;
     case State::kUnsuspending:  // after a refill: look again
@@ -217,7 +220,7 @@ void Supervisor::tick() {
     }
   };
   guarded([this] {
-    if (plc_) plc_->take(*this, std::chrono::steady_clock::now());
+    if (plc_) plc_->take(*this, wall_.now());
   });
   guarded([this] { handleDio(); });
   guarded([this] { checkDevices(); });
@@ -261,7 +264,7 @@ void Supervisor::internalError(const std::string& what) {
 void Supervisor::handleDio() {
   auto& dio = devices_.dio;
   if (!dio || !dio->connected()) return;
-  const auto real_now = std::chrono::steady_clock::now();
+  const TimePoint real_now = wall_.now();
   const auto debounce = std::chrono::duration<double, std::milli>(config_.dio.debounce_ms);
   for (const auto& [signal, channel] : config_.dio.inputs) {
     const bool raw = dio->input(channel);
@@ -343,12 +346,9 @@ void Supervisor::runState() {
     case State::kStopping:
       // Holding: safe stop at the next waypoint; Stopping: finish the current motion.
       if (!robot_status_.moving) {
-        if (move_timing_) cycle_robot_ms_ += toMs(now - move_started_);  // Held is not moving
-        move_timing_ = false;
-        sequence_.robotStopped(now);
+        sequence_.robotStopped(now);  // Held is not moving
         if (state_ == State::kStopping) {
           step_ = Step::kNone;
-          pending_move_.reset();
           sequence_.reset();
           cycle_active_ = false;
         }
@@ -501,60 +501,6 @@ void Supervisor::runResetting() {
       complete();
       break;
   }
-}
-
-void Supervisor::startMove(const Pose& target, double speed, Step next) {
-  pending_move_ = target;
-  pending_speed_ = speed;
-  step_ = next;
-  move_issued_ = false;
-}
-
-bool Supervisor::moveDone(StopReason timeout_reason) {
-  const TimePoint now = clock_.now();
-  if (!move_issued_) {
-    if (robot_status_.moving) return false;
-    const Status s = devices_.robot->moveTo(*pending_move_, pending_speed_);
-    if (!s) {
-      abortOn(Component::kRobot, s.error());
-      return false;
-    }
-    move_issued_ = true;
-    move_started_ = now;
-    move_timing_ = true;
-    step_deadline_ = now + fromMs(config_.robot.move_timeout_ms);
-    // The status read this tick predates the move.
-    robot_status_.moving = true;
-    return false;
-  }
-  if (robot_status_.moving) {
-    if (now > step_deadline_) abortFor(timeout_reason, "robot", "move timed out");
-    return false;
-  }
-  if (move_timing_) cycle_robot_ms_ += toMs(now - move_started_);
-  move_timing_ = false;  // a step may ask again once its move is done: counted once
-  return true;
-}
-
-bool Supervisor::gripperTo(bool close, Step next) {
-  if (const Status s = close ? devices_.gripper->close() : devices_.gripper->open(); !s) {
-    abortOn(Component::kGripper, s.error());
-    return false;
-  }
-  gripper_status_.state = GripperState::kMoving;  // the status read this tick predates the command
-  gripper_started_ = clock_.now();
-  step_ = next;
-  step_deadline_ = clock_.now() + fromMs(config_.gripper.command_timeout_ms);
-  return false;
-}
-
-bool Supervisor::gripperOpened(const char* timeout_text) {
-  if (gripper_status_.state == GripperState::kOpen) {
-    cycle_gripper_ms_ += toMs(clock_.now() - gripper_started_);
-    return true;
-  }
-  if (clock_.now() > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", timeout_text);
-  return false;
 }
 
 }  // namespace picker

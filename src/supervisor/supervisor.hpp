@@ -83,8 +83,10 @@ struct ScanRecord {
 class Supervisor final : public plc::PlcStation {
  public:
   // `executor` runs the device check and the scans (null: a thread each); it outlives the supervisor.
+  // `clock` is the station's (scaled in the simulator); `wall_clock` the real world's, which the
+  // PLC's heartbeat, the DIO debounce and the scan's deadline run on (null: the steady clock).
   Supervisor(const StationConfig& config, Devices devices, const Clock& clock,
-             plc::PlcImage* plc = nullptr, Executor* executor = nullptr);
+             plc::PlcImage* plc = nullptr, Executor* executor = nullptr, const Clock* wall_clock = nullptr);
   ~Supervisor();
   Supervisor(const Supervisor&) = delete;
   Supervisor& operator=(const Supervisor&) = delete;
@@ -124,10 +126,8 @@ class Supervisor final : public plc::PlcStation {
  private:
   enum class Step {
     kNone, kScan, kWaitScan, kChoose,
-    kSequence,  // the pick sequence (motion/pick_sequence.hpp) runs
-    // A conveyor station's cycle.
-    kConvChoose, kConvAbove, kConvWait, kConvDescend, kConvClose, kConvVerify, kConvLift, kConvPlaceAbove,
-    kConvPlace, kConvRelease, kConvRetreat, kConvMissOpen, kConvMissRetreat,
+    kSequence,    // the pick sequence (motion/pick_sequence.hpp) runs
+    kConvChoose,  // a conveyor station plans its next bit
   };
   struct ScanOutcome {
     Expected<PerceptionResult> result = Error{"not run"};
@@ -172,12 +172,7 @@ class Supervisor final : public plc::PlcStation {
   void onSequenceEvent(motion::Event e, TimePoint now);
   void startScan();
   bool scanRunning() const;
-  void startMove(const Pose& target, double speed, Step next);
-  bool moveDone(StopReason timeout_reason);
-  // Commands the gripper and goes to `next`, which waits for it (false: this tick is done).
-  bool gripperTo(bool close, Step next);
-  // True once the gripper is open; Aborted (GripperTimeout, `timeout_text`) past the step's deadline.
-  bool gripperOpened(const char* timeout_text);
+  void graspStarted();
   void beginCycle(TimePoint now);
   void finishCycle(bool placed);
   void failedAttempt(const std::string& why);
@@ -189,10 +184,14 @@ class Supervisor final : public plc::PlcStation {
   void conveyorEnter(packml::State s);
   void conveyorChecks();
   bool conveyorStart();  // false: it aborted
+  bool beginConveyorSequence(TimePoint now);
+  void onConveyorEvent(motion::Event e);
 
   StationConfig config_;
   Devices devices_;
   const Clock& clock_;
+  SteadyClock steady_;
+  const Clock& wall_;
   std::unique_ptr<Executor> own_executor_;
   Executor& executor_;
   std::unique_ptr<plc::PlcAdapter> plc_;  // null: no PLC
@@ -214,11 +213,7 @@ class Supervisor final : public plc::PlcStation {
 
   // Cycle.
   Step step_ = Step::kNone;
-  std::optional<Pose> pending_move_;
-  double pending_speed_ = 1.0;
-  TimePoint step_deadline_{};
-  std::chrono::steady_clock::time_point scan_deadline_{};
-  bool move_issued_ = false;
+  TimePoint scan_deadline_{};
   std::future<ScanOutcome> scan_job_;
   std::optional<ScanOutcome> scan_;  // latest finished scan, not yet used
   std::shared_ptr<const ScanRecord> last_scan_;
@@ -231,9 +226,7 @@ class Supervisor final : public plc::PlcStation {
   std::vector<Eigen::Vector3d> failed_at_;
   int empty_scans_ = 0;
   TimePoint cycle_start_{};
-  // Where the cycle's time goes: the robot's moves and the gripper's strokes, as the ticks saw them.
-  TimePoint move_started_{}, gripper_started_{};
-  bool move_timing_ = false;
+  // Where the cycle's time goes: the robot's moves and the gripper's strokes (the sequence times them).
   double cycle_robot_ms_ = 0, cycle_gripper_ms_ = 0;
   bool cycle_active_ = false;
   GraspCandidate current_grasp_;
@@ -254,10 +247,10 @@ class Supervisor final : public plc::PlcStation {
   int conv_waits_logged_ = 0;    // seconds of it logged (debug)
 
   // DIO edges, and the heartbeat output on the wall clock.
-  std::chrono::steady_clock::time_point started_real_ = std::chrono::steady_clock::now();
+  TimePoint started_real_ = wall_.now();
   struct Debounced {
     bool stable = false, raw = false;
-    std::chrono::steady_clock::time_point since{};
+    TimePoint since{};
   };
   std::map<std::string, Debounced> inputs_;
 

@@ -83,7 +83,12 @@ void Supervisor::conveyorEnter(State s) {
   if (s == State::kStopped || s == State::kAborted || s == State::kComplete || s == State::kResetting) line.stop();
   if (run) conv_idle_since_ = clock_.now();
   // Back from Held or Suspended: a pick planned before is stale (the belt stood meanwhile).
-  if (run && (step_ == Step::kConvAbove || step_ == Step::kConvWait || step_ == Step::kConvDescend)) step_ = Step::kConvChoose;
+  using motion::StepId;
+  const StepId at = sequence_.step();
+  if (run && step_ == Step::kSequence && (at == StepId::kApproach || at == StepId::kWaitAbove || at == StepId::kDescend)) {
+    sequence_.reset();
+    step_ = Step::kConvChoose;
+  }
 }
 
 void Supervisor::conveyorChecks() {
@@ -199,92 +204,66 @@ bool Supervisor::runConveyorStep() {
           << toMs(plan_->close_at - now) << " ms";
         log::debug(kLog, m.str());
       }
-      startMove(liftedBy(conv_grasp_, config_.cycle.approach_mm), pick.approach_speed, Step::kConvAbove);
-      return true;
+      return beginConveyorSequence(now);
     }
-    case Step::kConvAbove:
-      if (!moveDone(StopReason::kRobotTimeout)) return false;
-      if (now > plan_->descend_at + fromMs(pick.lead_ms)) {
-        // Came late: the bit has moved on from where the fingers would meet it. Choose again.
-        log::warn(kLog, "late above bit " + std::to_string(plan_->track_id) + " by " +
-                            std::to_string(static_cast<int>(toMs(now - plan_->descend_at))) + " ms: choosing again");
-        step_ = Step::kConvChoose;
-        return true;
-      }
-      step_ = Step::kConvWait;
+    case Step::kSequence: return advanceSequence(now);
+    default:
+      step_ = Step::kConvChoose;
       return true;
-    case Step::kConvWait:
-      if (now < plan_->descend_at) return false;
-      startMove(conv_grasp_, pick.descend_speed, Step::kConvDescend);
-      return true;
-    case Step::kConvDescend:
-      if (!moveDone(StopReason::kRobotTimeout)) return false;
-      if (attempt_open_) {
-        ++counters_.parts_failed;
-        log::warn(kLog, "a grasp attempt left open since before the last Reset counts as failed");
-      }
-      ++counters_.grasp_attempts;
-      attempt_open_ = true;
-      return gripperTo(true, Step::kConvClose);
-    case Step::kConvClose:
-      if (gripper_status_.state == GripperState::kMoving || gripper_status_.state == GripperState::kUnknown) {
-        if (now > step_deadline_) abortFor(StopReason::kGripperTimeout, "gripper", "close timed out");
-        return false;
-      }
-      cycle_gripper_ms_ += toMs(now - gripper_started_);
-      step_ = Step::kConvVerify;
-      return true;
-    case Step::kConvVerify:
-      if (gripper_status_.state == GripperState::kHolding) {
-        line.picked(plan_->track_id);
-        counters_.last_grasp = conv_grasp_;
-        counters_.last_score = plan_->class_share;
-        counters_.last_class = plan_->class_id;
-        counters_.last_angle_deg = plan_->angle_deg;
-        counters_.last_heading_deg = plan_->heading_deg;
-        startMove(liftedBy(conv_grasp_, config_.cycle.lift_mm), 1.0, Step::kConvLift);
-        return true;
-      }
+  }
+}
+
+// The bit's pick as the sequence's table has it (motion::conveyorPickSteps): above where the bit
+// will be, a wait for it, the descent to meet it, the close, and the carry to its slot.
+bool Supervisor::beginConveyorSequence(TimePoint now) {
+  motion::CycleGeometry g;
+  g.grasp = conv_grasp_;
+  g.place = g.last_place = conv_place_;
+  g.approach_mm = config_.cycle.approach_mm;
+  g.lift_mm = config_.cycle.lift_mm;
+  g.blend_mm = config_.cycle.blend_mm;
+  g.go_at = plan_->descend_at;
+  g.late_after = std::chrono::milliseconds(static_cast<int64_t>(devices_.line->config().pick.lead_ms));
+  sequence_.begin(motion::StepId::kApproach, g, now);
+  step_ = Step::kSequence;
+  return true;
+}
+
+void Supervisor::onConveyorEvent(motion::Event e) {
+  using motion::Event;
+  auto& line = *devices_.line;
+  const auto& cfg = line.config();
+  switch (e) {
+    case Event::kNone:
+    case Event::kClearOfBin:
+      break;
+    case Event::kGraspStarted: graspStarted(); break;
+    case Event::kHeld:
+      line.picked(plan_->track_id);
+      counters_.last_grasp = conv_grasp_;
+      counters_.last_score = plan_->class_share;
+      counters_.last_class = plan_->class_id;
+      counters_.last_angle_deg = plan_->angle_deg;
+      counters_.last_heading_deg = plan_->heading_deg;
+      break;
+    case Event::kMissed:
       ++counters_.parts_failed;
       attempt_open_ = false;
       warning_ = Warning::kGraspFailed;
       line.failed(plan_->track_id);
       log::warn(kLog, "grasp failed on bit " + std::to_string(plan_->track_id) + " at " + poseText(conv_grasp_));
-      return gripperTo(false, Step::kConvMissOpen);
-    case Step::kConvMissOpen:
-      if (!gripperOpened("open timed out")) return false;
-      startMove(liftedBy(conv_grasp_, config_.cycle.approach_mm), 1.0, Step::kConvMissRetreat);
-      return true;
-    case Step::kConvMissRetreat:
-      if (!moveDone(StopReason::kRobotTimeout)) return false;
+      break;
+    case Event::kRetry:
       finishCycle(false);
       step_ = Step::kConvChoose;  // the bit is still tracked: it may be tried again while in reach
-      return true;
-    case Step::kConvLift:
-      if (!moveDone(StopReason::kRobotTimeout)) return false;
-      if (gripper_status_.state != GripperState::kHolding) {
-        ++counters_.parts_failed;
-        attempt_open_ = false;
-        abortFor(StopReason::kPartLost, "gripper", "bit lost while lifting");
-        return false;
-      }
-      startMove(liftedBy(conv_place_, config_.cycle.approach_mm), 1.0, Step::kConvPlaceAbove);
-      return true;
-    case Step::kConvPlaceAbove:
-      if (!moveDone(StopReason::kRobotTimeout)) return false;
-      startMove(conv_place_, 0.5, Step::kConvPlace);
-      return true;
-    case Step::kConvPlace:
-      if (!moveDone(StopReason::kRobotTimeout)) return false;
-      if (gripper_status_.state != GripperState::kHolding) {
-        ++counters_.parts_failed;
-        attempt_open_ = false;
-        abortFor(StopReason::kPartLost, "gripper", "bit lost while carrying it to its slot");
-        return false;
-      }
-      return gripperTo(false, Step::kConvRelease);
-    case Step::kConvRelease: {
-      if (!gripperOpened("release timed out")) return false;
+      break;
+    case Event::kLate:
+      // Came late: the bit has moved on from where the fingers would meet it. Choose again.
+      log::warn(kLog, "late above bit " + std::to_string(plan_->track_id) + " by " +
+                          std::to_string(static_cast<int>(toMs(clock_.now() - plan_->descend_at))) + " ms: choosing again");
+      step_ = Step::kConvChoose;
+      break;
+    case Event::kPlaced: {
       // Placed once it is out of the gripper in its slot, as a bin station's part.
       const bool rejected = conv_slot_ == cfg.sorting.reject_slot;
       ++counters_.parts_placed;
@@ -298,21 +277,18 @@ bool Supervisor::runConveyorStep() {
       }
       std::ostringstream s;
       s.precision(1);
-      s << std::fixed << "bit " << plan_->track_id << " (" << line.classNames()[static_cast<size_t>(plan_->class_id)]
+      const auto& names = line.classNames();
+      const bool known = plan_->class_id >= 0 && plan_->class_id < static_cast<int>(names.size());
+      s << std::fixed << "bit " << plan_->track_id << " (" << (known ? names[static_cast<size_t>(plan_->class_id)] : "unsure")
         << ", votes " << plan_->class_share * 100 << " %) to slot " << conv_slot_ << (rejected ? " (reject)" : "")
         << ", angle " << plan_->angle_deg << " deg, heading " << plan_->heading_deg << " deg";
       log::info(kLog, s.str());
-      startMove(liftedBy(conv_place_, config_.cycle.approach_mm), 1.0, Step::kConvRetreat);
-      return true;
+      break;
     }
-    case Step::kConvRetreat:
-      if (!moveDone(StopReason::kRobotTimeout)) return false;
+    case Event::kRetreated:
       finishCycle(true);
       step_ = Step::kConvChoose;
-      return state_ == State::kExecute;
-    default:
-      step_ = Step::kConvChoose;
-      return true;
+      break;
   }
 }
 

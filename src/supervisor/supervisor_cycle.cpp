@@ -72,9 +72,7 @@ void Supervisor::startScan() {
   });
   // On the wall clock: capture and perception take CPU time, which the simulator's time_scale
   // does not shorten.
-  scan_deadline_ = std::chrono::steady_clock::now() +
-                   std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double, std::milli>(
-                       config_.perception.timeout_ms + config_.camera.capture_timeout_ms));
+  scan_deadline_ = wall_.now() + fromMs(config_.perception.timeout_ms + config_.camera.capture_timeout_ms);
 }
 
 void Supervisor::recordScan(const ScanOutcome& s) {
@@ -124,8 +122,8 @@ void Supervisor::beginCycle(TimePoint now) {
 void Supervisor::finishCycle(bool placed) {
   const TimePoint now = clock_.now();
   ++counters_.cycles;
-  cycle_robot_ms_ += sequence_.robotMs() - sequence_robot_ms0_;
-  cycle_gripper_ms_ += sequence_.gripperMs() - sequence_gripper_ms0_;
+  cycle_robot_ms_ = sequence_.robotMs() - sequence_robot_ms0_;
+  cycle_gripper_ms_ = sequence_.gripperMs() - sequence_gripper_ms0_;
   counters_.last_cycle_ms = toMs(now - cycle_start_);
   counters_.last_cycle_robot_ms = cycle_robot_ms_;
   counters_.last_cycle_gripper_ms = cycle_gripper_ms_;
@@ -157,8 +155,9 @@ const char* Supervisor::cycleStep() const {
     case Step::kWaitScan: return "waiting for the scan";
     case Step::kChoose: return "choosing a grasp";
     case Step::kSequence: return sequence_.stepName();
-    default: return "conveyor cycle";
+    case Step::kConvChoose: return "choosing a bit";
   }
+  return "none";
 }
 
 bool Supervisor::runCycleStep() {
@@ -171,8 +170,7 @@ bool Supervisor::runCycleStep() {
     case Step::kWaitScan:
     case Step::kChoose: return chooseGrasp(clock_.now());
     case Step::kSequence: return advanceSequence(clock_.now());
-    default:  // a conveyor station's steps (runConveyorStep)
-      break;
+    case Step::kConvChoose: break;  // a conveyor station's (runConveyorStep)
   }
   return false;
 }
@@ -183,7 +181,7 @@ bool Supervisor::takeScan() {
     return false;
   }
   if (!ready(scan_job_)) {
-    if (std::chrono::steady_clock::now() > scan_deadline_) {
+    if (wall_.now() > scan_deadline_) {
       if (*scan_capturing_)
         abortFor(StopReason::kCameraTimeout, "camera", "capture did not return");
       else
@@ -319,22 +317,27 @@ bool Supervisor::advanceSequence(TimePoint now) {
     }
     gripper_status_.state = GripperState::kMoving;  // the status read this tick predates the command
   }
-  if (!sequence_.active() && step_ == Step::kSequence) step_ = Step::kChoose;
+  if (!sequence_.active() && step_ == Step::kSequence) step_ = devices_.line ? Step::kConvChoose : Step::kChoose;
   return a.progressed && state_ == State::kExecute;
+}
+
+void Supervisor::graspStarted() {
+  if (attempt_open_) {  // a part held since before a Reset: it was never placed by the station
+    ++counters_.parts_failed;
+    log::warn(kLog, "a grasp attempt left open since before the last Reset counts as failed");
+  }
+  ++counters_.grasp_attempts;
+  attempt_open_ = true;
 }
 
 void Supervisor::onSequenceEvent(motion::Event e, TimePoint now) {
   using motion::Event;
+  if (devices_.line) return onConveyorEvent(e);
   switch (e) {
-    case Event::kNone: break;
-    case Event::kGraspStarted:
-      if (attempt_open_) {  // a part held since before a Reset: it was never placed by the station
-        ++counters_.parts_failed;
-        log::warn(kLog, "a grasp attempt left open since before the last Reset counts as failed");
-      }
-      ++counters_.grasp_attempts;
-      attempt_open_ = true;
+    case Event::kNone:
+    case Event::kLate:  // a bin's parts do not move
       break;
+    case Event::kGraspStarted: graspStarted(); break;
     case Event::kHeld:
       counters_.last_grasp = current_grasp_.base_T_grasp;
       counters_.last_score = current_grasp_.score;

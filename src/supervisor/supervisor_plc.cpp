@@ -59,7 +59,7 @@ void Supervisor::plcInterfaceFault(const std::string& text) {
 }
 
 void Supervisor::publish() {
-  if (plc_) plc_->publish(plcStatus(), std::chrono::steady_clock::now());
+  if (plc_) plc_->publish(plcStatus(), wall_.now());
 }
 
 plc::StationStatus Supervisor::plcStatus() const {

@@ -59,13 +59,16 @@ struct Drive {
 };
 
 TEST(PickSequence, TheTableHasEveryStepAtItsIdAndATimeoutForEach) {
-  const auto steps = standardPickSteps({});
-  ASSERT_EQ(steps.size(), static_cast<size_t>(StepId::kEnd));
-  for (size_t i = 0; i < steps.size(); ++i) {
-    EXPECT_EQ(static_cast<size_t>(steps[i].id), i) << steps[i].name;
-    EXPECT_GT(steps[i].timeout.count(), 0) << steps[i].name;
-    EXPECT_TRUE(steps[i].move != Waypoint::kNone || steps[i].grip != GripAction::kNone) << steps[i].name;
+  for (const auto& steps : {standardPickSteps({}), conveyorPickSteps({})}) {
+    ASSERT_EQ(steps.size(), static_cast<size_t>(StepId::kEnd));
+    for (size_t i = 0; i < steps.size(); ++i) {
+      EXPECT_EQ(static_cast<size_t>(steps[i].id), i) << steps[i].name;
+      EXPECT_TRUE(steps[i].waits || steps[i].timeout.count() > 0) << steps[i].name;
+      EXPECT_NE(steps[i].move != Waypoint::kNone || steps[i].grip != GripAction::kNone, steps[i].waits)
+          << steps[i].name << ": a step moves, grips or waits, one of them";
+    }
   }
+  const auto steps = standardPickSteps({});
   auto swapped = steps;
   std::swap(swapped[1], swapped[2]);
   EXPECT_THROW(PickSequence{swapped}, std::invalid_argument);
@@ -228,6 +231,74 @@ TEST(PickSequence, TimeAfterAStopOfTheRobotIsNotCountedAsMoving) {
   r.robot.waypoints_passed = 2;
   r.settle();
   EXPECT_NEAR(r.seq.robotMs(), 400.0, 1e-6);
+}
+
+// A belt's part comes to the robot: the robot stands above where it will be until its time.
+struct BeltDrive : Drive {
+  BeltDrive() {
+    options.approach_speed = 0.8;
+    options.descend_speed = 0.4;
+    seq = PickSequence(conveyorPickSteps(options));
+    g.go_at = now + 1000ms;
+    g.late_after = 200ms;
+  }
+};
+
+TEST(PickSequence, OnABeltTheRobotWaitsAboveTheGraspThenMeetsThePartAndRetreatsAfterTheRelease) {
+  BeltDrive r;
+  r.seq.begin(StepId::kApproach, r.g, r.now);
+  ASSERT_FALSE(r.settle());
+  ASSERT_EQ(r.paths.size(), 1u);
+  ASSERT_EQ(r.paths[0].points.size(), 1u) << "the approach stops above the grasp";
+  EXPECT_TRUE(r.paths[0].points[0].pose.isApprox(pointOf(Waypoint::kAboveGrasp, r.g)));
+  EXPECT_DOUBLE_EQ(r.paths[0].points[0].speed_fraction, 0.8);
+  r.arrive();
+  ASSERT_FALSE(r.settle());
+  EXPECT_EQ(r.seq.step(), StepId::kWaitAbove);
+  EXPECT_STREQ(r.seq.stepName(), "wait for the part");
+  r.now = r.g.go_at - 1ms;
+  ASSERT_FALSE(r.settle());
+  EXPECT_EQ(r.paths.size(), 1u) << "not before its time";
+  r.now = r.g.go_at;
+  ASSERT_FALSE(r.settle());
+  EXPECT_EQ(r.seq.step(), StepId::kDescend);
+  ASSERT_EQ(r.paths.size(), 2u);
+  EXPECT_TRUE(r.paths[1].points.back().pose.isApprox(r.g.grasp));
+  EXPECT_DOUBLE_EQ(r.paths[1].points.back().speed_fraction, 0.4);
+  r.arrive();
+  ASSERT_FALSE(r.settle());
+  r.gripper = GripperState::kHolding;
+  r.now += 300ms;
+  ASSERT_FALSE(r.settle());
+  ASSERT_EQ(r.paths.size(), 3u);
+  EXPECT_EQ(r.paths[2].points.size(), 3u) << "the carry to the slot is one blended path";
+  r.arrive();
+  ASSERT_FALSE(r.settle());
+  r.gripper = GripperState::kOpen;
+  r.now += 300ms;
+  ASSERT_FALSE(r.settle());
+  EXPECT_EQ(r.seq.step(), StepId::kRetreat) << "a belt's cycle retreats above the slot";
+  ASSERT_EQ(r.paths.size(), 4u);
+  EXPECT_TRUE(r.paths[3].points[0].pose.isApprox(pointOf(Waypoint::kAboveLastPlace, r.g)));
+  r.arrive();
+  ASSERT_FALSE(r.settle());
+  EXPECT_FALSE(r.seq.active());
+  EXPECT_EQ(r.events, (std::vector<Event>{Event::kGraspStarted, Event::kHeld, Event::kClearOfBin, Event::kPlaced,
+                                          Event::kRetreated}));
+}
+
+TEST(PickSequence, OnABeltArrivingPastThePartsTimeEndsTheSequenceLate) {
+  BeltDrive r;
+  r.g.go_at = r.now + 50ms;
+  r.g.late_after = 20ms;
+  r.seq.begin(StepId::kApproach, r.g, r.now);
+  ASSERT_FALSE(r.settle());
+  r.arrive();  // 100 ms: past 50 + 20
+  ASSERT_FALSE(r.settle());
+  EXPECT_FALSE(r.seq.active());
+  EXPECT_EQ(r.events, std::vector<Event>{Event::kLate});
+  EXPECT_EQ(r.paths.size(), 1u) << "no descent";
+  EXPECT_TRUE(r.grips.empty());
 }
 
 }  // namespace

@@ -62,7 +62,8 @@ class SupervisorTest : public ::testing::Test {
     d.gripper = std::move(gripper);
     d.perception = std::move(perception);
     d.dio = std::move(dio);
-    sup = std::make_unique<Supervisor>(config_, std::move(d), clock_, &image, jobs_on_threads_ ? nullptr : &jobs);
+    sup = std::make_unique<Supervisor>(config_, std::move(d), clock_, &image, jobs_on_threads_ ? nullptr : &jobs,
+                                       manual_wall_ ? &wall_ : nullptr);
   }
   // Ticks (10 ms of station time each) until the predicate holds; false after max ticks. The jobs
   // a tick posts (device check, scan) run right after it, unless they run on threads.
@@ -98,6 +99,10 @@ class SupervisorTest : public ::testing::Test {
   // After `sup`: jobs never run are dropped first, so the supervisor's wait for them ends.
   test::ManualExecutor jobs;
   bool jobs_on_threads_ = false;  // a test whose devices block (a hung camera) needs threads
+  // The PLC's heartbeat and the DIO debounce run on the wall clock: the steady clock, or `wall_`
+  // where a test moves it itself.
+  bool manual_wall_ = false;
+  ManualClock wall_;
   test::FakeCamera* camera = nullptr;
   test::FakeRobot* robot = nullptr;
   std::unique_ptr<test::FakeRobot> served_robot_;

@@ -648,7 +648,8 @@ TEST_F(SupervisorTest, AScanFromBeforeAStopIsNeverUsedAfterTheRestart) {
 
 TEST_F(SupervisorTest, HeartbeatLossHoldsAndNamesTheReason) {
   StationConfig c = testConfig();
-  c.robot.move_timeout_ms = 600000;  // station time runs far ahead of the wall clock here
+  c.robot.move_timeout_ms = 600000;
+  manual_wall_ = true;
   build(c);
   perception->script = {test::FakePerception::parts(5)};
   toIdle();
@@ -656,15 +657,13 @@ TEST_F(SupervisorTest, HeartbeatLossHoldsAndNamesTheReason) {
   sup->command(Command::kStart);
   image.setHolding(plc::hr::kPlcHeartbeat, 1);  // arms the watchdog
   ASSERT_TRUE(reach(State::kExecute));
-  // Then silence, for longer than 80 ms of wall time: the watchdog is on the wall clock.
-  const auto t0 = std::chrono::steady_clock::now();
+  // Then silence on the wall clock, however far the station's clock runs: not at 80 ms, past it.
   const auto held = [&] { return sup->state() == State::kHolding || sup->state() == State::kHeld; };
-  while (!held() && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(5)) {
-    tickUntil([] { return false; }, 1);
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
-  ASSERT_TRUE(held()) << packml::name(sup->state());
-  EXPECT_GE(std::chrono::steady_clock::now() - t0, std::chrono::milliseconds(80));
+  ASSERT_FALSE(tickUntil(held, 200)) << "the station's clock is not the watchdog's";
+  wall_.advance(std::chrono::milliseconds(80));
+  ASSERT_FALSE(tickUntil(held, 5));
+  wall_.advance(std::chrono::milliseconds(1));
+  ASSERT_TRUE(tickUntil(held, 1)) << packml::name(sup->state());
   ASSERT_TRUE(reach(State::kHeld, 20000));
   EXPECT_EQ(sup->stopReason(), StopReason::kPlcHeartbeatLost);
   EXPECT_EQ(sup->warning(), Warning::kPlcHeartbeatLost);
@@ -673,6 +672,7 @@ TEST_F(SupervisorTest, HeartbeatLossHoldsAndNamesTheReason) {
 TEST_F(SupervisorTest, HeartbeatDisabledByZeroTimeout) {
   StationConfig c = testConfig();
   c.plc.heartbeat_timeout_ms = 0;
+  manual_wall_ = true;
   build(c);
   perception->script = {test::FakePerception::parts(5)};
   robot->move_s = 2.0;
@@ -680,10 +680,9 @@ TEST_F(SupervisorTest, HeartbeatDisabledByZeroTimeout) {
   sup->command(Command::kStart);
   image.setHolding(plc::hr::kPlcHeartbeat, 1);
   ASSERT_TRUE(reach(State::kExecute));
-  const auto t0 = std::chrono::steady_clock::now();
-  while (std::chrono::steady_clock::now() - t0 < std::chrono::milliseconds(200)) {
+  for (int i = 0; i < 40; ++i) {
+    wall_.advance(std::chrono::milliseconds(5));
     sup->tick();
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   EXPECT_EQ(sup->state(), State::kExecute);
 }
