@@ -125,9 +125,10 @@ int sim(const Args& args) {
     std::fprintf(stderr, "picker sim: %s\n", config.error().message.c_str());
     return 2;
   }
-  const std::string scenario = a.get("--scenario", config->sim.scenario);
-  if (scenario != "separated" && scenario != "stacked" && scenario != "pile") {
-    std::fprintf(stderr, "picker sim: --scenario must be separated, stacked or pile, not '%s'\n", scenario.c_str());
+  const std::string scenario = a.get("--scenario", name(config->sim.scenario));
+  const auto parsed_scenario = parseName<Scenario>(scenario);
+  if (!parsed_scenario) {
+    std::fprintf(stderr, "picker sim: --scenario must be %s, not '%s'\n", allowedNames<Scenario>().c_str(), scenario.c_str());
     return 2;
   }
   int seed = 0, count = 0, part = 0;
@@ -144,7 +145,7 @@ int sim(const Args& args) {
     return 2;
   }
   sim::SimCell cell(config.value());
-  const auto report = cell.generate(scenario, count, part, static_cast<uint64_t>(seed));
+  const auto report = cell.generate(*parsed_scenario, count, part, static_cast<uint64_t>(seed));
   const sim::RenderOutput frame = cell.render(true, static_cast<uint64_t>(seed));
   const std::string out = a.get("--out");
   if (auto s = sim::saveScene(out, cell, frame, static_cast<uint64_t>(seed), scenario); !s) {

@@ -35,38 +35,53 @@ namespace {
 // Robot, gripper and digital I/O: the same on both kinds of station. `world` is what a simulated
 // gripper closes on.
 Status buildArm(const StationConfig& config, Station& s, std::shared_ptr<sim::GraspWorld> world) {
-  if (config.dio.backend == "modbus-remote-io")
-    s.devices.dio = std::make_unique<ModbusRemoteIo>(config.dio);
-  else
-    s.devices.dio = std::make_unique<sim::SimDigitalIo>(config.dio);
+  // Switches without a default: a backend added to an enum and not built here is a compiler warning,
+  // which the project's builds treat as an error.
+  switch (config.dio.backend) {
+    case DioBackend::kModbusRemoteIo:
+      s.devices.dio = std::make_unique<ModbusRemoteIo>(config.dio);
+      break;
+    case DioBackend::kSim:
+      s.devices.dio = std::make_unique<sim::SimDigitalIo>(config.dio);
+      break;
+  }
   sim::SimRobot* sim_robot = nullptr;
-  if (config.robot.backend == "dds") {
-    s.devices.robot = std::make_unique<DdsRobot>(config.robot);
-  } else {
-    auto robot = std::make_unique<sim::SimRobot>(config.robot, *s.clock);
-    sim_robot = robot.get();
-    s.devices.robot = std::move(robot);
+  switch (config.robot.backend) {
+    case RobotBackend::kDds:
+      s.devices.robot = std::make_unique<DdsRobot>(config.robot);
+      break;
+    case RobotBackend::kSim: {
+      auto robot = std::make_unique<sim::SimRobot>(config.robot, *s.clock);
+      sim_robot = robot.get();
+      s.devices.robot = std::move(robot);
+      break;
+    }
   }
   const auto& g = config.gripper;
-  if (g.backend == "can") {
-    std::unique_ptr<CanBus> bus;
-    if (g.can.interface == "sim") {
-      auto pipe = makeCanPipe("in-process CAN");
-      if (!pipe) return Error{"gripper (can): " + pipe.error().message};
-      s.can_gripper_sim = std::make_unique<sim::CanGripperSim>(sim::canGripperSimOptions(g), std::move(pipe->second));
-      s.can_gripper_sim->start();
-      bus = std::move(pipe->first);
-    } else {
-      auto b = openSocketCan(g.can.interface);
-      if (!b) return Error{"gripper (can): " + b.error().message};
-      bus = std::move(b.value());
+  switch (g.backend) {
+    case GripperBackend::kCan: {
+      std::unique_ptr<CanBus> bus;
+      if (g.can.interface == "sim") {
+        auto pipe = makeCanPipe("in-process CAN");
+        if (!pipe) return Error{"gripper (can): " + pipe.error().message};
+        s.can_gripper_sim = std::make_unique<sim::CanGripperSim>(sim::canGripperSimOptions(g), std::move(pipe->second));
+        s.can_gripper_sim->start();
+        bus = std::move(pipe->first);
+      } else {
+        auto b = openSocketCan(g.can.interface);
+        if (!b) return Error{"gripper (can): " + b.error().message};
+        bus = std::move(b.value());
+      }
+      s.devices.gripper = std::make_unique<CanopenGripper>(g, std::move(bus));
+      break;
     }
-    s.devices.gripper = std::make_unique<CanopenGripper>(g, std::move(bus));
-  } else if (g.backend == "dio") {
-    s.devices.gripper = std::make_unique<DioGripper>(g, config.dio, *s.devices.dio, *s.clock);
-  } else {
-    if (!sim_robot) return Error{"gripper backend sim needs robot backend sim (it moves simulated parts with the TCP)"};
-    s.devices.gripper = std::make_unique<sim::SimGripper>(g, config.cycle, *s.clock, std::move(world), sim_robot);
+    case GripperBackend::kDio:
+      s.devices.gripper = std::make_unique<DioGripper>(g, config.dio, *s.devices.dio, *s.clock);
+      break;
+    case GripperBackend::kSim:
+      if (!sim_robot) return Error{"gripper backend sim needs robot backend sim (it moves simulated parts with the TCP)"};
+      s.devices.gripper = std::make_unique<sim::SimGripper>(g, config.cycle, *s.clock, std::move(world), sim_robot);
+      break;
   }
   return success();
 }
@@ -77,7 +92,7 @@ Expected<Station> buildConveyorStation(const StationConfig& config) {
   const auto& c = cc.value();
   Station s;
   const bool any_sim = c.camera.backend == Camera2dConfig::Backend::kSim || c.belt.backend == BeltConfig::Backend::kSim ||
-                       config.robot.backend == "sim" || config.gripper.backend == "sim";
+                       config.robot.backend == RobotBackend::kSim || config.gripper.backend == GripperBackend::kSim;
   if (any_sim)
     s.clock = std::make_unique<ScaledClock>(config.sim.time_scale);
   else
@@ -123,8 +138,8 @@ Expected<Station> buildConveyorStation(const StationConfig& config) {
 Expected<Station> buildStation(const StationConfig& config) {
   if (config.kind == StationKind::kConveyor) return buildConveyorStation(config);
   Station s;
-  const bool any_sim = config.camera.backend == "sim" || config.robot.backend == "sim" ||
-                       config.gripper.backend == "sim";
+  const bool any_sim = config.camera.backend == CameraBackend::kSim || config.robot.backend == RobotBackend::kSim ||
+                       config.gripper.backend == GripperBackend::kSim;
   if (any_sim)
     s.clock = std::make_unique<ScaledClock>(config.sim.time_scale);
   else
@@ -139,19 +154,24 @@ Expected<Station> buildStation(const StationConfig& config) {
                                          config.sim.seed);
     log::info("sim", "scene: " + std::to_string(s.cell->partsInBin()) + " " +
                          config.parts[static_cast<size_t>(config.sim.part_index)].name + " parts, " +
-                         config.sim.scenario + ", seed " + std::to_string(config.sim.seed) + ", settled in " +
+                         name(config.sim.scenario) + std::string(", seed ") + std::to_string(config.sim.seed) + ", settled in " +
                          std::to_string(static_cast<int>(report.settle_wall_ms)) + " ms");
   }
 
   const auto& cam = config.camera;
-  if (cam.backend == "file") {
-    s.devices.camera = std::make_unique<FileCamera>(cam.file, *s.clock);
-  } else if (cam.backend == "openni2") {
-    // Intrinsics from the calibration file when it gave some (they are then in camera.intrinsics).
-    const CameraIntrinsics* calibrated = cam.calibration_file.empty() ? nullptr : &cam.intrinsics;
-    s.devices.camera = std::make_unique<OpenNi2Camera>(cam.openni2, cam.capture_timeout_ms, *s.clock, calibrated);
-  } else {
-    s.devices.camera = std::make_unique<sim::SimCamera>(cam, *s.clock, s.cell);
+  switch (cam.backend) {
+    case CameraBackend::kFile:
+      s.devices.camera = std::make_unique<FileCamera>(cam.file, *s.clock);
+      break;
+    case CameraBackend::kOpenNi2: {
+      // Intrinsics from the calibration file when it gave some (they are then in camera.intrinsics).
+      const CameraIntrinsics* calibrated = cam.calibration_file.empty() ? nullptr : &cam.intrinsics;
+      s.devices.camera = std::make_unique<OpenNi2Camera>(cam.openni2, cam.capture_timeout_ms, *s.clock, calibrated);
+      break;
+    }
+    case CameraBackend::kSim:
+      s.devices.camera = std::make_unique<sim::SimCamera>(cam, *s.clock, s.cell);
+      break;
   }
 
   if (auto a = buildArm(config, s, s.cell); !a) return a.error();

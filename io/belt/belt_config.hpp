@@ -27,6 +27,9 @@ struct ModbusBeltConfig {
 
 struct BeltConfig {
   enum class Backend { kSim, kModbusTcp };
+  friend constexpr std::array<EnumName<Backend>, 2> enumNames(Backend) {
+    return {{{Backend::kSim, "sim"}, {Backend::kModbusTcp, "modbus-tcp"}}};
+  }
   Backend backend = Backend::kSim;
   double speed_mm_s = 100;         // the set speed while the station runs
   double stall_timeout_ms = 1000;  // running, the encoder unchanged this long: stalled, or the encoder lost

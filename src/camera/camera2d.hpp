@@ -8,12 +8,17 @@
 #include <string>
 
 #include "core/clock.hpp"
+#include "core/enum_names.hpp"
 #include "core/error.hpp"
 
 namespace picker {
 
 struct Camera2dConfig {
   enum class Backend { kSim, kV4l2, kGstreamer, kFile, kFolder };
+  friend constexpr std::array<EnumName<Backend>, 5> enumNames(Backend) {
+    return {{{Backend::kSim, "sim"}, {Backend::kV4l2, "v4l2"}, {Backend::kGstreamer, "gstreamer"},
+             {Backend::kFile, "file"}, {Backend::kFolder, "folder"}}};
+  }
   Backend backend = Backend::kSim;
   // v4l2: the device (/dev/video0); gstreamer: a pipeline ending in appsink; file: a video file;
   // folder: a folder of PNG, JPEG or BMP images, replayed in name order.

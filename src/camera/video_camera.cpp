@@ -11,17 +11,6 @@ namespace picker {
 namespace fs = std::filesystem;
 using Backend = Camera2dConfig::Backend;
 
-const char* name(Backend b) {
-  switch (b) {
-    case Backend::kSim: return "sim";
-    case Backend::kV4l2: return "v4l2";
-    case Backend::kGstreamer: return "gstreamer";
-    case Backend::kFile: return "file";
-    case Backend::kFolder: return "folder";
-  }
-  return "?";
-}
-
 VideoCamera::VideoCamera(Camera2dConfig config, const Clock& clock) : config_(std::move(config)), clock_(clock) {}
 
 VideoCamera::~VideoCamera() = default;

@@ -36,6 +36,4 @@ class VideoCamera final : public Camera2D {
   uint64_t sequence_ = 0;
 };
 
-const char* name(Camera2dConfig::Backend b);
-
 }  // namespace picker

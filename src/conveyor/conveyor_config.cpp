@@ -69,9 +69,7 @@ void readModbusBelt(MapReader m, ModbusBeltConfig& k) {
                                     "the speed register's units per mm/s (10: tenths of a mm/s)");
   k.encoder_register = m.integer("encoder_register", k.encoder_register, 0, 65534, "",
                                  "input register address: the encoder's 32-bit count, in it and the next");
-  k.encoder_word_order = m.choice("encoder_word_order", "abcd", {"abcd", "cdab"}, "the count's word order (abcd: high word first)") == "abcd"
-                             ? WordOrder::kAbcd
-                             : WordOrder::kCdab;
+  k.encoder_word_order = m.choice("encoder_word_order", k.encoder_word_order, "the count's word order (abcd: high word first)");
   k.counts_per_mm = m.number("counts_per_mm", k.counts_per_mm, 0.001, 100000, "counts/mm",
                              "encoder counts per millimetre of belt (negative travel: swap the encoder's channels)");
   k.fault_input = m.integer("fault_input", k.fault_input, -1, 65535, "",
@@ -81,17 +79,15 @@ void readModbusBelt(MapReader m, ModbusBeltConfig& k) {
 
 void readCamera(MapReader cam, ConveyorConfig& c) {
   using B = Camera2dConfig::Backend;
-  const std::string backend = cam.choice("backend", "sim", {"sim", "v4l2", "gstreamer", "file", "folder"},
-                                         "where frames come from: the simulated belt, a V4L2 device (a UVC webcam), a GStreamer pipeline, a video file, or a folder of images");
   auto& k = c.camera;
-  k.backend = backend == "v4l2" ? B::kV4l2 : backend == "gstreamer" ? B::kGstreamer : backend == "file" ? B::kFile
-              : backend == "folder" ? B::kFolder : B::kSim;
+  k.backend = cam.choice("backend", k.backend,
+                         "where frames come from: the simulated belt, a V4L2 device (a UVC webcam), a GStreamer pipeline, a video file, or a folder of images");
   if (k.backend == B::kFile || k.backend == B::kFolder)
     k.source = cam.filePath("source", "", true, "v4l2: the device (/dev/video0); gstreamer: a pipeline ending in appsink; file: a video; folder: images, replayed in name order");
   else
     k.source = cam.text("source", "", "v4l2: the device (/dev/video0); gstreamer: a pipeline ending in appsink; file: a video; folder: images, replayed in name order");
   if ((k.backend == B::kV4l2 || k.backend == B::kGstreamer) && k.source.empty())
-    cam.fail(YAML::Node(), "source", "no value", std::string("the ") + backend + (k.backend == B::kV4l2 ? " device" : " pipeline"));
+    cam.fail(YAML::Node(), "source", "no value", std::string("the ") + name(k.backend) + (k.backend == B::kV4l2 ? " device" : " pipeline"));
   const auto size = cam.numberList("image_size", 2, {640, 480}, 64, 8192, "px", "the 2D camera's frame, width and height");
   c.image_size = cv::Size(static_cast<int>(size[0]), static_cast<int>(size[1]));
   k.size = c.image_size;
@@ -201,10 +197,8 @@ Expected<ConveyorConfig> loadConveyorConfig(const std::string& path, std::vector
     readOrientation(cv.map("orientation"), c.orientation);
     {
       auto b = cv.map("belt");
-      c.belt.backend = b.choice("backend", "sim", {"sim", "modbus-tcp"},
-                                "the belt's drive and encoder: the simulated belt, or a Modbus TCP drive or coupler (the modbus section)") == "sim"
-                           ? BeltConfig::Backend::kSim
-                           : BeltConfig::Backend::kModbusTcp;
+      c.belt.backend = b.choice("backend", c.belt.backend,
+                                "the belt's drive and encoder: the simulated belt, or a Modbus TCP drive or coupler (the modbus section)");
       c.belt.speed_mm_s = b.number("speed_mm_s", c.belt.speed_mm_s, 0, 2000, "mm/s", "the belt's speed while the station runs; 0: a stopped belt (the seed's case)");
       c.belt.stall_timeout_ms = b.number("stall_timeout_ms", c.belt.stall_timeout_ms, 50, 60000, "ms",
                                          "the drive runs but its encoder counts no travel this long: the belt is stalled or "

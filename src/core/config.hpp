@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.hpp"
 #include "core/error.hpp"
 #include "core/pose.hpp"
 
@@ -60,8 +61,15 @@ struct OpenNi2CameraConfig {
   bool ir = false;     // also stream IR into DepthFrame::intensity
 };
 
+// Each choice below is an enum with its names beside it (core/enum_names.hpp): the names are what
+// the file says and the docs list.
+enum class CameraBackend { kSim, kFile, kOpenNi2 };
+constexpr std::array<EnumName<CameraBackend>, 3> enumNames(CameraBackend) {
+  return {{{CameraBackend::kSim, "sim"}, {CameraBackend::kFile, "file"}, {CameraBackend::kOpenNi2, "openni2"}}};
+}
+
 struct CameraConfig {
-  std::string backend = "sim";
+  CameraBackend backend = CameraBackend::kSim;
   FileCameraConfig file;
   OpenNi2CameraConfig openni2;
   CameraIntrinsics intrinsics;
@@ -78,11 +86,39 @@ struct CameraConfig {
   FaultInjection fault;
 };
 
+// pca_icp: the yarn-bobbin cell's PCA and ICP; features: the sorting cell's ISS3D keypoints,
+// descriptors, correspondence grouping, ICP and verification.
+enum class RecognitionMethod { kPcaIcp, kFeatures };
+constexpr std::array<EnumName<RecognitionMethod>, 2> enumNames(RecognitionMethod) {
+  return {{{RecognitionMethod::kPcaIcp, "pca_icp"}, {RecognitionMethod::kFeatures, "features"}}};
+}
+enum class Descriptor { kShot, kFpfh };
+constexpr std::array<EnumName<Descriptor>, 2> enumNames(Descriptor) {
+  return {{{Descriptor::kShot, "shot"}, {Descriptor::kFpfh, "fpfh"}}};
+}
+// gc: geometric consistency; hough: Hough 3D voting.
+enum class Grouping { kGeometricConsistency, kHough };
+constexpr std::array<EnumName<Grouping>, 2> enumNames(Grouping) {
+  return {{{Grouping::kGeometricConsistency, "gc"}, {Grouping::kHough, "hough"}}};
+}
+enum class Segmentation { kEuclidean, kOrganized, kRegionGrowing };
+constexpr std::array<EnumName<Segmentation>, 3> enumNames(Segmentation) {
+  return {{{Segmentation::kEuclidean, "euclidean"}, {Segmentation::kOrganized, "organized"},
+           {Segmentation::kRegionGrowing, "region_growing"}}};
+}
+enum class IcpMetric { kPointToPoint, kPointToPlane };
+constexpr std::array<EnumName<IcpMetric>, 2> enumNames(IcpMetric) {
+  return {{{IcpMetric::kPointToPoint, "point_to_point"}, {IcpMetric::kPointToPlane, "point_to_plane"}}};
+}
+enum class GraspOrder { kTopmost, kMostVisible };
+constexpr std::array<EnumName<GraspOrder>, 2> enumNames(GraspOrder) {
+  return {{{GraspOrder::kTopmost, "topmost"}, {GraspOrder::kMostVisible, "most_visible"}}};
+}
+
 struct PerceptionConfig {
-  std::string method = "pca_icp";  // pca_icp (yarn-bobbin cell) | features (sorting cell)
-  // method features: ISS3D keypoints, descriptors, correspondence grouping, ICP, verification.
-  std::string descriptor = "shot";  // shot | fpfh
-  std::string grouping = "gc";      // gc (geometric consistency) | hough
+  RecognitionMethod method = RecognitionMethod::kPcaIcp;
+  Descriptor descriptor = Descriptor::kShot;  // method features
+  Grouping grouping = Grouping::kGeometricConsistency;  // method features
   double descriptor_radius_mm = 25.0;
   double group_size_mm = 10.0;
   int group_threshold = 5;
@@ -94,14 +130,14 @@ struct PerceptionConfig {
   // Refine a found part against the depth image's outline of a flat convex face towards the
   // camera (a block's top; perception/face_fit.hpp); depth images only.
   bool face_fit = true;
-  std::string segmentation = "euclidean";  // euclidean | organized | region_growing
+  Segmentation segmentation = Segmentation::kEuclidean;
   double smoothness_deg = 10.0;            // region_growing: normal turn allowed between neighbours
   double max_curvature = 0.05;             // region_growing: flatter points seed growth
   double cluster_tolerance_mm = 5.0;
   int min_cluster_points = 60;
   double icp_max_correspondence_mm = 8.0;
   int icp_iterations = 40;
-  std::string icp_metric = "point_to_point";  // point_to_point (as the papers) | point_to_plane (final stage)
+  IcpMetric icp_metric = IcpMetric::kPointToPoint;  // point-to-point as the papers; point-to-plane: a final stage
   double min_fitness = 0.6;
   double min_coverage = 0.5;
   double max_rmse_mm = 3.0;
@@ -116,7 +152,7 @@ struct PerceptionConfig {
   // A found part more of whose camera-facing side than this something nearer hides (by more than
   // free_space_tolerance_mm) lies under another and is not grasped; 1: off.
   double max_covered = 0.03;
-  std::string grasp_order = "topmost";  // topmost | most_visible
+  GraspOrder grasp_order = GraspOrder::kTopmost;
   double approach_cone_deg = 35.0;
   double timeout_ms = 10000.0;
 };
@@ -129,12 +165,17 @@ struct DdsRobotConfig {
   double connect_timeout_ms = 3000.0;
 };
 
+enum class RobotBackend { kSim, kDds };
+constexpr std::array<EnumName<RobotBackend>, 2> enumNames(RobotBackend) {
+  return {{{RobotBackend::kSim, "sim"}, {RobotBackend::kDds, "dds"}}};
+}
+
 struct RobotConfig {
-  std::string backend = "sim";
+  RobotBackend backend = RobotBackend::kSim;
   DdsRobotConfig dds;
   double max_speed_mm_s = 1000.0;
   double max_accel_mm_s2 = 2000.0;
-  Pose home = Pose::Identity();
+  Pose home = poseFromXyzRpyDeg({300, 0, 500}, {180, 0, 0});
   double move_timeout_ms = 15000.0;
   FaultInjection fault;
 };
@@ -152,9 +193,17 @@ struct CanGripperConfig {
 // The gripper's kind: two fingers closing on the part, or a suction cup (or a needle pad) sealing
 // on its surface. A grasp frame names the kind it is for (GraspConfig::gripper).
 enum class GripperKind { kParallel, kSuction };
+constexpr std::array<EnumName<GripperKind>, 2> enumNames(GripperKind) {
+  return {{{GripperKind::kParallel, "parallel"}, {GripperKind::kSuction, "suction"}}};
+}
+// dio: valve_open/valve_close outputs and a part_present input.
+enum class GripperBackend { kSim, kCan, kDio };
+constexpr std::array<EnumName<GripperBackend>, 3> enumNames(GripperBackend) {
+  return {{{GripperBackend::kSim, "sim"}, {GripperBackend::kCan, "can"}, {GripperBackend::kDio, "dio"}}};
+}
 
 struct GripperConfig {
-  std::string backend = "sim";
+  GripperBackend backend = GripperBackend::kSim;
   GripperKind kind = GripperKind::kParallel;
   CanGripperConfig can;
   double stroke_mm = 140.0;  // fully open finger gap
@@ -173,8 +222,13 @@ struct GripperConfig {
   FaultInjection fault;
 };
 
+enum class DioBackend { kSim, kModbusRemoteIo };
+constexpr std::array<EnumName<DioBackend>, 2> enumNames(DioBackend) {
+  return {{{DioBackend::kSim, "sim"}, {DioBackend::kModbusRemoteIo, "modbus-remote-io"}}};
+}
+
 struct DioConfig {
-  std::string backend = "sim";
+  DioBackend backend = DioBackend::kSim;
   double debounce_ms = 10.0;
   std::map<std::string, int> inputs;   // signal -> channel
   std::map<std::string, int> outputs;  // signal -> channel
@@ -185,11 +239,20 @@ struct DioConfig {
   FaultInjection fault;
 };
 
+// abcd: the high word first.
 enum class WordOrder { kAbcd, kCdab };
+constexpr std::array<EnumName<WordOrder>, 2> enumNames(WordOrder) {
+  return {{{WordOrder::kAbcd, "abcd"}, {WordOrder::kCdab, "cdab"}}};
+}
 enum class HeartbeatLossAction { kHold, kStop, kAbort };
+constexpr std::array<EnumName<HeartbeatLossAction>, 3> enumNames(HeartbeatLossAction) {
+  return {{{HeartbeatLossAction::kHold, "hold"}, {HeartbeatLossAction::kStop, "stop"}, {HeartbeatLossAction::kAbort, "abort"}}};
+}
+enum class PlcBackend { kModbusTcp };
+constexpr std::array<EnumName<PlcBackend>, 1> enumNames(PlcBackend) { return {{{PlcBackend::kModbusTcp, "modbus-tcp"}}}; }
 
 struct PlcConfig {
-  std::string backend = "modbus-tcp";
+  PlcBackend backend = PlcBackend::kModbusTcp;
   std::string bind_address = "127.0.0.1";
   int port = 1502;
   int unit_id = 1;
@@ -205,7 +268,7 @@ struct PlcConfig {
 };
 
 struct GraspConfig {
-  std::string name;
+  std::string name = "grasp";
   // grasp z: approach direction. Parallel: origin between the finger tips, x the closing axis.
   // Suction: origin at the pad's centre on the part's surface.
   Pose part_T_grasp = Pose::Identity();
@@ -213,6 +276,9 @@ struct GraspConfig {
 };
 
 enum class Symmetry { kNone, kRotationalZ };
+constexpr std::array<EnumName<Symmetry>, 2> enumNames(Symmetry) {
+  return {{{Symmetry::kNone, "none"}, {Symmetry::kRotationalZ, "rotational_z"}}};
+}
 
 struct PartConfig {
   std::string name;
@@ -226,21 +292,27 @@ struct BinConfig {
   std::array<double, 2> inner_size_mm{400.0, 300.0};
   double wall_height_mm = 150.0;
   double wall_thickness_mm = 10.0;
-  Pose base_T_bin = Pose::Identity();  // bin frame: origin at the centre of the inner floor, z up
+  Pose base_T_bin = poseFromXyzRpyDeg({500, 0, 0}, {0, 0, 0});  // bin frame: origin at the centre of the inner floor, z up
   // Perception looks inside the walls up to this far above the rim (a heap may stand above it).
   double roi_above_rim_mm = 100.0;
-  // The floor from base_T_bin is refined per scan from the depths within this of it, where enough
-  // of it shows; a heap that covers it leaves the configured floor.
-  double floor_search_mm = 15.0;
+  // When over 0, the floor from base_T_bin is refined per scan from the depths within this of it,
+  // where enough of it shows; a heap that covers it leaves the configured floor.
+  double floor_search_mm = 0.0;
   // Empty means the depth image shows less than empty_area_mm2 of anything higher than
   // empty_height_mm above the floor inside the walls.
   double empty_height_mm = 10.0;
   double empty_area_mm2 = 400.0;
 };
 
+// How the simulator fills the bin: parts apart on the floor, dropped onto each other, or a heap.
+enum class Scenario { kSeparated, kStacked, kPile };
+constexpr std::array<EnumName<Scenario>, 3> enumNames(Scenario) {
+  return {{{Scenario::kSeparated, "separated"}, {Scenario::kStacked, "stacked"}, {Scenario::kPile, "pile"}}};
+}
+
 struct SimCellConfig {
   double time_scale = 4.0;  // simulated seconds per real second
-  std::string scenario = "separated";  // separated | stacked | pile
+  Scenario scenario = Scenario::kSeparated;
   int part_count = 9;
   uint64_t seed = 1;
   int part_index = 0;  // which of `parts` fills the bin
@@ -259,7 +331,7 @@ struct CycleConfig {
   // picked (the heap has changed); 0: every scan's grasps are tried as they come.
   double failed_grasp_radius_mm = 20.0;
   double step_timeout_ms = 15000.0;
-  double empty_scans_before_suspend = 2;
+  int empty_scans_before_suspend = 2;
 };
 
 // Station telemetry on DDS, for a line controller watching many stations.
@@ -290,6 +362,9 @@ struct WebConfig {
 // parts, bin); a conveyor station sorts bits off a belt with a 2D camera (the `conveyor` section,
 // read by src/conveyor/conveyor_config.cpp from the same file).
 enum class StationKind { kBin, kConveyor };
+constexpr std::array<EnumName<StationKind>, 2> enumNames(StationKind) {
+  return {{{StationKind::kBin, "bin"}, {StationKind::kConveyor, "conveyor"}}};
+}
 
 struct StationConfig {
   std::string source_file;

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "core/enum_names.hpp"
 #include "core/pose.hpp"
 
 namespace picker::config {
@@ -39,6 +40,13 @@ class MapReader {
   bool flag(const std::string& key, bool def, const char* meaning);
   std::string choice(const std::string& key, const std::string& def,
                      const std::vector<std::string>& allowed, const char* meaning);
+  // One of an enum's names (core/enum_names.hpp); the docs list them all.
+  template <NamedEnum E>
+  E choice(const std::string& key, E def, const char* meaning) {
+    std::vector<std::string> allowed;
+    for (const auto& n : enumNames(def)) allowed.push_back(n.name);
+    return *parseName<E>(choice(key, picker::name(def), allowed, meaning));
+  }
   std::string text(const std::string& key, const std::string& def, const char* meaning);
   // A file path relative to the config file's folder; checked readable when non-empty.
   std::string filePath(const std::string& key, const std::string& def, bool required,

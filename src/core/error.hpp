@@ -9,7 +9,7 @@
 namespace picker {
 
 // What kind of failure an Error is, for whoever decides what to do about it: the supervisor maps
-// a device's code to the StopReason the PLC reads (supervisor/stop_reasons.cpp), so that a lost
+// a device's code to the StopReason the PLC reads (stopReasonFor, supervisor/fault_matrix.cpp), so that a lost
 // device, a timeout and a fault are told apart by the device that saw them, not guessed later.
 enum class ErrorCode : uint8_t {
   kFailed = 0,        // failed; nothing more is known

@@ -99,18 +99,14 @@ Cloud::Ptr issKeypoints(const Cloud& cloud, const FeatureOptions& o) {
 }
 
 Expected<FeatureModel> buildFeatureModel(const PartModel& model, const FeatureOptions& o) {
-  if (o.descriptor != "shot" && o.descriptor != "fpfh")
-    return Error{"feature recognition: descriptor '" + o.descriptor + "' is not shot or fpfh"};
-  if (o.grouping != "gc" && o.grouping != "hough")
-    return Error{"feature recognition: grouping '" + o.grouping + "' is not gc or hough"};
   FeatureModel f;
   f.keypoints = issKeypoints(*model.points, o);
   if (f.keypoints->size() < 3)
     return Error{"feature recognition: model " + model.name + " gives only " + std::to_string(f.keypoints->size()) +
                  " ISS keypoints; lower perception feature radii"};
-  if (o.descriptor == "shot") f.shot = describe<pcl::SHOT352>(f.keypoints, model.points, o);
+  if (o.descriptor == Descriptor::kShot) f.shot = describe<pcl::SHOT352>(f.keypoints, model.points, o);
   else f.fpfh = describe<pcl::FPFHSignature33>(f.keypoints, model.points, o);
-  if (o.grouping == "hough") f.lrf = referenceFrames(f.keypoints, model.points, o.lrf_radius_mm);
+  if (o.grouping == Grouping::kHough) f.lrf = referenceFrames(f.keypoints, model.points, o.lrf_radius_mm);
   return f;
 }
 
@@ -132,7 +128,7 @@ FeatureRecognitionResult recognizeByFeatures(const Cloud& scene_in, const PartMo
 
   t = Clock::now();
   pcl::CorrespondencesPtr corr;
-  if (o.descriptor == "shot") {
+  if (o.descriptor == Descriptor::kShot) {
     auto d = describe<pcl::SHOT352>(keys, scene, o);
     r.descriptors_ms = msSince(t);
     t = Clock::now();
@@ -150,7 +146,7 @@ FeatureRecognitionResult recognizeByFeatures(const Cloud& scene_in, const PartMo
   std::vector<Eigen::Matrix4f, Eigen::aligned_allocator<Eigen::Matrix4f>> poses;
   std::vector<pcl::Correspondences> groups;
   if (corr->size() >= 3) {
-    if (o.grouping == "gc") {
+    if (o.grouping == Grouping::kGeometricConsistency) {
       pcl::GeometricConsistencyGrouping<Point, Point> gc;
       gc.setGCSize(o.group_size_mm);
       gc.setGCThreshold(o.group_threshold);

@@ -25,12 +25,12 @@ struct FeatureOptions {
   double iss_salient_radius_mm = 12.0;
   double iss_non_max_radius_mm = 8.0;
   int iss_min_neighbors = 5;
-  std::string descriptor = "shot";  // shot | fpfh
+  Descriptor descriptor = Descriptor::kShot;
   double descriptor_radius_mm = 25.0;
   // Descriptor matches kept: squared L2 distance below this (SHOT is normalised: 0.25 as in PCL's
   // tutorial; FPFH sub-histograms sum to 100 each, so its distances are larger: 200 works).
   double max_descriptor_distance = 0.25;
-  std::string grouping = "gc";  // gc (geometric consistency) | hough
+  Grouping grouping = Grouping::kGeometricConsistency;
   double group_size_mm = 10.0;
   int group_threshold = 5;
   double lrf_radius_mm = 20.0;  // hough: BOARD local reference frames

@@ -62,10 +62,10 @@ FeatureOptions featureOptionsFrom(const PerceptionConfig& p) {
   o.lrf_radius_mm = p.descriptor_radius_mm;
   o.group_size_mm = p.group_size_mm;
   o.group_threshold = p.group_threshold;
-  o.max_descriptor_distance = p.descriptor == "shot" ? 0.25 : 200.0;
+  o.max_descriptor_distance = p.descriptor == Descriptor::kShot ? 0.25 : 200.0;
   o.icp.max_correspondence = p.icp_max_correspondence_mm;
   o.icp.iterations = p.icp_iterations;
-  o.icp.point_to_plane = p.icp_metric == "point_to_plane";
+  o.icp.point_to_plane = p.icp_metric == IcpMetric::kPointToPlane;
   o.inlier_mm = std::max(2.0, p.voxel_mm);
   o.min_support = p.min_coverage;
   o.visible_side_only = true;
@@ -92,7 +92,7 @@ Expected<std::unique_ptr<Pipeline>> Pipeline::create(const PipelineOptions& opti
       return Error{"part " + m.name + ": the model has " + std::to_string(m.points ? m.points->size() : 0) +
                    " points; a part model needs a surface"};
   std::vector<FeatureModel> features;
-  if (options.perception.method == "features") {
+  if (options.perception.method == RecognitionMethod::kFeatures) {
     const FeatureOptions fo = featureOptionsFrom(options.perception);
     for (const auto& m : models) {
       auto f = buildFeatureModel(m, fo);
@@ -141,7 +141,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   PerceptionResult result;
 
   // Segmentation "organized" works on the image's grid: the region keeps it (NaN outside) only then.
-  const bool segment_image = organized && po.method == "pca_icp" && po.segmentation == "organized";
+  const bool segment_image = organized && po.method == RecognitionMethod::kPcaIcp && po.segmentation == Segmentation::kOrganized;
 
   // ROI: the configured bin, in the camera frame.
   std::optional<Pose> camera_T_bin;
@@ -264,7 +264,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
     clean = removeOutliers(*above.cloud, {});
     result.timing_ms["outliers"] = clean.elapsed_ms;
   }
-  if (po.method == "features") {
+  if (po.method == RecognitionMethod::kFeatures) {
     if (static_cast<size_t>(part_index) >= features_.size())
       return Error{"part " + model.name + " has no feature model (the pipeline was built for another method)"};
     // The sorting cell's method on everything above the floor: no clustering needed.
@@ -307,7 +307,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   // too).
   if (model.symmetry == Symmetry::kRotationalZ) cl.attach_mm = kFlankAttachMm;
   ClusterResult clusters;
-  if (po.segmentation == "region_growing") {
+  if (po.segmentation == Segmentation::kRegionGrowing) {
     RegionGrowingOptions rg;
     rg.smoothness_deg = po.smoothness_deg;
     rg.max_curvature = po.max_curvature;
@@ -336,7 +336,7 @@ Expected<PerceptionResult> Pipeline::perceiveCloud(Cloud::Ptr cloud, const Pose&
   RegistrationOptions ro;
   ro.max_correspondence_mm = po.icp_max_correspondence_mm;
   ro.iterations = po.icp_iterations;
-  ro.point_to_plane = po.icp_metric == "point_to_plane";
+  ro.point_to_plane = po.icp_metric == IcpMetric::kPointToPlane;
   ro.inlier_mm = std::max(2.0, po.voxel_mm);
   ro.floor = plane.coefficients;
   ro.contact_mm = po.floor_contact_mm;

@@ -1069,7 +1069,7 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
     r.rejected_collision += po.rejected_collision;
     r.rejected_covered += po.rejected_covered;
   }
-  if (o.order == "most_visible") {
+  if (o.order == GraspOrder::kMostVisible) {
     std::stable_sort(r.grasps.begin(), r.grasps.end(), [&](const GraspCandidate& a, const GraspCandidate& b) {
       return objects[static_cast<size_t>(a.object)].points > objects[static_cast<size_t>(b.object)].points;
     });

@@ -242,7 +242,7 @@ struct GraspOptions {
   double tool_length_mm = 150.0;
   double seal_depth_mm = 6.0;
   double min_seal = 0.8;
-  std::string order = "topmost";
+  GraspOrder order = GraspOrder::kTopmost;
   // Optional bin, camera frame: fingers must stay inside its inner walls and above its floor.
   std::optional<Pose> camera_T_bin;
   Eigen::Vector2d bin_inner_mm{0, 0};

@@ -134,13 +134,11 @@ void SimCell::rebuildPhysics() {
   }
 }
 
-SceneReport SimCell::generate(const std::string& scenario, int count, int type, uint64_t seed) {
+SceneReport SimCell::generate(Scenario scenario, int count, int type, uint64_t seed) {
   std::lock_guard<std::mutex> lock(mutex_);
   std::mt19937_64 rng(seed * 2654435761ULL + 12345);
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
   const auto& bin = config_.bin;
   const double lx = bin.inner_size_mm[0], ly = bin.inner_size_mm[1];
-  const TriangleMesh& mesh = meshes_.at(static_cast<size_t>(type));
   parts_.clear();
   held_ = -1;
   SceneReport report;
@@ -148,86 +146,10 @@ SceneReport SimCell::generate(const std::string& scenario, int count, int type, 
   physics_ = std::make_unique<Physics>();
   for (const auto& b : bin_boxes_) physics_->addStaticBox(b);
   body_.clear();
-  const double mass = config_.parts.at(static_cast<size_t>(type)).mass_kg;
-
-  if (scenario == "separated") {
-    // Lying or standing, no contact, room for the fingers between parts.
-    constexpr double kGap = 45.0, kWallGap = 30.0;
-    std::vector<Rect2> rects;
-    for (int i = 0; i < count; ++i) {
-      for (int attempt = 0; attempt < 20000; ++attempt) {
-        Eigen::Matrix3d R;
-        const double yaw = uni(rng) * 2 * M_PI;
-        if (uni(rng) < 0.7)  // lying: part z horizontal
-          R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX());
-        else
-          R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
-              Eigen::AngleAxisd(uni(rng) < 0.5 ? 0.0 : M_PI, Eigen::Vector3d::UnitX());
-        double lowest = 1e9;  // rests on the floor: lift by the lowest vertex
-        for (const auto& v : mesh.vertices) lowest = std::min(lowest, (R * v.cast<double>()).z());
-        // Footprint in the bin frame, axes from the part's horizontal extent.
-        Rect2 r;
-        Eigen::Vector3d axis_x = R.col(2);
-        axis_x.z() = 0;
-        if (axis_x.norm() < 0.5) {  // standing: any horizontal axis
-          axis_x = R.col(0);
-          axis_x.z() = 0;
-        }
-        axis_x.normalize();
-        r.ax = axis_x.head<2>();
-        r.ay = Eigen::Vector2d(-r.ax.y(), r.ax.x());
-        r.hx = r.hy = 0;
-        for (const auto& v : mesh.vertices) {
-          const Eigen::Vector3d p = R * v.cast<double>();
-          r.hx = std::max(r.hx, std::abs(p.head<2>().dot(r.ax)));
-          r.hy = std::max(r.hy, std::abs(p.head<2>().dot(r.ay)));
-        }
-        const double ex = std::abs(r.ax.x()) * r.hx + std::abs(r.ay.x()) * r.hy;
-        const double ey = std::abs(r.ax.y()) * r.hx + std::abs(r.ay.y()) * r.hy;
-        const double free_x = lx / 2 - ex - kWallGap, free_y = ly / 2 - ey - kWallGap;
-        if (free_x <= 0 || free_y <= 0) continue;
-        r.c = Eigen::Vector2d((uni(rng) * 2 - 1) * free_x, (uni(rng) * 2 - 1) * free_y);
-        bool clash = false;
-        for (const auto& o : rects) clash = clash || overlaps(r, o, kGap);
-        if (clash) continue;
-        rects.push_back(r);
-        SimPart p;
-        p.type = type;
-        Pose bin_T_part = Pose::Identity();
-        bin_T_part.linear() = R;
-        bin_T_part.translation() = Eigen::Vector3d(r.c.x(), r.c.y(), -lowest + 0.6);
-        p.base_T_part = bin.base_T_bin * bin_T_part;
-        parts_.push_back(p);
-        body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
-        break;
-      }
-    }
-    report.settle = physics_->settle(2.0);
-  } else if (scenario == "pile") {
-    report.settle = dropPile(count, type, rng);
-  } else {
-    // A disordered pile: dropped one by one from above the pile, random orientations.
-    const double radius = mesh.maxCorner().cast<double>().norm();
-    double top = 0;
-    for (int i = 0; i < count; ++i) {
-      SimPart p;
-      p.type = type;
-      Pose bin_T_part = Pose::Identity();
-      bin_T_part.linear() = randomRotation(rng);
-      const double mx = std::max(0.0, lx / 2 - radius - 10), my = std::max(0.0, ly / 2 - radius - 10);
-      bin_T_part.translation() = Eigen::Vector3d((uni(rng) * 2 - 1) * mx * 0.6, (uni(rng) * 2 - 1) * my * 0.6,
-                                                 top + radius + 20);
-      p.base_T_part = bin.base_T_bin * bin_T_part;
-      parts_.push_back(p);
-      body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
-      if (i % 3 == 2 || i == count - 1) {
-        physics_->settle(3.0);
-        top = 0;
-        for (size_t k = 0; k < parts_.size(); ++k)
-          top = std::max(top, (bin.base_T_bin.inverse() * physics_->pose(body_[k])).translation().z());
-      }
-    }
-    report.settle = physics_->settle(5.0);
+  switch (scenario) {
+    case Scenario::kSeparated: report.settle = placeSeparated(count, type, rng); break;
+    case Scenario::kStacked: report.settle = dropStacked(count, type, rng); break;
+    case Scenario::kPile: report.settle = dropPile(count, type, rng); break;
   }
   for (size_t i = 0; i < parts_.size(); ++i) parts_[i].base_T_part = physics_->pose(body_[i]);
   // Parts that bounced out of the bin are not in it.
@@ -241,6 +163,96 @@ SceneReport SimCell::generate(const std::string& scenario, int count, int type, 
   report.settle_wall_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   dirty_ = false;
   return report;
+}
+
+SettleReport SimCell::placeSeparated(int count, int type, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  const auto& bin = config_.bin;
+  const double lx = bin.inner_size_mm[0], ly = bin.inner_size_mm[1];
+  const TriangleMesh& mesh = meshes_.at(static_cast<size_t>(type));
+  const double mass = config_.parts.at(static_cast<size_t>(type)).mass_kg;
+  // Lying or standing, no contact, room for the fingers between parts.
+  constexpr double kGap = 45.0, kWallGap = 30.0;
+  std::vector<Rect2> rects;
+  for (int i = 0; i < count; ++i) {
+    for (int attempt = 0; attempt < 20000; ++attempt) {
+      Eigen::Matrix3d R;
+      const double yaw = uni(rng) * 2 * M_PI;
+      if (uni(rng) < 0.7)  // lying: part z horizontal
+        R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX());
+      else
+        R = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+            Eigen::AngleAxisd(uni(rng) < 0.5 ? 0.0 : M_PI, Eigen::Vector3d::UnitX());
+      double lowest = 1e9;  // rests on the floor: lift by the lowest vertex
+      for (const auto& v : mesh.vertices) lowest = std::min(lowest, (R * v.cast<double>()).z());
+      // Footprint in the bin frame, axes from the part's horizontal extent.
+      Rect2 r;
+      Eigen::Vector3d axis_x = R.col(2);
+      axis_x.z() = 0;
+      if (axis_x.norm() < 0.5) {  // standing: any horizontal axis
+        axis_x = R.col(0);
+        axis_x.z() = 0;
+      }
+      axis_x.normalize();
+      r.ax = axis_x.head<2>();
+      r.ay = Eigen::Vector2d(-r.ax.y(), r.ax.x());
+      r.hx = r.hy = 0;
+      for (const auto& v : mesh.vertices) {
+        const Eigen::Vector3d p = R * v.cast<double>();
+        r.hx = std::max(r.hx, std::abs(p.head<2>().dot(r.ax)));
+        r.hy = std::max(r.hy, std::abs(p.head<2>().dot(r.ay)));
+      }
+      const double ex = std::abs(r.ax.x()) * r.hx + std::abs(r.ay.x()) * r.hy;
+      const double ey = std::abs(r.ax.y()) * r.hx + std::abs(r.ay.y()) * r.hy;
+      const double free_x = lx / 2 - ex - kWallGap, free_y = ly / 2 - ey - kWallGap;
+      if (free_x <= 0 || free_y <= 0) continue;
+      r.c = Eigen::Vector2d((uni(rng) * 2 - 1) * free_x, (uni(rng) * 2 - 1) * free_y);
+      bool clash = false;
+      for (const auto& o : rects) clash = clash || overlaps(r, o, kGap);
+      if (clash) continue;
+      rects.push_back(r);
+      SimPart p;
+      p.type = type;
+      Pose bin_T_part = Pose::Identity();
+      bin_T_part.linear() = R;
+      bin_T_part.translation() = Eigen::Vector3d(r.c.x(), r.c.y(), -lowest + 0.6);
+      p.base_T_part = bin.base_T_bin * bin_T_part;
+      parts_.push_back(p);
+      body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
+      break;
+    }
+  }
+  return physics_->settle(2.0);
+}
+
+SettleReport SimCell::dropStacked(int count, int type, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  const auto& bin = config_.bin;
+  const double lx = bin.inner_size_mm[0], ly = bin.inner_size_mm[1];
+  const TriangleMesh& mesh = meshes_.at(static_cast<size_t>(type));
+  const double mass = config_.parts.at(static_cast<size_t>(type)).mass_kg;
+  // A disordered pile: dropped one by one from above the pile, random orientations.
+  const double radius = mesh.maxCorner().cast<double>().norm();
+  double top = 0;
+  for (int i = 0; i < count; ++i) {
+    SimPart p;
+    p.type = type;
+    Pose bin_T_part = Pose::Identity();
+    bin_T_part.linear() = randomRotation(rng);
+    const double mx = std::max(0.0, lx / 2 - radius - 10), my = std::max(0.0, ly / 2 - radius - 10);
+    bin_T_part.translation() = Eigen::Vector3d((uni(rng) * 2 - 1) * mx * 0.6, (uni(rng) * 2 - 1) * my * 0.6,
+                                               top + radius + 20);
+    p.base_T_part = bin.base_T_bin * bin_T_part;
+    parts_.push_back(p);
+    body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
+    if (i % 3 == 2 || i == count - 1) {
+      physics_->settle(3.0);
+      top = 0;
+      for (size_t k = 0; k < parts_.size(); ++k)
+        top = std::max(top, (bin.base_T_bin.inverse() * physics_->pose(body_[k])).translation().z());
+    }
+  }
+  return physics_->settle(5.0);
 }
 
 SettleReport SimCell::dropPile(int count, int type, std::mt19937_64& rng) {

@@ -47,7 +47,7 @@ class SimCell final : public GraspWorld {
   // New scene: `count` parts of `type`. Scenario "separated": apart on the floor, room for the
   // fingers between them; "stacked": dropped onto the middle of the floor, a few on others;
   // "pile": a heap over the whole bin, touching each other and the walls, several layers deep.
-  SceneReport generate(const std::string& scenario, int count, int type, uint64_t seed);
+  SceneReport generate(Scenario scenario, int count, int type, uint64_t seed);
   // Settles the remaining parts if a pick disturbed them.
   SettleReport settleIfNeeded();
 
@@ -81,6 +81,9 @@ class SimCell final : public GraspWorld {
   // With mutex_ held: the suction pad's close, and the last step of either (the part held, or pinned).
   GraspReport closeSuction(const Pose& base_T_tcp, double approach_mm);
   GraspReport take(int best, GraspReport r);
+  // The scenarios: parts apart on the floor; dropped a few at a time onto each other; a heap.
+  SettleReport placeSeparated(int count, int type, std::mt19937_64& rng);
+  SettleReport dropStacked(int count, int type, std::mt19937_64& rng);
   SettleReport dropPile(int count, int type, std::mt19937_64& rng);
   int layersLocked() const;
   void buildBin();

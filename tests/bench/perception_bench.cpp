@@ -67,7 +67,7 @@ int main(int argc, char** argv) {
       std::map<std::string, std::vector<double>> stages;
       for (int s = 0; s < scenes; ++s) {
         sim::SimCell cell(config.value());
-        layers += cell.generate(scenario, count, part, static_cast<uint64_t>(first_seed + s)).layers;
+        layers += cell.generate(*parseName<Scenario>(scenario_name), count, part, static_cast<uint64_t>(first_seed + s)).layers;
         cell.computeVisibility();
         const auto frame = cell.render(noisy, static_cast<uint64_t>(first_seed - 999 + s));  // bin 1000 + s: frame s + 1
         if (const char* dir = std::getenv("BENCH_SAVE")) {  // each scene as `picker sim scene` writes one

@@ -18,7 +18,7 @@ int main(int argc, char** argv) {
       int at_rest = 0;
       for (int s = 0; s < scenes; ++s) {
         sim::SimCell cell(config.value());
-        const auto rep = cell.generate(scenario, 9, part, static_cast<uint64_t>(100 + s));
+        const auto rep = cell.generate(*parseName<Scenario>(scenario), 9, part, static_cast<uint64_t>(100 + s));
         settle_ms.push_back(rep.settle_wall_ms);
         settle_sim_s.push_back(rep.settle.simulated_s);
         pen.push_back(rep.settle.max_penetration_mm);

@@ -52,7 +52,7 @@ class ConfigVariant : public ::testing::Test {
 TEST(Config, ShippedStationLoads) {
   auto c = loadStationConfig(kStation);
   ASSERT_TRUE(c) << c.error().message;
-  EXPECT_EQ(c->camera.backend, "sim");
+  EXPECT_EQ(c->camera.backend, CameraBackend::kSim);
   EXPECT_EQ(c->camera.intrinsics.width, 512);
   EXPECT_DOUBLE_EQ(c->camera.intrinsics.fx, 365.5);
   EXPECT_EQ(c->plc.port, 1502);
@@ -158,7 +158,7 @@ TEST_F(ConfigVariant, RealBackendsAreChosenByName) {
   auto c = loadStationConfig(variant("camera:\n  backend: sim",
                                      "camera:\n  backend: openni2\n  openni2: {uri: Dummy, width: 320, height: 240}"));
   ASSERT_TRUE(c) << c.error().message;
-  EXPECT_EQ(c->camera.backend, "openni2");
+  EXPECT_EQ(c->camera.backend, CameraBackend::kOpenNi2);
   EXPECT_EQ(c->camera.openni2.uri, "Dummy");
   EXPECT_EQ(c->camera.openni2.width, 320);
   auto d = loadStationConfig(variant("robot:\n  backend: sim", "robot:\n  backend: dds\n  dds: {domain_id: 7, namespace: cell2}"));
@@ -218,6 +218,76 @@ TEST_F(ConfigVariant, TheWebViewsSettingsAreChecked) {
   auto off = loadStationConfig(variant("web:\n  enabled: true", "web:\n  enabled: false"));
   ASSERT_TRUE(off) << off.error().message;
   EXPECT_FALSE(off->web.enabled);
+}
+
+TEST_F(ConfigVariant, EachChoiceIsReadIntoItsEnum) {
+  auto c = loadStationConfig(variant("  method: pca_icp",
+                                     "  method: features\n  descriptor: fpfh\n  grouping: hough\n"
+                                     "  segmentation: region_growing\n  icp_metric: point_to_plane\n  grasp_order: most_visible"));
+  ASSERT_TRUE(c) << c.error().message;
+  EXPECT_EQ(c->perception.method, RecognitionMethod::kFeatures);
+  EXPECT_EQ(c->perception.descriptor, Descriptor::kFpfh);
+  EXPECT_EQ(c->perception.grouping, Grouping::kHough);
+  EXPECT_EQ(c->perception.segmentation, Segmentation::kRegionGrowing);
+  EXPECT_EQ(c->perception.icp_metric, IcpMetric::kPointToPlane);
+  EXPECT_EQ(c->perception.grasp_order, GraspOrder::kMostVisible);
+  auto bad = loadStationConfig(variant("  method: pca_icp", "  method: features\n  descriptor: sift"));
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("perception.descriptor"), std::string::npos) << bad.error().message;
+  EXPECT_NE(bad.error().message.find("one of shot, fpfh"), std::string::npos) << bad.error().message;
+}
+
+// Every name of a choice names one value, and each value's name reads back as that value.
+template <class E>
+void expectNamesRoundTrip() {
+  const auto names = enumNames(E{});
+  for (const auto& n : names) {
+    EXPECT_EQ(parseName<E>(n.name), n.value) << n.name;
+    EXPECT_STREQ(name(n.value), n.name);
+    EXPECT_EQ(std::count_if(names.begin(), names.end(), [&](const auto& m) { return m.value == n.value; }), 1) << n.name;
+  }
+  EXPECT_FALSE(parseName<E>("no such name"));
+}
+
+TEST(Config, EveryChoiceNamesEachValueOnce) {
+  expectNamesRoundTrip<CameraBackend>();
+  expectNamesRoundTrip<RecognitionMethod>();
+  expectNamesRoundTrip<Descriptor>();
+  expectNamesRoundTrip<Grouping>();
+  expectNamesRoundTrip<Segmentation>();
+  expectNamesRoundTrip<IcpMetric>();
+  expectNamesRoundTrip<GraspOrder>();
+  expectNamesRoundTrip<RobotBackend>();
+  expectNamesRoundTrip<GripperKind>();
+  expectNamesRoundTrip<GripperBackend>();
+  expectNamesRoundTrip<DioBackend>();
+  expectNamesRoundTrip<WordOrder>();
+  expectNamesRoundTrip<HeartbeatLossAction>();
+  expectNamesRoundTrip<PlcBackend>();
+  expectNamesRoundTrip<Symmetry>();
+  expectNamesRoundTrip<Scenario>();
+  expectNamesRoundTrip<StationKind>();
+  EXPECT_EQ(allowedNames<Scenario>(), "separated, stacked or pile");
+}
+
+// A section the file leaves out has the struct's defaults: the loader writes none of its own.
+TEST_F(ConfigVariant, AnAbsentSectionHasTheStructsDefaults) {
+  auto c = loadStationConfig(write("parts:\n  - name: block\n    mesh: models/cube_block.ply\n"
+                                   "    grasps: [{name: top, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [180, 0, 0]}}]\n"
+                                   "cycle:\n  place_poses: [{position_mm: [300, -480, 250], rpy_deg: [180, 0, 0]}]\n"));
+  ASSERT_TRUE(c) << c.error().message;
+  const StationConfig d;
+  EXPECT_EQ(c->bin.floor_search_mm, d.bin.floor_search_mm);
+  EXPECT_TRUE(c->bin.base_T_bin.isApprox(d.bin.base_T_bin));
+  EXPECT_TRUE(c->robot.home.isApprox(d.robot.home));
+  EXPECT_EQ(c->perception.voxel_mm, d.perception.voxel_mm);
+  EXPECT_EQ(c->perception.method, d.perception.method);
+  EXPECT_EQ(c->cycle.empty_scans_before_suspend, d.cycle.empty_scans_before_suspend);
+  EXPECT_EQ(c->camera.capture_timeout_ms, d.camera.capture_timeout_ms);
+  EXPECT_EQ(c->camera.noise.seed, d.camera.noise.seed);
+  EXPECT_EQ(c->plc.heartbeat_loss_action, d.plc.heartbeat_loss_action);
+  EXPECT_EQ(c->web.max_streams, d.web.max_streams);
+  EXPECT_EQ(c->parts.at(0).mass_kg, PartConfig{}.mass_kg);
 }
 
 }  // namespace

@@ -14,7 +14,7 @@ namespace {
 
 GripperConfig config() {
   GripperConfig g;
-  g.backend = "can";
+  g.backend = GripperBackend::kCan;
   g.stroke_mm = 140;
   g.close_time_ms = 150;
   g.can.node_id = 12;

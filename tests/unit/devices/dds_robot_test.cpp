@@ -20,7 +20,7 @@ int testDomain() { return 100 + static_cast<int>(::getpid() % 100); }
 
 RobotConfig robotConfig() {
   RobotConfig r;
-  r.backend = "dds";
+  r.backend = RobotBackend::kDds;
   r.max_speed_mm_s = 2000;
   r.max_accel_mm_s2 = 8000;
   r.home = poseFromXyzRpyDeg({300, 0, 500}, {180, 0, 0});

@@ -18,7 +18,7 @@ struct DioRig {
     dio_config.outputs = {{"valve_close", 4}};
     if (double_solenoid) dio_config.outputs["valve_open"] = 5;
     dio_config.inputs = {{"part_present", 7}};
-    g.backend = "dio";
+    g.backend = GripperBackend::kDio;
     g.close_time_ms = 250;
     dio = std::make_unique<sim::SimDigitalIo>(dio_config);
     EXPECT_TRUE(dio->connect());

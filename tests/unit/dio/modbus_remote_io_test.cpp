@@ -32,7 +32,7 @@ TEST(ModbusRemoteIo, MirrorsTheCouplerAndSurvivesItGoingAway) {
   const int port = 21000 + getpid() % 1000;
   Coupler coupler(port);
   DioConfig c;
-  c.backend = "modbus-remote-io";
+  c.backend = DioBackend::kModbusRemoteIo;
   c.remote_port = port;
   c.inputs = {{"start", 0}, {"estop", 3}};
   c.outputs = {{"ready", 0}, {"fault", 2}};

@@ -83,8 +83,8 @@ TEST_P(MilkCarton, IsFoundWhereItIs) {
   Cloud::Ptr scene = abovePlane(*all, table.coefficients, 10.0).cloud;
 
   FeatureOptions o;
-  o.descriptor = GetParam().descriptor;
-  o.grouping = GetParam().grouping;
+  o.descriptor = *parseName<Descriptor>(GetParam().descriptor);
+  o.grouping = *parseName<Grouping>(GetParam().grouping);
   o.max_descriptor_distance = GetParam().max_descriptor_distance;
   o.visible_side_only = false;  // the model is itself one view of the carton
   o.min_support = 0.6;
@@ -95,7 +95,7 @@ TEST_P(MilkCarton, IsFoundWhereItIs) {
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   std::printf("%s + %s: %zu model keypoints, %zu scene keypoints, %zu correspondences, %d hypotheses, %zu verified, "
               "%.0f ms (keypoints %.0f, descriptors %.0f, matching %.0f, grouping %.0f, refine %.0f)\n",
-              o.descriptor.c_str(), o.grouping.c_str(), features->keypoints->size(), r.scene_keypoints, r.correspondences, r.hypotheses,
+              name(o.descriptor), name(o.grouping), features->keypoints->size(), r.scene_keypoints, r.correspondences, r.hypotheses,
               r.instances.size(), ms, r.keypoints_ms, r.descriptors_ms, r.matching_ms, r.grouping_ms, r.refine_ms);
   ASSERT_FALSE(r.instances.empty());
   const Pose truth = knownMove().inverse();
@@ -115,18 +115,6 @@ INSTANTIATE_TEST_SUITE_P(Methods, MilkCarton,
                          ::testing::Values(Method{"shot", "gc", 0.25}, Method{"shot", "hough", 0.25},
                                            Method{"fpfh", "gc", 200}),
                          [](const auto& info) { return info.param.descriptor + "_" + info.param.grouping; });
-
-TEST(FeatureRecognition, UnknownOptionsAreRefused) {
-  Cloud::Ptr pts = voxel(loadMm("pcl/milk.pcd"), 3.0f);
-  estimateNormals(*pts, 12);
-  const PartModel model = modelFromCloud("milk", pts, Symmetry::kNone);
-  FeatureOptions o;
-  o.descriptor = "sift";
-  EXPECT_FALSE(buildFeatureModel(model, o));
-  o.descriptor = "fpfh";
-  o.grouping = "ransac";
-  EXPECT_FALSE(buildFeatureModel(model, o));
-}
 
 }  // namespace
 }  // namespace picker::perception

@@ -58,7 +58,7 @@ Match compare(const PerceptionResult& r, const std::vector<sim::SimPart>& truth,
 // perceived. The benchmark's bin s is layout 1000 + s, frame s + 1.
 Expected<PerceptionResult> perceiveBin(sim::SimCell& cell, Pipeline& pipeline, const StationConfig& c,
                                        const char* scenario, int part, uint64_t layout_seed, uint64_t frame_seed) {
-  cell.generate(scenario, 9, part, layout_seed);
+  cell.generate(*parseName<Scenario>(scenario), 9, part, layout_seed);
   cell.computeVisibility();
   const auto frame = cell.render(true, frame_seed);
   DepthFrame f;
@@ -271,7 +271,7 @@ TEST(Pipeline, LaysBlocksOnTheFloorFlat) {
 // grazing flank), so it finds most of the parts rather than all, and nothing that is not there.
 TEST(Pipeline, OrganizedSegmentationFindsSeparatedBobbinsWithoutFalsePositives) {
   auto c = station();
-  c.perception.segmentation = "organized";
+  c.perception.segmentation = Segmentation::kOrganized;
   sim::SimCell cell(c);
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
   ASSERT_TRUE(pipeline) << pipeline.error().message;
@@ -296,7 +296,7 @@ TEST(Pipeline, OrganizedSegmentationFindsSeparatedBobbinsWithoutFalsePositives) 
 // when empty.
 TEST(Pipeline, SortingCellMethodRunsFromTheConfigurationWithoutFalsePositives) {
   auto c = station();
-  c.perception.method = "features";
+  c.perception.method = RecognitionMethod::kFeatures;
   sim::SimCell cell(c);
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
   ASSERT_TRUE(pipeline) << pipeline.error().message;
@@ -324,7 +324,7 @@ TEST(Pipeline, SortingCellMethodRunsFromTheConfigurationWithoutFalsePositives) {
 TEST(Pipeline, EmptyBinGivesAnEmptyResultWithAReason) {
   const auto c = station();
   sim::SimCell cell(c);
-  cell.generate("separated", 0, 0, 1);
+  cell.generate(Scenario::kSeparated, 0, 0, 1);
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
   ASSERT_TRUE(pipeline);
   const auto frame = cell.render(true, 1);
@@ -372,7 +372,7 @@ TEST(Pipeline, AHeapThatHidesTheFloorIsContentsWithPartsFound) {
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
   ASSERT_TRUE(pipeline) << pipeline.error().message;
   for (uint64_t seed : {11, 12}) {
-    const auto report = cell.generate("pile", c.sim.part_count, c.sim.part_index, seed);
+    const auto report = cell.generate(Scenario::kPile, c.sim.part_count, c.sim.part_index, seed);
     ASSERT_GE(report.layers, 3);
     auto r = perceiveScene(cell, *pipeline.value(), c, c.sim.part_index, seed);
     ASSERT_TRUE(r) << r.error().message;
@@ -411,7 +411,7 @@ TEST(Pipeline, ExplainingAwayAndAxialSlidesFindMoreOfAHeap) {
   }
   sim::SimCell cell(c);
   for (uint64_t seed : {7000, 7001, 7002}) {
-    cell.generate("pile", c.sim.part_count, kCheese, seed);
+    cell.generate(Scenario::kPile, c.sim.part_count, kCheese, seed);
     for (auto& v : variants) {
       auto r = perceiveScene(cell, *v.pipeline, c, kCheese, seed);
       ASSERT_TRUE(r) << r.error().message;
@@ -447,7 +447,7 @@ TEST(Pipeline, ASuctionPadFindsGraspsInAHeapThatHold) {
   sim::SimCell cell(suction);
   size_t pad_grasps = 0, finger_grasps = 0;
   for (uint64_t seed : {1, 2, 3}) {
-    cell.generate("pile", suction.sim.part_count, suction.sim.part_index, seed);
+    cell.generate(Scenario::kPile, suction.sim.part_count, suction.sim.part_index, seed);
     auto by_pad = perceiveScene(cell, *pad.value(), suction, suction.sim.part_index, seed);
     auto by_fingers = perceiveScene(cell, *fingers.value(), parallel, parallel.sim.part_index, seed);
     ASSERT_TRUE(by_pad && by_fingers);
@@ -469,7 +469,7 @@ TEST(Pipeline, OnePartUnrecognizedIsStillContents) {
   auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
   ASSERT_TRUE(pipeline);
   constexpr int kCube = 2, kCheese = 0;
-  cell.generate("separated", 1, kCube, 3);
+  cell.generate(Scenario::kSeparated, 1, kCube, 3);
   auto r = perceiveScene(cell, *pipeline.value(), c, kCheese, 3);
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_TRUE(r->objects.empty());
@@ -485,7 +485,7 @@ TEST(Pipeline, OnePartUnrecognizedIsStillContents) {
 TEST(BinFloor, RefinesAFloorTheCalibrationMisplaces) {
   const auto c = station();
   sim::SimCell cell(c);
-  cell.generate("separated", 0, 0, 1);
+  cell.generate(Scenario::kSeparated, 0, 0, 1);
   DepthFrame f;
   auto cloud = renderedCloud(cell, c, 1, f);
   ASSERT_TRUE(cloud);
@@ -602,7 +602,7 @@ TEST(Pipeline, BlocksSideBySideAreSplitOneEach) {
   int visible = 0;
   sim::SimCell cell(c);
   for (uint64_t seed : {7000, 7001, 7002}) {
-    cell.generate("pile", 30, kCube, seed);
+    cell.generate(Scenario::kPile, 30, kCube, seed);
     cell.computeVisibility();
     for (const auto& p : cell.parts()) visible += p.in_bin && p.visible_fraction >= 0.5;
     for (auto [pipeline, total] : {std::pair{split.value().get(), &by_count}, std::pair{in_two.value().get(), &by_halves}}) {
@@ -625,7 +625,7 @@ TEST(Pipeline, BlocksSideBySideAreSplitOneEach) {
 TEST(FreeSpace, TheTruePosePassesAndASlidOneDoesNot) {
   const auto c = station();
   sim::SimCell cell(c);
-  cell.generate("separated", 1, 0, 4);
+  cell.generate(Scenario::kSeparated, 1, 0, 4);
   ASSERT_EQ(cell.partsInBin(), 1);
   DepthFrame f;
   auto cloud = renderedCloud(cell, c, 4, f);

@@ -165,7 +165,7 @@ TEST(SimCell, SuctionToolHittingANeighbourFails) {
 TEST(SimCell, StackedPileSettlesAtRestWithoutInterpenetration) {
   const auto c = station();
   SimCell cell(c);
-  const auto report = cell.generate("stacked", 9, 0, 3);
+  const auto report = cell.generate(Scenario::kStacked, 9, 0, 3);
   EXPECT_TRUE(report.settle.at_rest);
   EXPECT_LT(report.settle.max_penetration_mm, 3.0);
   EXPECT_EQ(cell.partsInBin(), 9);
@@ -182,12 +182,12 @@ TEST(SimCell, PileFillsTheBinThreeLayersDeep) {
   auto loaded = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/heap.yaml");
   ASSERT_TRUE(loaded) << loaded.error().message;
   const StationConfig& c = loaded.value();
-  ASSERT_EQ(c.sim.scenario, "pile");
+  ASSERT_EQ(c.sim.scenario, Scenario::kPile);
   SimCell cell(c);
   // Cheese bobbins' heap 9003 has parts that bounce over a wall and are dropped again.
   for (const auto& [type, seed] : {std::pair<int, uint64_t>{c.sim.part_index, 1}, {c.sim.part_index, 2}, {1, 9003}}) {
     ASSERT_EQ(c.parts[1].name, "cheese_bobbin");
-    const auto report = cell.generate("pile", c.sim.part_count, type, seed);
+    const auto report = cell.generate(Scenario::kPile, c.sim.part_count, type, seed);
     EXPECT_EQ(cell.partsInBin(), c.sim.part_count) << "seed " << seed;
     EXPECT_LT(report.settle.max_penetration_mm, 3.0) << "seed " << seed;
     EXPECT_GE(report.layers, 3) << "seed " << seed;
@@ -210,7 +210,7 @@ TEST(SimCell, PileFillsTheBinThreeLayersDeep) {
 TEST(SimCell, SeparatedPartsDoNotTouch) {
   const auto c = station();
   SimCell cell(c);
-  const auto report = cell.generate("separated", 9, 0, 5);
+  const auto report = cell.generate(Scenario::kSeparated, 9, 0, 5);
   EXPECT_EQ(cell.partsInBin(), 9);
   EXPECT_TRUE(report.settle.at_rest);
   const auto parts = cell.parts();
@@ -222,8 +222,8 @@ TEST(SimCell, SeparatedPartsDoNotTouch) {
 TEST(SimCell, SameSeedSameScene) {
   const auto c = station();
   SimCell a(c), b(c);
-  a.generate("stacked", 6, 0, 11);
-  b.generate("stacked", 6, 0, 11);
+  a.generate(Scenario::kStacked, 6, 0, 11);
+  b.generate(Scenario::kStacked, 6, 0, 11);
   for (size_t i = 0; i < 6; ++i) EXPECT_TRUE(a.parts()[i].base_T_part.isApprox(b.parts()[i].base_T_part, 1e-6));
 }
 
@@ -297,7 +297,7 @@ TEST(Physics, PartsAtRestTouchTheFloorAndEachOther) {
 TEST(SimCell, ChessboardIsVisibleInTheIntensityImage) {
   const StationConfig c = station();
   SimCell cell(c);
-  cell.generate("separated", 0, 0, 1);
+  cell.generate(Scenario::kSeparated, 0, 0, 1);
   // Board 400 mm above the bin floor, facing the camera, slightly turned.
   const Pose base_T_board = poseFromXyzRpyDeg({520, 10, 400}, {0, 0, 12});
   cell.setBoard(base_T_board, {9, 6, 25});
@@ -334,7 +334,7 @@ TEST(SimCamera, DisconnectInjectionVanishesMidCapture) {
   cc.fault.disconnect_after_ops = 2;
   ManualClock clock;
   auto cell = std::make_shared<SimCell>(c);
-  cell->generate("separated", 2, 0, 1);
+  cell->generate(Scenario::kSeparated, 2, 0, 1);
   SimCamera cam(cc, clock, cell);
   ASSERT_TRUE(cam.connect());
   auto f = cam.capture();
@@ -354,7 +354,7 @@ TEST(SimGripper, ClosesOnThePartUnderTheRobot) {
   const StationConfig c = station();
   ManualClock clock;
   auto cell = std::make_shared<SimCell>(c);
-  cell->generate("separated", 1, 0, 4);
+  cell->generate(Scenario::kSeparated, 1, 0, 4);
   SimRobot robot(c.robot, clock);
   SimGripper gripper(c.gripper, c.cycle, clock, cell, &robot);
   ASSERT_TRUE(robot.connect());
@@ -386,7 +386,7 @@ TEST(SimGripper, ClosesOnThePartUnderTheRobot) {
 TEST(SceneIo, SavedSceneReloadsToTheSamePoses) {
   const StationConfig c = station();
   SimCell a(c);
-  a.generate("stacked", 5, 0, 8);
+  a.generate(Scenario::kStacked, 5, 0, 8);
   const auto frame = a.render(true, 1);
   const std::string dir = (std::filesystem::temp_directory_path() / ("picker-scene-" + std::to_string(::getpid()))).string();
   ASSERT_TRUE(saveScene(dir, a, frame, 8, "stacked"));

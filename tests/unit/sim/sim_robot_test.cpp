@@ -34,6 +34,7 @@ TEST(SimRobot, MovesAndReportsDoneOnTheStationClock) {
 TEST(SimRobot, StopHaltsWhereItIs) {
   ManualClock clock;
   RobotConfig rc;
+  rc.home = Pose::Identity();  // from the origin: halfway along x is 250 mm
   SimRobot robot(rc, clock);
   ASSERT_TRUE(robot.connect());
   ASSERT_TRUE(robot.moveTo(poseFromXyzRpyDeg({1000, 0, 0}, {0, 0, 0}), 1.0));

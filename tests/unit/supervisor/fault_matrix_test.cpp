@@ -189,7 +189,7 @@ TEST(FaultMatrixTable, EveryRowHasAnInjectionAndAUniqueId) {
 TEST_P(FaultMatrix, ReachesTheDocumentedStateInTimeAndRecovers) {
   const FaultCase& f = GetParam();
   StationConfig c = matrixConfig();
-  if (isDds(f.id)) c.robot.backend = "dds";
+  if (isDds(f.id)) c.robot.backend = RobotBackend::kDds;
   std::unique_ptr<Robot> station_robot;
   if (isDds(f.id)) station_robot = std::make_unique<DdsRobot>(c.robot);
   build(c, std::move(station_robot));
