@@ -2,9 +2,11 @@
 // The conveyor belt: a drive that runs at a set speed and an encoder that counts its travel. The
 // encoder is the conveyor station's ruler: a bit seen at one reading is found at a later one by
 // the travel between them, whatever the speed did meanwhile. Calls return at once.
+#include <memory>
 #include <string>
 
 #include "core/error.hpp"
+#include "core/guarded.hpp"
 
 namespace picker {
 
@@ -27,6 +29,28 @@ class Belt {
   virtual void disconnect() = 0;
   virtual Status run(double speed_mm_s) = 0;  // 0 stops it
   virtual BeltStatus status() = 0;
+};
+
+// A belt drive whose every call is caught (core/guarded.hpp): the conveyor line wraps its drive in
+// one, so that a driver's exception is the belt's fault, with the call named, not the station's.
+class GuardedBelt final : public Belt {
+ public:
+  explicit GuardedBelt(std::unique_ptr<Belt> belt) : belt_(std::move(belt)) {}
+  Status connect() override { return guard_.call("connect", [&] { return belt_->connect(); }); }
+  void disconnect() override { guard_.run("disconnect", [&] { belt_->disconnect(); }); }
+  Status run(double speed_mm_s) override { return guard_.call("run", [&] { return belt_->run(speed_mm_s); }); }
+  BeltStatus status() override {
+    return guard_.call("status", [&] { return belt_->status(); }, [](std::string text) {
+      BeltStatus s;
+      s.connected = true;  // it answered, with an exception: a fault, not a lost link
+      s.fault = std::move(text);
+      return s;
+    });
+  }
+
+ private:
+  std::unique_ptr<Belt> belt_;
+  ExceptionGuard guard_{"belt"};
 };
 
 }  // namespace picker

@@ -56,6 +56,7 @@ ConveyorLine::ConveyorLine(ConveyorConfig config, LineDevices devices, const Clo
       jaws_(jaws),
       tracker_options_(trackerOptions(config_, *devices_.vision)),
       tracker_(tracker_options_) {
+  if (devices_.belt) devices_.belt = std::make_unique<GuardedBelt>(std::move(devices_.belt));
   for (const auto& k : config_.detector.classes) class_names_.push_back(k.name);
   const TrackerOptions& o = tracker_options_;
   if (config_.pick.window_to_mm < o.view_to_mm)

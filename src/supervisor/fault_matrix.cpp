@@ -101,6 +101,8 @@ const std::vector<FaultCase>& conveyorFaultMatrix() {
        B::kTick, "Clear, then Reset: the device check connects the drive again, which clears its fault"},
       {"belt.stall", "belt drive", "stops answering: the drive runs but the encoder counts no travel", "in Execute",
        State::kAborted, R::kBeltFault, B::kBeltStall, "once the encoder counts again: Clear, then Reset"},
+      {"belt.throw", "belt drive", "throws an exception in its driver", "in Execute", State::kAborted, R::kBeltFault,
+       B::kTick, kClearReset},
   };
   return m;
 }

@@ -74,7 +74,7 @@ void Supervisor::conveyorEnter(State s) {
   if (belt_status_.connected || run) {
     if (const Status b = line.runBelt(run); !b) {
       if (run) {
-        abortFor(StopReason::kBeltFault, "belt", b.error().message);
+        abortOn(Component::kBelt, b.error());
         return;
       }
       log::warn(kLog, "belt not stopped: " + b.error().message);

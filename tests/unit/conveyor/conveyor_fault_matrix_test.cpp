@@ -63,7 +63,7 @@ class FlakyCamera final : public Camera2D {
 class FlakyBelt final : public Belt {
  public:
   explicit FlakyBelt(std::unique_ptr<Belt> inner) : inner_(std::move(inner)) {}
-  std::atomic<bool> refuse_connect{false}, trip{false}, stall{false};
+  std::atomic<bool> refuse_connect{false}, trip{false}, stall{false}, raise{false};
 
   Status connect() override {
     if (refuse_connect) return Error{"belt: the drive does not answer (test)"};
@@ -77,6 +77,7 @@ class FlakyBelt final : public Belt {
     return inner_->run(v);
   }
   BeltStatus status() override {
+    if (raise) throw std::runtime_error("the drive's driver threw (test)");
     BeltStatus s = inner_->status();
     if (dropped_) s.connected = s.running = false;
     if (trip) s.fault = "drive tripped: overcurrent (test)";
@@ -146,6 +147,7 @@ class ConveyorFaultMatrix : public test::ConveyorStation, public ::testing::With
         {"belt.drop", {false, [&] { b.dropNow(); }, [] {}}},
         {"belt.fault", {false, [&] { b.trip = true; }, [] {}}},  // the device check's connect resets it
         {"belt.stall", {false, [&] { b.stall = true; }, [&] { b.stall = false; }}},
+        {"belt.throw", {false, [&] { b.raise = true; }, [&] { b.raise = false; }}},
     };
   }
 
