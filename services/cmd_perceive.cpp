@@ -63,50 +63,19 @@ Expected<perception::Cloud::Ptr> loadCloud(const std::string& path, double scale
 
 }  // namespace
 
-int perceive(const Args& args) {
-  ArgParser a(args, {"--symmetric", "--verbose"});
-  if (a.has("--verbose")) log::setMinimumLevel(log::Level::kDebug);
-  if (!a.error().empty() || (!a.has("--depth") && !a.has("--cloud")) || !a.has("--part")) {
-    std::fprintf(stderr, "picker perceive: %s\n%s", a.error().empty() ? "missing arguments" : a.error().c_str(), kPerceiveUsage);
-    return 2;
-  }
-  const std::string unit = a.get("--unit", "mm");
-  if (unit != "mm" && unit != "m") {
-    std::fprintf(stderr, "picker perceive: --unit must be mm or m, not '%s'\n", unit.c_str());
-    return 2;
-  }
-  const double scale = unit == "m" ? 1000.0 : 1.0;
-  perception::PipelineOptions options;
-  Pose base_T_camera = Pose::Identity();
-  std::vector<PartConfig> configured_parts;
-  if (a.has("--config")) {
-    auto config = loadStation(a.get("--config"));
-    if (!config) {
-      std::fprintf(stderr, "picker perceive: %s\n", config.error().message.c_str());
-      return 2;
-    }
-    options = perception::pipelineOptionsFrom(config.value());
-    base_T_camera = config->camera.base_T_camera;
-    configured_parts = config->parts;
-  } else {
-    // No station: look straight down the optical axis, find the bin in the image.
-    base_T_camera = poseFromXyzRpyDeg({0, 0, 0}, {180, 0, 0});
-  }
-  // The part model.
-  const std::string part_path = a.get("--part");
+namespace {
+
+// The part model from --part: a point cloud (.pcd), or a mesh, with the symmetry and grasps of the
+// station's part of the same mesh where --config names one.
+Expected<perception::PartModel> loadPartModel(const std::string& part_path, Symmetry symmetry, double scale,
+                                              const std::vector<PartConfig>& configured_parts,
+                                              const perception::PipelineOptions& options) {
   perception::PartModel model;
-  const Symmetry symmetry = a.has("--symmetric") ? Symmetry::kRotationalZ : Symmetry::kNone;
   if (extension(part_path) == ".pcd") {
     auto cloud = loadCloud(part_path, scale);
-    if (!cloud) {
-      std::fprintf(stderr, "picker perceive: %s\n", cloud.error().message.c_str());
-      return 1;
-    }
-    if (cloud.value()->size() < 10) {
-      std::fprintf(stderr, "picker perceive: %s: %zu points; a part model needs a surface\n", part_path.c_str(),
-                   cloud.value()->size());
-      return 1;
-    }
+    if (!cloud) return cloud.error();
+    if (cloud.value()->size() < 10)
+      return Error{part_path + ": " + std::to_string(cloud.value()->size()) + " points; a part model needs a surface"};
     perception::estimateNormals(*cloud.value(), 12);
     model = perception::modelFromCloud(part_path, cloud.value(), symmetry);
   } else {
@@ -114,15 +83,11 @@ int perceive(const Args& args) {
     pc.name = std::filesystem::path(part_path).stem().string();
     pc.mesh_path = part_path;
     pc.symmetry = symmetry;
-    // A part the station configures brings its symmetry and grasps.
     std::error_code ec;
     for (const auto& configured : configured_parts)
       if (std::filesystem::equivalent(configured.mesh_path, part_path, ec)) pc = configured, pc.mesh_path = part_path;
     auto m = perception::buildPartModel(pc, options.model_spacing_mm);
-    if (!m) {
-      std::fprintf(stderr, "picker perceive: %s\n", m.error().message.c_str());
-      return 1;
-    }
+    if (!m) return m.error();
     model = std::move(m.value());
     if (scale != 1.0)
       for (auto& p : model.points->points) p.getVector3fMap() *= static_cast<float>(scale);
@@ -134,64 +99,73 @@ int perceive(const Args& args) {
         {"from_ny", {-90, 0, 0}}, {"from_nx", {0, 90, 0}}, {"from_px", {0, -90, 0}}};
     for (const auto& [name, rpy] : approaches) model.grasps.push_back({name, poseFromXyzRpyDeg({0, 0, 0}, rpy)});
   }
-  auto made = perception::Pipeline::create(options, {model});
-  if (!made) {
-    std::fprintf(stderr, "picker perceive: %s\n", made.error().message.c_str());
-    return 1;
-  }
-  perception::Pipeline& pipeline = *made.value();
-  Expected<PerceptionResult> result = Error{"not run"};
-  DepthFrame frame;
-  if (a.has("--depth")) {
-    if (!a.has("--camera")) {
-      std::fprintf(stderr, "picker perceive: --depth needs --camera CAMERA.yaml\n%s", kPerceiveUsage);
-      return 2;
-    }
-    auto k = readCameraYaml(a.get("--camera"));
-    if (!k) {
-      std::fprintf(stderr, "picker perceive: %s\n", k.error().message.c_str());
-      return 1;
-    }
-    auto f = readDepthImageFrame(a.get("--depth"), k.value());
-    if (!f) {
-      std::fprintf(stderr, "picker perceive: %s\n", f.error().message.c_str());
-      return 1;
-    }
-    frame = std::move(f.value());
-    result = pipeline.perceive(frame, base_T_camera, 0);
-  } else {
+  return model;
+}
+
+// The scene from --depth (with --camera) or --cloud, perceived; `frame` keeps a depth image for
+// --image.
+Expected<PerceptionResult> perceiveInput(const ArgParser& a, perception::Pipeline& pipeline, const Pose& base_T_camera,
+                                         double scale, DepthFrame& frame) {
+  if (!a.has("--depth")) {
     auto cloud = loadCloud(a.get("--cloud"), scale);
-    if (!cloud) {
-      std::fprintf(stderr, "picker perceive: %s\n", cloud.error().message.c_str());
-      return 1;
-    }
-    result = pipeline.perceiveCloud(cloud.value(), base_T_camera, 0, false);
+    if (!cloud) return cloud.error();
+    return pipeline.perceiveCloud(cloud.value(), base_T_camera, 0, false);
   }
-  if (!result) {
-    std::fprintf(stderr, "picker perceive: %s\n", result.error().message.c_str());
-    return 1;
+  auto k = readCameraYaml(a.get("--camera"));
+  if (!k) return k.error();
+  auto f = readDepthImageFrame(a.get("--depth"), k.value());
+  if (!f) return f.error();
+  frame = std::move(f.value());
+  return pipeline.perceive(frame, base_T_camera, 0);
+}
+
+int failed(int code, const std::string& why, const char* usage = "") {
+  std::fprintf(stderr, "picker perceive: %s\n%s", why.c_str(), usage);
+  return code;
+}
+
+}  // namespace
+
+int perceive(const Args& args) {
+  ArgParser a(args, {"--symmetric", "--verbose"});
+  if (a.has("--verbose")) log::setMinimumLevel(log::Level::kDebug);
+  if (!a.error().empty() || (!a.has("--depth") && !a.has("--cloud")) || !a.has("--part"))
+    return failed(2, a.error().empty() ? "missing arguments" : a.error(), kPerceiveUsage);
+  if (a.has("--depth") && !a.has("--camera")) return failed(2, "--depth needs --camera CAMERA.yaml", kPerceiveUsage);
+  if (a.has("--image") && !a.has("--depth")) return failed(2, "--image needs --depth input");
+  const std::string unit = a.get("--unit", "mm");
+  if (unit != "mm" && unit != "m") return failed(2, "--unit must be mm or m, not '" + unit + "'");
+  const double scale = unit == "m" ? 1000.0 : 1.0;
+  perception::PipelineOptions options;
+  // No station: look straight down the optical axis, find the bin in the image.
+  Pose base_T_camera = poseFromXyzRpyDeg({0, 0, 0}, {180, 0, 0});
+  std::vector<PartConfig> configured_parts;
+  if (a.has("--config")) {
+    auto config = loadStation(a.get("--config"));
+    if (!config) return failed(2, config.error().message);
+    options = perception::pipelineOptionsFrom(config.value());
+    base_T_camera = config->camera.base_T_camera;
+    configured_parts = config->parts;
   }
+  const Symmetry symmetry = a.has("--symmetric") ? Symmetry::kRotationalZ : Symmetry::kNone;
+  auto model = loadPartModel(a.get("--part"), symmetry, scale, configured_parts, options);
+  if (!model) return failed(1, model.error().message);
+  auto made = perception::Pipeline::create(options, {model.value()});
+  if (!made) return failed(1, made.error().message);
+  DepthFrame frame;
+  const auto result = perceiveInput(a, *made.value(), base_T_camera, scale, frame);
+  if (!result) return failed(1, result.error().message);
   const std::string json = perception::resultToJson(result.value()).dump(2);
   if (a.has("--json")) {
     std::ofstream out(a.get("--json"));
     out << json << "\n";
-    if (!out) {
-      std::fprintf(stderr, "picker perceive: cannot write %s\n", a.get("--json").c_str());
-      return 1;
-    }
+    if (!out) return failed(1, "cannot write " + a.get("--json"));
   } else {
     std::printf("%s\n", json.c_str());
   }
-  if (a.has("--image")) {
-    if (frame.depth.empty()) {
-      std::fprintf(stderr, "picker perceive: --image needs --depth input\n");
-      return 2;
-    }
-    if (!cv::imwrite(a.get("--image"), perception::renderResult(frame, result.value(), &model, options.gripper.stroke_mm))) {
-      std::fprintf(stderr, "picker perceive: cannot write %s\n", a.get("--image").c_str());
-      return 1;
-    }
-  }
+  if (a.has("--image") &&
+      !cv::imwrite(a.get("--image"), perception::renderResult(frame, result.value(), &model.value(), options.gripper.stroke_mm)))
+    return failed(1, "cannot write " + a.get("--image"));
   return 0;
 }
 

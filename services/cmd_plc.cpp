@@ -88,130 +88,129 @@ double mean(const std::vector<double>& v) {
   return v.empty() ? 0 : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());
 }
 
-// The demo: Reset, Start, poll until the bin is empty (or --count parts), Stop; a live line and a summary.
-int demo(const ArgParser& a) {
-  const std::string host = a.get("--host", "127.0.0.1");
-  const int port = std::stoi(a.get("--port", "1502"));
-  const double timeout_s = std::stod(a.get("--timeout", "600"));
-  const WordOrder wo = a.get("--word-order", "abcd") == "cdab" ? WordOrder::kCdab : WordOrder::kAbcd;
-  Client c;
-  if (!c.connect(host, port, std::stoi(a.get("--unit", "1")), std::stod(a.get("--connect-wait", "30")))) {
-    std::fprintf(stderr, "picker plc demo: the station: %s\n", c.error().c_str());
-    return 1;
+// The PLC's side of a session as the demo drives it: the status last read, the command sequence
+// and the heartbeat it keeps writing while it waits.
+class DemoSession {
+ public:
+  DemoSession(Client& c, WordOrder wo) : c_(c), wo_(wo) {}
+
+  const std::vector<uint16_t>& ir() const { return ir_; }
+  uint16_t state() const { return ir_[plc::ir::kStateCurrent]; }
+  bool inState(packml::State s) const { return state() == static_cast<uint16_t>(s); }
+  uint32_t u32(int address) const { return plc::decodeU32(&ir_[static_cast<size_t>(address)], wo_); }
+  float f32(int address) const { return plc::decodeF32(&ir_[static_cast<size_t>(address)], wo_); }
+
+  bool read() { return c_.readStatus(ir_, di_); }
+  bool begin() {
+    if (!read()) return false;
+    seq_ = static_cast<uint16_t>(ir_[plc::ir::kCmdAck] + 1);  // past what the station last acknowledged
+    return true;
   }
-  std::vector<uint16_t> ir;
-  uint32_t di = 0;
-  uint16_t seq = 0;
-  const auto fail = [&](const char* what) {
-    std::fprintf(stderr, "picker plc demo: %s: %s\n", what, c.error().c_str());
-    return 1;
-  };
-  if (!c.readStatus(ir, di)) return fail("reading status");
-  seq = static_cast<uint16_t>(ir[plc::ir::kCmdAck] + 1);
-  auto heartbeat_at = SteadyClock::now();
-  uint16_t heartbeat = 0;
-  const auto beat = [&]() {
-    if (SteadyClock::now() >= heartbeat_at) {
-      c.writeRegister(plc::hr::kPlcHeartbeat, ++heartbeat);
-      heartbeat_at = SteadyClock::now() + std::chrono::milliseconds(200);
-    }
-  };
+  // The PLC heartbeat, every 200 ms while the session waits.
+  void beat() {
+    if (SteadyClock::now() < heartbeat_at_) return;
+    c_.writeRegister(plc::hr::kPlcHeartbeat, ++heartbeat_);
+    heartbeat_at_ = SteadyClock::now() + std::chrono::milliseconds(200);
+  }
   // A command as a PLC sends it: CntrlCmd, a new CmdSeq and UnitMode in one write; then CmdAck.
-  const auto command = [&](packml::Command cmd) -> bool {
-    ++seq;
-    if (!c.writeRegisters(plc::hr::kCntrlCmd, {static_cast<uint16_t>(cmd), seq, 1})) return false;
+  bool command(packml::Command cmd) {
+    ++seq_;
+    if (!c_.writeRegisters(plc::hr::kCntrlCmd, {static_cast<uint16_t>(cmd), seq_, 1})) return false;
     const auto deadline = SteadyClock::now() + std::chrono::seconds(5);
     while (SteadyClock::now() < deadline) {
       beat();
-      if (!c.readStatus(ir, di)) return false;
-      if (ir[plc::ir::kCmdAck] == seq) {
-        if (ir[plc::ir::kCmdResult] != 0) {
+      if (!read()) return false;
+      if (ir_[plc::ir::kCmdAck] == seq_) {
+        if (ir_[plc::ir::kCmdResult] != 0) {
           std::fprintf(stderr, "picker plc demo: %s refused in state %s (CmdResult %u)\n", packml::name(cmd),
-                       stateName(ir[plc::ir::kStateCurrent]), ir[plc::ir::kCmdResult]);
+                       stateName(state()), ir_[plc::ir::kCmdResult]);
           return false;
         }
-        std::printf("%-9s accepted (state %s)\n", packml::name(cmd), stateName(ir[plc::ir::kStateCurrent]));
+        std::printf("%-9s accepted (state %s)\n", packml::name(cmd), stateName(state()));
         return true;
       }
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
     std::fprintf(stderr, "picker plc demo: %s not acknowledged within 5 s\n", packml::name(cmd));
     return false;
-  };
-  const auto waitState = [&](std::initializer_list<packml::State> states, double seconds) -> bool {
+  }
+  bool waitState(std::initializer_list<packml::State> states, double seconds) {
     const auto deadline = SteadyClock::now() + std::chrono::duration<double>(seconds);
     while (SteadyClock::now() < deadline) {
       beat();
-      if (!c.readStatus(ir, di)) return false;
+      if (!read()) return false;
       for (auto s : states)
-        if (ir[plc::ir::kStateCurrent] == static_cast<uint16_t>(s)) return true;
+        if (inState(s)) return true;
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
     }
     return false;
-  };
+  }
 
-  std::printf("station at %s:%d: state %s\n", host.c_str(), port, stateName(ir[plc::ir::kStateCurrent]));
-  if (ir[plc::ir::kStateCurrent] == static_cast<uint16_t>(packml::State::kAborted) && !command(packml::Command::kClear))
-    return 1;
-  if (!waitState({packml::State::kStopped, packml::State::kComplete, packml::State::kIdle}, 30))
-    return fail("waiting for Stopped");
-  if (ir[plc::ir::kStateCurrent] != static_cast<uint16_t>(packml::State::kIdle)) {
-    if (!command(packml::Command::kReset)) return 1;
-    if (!waitState({packml::State::kIdle, packml::State::kAborted}, 60) ||
-        ir[plc::ir::kStateCurrent] != static_cast<uint16_t>(packml::State::kIdle)) {
-      std::fprintf(stderr, "picker plc demo: Reset did not reach Idle (state %s, reason %s)\n",
-                   stateName(ir[plc::ir::kStateCurrent]), reasonText(ir[plc::ir::kStopReason]));
-      return 1;
-    }
-  }
-  // Recipe: part --part (an index into the station's parts), --count parts (0: until the bin is
-  // empty), slot 0.
-  const int part = std::stoi(a.get("--part", "0"));
-  if (part < 0 || part > 65535) {
-    std::fprintf(stderr, "picker plc demo: --part must be 0..65535\n");
-    return 2;
-  }
-  const int count = std::stoi(a.get("--count", "0"));
-  if (count < 0 || count > 65535) {
-    std::fprintf(stderr, "picker plc demo: --count must be 0..65535\n");
-    return 2;
-  }
-  if (!c.writeRegisters(plc::hr::kPartId, {static_cast<uint16_t>(part), static_cast<uint16_t>(count), 0}))
-    return fail("writing the recipe");
-  if (!command(packml::Command::kStart)) return 1;
+ private:
+  Client& c_;
+  WordOrder wo_;
+  std::vector<uint16_t> ir_;
+  uint32_t di_ = 0;
+  uint16_t seq_ = 0;
+  uint16_t heartbeat_ = 0;
+  SteadyClock::time_point heartbeat_at_ = SteadyClock::now();
+};
 
+// What a run showed, as the PLC read it.
+struct RunFigures {
   std::vector<double> cycle_s, robot_s, gripper_s, perception_ms;
-  uint32_t last_cycles = plc::decodeU32(&ir[plc::ir::kCycles], wo);
-  const uint32_t placed0 = plc::decodeU32(&ir[plc::ir::kPartsPlaced], wo);
-  const uint32_t failed0 = plc::decodeU32(&ir[plc::ir::kPartsFailed], wo);
+  uint32_t placed = 0, failed = 0;
+  uint16_t final_state = 0, reason = 0;
+  double wall_s = 0;
+};
+
+// From whatever state the station is in to Idle: Clear after an abort, Reset when not Idle.
+bool toIdle(DemoSession& s) {
+  if (s.inState(packml::State::kAborted) && !s.command(packml::Command::kClear)) return false;
+  if (!s.waitState({packml::State::kStopped, packml::State::kComplete, packml::State::kIdle}, 30)) {
+    std::fprintf(stderr, "picker plc demo: waiting for Stopped: state %s\n", stateName(s.state()));
+    return false;
+  }
+  if (s.inState(packml::State::kIdle)) return true;
+  if (!s.command(packml::Command::kReset)) return false;
+  if (!s.waitState({packml::State::kIdle, packml::State::kAborted}, 60) || !s.inState(packml::State::kIdle)) {
+    std::fprintf(stderr, "picker plc demo: Reset did not reach Idle (state %s, reason %s)\n", stateName(s.state()),
+                 reasonText(s.ir()[plc::ir::kStopReason]));
+    return false;
+  }
+  return true;
+}
+
+// Polls the running station until it suspends, completes, stops or aborts (or the timeout), with
+// a line per cycle.
+Expected<RunFigures> watchRun(DemoSession& s, double timeout_s) {
+  RunFigures f;
+  uint32_t last_cycles = s.u32(plc::ir::kCycles);
+  const uint32_t placed0 = s.u32(plc::ir::kPartsPlaced);
+  const uint32_t failed0 = s.u32(plc::ir::kPartsFailed);
   const bool tty = isatty(STDOUT_FILENO);
   const auto t0 = SteadyClock::now();
-  uint16_t state = 0;
+  const auto& ir = s.ir();
   while (true) {
-    beat();
-    if (!c.readStatus(ir, di)) return fail("polling status");
-    state = ir[plc::ir::kStateCurrent];
-    const uint32_t cycles = plc::decodeU32(&ir[plc::ir::kCycles], wo);
-    const uint32_t placed = plc::decodeU32(&ir[plc::ir::kPartsPlaced], wo) - placed0;
-    const uint32_t failed = plc::decodeU32(&ir[plc::ir::kPartsFailed], wo) - failed0;
-    if (cycles != last_cycles) {
+    s.beat();
+    if (!s.read()) return Error{"polling status"};
+    f.placed = s.u32(plc::ir::kPartsPlaced) - placed0;
+    f.failed = s.u32(plc::ir::kPartsFailed) - failed0;
+    if (const uint32_t cycles = s.u32(plc::ir::kCycles); cycles != last_cycles) {
       last_cycles = cycles;
-      cycle_s.push_back(ir[plc::ir::kCycleTimeMs] / 1000.0);
-      robot_s.push_back(ir[plc::ir::kCycleRobotMs] / 1000.0);
-      gripper_s.push_back(ir[plc::ir::kCycleGripperMs] / 1000.0);
-      perception_ms.push_back(ir[plc::ir::kPerceptionTimeMs]);
-      const float x = plc::decodeF32(&ir[plc::ir::kLastGraspPose], wo);
-      const float y = plc::decodeF32(&ir[plc::ir::kLastGraspPose + 2], wo);
-      const float z = plc::decodeF32(&ir[plc::ir::kLastGraspPose + 4], wo);
+      f.cycle_s.push_back(ir[plc::ir::kCycleTimeMs] / 1000.0);
+      f.robot_s.push_back(ir[plc::ir::kCycleRobotMs] / 1000.0);
+      f.gripper_s.push_back(ir[plc::ir::kCycleGripperMs] / 1000.0);
+      f.perception_ms.push_back(ir[plc::ir::kPerceptionTimeMs]);
       std::printf("%scycle %u: %.2f s, perception %u ms, placed %u, failed %u, seen %u, last grasp (%.1f, %.1f, %.1f) mm%s",
                   tty ? "\r\033[K" : "", cycles, ir[plc::ir::kCycleTimeMs] / 1000.0, ir[plc::ir::kPerceptionTimeMs],
-                  placed, failed, ir[plc::ir::kPartsSeen], x, y, z, tty ? "" : "\n");
+                  f.placed, f.failed, ir[plc::ir::kPartsSeen], s.f32(plc::ir::kLastGraspPose),
+                  s.f32(plc::ir::kLastGraspPose + 2), s.f32(plc::ir::kLastGraspPose + 4), tty ? "" : "\n");
       std::fflush(stdout);
     }
-    if (state == static_cast<uint16_t>(packml::State::kSuspended) ||
-        state == static_cast<uint16_t>(packml::State::kComplete) ||
-        state == static_cast<uint16_t>(packml::State::kAborted) ||
-        state == static_cast<uint16_t>(packml::State::kStopped))
+    using packml::State;
+    if (s.inState(State::kSuspended) || s.inState(State::kComplete) || s.inState(State::kAborted) ||
+        s.inState(State::kStopped))
       break;
     if (std::chrono::duration<double>(SteadyClock::now() - t0).count() > timeout_s) {
       std::fprintf(stderr, "\npicker plc demo: still running after %.0f s: stopping\n", timeout_s);
@@ -220,45 +219,88 @@ int demo(const ArgParser& a) {
     std::this_thread::sleep_for(std::chrono::milliseconds(25));
   }
   if (tty) std::printf("\n");
-  const uint16_t final_state = state;
-  const uint16_t reason = ir[plc::ir::kStopReason];
-  const uint32_t placed = plc::decodeU32(&ir[plc::ir::kPartsPlaced], wo) - placed0;
-  const uint32_t failed = plc::decodeU32(&ir[plc::ir::kPartsFailed], wo) - failed0;
-  std::printf("state %s, reason: %s\n", stateName(final_state), reasonText(reason));
-  if (final_state != static_cast<uint16_t>(packml::State::kAborted) &&
-      final_state != static_cast<uint16_t>(packml::State::kStopped)) {
-    if (!command(packml::Command::kStop) || !waitState({packml::State::kStopped}, 60)) return fail("stopping");
-  }
-  const uint32_t attempts = placed + failed;
+  f.final_state = s.state();
+  f.reason = ir[plc::ir::kStopReason];
+  f.wall_s = std::chrono::duration<double>(SteadyClock::now() - t0).count();
+  return f;
+}
+
+void printSummary(const RunFigures& f, const DemoSession& s) {
+  const uint32_t attempts = f.placed + f.failed;
   std::printf("\n== summary ==\n");
-  std::printf("parts placed        %u\n", placed);
-  std::printf("grasp attempts      %u (%u failed)\n", attempts, failed);
-  std::printf("success rate        %.1f %%\n", attempts ? 100.0 * placed / attempts : 0.0);
-  std::printf("cycle time          mean %.2f s, p95 %.2f s (station clock, %zu cycles)\n", mean(cycle_s),
-              percentile(cycle_s, 95), cycle_s.size());
-  if (!cycle_s.empty()) {
-    const double busy = mean(robot_s) + mean(gripper_s);
+  std::printf("parts placed        %u\n", f.placed);
+  std::printf("grasp attempts      %u (%u failed)\n", attempts, f.failed);
+  std::printf("success rate        %.1f %%\n", attempts ? 100.0 * f.placed / attempts : 0.0);
+  std::printf("cycle time          mean %.2f s, p95 %.2f s (station clock, %zu cycles)\n", mean(f.cycle_s),
+              percentile(f.cycle_s, 95), f.cycle_s.size());
+  if (!f.cycle_s.empty()) {
+    const double busy = mean(f.robot_s) + mean(f.gripper_s);
     std::printf("robot busy          %.2f s of the mean cycle (%.0f %%): moving %.2f s, gripper %.2f s\n", busy,
-                mean(cycle_s) > 0 ? 100.0 * busy / mean(cycle_s) : 0.0, mean(robot_s), mean(gripper_s));
+                mean(f.cycle_s) > 0 ? 100.0 * busy / mean(f.cycle_s) : 0.0, mean(f.robot_s), mean(f.gripper_s));
   }
-  std::printf("perception per scan mean %.0f ms, p95 %.0f ms (wall clock)\n", mean(perception_ms),
-              percentile(perception_ms, 95));
-  std::printf("wall time           %.1f s\n", std::chrono::duration<double>(SteadyClock::now() - t0).count());
+  std::printf("perception per scan mean %.0f ms, p95 %.0f ms (wall clock)\n", mean(f.perception_ms),
+              percentile(f.perception_ms, 95));
+  std::printf("wall time           %.1f s\n", f.wall_s);
   // A conveyor station's figures (its registers are 0 on a bin station).
+  const auto& ir = s.ir();
   uint32_t by_class = 0;
   for (int i = 0; i < plc::ir::kClassPlacedWords; ++i) by_class += ir[plc::ir::kClassPlaced + i];
-  if (by_class > 0 || plc::decodeU32(&ir[plc::ir::kBitsMissed], wo) > 0) {
-    std::printf("bits missed         %u (left the reach unpicked)\n", plc::decodeU32(&ir[plc::ir::kBitsMissed], wo));
-    std::printf("bits rejected       %u\n", plc::decodeU32(&ir[plc::ir::kBitsRejected], wo));
+  if (by_class > 0 || s.u32(plc::ir::kBitsMissed) > 0) {
+    std::printf("bits missed         %u (left the reach unpicked)\n", s.u32(plc::ir::kBitsMissed));
+    std::printf("bits rejected       %u\n", s.u32(plc::ir::kBitsRejected));
     std::printf("placed per class   ");
     for (int i = 0; i < plc::ir::kClassPlacedWords; ++i)
       if (ir[plc::ir::kClassPlaced + i]) std::printf(" %d:%u", i, ir[plc::ir::kClassPlaced + i]);
     std::printf(" (class id: count)\n");
   }
-  if (final_state == static_cast<uint16_t>(packml::State::kAborted)) return 1;
-  return reason == static_cast<uint16_t>(StopReason::kBinEmpty) ||
-                 reason == static_cast<uint16_t>(StopReason::kBeltEmpty) ||
-                 reason == static_cast<uint16_t>(StopReason::kTargetReached)
+}
+
+// The demo: Reset, Start, poll until the bin is empty (or --count parts), Stop; a live line and a summary.
+int demo(const ArgParser& a) {
+  const std::string host = a.get("--host", "127.0.0.1");
+  const int port = std::stoi(a.get("--port", "1502"));
+  const double timeout_s = std::stod(a.get("--timeout", "600"));
+  const auto order = parseName<WordOrder>(a.get("--word-order", "abcd"));
+  if (!order) {
+    std::fprintf(stderr, "picker plc demo: --word-order must be %s\n", allowedNames<WordOrder>().c_str());
+    return 2;
+  }
+  // Recipe: part --part (an index into the station's parts), --count parts (0: until the bin is
+  // empty), slot 0.
+  const int part = std::stoi(a.get("--part", "0"));
+  const int count = std::stoi(a.get("--count", "0"));
+  if (part < 0 || part > 65535 || count < 0 || count > 65535) {
+    std::fprintf(stderr, "picker plc demo: --%s must be 0..65535\n", part < 0 || part > 65535 ? "part" : "count");
+    return 2;
+  }
+  Client c;
+  if (!c.connect(host, port, std::stoi(a.get("--unit", "1")), std::stod(a.get("--connect-wait", "30")))) {
+    std::fprintf(stderr, "picker plc demo: the station: %s\n", c.error().c_str());
+    return 1;
+  }
+  const auto fail = [&](const char* what) {
+    std::fprintf(stderr, "picker plc demo: %s: %s\n", what, c.error().c_str());
+    return 1;
+  };
+  DemoSession s(c, *order);
+  if (!s.begin()) return fail("reading status");
+  std::printf("station at %s:%d: state %s\n", host.c_str(), port, stateName(s.state()));
+  if (!toIdle(s)) return 1;
+  if (!c.writeRegisters(plc::hr::kPartId, {static_cast<uint16_t>(part), static_cast<uint16_t>(count), 0}))
+    return fail("writing the recipe");
+  if (!s.command(packml::Command::kStart)) return 1;
+  const auto run = watchRun(s, timeout_s);
+  if (!run) return fail(run.error().message.c_str());
+  const RunFigures& f = run.value();
+  std::printf("state %s, reason: %s\n", stateName(f.final_state), reasonText(f.reason));
+  if (!s.inState(packml::State::kAborted) && !s.inState(packml::State::kStopped) &&
+      (!s.command(packml::Command::kStop) || !s.waitState({packml::State::kStopped}, 60)))
+    return fail("stopping");
+  printSummary(f, s);
+  if (f.final_state == static_cast<uint16_t>(packml::State::kAborted)) return 1;
+  return f.reason == static_cast<uint16_t>(StopReason::kBinEmpty) ||
+                 f.reason == static_cast<uint16_t>(StopReason::kBeltEmpty) ||
+                 f.reason == static_cast<uint16_t>(StopReason::kTargetReached)
              ? 0
              : 1;
 }
@@ -267,7 +309,12 @@ int status(const ArgParser& a) {
   Client c;
   const std::string host = a.get("--host", "127.0.0.1");
   const int port = std::stoi(a.get("--port", "1502"));
-  const WordOrder wo = a.get("--word-order", "abcd") == "cdab" ? WordOrder::kCdab : WordOrder::kAbcd;
+  const auto order = parseName<WordOrder>(a.get("--word-order", "abcd"));
+  if (!order) {
+    std::fprintf(stderr, "picker plc status: --word-order must be %s\n", allowedNames<WordOrder>().c_str());
+    return 2;
+  }
+  const WordOrder wo = *order;
   if (!c.connect(host, port, std::stoi(a.get("--unit", "1")), 0)) {
     std::fprintf(stderr, "picker plc status: %s\n", c.error().c_str());
     return 1;

@@ -5,6 +5,8 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
+#include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -56,20 +58,22 @@ picker::web::CommandOutcome webCommand(picker::Supervisor& supervisor, picker::w
   if (r == plc::CommandResult::kAccepted) return {true, ""};
   return {false, std::string(web::name(c)) + " is not allowed in state " + packml::name(supervisor.state())};
 }
-}  // namespace
 
-int main(int argc, char** argv) {
-  using namespace picker;
+struct Args {
   std::string config_path;
   bool check_only = false;
+};
+
+// The exit code when the arguments say to exit at once (help, version, a bad call); else none.
+std::optional<int> parseArgs(int argc, char** argv, Args& args) {
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--config" && i + 1 < argc) {
-      config_path = argv[++i];
+      args.config_path = argv[++i];
     } else if (a == "--check") {
-      check_only = true;
+      args.check_only = true;
     } else if (a == "--verbose") {
-      log::setMinimumLevel(log::Level::kDebug);
+      picker::log::setMinimumLevel(picker::log::Level::kDebug);
     } else if (a == "--help" || a == "-h") {
       usage(stdout);
       return 0;
@@ -82,19 +86,128 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
-  if (config_path.empty()) {
+  if (args.config_path.empty()) {
     std::fprintf(stderr, "pickerd: --config FILE is required\n");
     return 2;
   }
+  return std::nullopt;
+}
+
+// The station's views, fed from the loop: DDS telemetry and the web view. What they throw is logged
+// (once per text), never the loop's end.
+class Views {
+ public:
+  picker::Status start(const picker::StationConfig& config, const picker::Station& station,
+                       picker::Supervisor& supervisor) {
+    using namespace picker;
+    if (config.telemetry.dds) {
+      auto t = TelemetryPublisher::create(config);
+      if (!t) return t.error();
+      telemetry_ = std::move(t.value());
+      log::info("pickerd", std::string("telemetry on DDS ") + kTelemetryTopic + ", domain " +
+                               std::to_string(config.telemetry.domain_id));
+    }
+    if (config.web.enabled) {
+      auto w = web::WebView::start(config, station.pipeline ? &station.pipeline->models() : nullptr);
+      if (!w) return w.error();
+      web_ = std::move(w.value());
+      web_->publish(web::snapshotOf(supervisor));  // a page opened before the first tick sees the boot state
+      log::info("pickerd", "web view on http://" + config.web.bind_address + ":" + std::to_string(web_->port()) + "/");
+    }
+    return success();
+  }
+
+  void update(picker::Supervisor& supervisor) {
+    using namespace picker;
+    if (telemetry_) guard_.run("telemetry", [&] { telemetry_->maybePublish(supervisor); });
+    if (!web_) return;
+    guard_.run("the web view", [&] {
+      web_->takeCommands([&](web::Command c) { return webCommand(supervisor, c); });
+      // A page shows at most a few updates a second: a snapshot every kWebPeriod, and at once
+      // on a change of state or mode (the mode decides who may command), keeps the tick's share small.
+      const auto t = std::chrono::steady_clock::now();
+      if (t - last_web_ >= kWebPeriod || supervisor.state() != web_state_ || supervisor.unitMode() != web_mode_) {
+        web_->publish(web::snapshotOf(supervisor));
+        last_web_ = t;
+        web_state_ = supervisor.state();
+        web_mode_ = supervisor.unitMode();
+      }
+    });
+  }
+
+ private:
+  static constexpr auto kWebPeriod = std::chrono::milliseconds(50);
+  std::unique_ptr<picker::TelemetryPublisher> telemetry_;
+  std::unique_ptr<picker::web::WebView> web_;
+  std::chrono::steady_clock::time_point last_web_ = std::chrono::steady_clock::now() - kWebPeriod;
+  picker::packml::State web_state_{};
+  picker::packml::UnitMode web_mode_{};
+  picker::ExceptionGuard guard_{"pickerd"};
+};
+
+// What the signals ask for, around each tick: a stop with a deadline (SIGTERM, SIGINT), a restart
+// once Stopped (SIGHUP); and systemd's watchdog.
+class Lifecycle {
+ public:
+  // Before the tick: the exit code when pickerd is to exit now (a restart), else none.
+  std::optional<int> beforeTick(picker::Supervisor& supervisor) {
+    using namespace picker;
+    if (g_restart && !restart_announced_) {
+      restart_announced_ = true;
+      log::info("pickerd", "restart requested (SIGHUP): it happens when the station is next Stopped");
+      sdNotify("STATUS=restart pending: waits for Stopped");
+    }
+    if (g_restart && supervisor.state() == packml::State::kStopped && !g_signal) {
+      log::info("pickerd", std::string("restarting as requested: Stopped, ") +
+                               std::to_string(supervisor.counters().parts_placed) + " parts placed");
+      sdNotify("STOPPING=1");
+      return kExitRestart;
+    }
+    if (g_signal && shutdown_deadline_ == kNever) {
+      log::info("pickerd", std::string("signal ") + strsignal(g_signal) + ": stopping");
+      sdNotify("STOPPING=1");
+      supervisor.requestShutdown();
+      shutdown_deadline_ = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    }
+    return std::nullopt;
+  }
+
+  void afterTick(picker::Supervisor& supervisor) {
+    using namespace picker;
+    const auto now = std::chrono::steady_clock::now();
+    if (now > shutdown_deadline_) {
+      log::error("pickerd", "station did not stop within 30 s: aborting");
+      supervisor.command(packml::Command::kAbort);
+      shutdown_deadline_ = now + std::chrono::seconds(5);
+    }
+    if (watchdog_usec_ > 0 && now - last_watchdog_ > std::chrono::microseconds(watchdog_usec_ / 3)) {
+      sdNotify("WATCHDOG=1");
+      last_watchdog_ = now;
+    }
+  }
+
+ private:
+  static constexpr auto kNever = std::chrono::steady_clock::time_point::max();
+  const long long watchdog_usec_ = picker::sdWatchdogUsec();
+  std::chrono::steady_clock::time_point last_watchdog_ = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::time_point shutdown_deadline_ = kNever;
+  bool restart_announced_ = false;
+};
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace picker;
+  Args args;
+  if (const auto exit_code = parseArgs(argc, argv, args)) return *exit_code;
   // With the hand-eye result, where one is configured: grasp poses then go to the robot in the
   // base frame through the calibrated camera pose.
-  auto config = loadStation(config_path);
+  auto config = loadStation(args.config_path);
   if (!config) {
     std::fprintf(stderr, "pickerd: configuration error: %s\n", config.error().message.c_str());
     return 2;
   }
-  if (check_only) {
-    std::printf("%s: valid\n", config_path.c_str());
+  if (args.check_only) {
+    std::printf("%s: valid\n", args.config_path.c_str());
     return 0;
   }
   auto station = buildStation(config.value());
@@ -111,27 +224,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "pickerd: PLC server: %s\n", s.error().message.c_str());
     return 1;
   }
-  std::unique_ptr<TelemetryPublisher> telemetry;
-  if (config->telemetry.dds) {
-    auto t = TelemetryPublisher::create(config.value());
-    if (!t) {
-      std::fprintf(stderr, "pickerd: %s\n", t.error().message.c_str());
-      return 1;
-    }
-    telemetry = std::move(t.value());
-    log::info("pickerd", std::string("telemetry on DDS ") + kTelemetryTopic + ", domain " +
-                             std::to_string(config->telemetry.domain_id));
-  }
-  std::unique_ptr<web::WebView> webview;
-  if (config->web.enabled) {
-    auto w = web::WebView::start(config.value(), station->pipeline ? &station->pipeline->models() : nullptr);
-    if (!w) {
-      std::fprintf(stderr, "pickerd: %s\n", w.error().message.c_str());
-      return 1;
-    }
-    webview = std::move(w.value());
-    webview->publish(web::snapshotOf(supervisor));  // a page opened before the first tick sees the boot state
-    log::info("pickerd", "web view on http://" + config->web.bind_address + ":" + std::to_string(webview->port()) + "/");
+  Views views;
+  if (auto s = views.start(config.value(), station.value(), supervisor); !s) {
+    std::fprintf(stderr, "pickerd: %s\n", s.error().message.c_str());
+    return 1;
   }
   std::signal(SIGTERM, onSignal);
   std::signal(SIGINT, onSignal);
@@ -142,63 +238,21 @@ int main(int argc, char** argv) {
     log::info("pickerd", "base_T_camera from " + config->camera.calibration_file);
   log::info("pickerd", "station " + config->name + " ready");
 
-  const long long watchdog_usec = sdWatchdogUsec();
-  const auto tick = std::chrono::duration<double, std::milli>(config->tick_ms);
+  const auto tick = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double, std::milli>(config->tick_ms));
   auto next = std::chrono::steady_clock::now();
-  auto last_watchdog = next;
-  auto shutdown_deadline = std::chrono::steady_clock::time_point::max();
-  bool restart_announced = false;
-  constexpr auto kWebPeriod = std::chrono::milliseconds(50);
-  auto last_web = next - kWebPeriod;
-  packml::State web_state = supervisor.state();
-  packml::UnitMode web_mode = supervisor.unitMode();
-  ExceptionGuard views("pickerd");
+  Lifecycle lifecycle;
   while (true) {
-    if (g_restart && !restart_announced) {
-      restart_announced = true;
-      log::info("pickerd", "restart requested (SIGHUP): it happens when the station is next Stopped");
-      sdNotify("STATUS=restart pending: waits for Stopped");
-    }
-    if (g_restart && supervisor.state() == packml::State::kStopped && !g_signal) {
-      log::info("pickerd", std::string("restarting as requested: Stopped, ") +
-                               std::to_string(supervisor.counters().parts_placed) + " parts placed");
-      sdNotify("STOPPING=1");
+    if (const auto exit_code = lifecycle.beforeTick(supervisor)) {
       server.stop();
-      return kExitRestart;
-    }
-    if (g_signal && shutdown_deadline == std::chrono::steady_clock::time_point::max()) {
-      log::info("pickerd", std::string("signal ") + strsignal(g_signal) + ": stopping");
-      sdNotify("STOPPING=1");
-      supervisor.requestShutdown();
-      shutdown_deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+      return *exit_code;
     }
     supervisor.tick();  // catches its own
-    // The views of the station: what they throw is logged (once per text), never the loop's end.
-    if (telemetry) views.run("telemetry", [&] { telemetry->maybePublish(supervisor); });
-    if (webview) views.run("the web view", [&] {
-      webview->takeCommands([&](web::Command c) { return webCommand(supervisor, c); });
-      // A page shows at most a few updates a second: a snapshot every kWebPeriod, and at once
-      // on a change of state or mode (the mode decides who may command), keeps the tick's share small.
-      const auto t = std::chrono::steady_clock::now();
-      if (t - last_web >= kWebPeriod || supervisor.state() != web_state || supervisor.unitMode() != web_mode) {
-        webview->publish(web::snapshotOf(supervisor));
-        last_web = t;
-        web_state = supervisor.state();
-        web_mode = supervisor.unitMode();
-      }
-    });
+    views.update(supervisor);
     if (supervisor.shutdownComplete()) break;
+    lifecycle.afterTick(supervisor);
+    next += tick;
     const auto now = std::chrono::steady_clock::now();
-    if (now > shutdown_deadline) {
-      log::error("pickerd", "station did not stop within 30 s: aborting");
-      supervisor.command(packml::Command::kAbort);
-      shutdown_deadline = now + std::chrono::seconds(5);
-    }
-    if (watchdog_usec > 0 && now - last_watchdog > std::chrono::microseconds(watchdog_usec / 3)) {
-      sdNotify("WATCHDOG=1");
-      last_watchdog = now;
-    }
-    next += std::chrono::duration_cast<std::chrono::steady_clock::duration>(tick);
     if (next < now) next = now;
     std::this_thread::sleep_until(next);
   }

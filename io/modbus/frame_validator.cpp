@@ -56,90 +56,110 @@ FrameCheck checkFrame(const uint8_t* buf, size_t len) {
   return c;
 }
 
-RequestCheck checkRequest(const uint8_t* f, size_t len, const ValidatorConfig& config, bool may_write) {
-  RequestCheck ok;
-  if (len < 8) return exception(kIllegalValue);
-  // 0xFF is the Modbus TCP "non-significant" unit: a client addressing this server directly
-  // (Modbus Messaging on TCP/IP Implementation Guide, 4.4.2). Every other unit is not us.
-  if (f[6] != config.unit_id && f[6] != 0xFF) {
-    ok.verdict = Verdict::kIgnore;
-    return ok;
-  }
-  const uint8_t fc = f[7];
-  const uint8_t* pdu = f + 7;
-  const size_t pdu_len = len - 7;
-  const auto addr = [&]() { return static_cast<int>(be16(pdu + 1)); };
-  const auto qty = [&]() { return static_cast<int>(be16(pdu + 3)); };
-  switch (fc) {
-    case MODBUS_FC_READ_COILS:
-    case MODBUS_FC_READ_DISCRETE_INPUTS: {
-      if (pdu_len != 5) return exception(kIllegalValue);
-      if (qty() < 1 || qty() > 2000) return exception(kIllegalValue);
-      if (!rangeOk(addr(), qty(), fc == MODBUS_FC_READ_COILS ? coil::kCount : di::kCount)) return exception(kIllegalAddress);
-      return ok;
-    }
-    case MODBUS_FC_READ_HOLDING_REGISTERS:
-    case MODBUS_FC_READ_INPUT_REGISTERS: {
-      if (pdu_len != 5) return exception(kIllegalValue);
-      if (qty() < 1 || qty() > 125) return exception(kIllegalValue);
-      if (!rangeOk(addr(), qty(), fc == MODBUS_FC_READ_HOLDING_REGISTERS ? hr::kCount : ir::kCount)) return exception(kIllegalAddress);
-      return ok;
-    }
+namespace {
+
+int addressOf(const uint8_t* pdu) { return be16(pdu + 1); }
+int quantityOf(const uint8_t* pdu) { return be16(pdu + 3); }
+
+// A read request's PDU (function code first): the size, the quantity, the range.
+RequestCheck checkRead(const uint8_t* pdu, size_t pdu_len) {
+  if (pdu_len != 5) return exception(kIllegalValue);
+  const uint8_t fc = pdu[0];
+  const int addr = addressOf(pdu), qty = quantityOf(pdu);
+  const bool bits = fc == MODBUS_FC_READ_COILS || fc == MODBUS_FC_READ_DISCRETE_INPUTS;
+  if (qty < 1 || qty > (bits ? 2000 : 125)) return exception(kIllegalValue);
+  const int count = fc == MODBUS_FC_READ_COILS             ? coil::kCount
+                    : fc == MODBUS_FC_READ_DISCRETE_INPUTS  ? di::kCount
+                    : fc == MODBUS_FC_READ_HOLDING_REGISTERS ? hr::kCount
+                                                             : ir::kCount;
+  if (!rangeOk(addr, qty, count)) return exception(kIllegalAddress);
+  return {};
+}
+
+// A write request's PDU from a client that may write: the size, the range, and every value.
+RequestCheck checkWrite(const uint8_t* pdu, size_t pdu_len, const WriteLimits& limits) {
+  if (pdu_len < 5) return exception(kIllegalValue, true);  // each write's PDU is longer
+  const int addr = addressOf(pdu);
+  switch (pdu[0]) {
     case MODBUS_FC_WRITE_SINGLE_COIL: {
-      if (!may_write) return exception(kIllegalFunction, true);
       if (pdu_len != 5) return exception(kIllegalValue, true);
       const uint16_t v = be16(pdu + 3);
       if (v != 0x0000 && v != 0xFF00) return exception(kIllegalValue, true);
-      if (!rangeOk(addr(), 1, coil::kCount) || (v && !coilWritable(addr()))) return exception(kIllegalAddress, true);
-      return writing(true, addr(), 1);
+      if (!rangeOk(addr, 1, coil::kCount) || (v && !coilWritable(addr))) return exception(kIllegalAddress, true);
+      return writing(true, addr, 1);
     }
     case MODBUS_FC_WRITE_SINGLE_REGISTER: {
-      if (!may_write) return exception(kIllegalFunction, true);
       if (pdu_len != 5) return exception(kIllegalValue, true);
-      if (!rangeOk(addr(), 1, hr::kCount)) return exception(kIllegalAddress, true);
-      if (!holdingValueAllowed(addr(), be16(pdu + 3), config.limits)) return exception(kIllegalValue, true);
-      return writing(false, addr(), 1);
+      if (!rangeOk(addr, 1, hr::kCount)) return exception(kIllegalAddress, true);
+      if (!holdingValueAllowed(addr, be16(pdu + 3), limits)) return exception(kIllegalValue, true);
+      return writing(false, addr, 1);
     }
     case MODBUS_FC_WRITE_MULTIPLE_COILS: {
-      if (!may_write) return exception(kIllegalFunction, true);
       if (pdu_len < 6) return exception(kIllegalValue, true);
-      const int n = qty();
+      const int n = quantityOf(pdu);
       const size_t bytes = pdu[5];
       if (n < 1 || n > 1968 || bytes != static_cast<size_t>((n + 7) / 8) || pdu_len != 6 + bytes)
         return exception(kIllegalValue, true);
-      if (!rangeOk(addr(), n, coil::kCount)) return exception(kIllegalAddress, true);
+      if (!rangeOk(addr, n, coil::kCount)) return exception(kIllegalAddress, true);
       for (int i = 0; i < n; ++i) {
         const bool on = (pdu[6 + i / 8] >> (i % 8)) & 1;
-        if (on && !coilWritable(addr() + i)) return exception(kIllegalAddress, true);
+        if (on && !coilWritable(addr + i)) return exception(kIllegalAddress, true);
       }
-      return writing(true, addr(), n);
+      return writing(true, addr, n);
     }
     case MODBUS_FC_WRITE_MULTIPLE_REGISTERS: {
-      if (!may_write) return exception(kIllegalFunction, true);
       if (pdu_len < 6) return exception(kIllegalValue, true);
-      const int n = qty();
+      const int n = quantityOf(pdu);
       const size_t bytes = pdu[5];
       if (n < 1 || n > 123 || bytes != static_cast<size_t>(2 * n) || pdu_len != 6 + bytes) return exception(kIllegalValue, true);
-      if (!rangeOk(addr(), n, hr::kCount)) return exception(kIllegalAddress, true);
+      if (!rangeOk(addr, n, hr::kCount)) return exception(kIllegalAddress, true);
       for (int i = 0; i < n; ++i)
-        if (!holdingValueAllowed(addr() + i, be16(pdu + 6 + 2 * i), config.limits)) return exception(kIllegalValue, true);
-      return writing(false, addr(), n);
+        if (!holdingValueAllowed(addr + i, be16(pdu + 6 + 2 * i), limits)) return exception(kIllegalValue, true);
+      return writing(false, addr, n);
     }
-    case MODBUS_FC_WRITE_AND_READ_REGISTERS: {
-      if (!may_write) return exception(kIllegalFunction, true);
+    default: {  // MODBUS_FC_WRITE_AND_READ_REGISTERS
       if (pdu_len < 10) return exception(kIllegalValue, true);
-      const int read_addr = addr(), read_n = qty();
+      const int read_n = quantityOf(pdu);
       const int write_addr = be16(pdu + 5), write_n = be16(pdu + 7);
       const size_t bytes = pdu[9];
       if (read_n < 1 || read_n > 125 || write_n < 1 || write_n > 121 || bytes != static_cast<size_t>(2 * write_n) ||
           pdu_len != 10 + bytes)
         return exception(kIllegalValue, true);
-      if (!rangeOk(read_addr, read_n, hr::kCount) || !rangeOk(write_addr, write_n, hr::kCount))
+      if (!rangeOk(addr, read_n, hr::kCount) || !rangeOk(write_addr, write_n, hr::kCount))
         return exception(kIllegalAddress, true);
       for (int i = 0; i < write_n; ++i)
-        if (!holdingValueAllowed(write_addr + i, be16(pdu + 10 + 2 * i), config.limits)) return exception(kIllegalValue, true);
+        if (!holdingValueAllowed(write_addr + i, be16(pdu + 10 + 2 * i), limits)) return exception(kIllegalValue, true);
       return writing(false, write_addr, write_n);
     }
+  }
+}
+
+}  // namespace
+
+RequestCheck checkRequest(const uint8_t* f, size_t len, const ValidatorConfig& config, bool may_write) {
+  if (len < 8) return exception(kIllegalValue);
+  // 0xFF is the Modbus TCP "non-significant" unit: a client addressing this server directly
+  // (Modbus Messaging on TCP/IP Implementation Guide, 4.4.2). Every other unit is not us.
+  if (f[6] != config.unit_id && f[6] != 0xFF) {
+    RequestCheck ignored;
+    ignored.verdict = Verdict::kIgnore;
+    return ignored;
+  }
+  const uint8_t* pdu = f + 7;
+  const size_t pdu_len = len - 7;
+  switch (pdu[0]) {
+    case MODBUS_FC_READ_COILS:
+    case MODBUS_FC_READ_DISCRETE_INPUTS:
+    case MODBUS_FC_READ_HOLDING_REGISTERS:
+    case MODBUS_FC_READ_INPUT_REGISTERS:
+      return checkRead(pdu, pdu_len);
+    case MODBUS_FC_WRITE_SINGLE_COIL:
+    case MODBUS_FC_WRITE_SINGLE_REGISTER:
+    case MODBUS_FC_WRITE_MULTIPLE_COILS:
+    case MODBUS_FC_WRITE_MULTIPLE_REGISTERS:
+    case MODBUS_FC_WRITE_AND_READ_REGISTERS:
+      if (!may_write) return exception(kIllegalFunction, true);
+      return checkWrite(pdu, pdu_len, config.limits);
     default:
       return exception(kIllegalFunction);
   }

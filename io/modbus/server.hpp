@@ -3,7 +3,9 @@
 // buffer (a half-sent frame never stalls the others), each request checked before libmodbus
 // builds the reply. Serves the PlcImage.
 #include <atomic>
+#include <chrono>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -37,8 +39,22 @@ class ModbusServer {
 
  private:
   struct Impl;
+  struct Connection;
+  // Why a connection goes, and the count it goes to.
+  struct Drop {
+    std::atomic<uint64_t>* counter;
+    std::string why;
+  };
+  using Instant = std::chrono::steady_clock::time_point;
   void run();
   void serve();
+  // One pass of serve(), in its order.
+  void publishStatus();
+  std::optional<Drop> readAndAnswer(Connection& c, Instant now);
+  void answer(Connection& c, const uint8_t* frame, size_t length);
+  void expireConnections(Instant now);
+  void acceptConnections(Instant now);
+  void dropConnection(size_t index, std::atomic<uint64_t>& counter, const std::string& why);
   PlcConfig config_;
   PlcImage& image_;
   ValidatorConfig validator_;

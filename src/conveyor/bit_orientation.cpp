@@ -4,6 +4,11 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
+#include <vector>
+
+#include "core/error.hpp"
+
 namespace picker::conveyor {
 namespace {
 
@@ -29,6 +34,47 @@ double wrap(double deg, double period) {
   deg = std::fmod(deg, period);
   if (deg < 0) deg += period;
   return deg >= period ? 0.0 : deg + 0.0;
+}
+
+// The bit's outline in the (blurred) box: the convex hull of its biggest edge piece and of the
+// pieces along it.
+Expected<std::vector<cv::Point>> outlineHull(cv::Mat& grey, const OrientationOptions& o) {
+  cv::GaussianBlur(grey, grey, cv::Size(0, 0), o.blur_sigma_px);
+  cv::Mat edges;
+  cv::Canny(grey, edges, o.canny_low, o.canny_high);
+  cv::dilate(edges, edges, cv::Mat());  // closes one-pixel gaps in the outline
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(edges, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  std::erase_if(contours, [](const std::vector<cv::Point>& c) { return cv::arcLength(c, false) < kMinPiecePx; });
+  if (contours.empty()) return Error{"no edges in the box"};
+  // The part is the biggest outline in its box; a neighbour's corner that the box clips is smaller.
+  std::vector<double> hull_area(contours.size());
+  for (size_t i = 0; i < contours.size(); ++i) {
+    std::vector<cv::Point> h;
+    cv::convexHull(contours[i], h);
+    hull_area[i] = cv::contourArea(h);
+  }
+  const size_t main = static_cast<size_t>(std::max_element(hull_area.begin(), hull_area.end()) - hull_area.begin());
+  const cv::RotatedRect first = cv::minAreaRect(contours[main]);
+  const bool wide = first.size.width >= first.size.height;
+  const cv::RotatedRect reach(first.center,
+                              wide ? cv::Size2f(first.size.width * kPieceLengthGrow, first.size.height + kPieceWidthGrowPx)
+                                   : cv::Size2f(first.size.width + kPieceWidthGrowPx, first.size.height * kPieceLengthGrow),
+                              first.angle);
+  cv::Point2f rc[4];
+  reach.points(rc);
+  const std::vector<cv::Point2f> reach_poly(rc, rc + 4);
+  std::vector<cv::Point> points;
+  for (size_t i = 0; i < contours.size(); ++i) {
+    const cv::Moments m = cv::moments(contours[i]);
+    const cv::Point2f c = m.m00 > 0 ? cv::Point2f(static_cast<float>(m.m10 / m.m00), static_cast<float>(m.m01 / m.m00))
+                                    : cv::Point2f(contours[i][0]);
+    if (i == main || cv::pointPolygonTest(reach_poly, c, false) >= 0)
+      points.insert(points.end(), contours[i].begin(), contours[i].end());
+  }
+  std::vector<cv::Point> hull;
+  cv::convexHull(points, hull);
+  return hull;
 }
 
 }  // namespace
@@ -57,44 +103,12 @@ BitOrientation orientBit(const cv::Mat& bgr, const cv::Rect& box, const Orientat
   cv::Mat grey;
   if (bgr.channels() == 3) cv::cvtColor(bgr(roi), grey, cv::COLOR_BGR2GRAY);
   else grey = bgr(roi).clone();
-  cv::GaussianBlur(grey, grey, cv::Size(0, 0), o.blur_sigma_px);
-  cv::Mat edges;
-  cv::Canny(grey, edges, o.canny_low, o.canny_high);
-  cv::dilate(edges, edges, cv::Mat());  // closes one-pixel gaps in the outline
-  std::vector<std::vector<cv::Point>> contours;
-  cv::findContours(edges, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
-  std::erase_if(contours, [](const std::vector<cv::Point>& c) { return cv::arcLength(c, false) < kMinPiecePx; });
-  if (contours.empty()) {
-    r.why_not = "no edges in the box";
+  const auto outline = outlineHull(grey, o);
+  if (!outline) {
+    r.why_not = outline.error().message;
     return done();
   }
-  // The part is the biggest outline in its box; a neighbour's corner that the box clips is smaller.
-  std::vector<double> hull_area(contours.size());
-  for (size_t i = 0; i < contours.size(); ++i) {
-    std::vector<cv::Point> h;
-    cv::convexHull(contours[i], h);
-    hull_area[i] = cv::contourArea(h);
-  }
-  const size_t main = static_cast<size_t>(std::max_element(hull_area.begin(), hull_area.end()) - hull_area.begin());
-  const cv::RotatedRect first = cv::minAreaRect(contours[main]);
-  const bool wide = first.size.width >= first.size.height;
-  const cv::RotatedRect reach(first.center,
-                              wide ? cv::Size2f(first.size.width * kPieceLengthGrow, first.size.height + kPieceWidthGrowPx)
-                                   : cv::Size2f(first.size.width + kPieceWidthGrowPx, first.size.height * kPieceLengthGrow),
-                              first.angle);
-  cv::Point2f rc[4];
-  reach.points(rc);
-  const std::vector<cv::Point2f> reach_poly(rc, rc + 4);
-  std::vector<cv::Point> points;
-  for (size_t i = 0; i < contours.size(); ++i) {
-    const cv::Moments m = cv::moments(contours[i]);
-    const cv::Point2f c = m.m00 > 0 ? cv::Point2f(static_cast<float>(m.m10 / m.m00), static_cast<float>(m.m01 / m.m00))
-                                    : cv::Point2f(contours[i][0]);
-    if (i == main || cv::pointPolygonTest(reach_poly, c, false) >= 0)
-      points.insert(points.end(), contours[i].begin(), contours[i].end());
-  }
-  std::vector<cv::Point> hull;
-  cv::convexHull(points, hull);
+  const std::vector<cv::Point>& hull = outline.value();
   cv::Mat mask(grey.size(), CV_8U, cv::Scalar(0));
   cv::fillConvexPoly(mask, hull, cv::Scalar(255));
 

@@ -33,6 +33,30 @@ const Track* BitTracker::find(int id) const {
 namespace {
 // Belt travel below which it has stood: the encoder's jitter, not motion.
 constexpr double kStoodMm = 0.5;
+// A sighting `ob`, at `belt` on the belt, into its track: a running mean of where it lies (each
+// sighting as good as another), its class votes, and its outline from the best oriented sighting.
+void absorbSighting(Track& t, const Observation& ob, const cv::Point2d& belt, double travel_mm, int frame,
+                    int confirm_hits) {
+  t.belt_mm = (t.belt_mm * t.hits + belt) / (t.hits + 1);
+  ++t.hits;
+  t.misses = 0;
+  t.last_frame = frame;
+  t.seen_at_travel = travel_mm;
+  if (ob.class_id >= 0 && ob.class_id < static_cast<int>(t.votes.size())) t.votes[static_cast<size_t>(ob.class_id)] += ob.score;
+  if (ob.oriented && (!t.oriented || ob.score >= t.best_score)) {
+    t.oriented = true;
+    t.angle_deg = ob.angle_deg;
+    t.heading_deg = ob.heading_deg;
+    t.length_mm = ob.length_mm;
+    t.width_mm = ob.width_mm;
+    t.best_score = ob.score;
+  } else if (!t.oriented) {
+    t.angle_deg = ob.angle_deg;  // the box's: an outline for the neighbours' sake
+    t.length_mm = ob.length_mm;
+    t.width_mm = ob.width_mm;
+  }
+  t.confirmed = t.confirmed || t.hits >= confirm_hits;
+}
 }  // namespace
 
 void BitTracker::update(double travel_mm, const std::vector<Observation>& observations) {
@@ -55,27 +79,7 @@ void BitTracker::update(double travel_mm, const std::vector<Observation>& observ
   std::sort(pairs.begin(), pairs.end(), [](const Pair& a, const Pair& b) { return a.d < b.d; });
   std::vector<bool> track_used(tracks_.size(), false), obs_used(observations.size(), false);
   const auto absorb = [&](Track& t, const Observation& ob) {
-    const cv::Point2d belt = ob.position_mm - o_.travel_direction * travel_mm;
-    // A running mean of where it lies: each sighting as good as another.
-    t.belt_mm = (t.belt_mm * t.hits + belt) / (t.hits + 1);
-    ++t.hits;
-    t.misses = 0;
-    t.last_frame = frame_;
-    t.seen_at_travel = travel_mm;
-    if (ob.class_id >= 0 && ob.class_id < static_cast<int>(t.votes.size())) t.votes[static_cast<size_t>(ob.class_id)] += ob.score;
-    if (ob.oriented && (!t.oriented || ob.score >= t.best_score)) {
-      t.oriented = true;
-      t.angle_deg = ob.angle_deg;
-      t.heading_deg = ob.heading_deg;
-      t.length_mm = ob.length_mm;
-      t.width_mm = ob.width_mm;
-      t.best_score = ob.score;
-    } else if (!t.oriented) {
-      t.angle_deg = ob.angle_deg;  // the box's: an outline for the neighbours' sake
-      t.length_mm = ob.length_mm;
-      t.width_mm = ob.width_mm;
-    }
-    t.confirmed = t.confirmed || t.hits >= o_.confirm_hits;
+    absorbSighting(t, ob, ob.position_mm - o_.travel_direction * travel_mm, travel_mm, frame_, o_.confirm_hits);
   };
   for (const auto& p : pairs) {
     if (track_used[p.track] || obs_used[p.obs]) continue;

@@ -47,6 +47,82 @@ cv::Point2d ConveyorVision::toWorld(const cv::Point2d& px) const {
   return {w[0] / w[2], w[1] / w[2]};
 }
 
+BitResult ConveyorVision::describe(const Detection& d, const cv::Mat& colour) const {
+  BitResult r;
+  r.class_id = r.detector_class_id = d.class_id;
+  r.score = d.score;
+  r.box_px = d.box_px;
+  const cv::Rect box(cv::Point(static_cast<int>(std::floor(d.box_px.x)), static_cast<int>(std::floor(d.box_px.y))),
+                     cv::Point(static_cast<int>(std::ceil(d.box_px.br().x)), static_cast<int>(std::ceil(d.box_px.br().y))));
+  const auto o = orientBit(colour, box, config_.orientation);
+  r.oriented = o.found;
+  if (o.found) {
+    r.rect_px = o.rect;
+    r.center_px = o.center_px;
+    r.angle_deg = o.angle_deg;
+    r.heading_deg = o.heading_deg;
+  } else {
+    r.why_not = o.why_not;
+    r.center_px = (d.box_px.tl() + d.box_px.br()) * 0.5;
+    r.angle_deg = d.box_px.width >= d.box_px.height ? 0 : 90;
+    r.heading_deg = r.angle_deg;
+  }
+  r.position_mm = toWorld(r.center_px);
+  {
+    // The sides through the calibration: from the middle to the middle of a long and a short side.
+    const double a = r.angle_deg * CV_PI / 180;
+    const cv::Point2d along(std::cos(a), -std::sin(a)), across(std::sin(a), std::cos(a));  // image y down
+    const double len_px = o.found ? std::max(o.rect.size.width, o.rect.size.height) : std::max(d.box_px.width, d.box_px.height);
+    const double wid_px = o.found ? std::min(o.rect.size.width, o.rect.size.height) : std::min(d.box_px.width, d.box_px.height);
+    const auto dist = [](const cv::Point2d& p, const cv::Point2d& q) { return std::hypot(p.x - q.x, p.y - q.y); };
+    r.length_mm = 2 * dist(toWorld(r.center_px + along * (len_px / 2)), r.position_mm);
+    r.width_mm = 2 * dist(toWorld(r.center_px + across * (wid_px / 2)), r.position_mm);
+  }
+  // At an edge: the box reaches it, or the outline found around it does (a box regressed
+  // short of a cut-off bit still has the bit's visible end at the edge).
+  constexpr double kBoxEdgePx = 2, kOutlineEdgePx = 3;
+  const auto mark = [&](cv::Point2d p, double margin) {
+    if (p.x < margin) r.edges |= BitResult::kLeft;
+    if (p.y < margin) r.edges |= BitResult::kTop;
+    if (p.x > colour.cols - 1 - margin) r.edges |= BitResult::kRight;
+    if (p.y > colour.rows - 1 - margin) r.edges |= BitResult::kBottom;
+  };
+  mark(d.box_px.tl(), kBoxEdgePx);
+  mark(d.box_px.br(), kBoxEdgePx);
+  if (o.found) {
+    cv::Point2f corners[4];
+    o.rect.points(corners);
+    for (const auto& c : corners) mark(c, kOutlineEdgePx);
+  }
+  return r;
+}
+
+void ConveyorVision::reclassify(const cv::Mat& colour, const std::vector<Detection>& detections,
+                                std::vector<BitResult>& bits) const {
+  // The classifier names what it can see along its axis; a bit the orientation stage could not
+  // turn keeps the detector's guess, scored by its objectness.
+  std::vector<BitPose> poses;
+  std::vector<size_t> which;
+  for (size_t i = 0; i < bits.size(); ++i)
+    if (bits[i].oriented) {
+      poses.push_back({bits[i].center_px, bits[i].heading_deg});
+      which.push_back(i);
+    }
+  const auto probs = classifier_->classify(colour, poses);
+  for (size_t j = 0; j < which.size(); ++j) {
+    auto& r = bits[which[j]];
+    const auto& p = probs[j];
+    const int k = static_cast<int>(std::max_element(p.begin(), p.end()) - p.begin());
+    r.class_id = k;
+    r.score = detections[which[j]].objectness * p[k];
+  }
+  std::vector<BitResult> kept;
+  for (auto& r : bits)
+    if (r.score >= config_.detector.classes[r.class_id].min_score) kept.push_back(std::move(r));
+  bits.swap(kept);
+  std::sort(bits.begin(), bits.end(), [](const BitResult& a, const BitResult& b) { return a.score > b.score; });
+}
+
 Expected<std::vector<BitResult>> ConveyorVision::process(const cv::Mat& bgr, VisionTiming* timing) {
   const auto t0 = Clock::now();
   if (bgr.size() != config_.image_size)
@@ -63,80 +139,11 @@ Expected<std::vector<BitResult>> ConveyorVision::process(const cv::Mat& bgr, Vis
   const auto t1 = Clock::now();
   std::vector<BitResult> out;
   out.reserve(detections.size());
-  for (const auto& d : detections) {
-    BitResult r;
-    r.class_id = r.detector_class_id = d.class_id;
-    r.score = d.score;
-    r.box_px = d.box_px;
-    const cv::Rect box(cv::Point(static_cast<int>(std::floor(d.box_px.x)), static_cast<int>(std::floor(d.box_px.y))),
-                       cv::Point(static_cast<int>(std::ceil(d.box_px.br().x)), static_cast<int>(std::ceil(d.box_px.br().y))));
-    const auto o = orientBit(colour, box, config_.orientation);
-    r.oriented = o.found;
-    if (o.found) {
-      r.rect_px = o.rect;
-      r.center_px = o.center_px;
-      r.angle_deg = o.angle_deg;
-      r.heading_deg = o.heading_deg;
-    } else {
-      r.why_not = o.why_not;
-      r.center_px = (d.box_px.tl() + d.box_px.br()) * 0.5;
-      r.angle_deg = d.box_px.width >= d.box_px.height ? 0 : 90;
-      r.heading_deg = r.angle_deg;
-    }
-    r.position_mm = toWorld(r.center_px);
-    {
-      // The sides through the calibration: from the middle to the middle of a long and a short side.
-      const double a = r.angle_deg * CV_PI / 180;
-      const cv::Point2d along(std::cos(a), -std::sin(a)), across(std::sin(a), std::cos(a));  // image y down
-      const double len_px = o.found ? std::max(o.rect.size.width, o.rect.size.height) : std::max(d.box_px.width, d.box_px.height);
-      const double wid_px = o.found ? std::min(o.rect.size.width, o.rect.size.height) : std::min(d.box_px.width, d.box_px.height);
-      const auto dist = [](const cv::Point2d& p, const cv::Point2d& q) { return std::hypot(p.x - q.x, p.y - q.y); };
-      r.length_mm = 2 * dist(toWorld(r.center_px + along * (len_px / 2)), r.position_mm);
-      r.width_mm = 2 * dist(toWorld(r.center_px + across * (wid_px / 2)), r.position_mm);
-    }
-    // At an edge: the box reaches it, or the outline found around it does (a box regressed
-    // short of a cut-off bit still has the bit's visible end at the edge).
-    constexpr double kBoxEdgePx = 2, kOutlineEdgePx = 3;
-    const auto mark = [&](cv::Point2d p, double margin) {
-      if (p.x < margin) r.edges |= BitResult::kLeft;
-      if (p.y < margin) r.edges |= BitResult::kTop;
-      if (p.x > colour.cols - 1 - margin) r.edges |= BitResult::kRight;
-      if (p.y > colour.rows - 1 - margin) r.edges |= BitResult::kBottom;
-    };
-    mark(d.box_px.tl(), kBoxEdgePx);
-    mark(d.box_px.br(), kBoxEdgePx);
-    if (o.found) {
-      cv::Point2f corners[4];
-      o.rect.points(corners);
-      for (const auto& c : corners) mark(c, kOutlineEdgePx);
-    }
-    out.push_back(std::move(r));
-  }
+  for (const auto& d : detections) out.push_back(describe(d, colour));
   t.orientation_ms = msSince(t1);
   if (classifier_) {
-    // The classifier names what it can see along its axis; a bit the orientation stage could not
-    // turn keeps the detector's guess, scored by its objectness.
     const auto t2 = Clock::now();
-    std::vector<BitPose> poses;
-    std::vector<size_t> which;
-    for (size_t i = 0; i < out.size(); ++i)
-      if (out[i].oriented) {
-        poses.push_back({out[i].center_px, out[i].heading_deg});
-        which.push_back(i);
-      }
-    const auto probs = classifier_->classify(colour, poses);
-    for (size_t j = 0; j < which.size(); ++j) {
-      auto& r = out[which[j]];
-      const auto& p = probs[j];
-      const int k = static_cast<int>(std::max_element(p.begin(), p.end()) - p.begin());
-      r.class_id = k;
-      r.score = detections[which[j]].objectness * p[k];
-    }
-    std::vector<BitResult> kept;
-    for (auto& r : out)
-      if (r.score >= config_.detector.classes[r.class_id].min_score) kept.push_back(std::move(r));
-    out.swap(kept);
-    std::sort(out.begin(), out.end(), [](const BitResult& a, const BitResult& b) { return a.score > b.score; });
+    reclassify(colour, detections, out);
     t.classification_ms = msSince(t2);
   }
   // Two boxes on one bit (one of the whole, one of a part) orient to the same axis and centre:

@@ -57,6 +57,12 @@ class ConveyorVision {
  private:
   ConveyorVision(ConveyorConfig config, std::unique_ptr<BitDetector> detector, std::unique_ptr<BitClassifier> classifier,
                  cv::Matx33d pixel_to_world);
+  // One detection's bit: its outline and axis, where it lies on the belt, its size and the edges
+  // of the image it touches.
+  BitResult describe(const Detection& d, const cv::Mat& colour) const;
+  // The classifier's class and score for each bit the orientation turned; those below their
+  // class's min_score go.
+  void reclassify(const cv::Mat& colour, const std::vector<Detection>& detections, std::vector<BitResult>& bits) const;
   ConveyorConfig config_;
   std::unique_ptr<BitDetector> detector_;
   std::unique_ptr<BitClassifier> classifier_;  // null: the detector's class stands

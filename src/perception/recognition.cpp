@@ -738,93 +738,100 @@ std::vector<RegistrationResult> refineOnCluster(const Cloud& cluster, const Part
   return out;
 }
 
-RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model, const RegistrationOptions& o) {
-  const auto t0 = Clock::now();
-  RegistrationResult r;
-  // A subsample of the cluster drives ICP; every point scores.
-  Cloud::Ptr quick_pts(new Cloud);
-  const size_t qstep = std::max<size_t>(1, cluster.size() / 150);
-  for (size_t i = 0; i < cluster.size(); i += qstep) quick_pts->push_back(cluster.points[i]);
-  const ClusterData source = sourceOf(cluster, o);
-  const ClusterData quick(quick_pts, o.inlier_mm * 2);  // quick ranks at twice the distance, on its own points
+namespace {
 
-  std::vector<Eigen::Vector3d> pts, normals;
-  for (const auto& p : cluster.points) {
-    pts.push_back(p.getVector3fMap().cast<double>());
-    const Eigen::Vector3d n(p.normal_x, p.normal_y, p.normal_z);
-    if (n.allFinite() && n.norm() > 0.5) normals.push_back(n.normalized());
-  }
+// A cluster's points and unit normals, with its principal axes, centroid and spreads.
+struct ClusterShape {
+  std::vector<Eigen::Vector3d> points, normals;
+  Eigen::Matrix3d axes;
   Eigen::Vector3d centroid, spread;
-  const Eigen::Matrix3d axes = principalAxes(pts, &centroid, &spread);
+};
 
-  // Rotation hypotheses.
-  std::vector<Eigen::Matrix3d> rotations;
-  if (model.symmetry == Symmetry::kRotationalZ) {
-    // Only the axis matters: PCA axes of the points, and the extremes of the normals' scatter
-    // (a cylinder's side normals are perpendicular to its axis; an end face's are parallel).
-    std::vector<Eigen::Vector3d> candidates = {axes.col(0), axes.col(1), axes.col(2)};
-    if (o.up) {
-      const Eigen::Vector3d up = o.up->normalized();
-      candidates.push_back(up);
-      const Eigen::Vector3d flat = axes.col(0) - up * up.dot(axes.col(0));
-      if (flat.norm() > 1e-3) {
-        candidates.push_back(flat.normalized());
-        // A tapered part lying on its side has its axis tilted from the floor by its taper:
-        // the flat axis tilted up and down joins the guesses.
-        const Eigen::Vector3d side = up.cross(flat.normalized());
-        for (double tilt : {-o.tilt_deg, o.tilt_deg})
-          candidates.push_back(Eigen::AngleAxisd(tilt * M_PI / 180, side) * flat.normalized());
-      }
-    }
-    if (normals.size() > 10) {
-      Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
-      for (const auto& n : normals) S += n * n.transpose();
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(S);
-      for (int k = 0; k < 3; ++k) candidates.push_back(es.eigenvectors().col(k));
-    }
-    // Each axis both ways, unless the part is the same end for end (then the flip is the same pose).
-    std::vector<Eigen::Vector3d> distinct;
-    const std::vector<double> signs = model.end_symmetric ? std::vector<double>{1.0} : std::vector<double>{1.0, -1.0};
-    for (const auto& c : candidates) {
-      for (double sign : signs) {
-        const Eigen::Vector3d a = sign * c.normalized();
-        bool dup = false;
-        for (const auto& d : distinct) {
-          const double cos = model.end_symmetric ? std::abs(a.dot(d)) : a.dot(d);
-          dup = dup || cos > std::cos((o.up ? 5 : 15) * M_PI / 180);
-        }
-        if (!dup) distinct.push_back(a);
-      }
-    }
-    for (const auto& a : distinct) rotations.push_back(rotationTaking(Eigen::Vector3d::UnitZ(), a));
-  } else {
-    rotations = frameAmbiguities(axes, model.principal_axes);
-    if (spread[1] > 0.6 * spread[0]) {
-      // The two largest spreads are alike (a square face seen alone): PCA leaves the in-plane
-      // axes to chance. The outline's minimum-area rectangle fixes them, as the bit placer's
-      // Canny + minimum-area rectangle does in 2D; the model's own axes are its faces' normals.
-      const Eigen::Vector3d n = axes.col(2), u = axes.col(0), v = n.cross(u);
-      std::vector<cv::Point2f> flat;
-      flat.reserve(pts.size());
-      for (const auto& p : pts) {
-        const Eigen::Vector3d d = p - centroid;
-        flat.emplace_back(static_cast<float>(d.dot(u)), static_cast<float>(d.dot(v)));
-      }
-      const double a = cv::minAreaRect(flat).angle * M_PI / 180.0;
-      Eigen::Matrix3d F;
-      F.col(0) = std::cos(a) * u + std::sin(a) * v;
-      F.col(2) = n;
-      F.col(1) = n.cross(F.col(0));
-      rotations = frameAmbiguities(F, Eigen::Matrix3d::Identity());  // instead of PCA's chance axes
+ClusterShape shapeOf(const Cloud& cluster) {
+  ClusterShape c;
+  for (const auto& p : cluster.points) {
+    c.points.push_back(p.getVector3fMap().cast<double>());
+    const Eigen::Vector3d n(p.normal_x, p.normal_y, p.normal_z);
+    if (n.allFinite() && n.norm() > 0.5) c.normals.push_back(n.normalized());
+  }
+  c.axes = principalAxes(c.points, &c.centroid, &c.spread);
+  return c;
+}
+
+// A rotationally symmetric part: only its axis matters. The guesses are the PCA axes of the
+// points and the extremes of the normals' scatter (a cylinder's side normals are perpendicular to
+// its axis; an end face's are parallel), and, with the up direction known, up and the flat axis.
+std::vector<Eigen::Matrix3d> axisHypotheses(const ClusterShape& c, const PartModel& model, const RegistrationOptions& o) {
+  const Eigen::Matrix3d& axes = c.axes;
+  std::vector<Eigen::Vector3d> candidates = {axes.col(0), axes.col(1), axes.col(2)};
+  if (o.up) {
+    const Eigen::Vector3d up = o.up->normalized();
+    candidates.push_back(up);
+    const Eigen::Vector3d flat = axes.col(0) - up * up.dot(axes.col(0));
+    if (flat.norm() > 1e-3) {
+      candidates.push_back(flat.normalized());
+      // A tapered part lying on its side has its axis tilted from the floor by its taper:
+      // the flat axis tilted up and down joins the guesses.
+      const Eigen::Vector3d side = up.cross(flat.normalized());
+      for (double tilt : {-o.tilt_deg, o.tilt_deg})
+        candidates.push_back(Eigen::AngleAxisd(tilt * M_PI / 180, side) * flat.normalized());
     }
   }
+  if (c.normals.size() > 10) {
+    Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
+    for (const auto& n : c.normals) S += n * n.transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(S);
+    for (int k = 0; k < 3; ++k) candidates.push_back(es.eigenvectors().col(k));
+  }
+  // Each axis both ways, unless the part is the same end for end (then the flip is the same pose).
+  std::vector<Eigen::Vector3d> distinct;
+  const std::vector<double> signs = model.end_symmetric ? std::vector<double>{1.0} : std::vector<double>{1.0, -1.0};
+  for (const auto& cand : candidates) {
+    for (double sign : signs) {
+      const Eigen::Vector3d a = sign * cand.normalized();
+      bool dup = false;
+      for (const auto& d : distinct) {
+        const double cos = model.end_symmetric ? std::abs(a.dot(d)) : a.dot(d);
+        dup = dup || cos > std::cos((o.up ? 5 : 15) * M_PI / 180);
+      }
+      if (!dup) distinct.push_back(a);
+    }
+  }
+  std::vector<Eigen::Matrix3d> rotations;
+  for (const auto& a : distinct) rotations.push_back(rotationTaking(Eigen::Vector3d::UnitZ(), a));
+  return rotations;
+}
 
-  // Coarse: each hypothesis placed so its visible side's centroid meets the cluster's, a short
-  // loose ICP, scored on a subsample; the best two are refined.
-  struct Hyp {
-    Pose pose;
-    Score score;
-  };
+// Any other part: the frames that take the model's principal axes onto the cluster's.
+std::vector<Eigen::Matrix3d> frameHypotheses(const ClusterShape& c, const PartModel& model) {
+  if (!(c.spread[1] > 0.6 * c.spread[0])) return frameAmbiguities(c.axes, model.principal_axes);
+  // The two largest spreads are alike (a square face seen alone): PCA leaves the in-plane axes to
+  // chance. The outline's minimum-area rectangle fixes them, as the bit placer's Canny +
+  // minimum-area rectangle does in 2D; the model's own axes are its faces' normals.
+  const Eigen::Vector3d n = c.axes.col(2), u = c.axes.col(0), v = n.cross(u);
+  std::vector<cv::Point2f> flat;
+  flat.reserve(c.points.size());
+  for (const auto& p : c.points) {
+    const Eigen::Vector3d d = p - c.centroid;
+    flat.emplace_back(static_cast<float>(d.dot(u)), static_cast<float>(d.dot(v)));
+  }
+  const double a = cv::minAreaRect(flat).angle * M_PI / 180.0;
+  Eigen::Matrix3d F;
+  F.col(0) = std::cos(a) * u + std::sin(a) * v;
+  F.col(2) = n;
+  F.col(1) = n.cross(F.col(0));
+  return frameAmbiguities(F, Eigen::Matrix3d::Identity());
+}
+
+struct Hyp {
+  Pose pose;
+  Score score;
+};
+
+// Coarse: each rotation placed so that its visible side's centroid meets the cluster's, then a
+// short loose ICP, scored on the subsample.
+std::vector<Hyp> coarseHypotheses(const std::vector<Eigen::Matrix3d>& rotations, const Eigen::Vector3d& centroid,
+                                  const ClusterData& quick, const PartModel& model, const RegistrationOptions& o) {
   std::vector<Hyp> hyps;
   for (const auto& R : rotations) {
     Pose p = Pose::Identity();
@@ -840,82 +847,72 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     const Pose placed = p;
     p = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
     hyps.push_back({p, scorePose(quick, model, p, true)});
-    // A standing guess that the loose ICP (30 mm pairs, 10 steps) tips over also stays as placed,
-    // so that the standing guesses below (slid along the axis, rested on the floor) start from it.
-    // With perception.flying_pixel_mm 10 it finds a standing cheese bobbin that the loose ICP
-    // turned until no guess was left near the coarse limit; with the defaults it changes nothing.
+    // A standing guess that the loose ICP tips over also stays as placed, so that the standing
+    // guesses of addStandingGuesses start from it.
     if (o.up && standing(placed, o.up->normalized()) && !standing(p, o.up->normalized()))
       hyps.push_back({placed, scorePose(quick, model, placed, true)});
   }
-  r.hypotheses = static_cast<int>(hyps.size());
-  const auto by_score = [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); };
-  std::sort(hyps.begin(), hyps.end(), by_score);
-  // How far a pose sinks the part into the floor (the sparse copy is enough at millimetres).
-  const auto sinks_mm = [&](const Pose& camera_T_part) { return sinksMm(model, o, camera_T_part); };
-  if (model.symmetry == Symmetry::kRotationalZ && o.up) {
-    // A standing part's flank is seen at grazing incidence: along its axis only its top holds
-    // the pose, and a placement a little off slides to a false minimum (a tower bobbin's taper
-    // barely resists). Standing guesses also start slid up and down by a sixth and a third of the
-    // part's radius; the best coarse score stays.
-    const double d = model.radius_mm / 6;
-    for (auto& h : hyps) {
-      if (!standing(h.pose, o.up->normalized())) continue;
-      const Pose start = h.pose;
-      for (double slide : {-2 * d, -d, d, 2 * d}) {
-        Pose q = start;
-        q.translation() += slide * start.linear().col(2);
-        bool conv = false;
-        q = refine(quick, model, q, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
-        const Score sc = scorePose(quick, model, q, true);
-        if (better(sc, h.score)) h = {q, sc};
-      }
+  return hyps;
+}
+
+// A standing rotationally symmetric part, the up direction known. Its flank is seen at grazing
+// incidence: along its axis only its top holds the pose, and a placement a little off slides to
+// a false minimum (a tower bobbin's taper barely resists). Each standing guess also starts slid
+// up and down by a sixth and a third of the part's radius, and the best coarse score stays. With
+// the floor known, the best standing guess each way up also starts resting on it, and is put back
+// on it after its coarse ICP (which slides it along the flank): a part rests on something, most
+// often the floor, and its top alone cannot say how tall the part below it is.
+void addStandingGuesses(std::vector<Hyp>& hyps, const ClusterData& quick, const PartModel& model,
+                        const RegistrationOptions& o) {
+  const double d = model.radius_mm / 6;
+  for (auto& h : hyps) {
+    if (!standing(h.pose, o.up->normalized())) continue;
+    const Pose start = h.pose;
+    for (double slide : {-2 * d, -d, d, 2 * d}) {
+      Pose q = start;
+      q.translation() += slide * start.linear().col(2);
+      bool conv = false;
+      q = refine(quick, model, q, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
+      const Score sc = scorePose(quick, model, q, true);
+      if (better(sc, h.score)) h = {q, sc};
     }
-    if (o.floor) {
-      // A standing part rests on something, most often the floor, and its top alone cannot say
-      // how tall the part below it is: the best standing guess each way up also starts on the
-      // floor, and is put back there after its coarse ICP (which slides it along the flank).
-      // It finds more tower bobbins, separated and stacked, without false positives (the misses
-      // were towers standing narrow end up, seen by their top alone).
-      const Eigen::Vector3d floor_up = o.floor->head<3>().normalized();
-      const auto onFloor = [&](Pose p) {
-        const double along = p.linear().col(2).dot(floor_up);
-        p.translation() += sinks_mm(p) / along * p.linear().col(2);
-        return p;
-      };
-      std::vector<Hyp> resting;
-      for (int way : {1, -1}) {
-        const Hyp* best = nullptr;
-        for (const auto& h : hyps)
-          if (standing(h.pose, floor_up, way) && (!best || better(h.score, best->score)))
-            best = &h;
-        if (!best) continue;
-        bool conv = false;
-        Pose q = refine(quick, model, onFloor(best->pose), {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
-        if (!standing(q, floor_up)) continue;
-        q = onFloor(q);
-        resting.push_back({q, scorePose(quick, model, q, true)});
-      }
-      hyps.insert(hyps.end(), resting.begin(), resting.end());
-    }
-    std::sort(hyps.begin(), hyps.end(), by_score);
   }
-  if (hyps.empty() || quality(hyps[0].score) < o.min_coarse_quality) {
-    r.elapsed_ms = msSince(t0);
-    return r;  // not converged, fitness 0: unexplained
+  if (!o.floor) return;
+  const Eigen::Vector3d floor_up = o.floor->head<3>().normalized();
+  const auto onFloor = [&](Pose p) {
+    const double along = p.linear().col(2).dot(floor_up);
+    p.translation() += sinksMm(model, o, p) / along * p.linear().col(2);
+    return p;
+  };
+  std::vector<Hyp> resting;
+  for (int way : {1, -1}) {
+    const Hyp* best = nullptr;
+    for (const auto& h : hyps)
+      if (standing(h.pose, floor_up, way) && (!best || better(h.score, best->score))) best = &h;
+    if (!best) continue;
+    bool conv = false;
+    Pose q = refine(quick, model, onFloor(best->pose), {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
+    if (!standing(q, floor_up)) continue;
+    q = onFloor(q);
+    resting.push_back({q, scorePose(quick, model, q, true)});
   }
-  Score best_score;
-  // The best coarse hypotheses are refined: up to kRefined of those close to the best (a lying
-  // tower and its end-for-end flip score alike until the fine stages).
-  // (On the second try, within 0.2 of the best rather than 0.3: tower bobbins, 20 bins, the same
-  // detections at 1.14 / 1.57 mm instead of 1.15 / 1.61, largest errors 4.8 / 5.8 mm instead of
-  // 6.3 / 6.6: a guess far behind on the coarse score mostly refines to a wrong pose that scores.)
+  hyps.insert(hyps.end(), resting.begin(), resting.end());
+}
+
+// The fine stages on the best coarse hypotheses, sorted best first: up to kRefined of those close
+// to the best (a lying tower and its end-for-end flip score alike until the fine stages; a guess
+// far behind on the coarse score mostly refines to a wrong pose that scores). An end-symmetric
+// part's result is also tried turned end for end, which pairs its points with other samples.
+void refineBest(const std::vector<Hyp>& hyps, const ClusterData& source, const PartModel& model,
+                const RegistrationOptions& o, RegistrationResult& r) {
   const size_t kRefined = o.up ? 5 : 3;  // the second try has more guesses
+  const double within = o.up ? 0.2 : 0.15;
   size_t refine_count = 1;
   while (refine_count < std::min(kRefined, hyps.size()) &&
-         quality(hyps[refine_count].score) >= quality(hyps[0].score) - (o.up ? 0.2 : 0.15))
+         quality(hyps[refine_count].score) >= quality(hyps[0].score) - within)
     ++refine_count;
+  Score best_score;
   bool kept = false;
-  const std::optional<Contact> contact = Contact::of(o);
   for (size_t i = 0; i < std::min(refine_count, hyps.size()); ++i) {
     const auto f = fineStage(source, model, hyps[i].pose, o);
     if (!f) continue;
@@ -927,13 +924,12 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
     }
   }
   if (kept && model.end_symmetric) {
-    // The same pose turned end for end pairs the points with other samples: the tight stage from
-    // there, and the better of the two stays.
+    const std::optional<Contact> contact = Contact::of(o);
     bool conv = false;
     const Pose p = refine(source, model, r.camera_T_part * endForEnd(model.centroid), {o.max_correspondence_mm / 2}, o.iterations,
                           Metric::kPointToPoint, &conv, o.accelerate, contact ? &*contact : nullptr);
     const Score s = scorePose(source, model, p, false);
-    if (conv && sinks_mm(p) <= o.floor_tolerance_mm && better(s, best_score)) {
+    if (conv && sinksMm(model, o, p) <= o.floor_tolerance_mm && better(s, best_score)) {
       best_score = s;
       r.camera_T_part = p;
     }
@@ -941,7 +937,37 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   r.fitness = best_score.fitness;
   r.rmse_mm = best_score.rmse;
   r.coverage = best_score.coverage;
-  if (model.symmetry == Symmetry::kRotationalZ) r.camera_T_part = canonicalSpin(r.camera_T_part);
+}
+
+}  // namespace
+
+RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model, const RegistrationOptions& o) {
+  const auto t0 = Clock::now();
+  RegistrationResult r;
+  // A subsample of the cluster drives ICP; every point scores.
+  Cloud::Ptr quick_pts(new Cloud);
+  const size_t qstep = std::max<size_t>(1, cluster.size() / 150);
+  for (size_t i = 0; i < cluster.size(); i += qstep) quick_pts->push_back(cluster.points[i]);
+  const ClusterData source = sourceOf(cluster, o);
+  const ClusterData quick(quick_pts, o.inlier_mm * 2);  // quick ranks at twice the distance, on its own points
+
+  const ClusterShape shape = shapeOf(cluster);
+  const bool symmetric = model.symmetry == Symmetry::kRotationalZ;
+  const auto rotations = symmetric ? axisHypotheses(shape, model, o) : frameHypotheses(shape, model);
+  std::vector<Hyp> hyps = coarseHypotheses(rotations, shape.centroid, quick, model, o);
+  r.hypotheses = static_cast<int>(hyps.size());
+  const auto by_score = [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); };
+  std::sort(hyps.begin(), hyps.end(), by_score);
+  if (symmetric && o.up) {
+    addStandingGuesses(hyps, quick, model, o);
+    std::sort(hyps.begin(), hyps.end(), by_score);
+  }
+  if (hyps.empty() || quality(hyps[0].score) < o.min_coarse_quality) {
+    r.elapsed_ms = msSince(t0);
+    return r;  // not converged, fitness 0: unexplained
+  }
+  refineBest(hyps, source, model, o, r);
+  if (symmetric) r.camera_T_part = canonicalSpin(r.camera_T_part);
   r.elapsed_ms = msSince(t0);
   return r;
 }

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <sstream>
+#include <utility>
 
 namespace picker::sim {
 
@@ -19,6 +20,56 @@ SimBelt makeBelt(uint64_t seed, const ConveyorCellOptions& o) {
   if (o.in_view) return SimBelt(seed, o.bits, -half_view + 3, half_view - 3, o.camera);
   const double end = -half_view - 25.0;
   return SimBelt(seed, o.bits, end - o.bits * o.pitch_mm, end, o.camera, o.pitch_mm);
+}
+
+// A TCP in a bit's frame: along its axis and across it; with the bit's type and half its widest
+// width.
+struct InBit {
+  const BitType* type;
+  Eigen::Vector2d axis;
+  double along, across, half_w, distance;
+};
+
+InBit inBit(const BeltBit& b, double travel, const Eigen::Vector2d& tcp) {
+  const BitType& t = screwdriverBits()[static_cast<size_t>(b.class_id)];
+  const Eigen::Vector2d axis(std::cos(rad(b.heading_deg)), std::sin(rad(b.heading_deg)));
+  const Eigen::Vector2d d = tcp - Eigen::Vector2d(b.belt_mm.x + travel, b.belt_mm.y);
+  return InBit{&t, axis, d.dot(axis), d.x() * -axis.y() + d.y() * axis.x(), widestMm(t) / 2, d.norm()};
+}
+
+// The bit the TCP aims at: the nearest on the belt with the TCP over it or between it and where a
+// finger lands; -1: none.
+int aimedBit(const std::vector<BeltBit>& bits, const std::vector<bool>& on_belt, double travel,
+             const Eigen::Vector2d& tcp, double stroke_mm) {
+  int best = -1;
+  double best_d = 1e9;
+  for (size_t i = 0; i < bits.size(); ++i) {
+    if (!on_belt[i]) continue;
+    const InBit g = inBit(bits[i], travel, tcp);
+    if (std::abs(g.along) <= g.type->length_mm / 2 && std::abs(g.across) <= stroke_mm / 2 + g.half_w &&
+        g.distance < best_d) {
+      best_d = g.distance;
+      best = static_cast<int>(i);
+    }
+  }
+  return best;
+}
+
+// Another bit than `aimed` under a finger, and one in what the closing fingers sweep; -1: none.
+std::pair<int, int> jawContacts(const std::vector<BeltBit>& bits, const std::vector<bool>& on_belt, int aimed,
+                                const motion::JawFootprint& jaws, double travel) {
+  int landed_on = -1, swept = -1;
+  for (size_t i = 0; i < bits.size(); ++i) {
+    if (!on_belt[i] || static_cast<int>(i) == aimed) continue;
+    const auto& b = bits[i];
+    const BitType& t = screwdriverBits()[static_cast<size_t>(b.class_id)];
+    const cv::RotatedRect shape = motion::outline({b.belt_mm.x + travel, b.belt_mm.y}, b.heading_deg, t.length_mm, widestMm(t));
+    if (motion::overlaps(shape, jaws.fingers[0]) || motion::overlaps(shape, jaws.fingers[1]))
+      landed_on = static_cast<int>(i);
+    else if (motion::overlaps(shape, jaws.sweep))
+      swept = static_cast<int>(i);
+  }
+  return {landed_on, swept};
 }
 
 }  // namespace
@@ -93,7 +144,6 @@ GraspReport ConveyorCell::close(const Pose& base_T_tcp, double, TimePoint at) {
   const Eigen::Vector3d p = belt_T_tcp.translation();
   const Eigen::Vector3d z = belt_T_tcp.linear().col(2), x = belt_T_tcp.linear().col(0);
   const double travel = travelLocked(at);
-  const auto& types = screwdriverBits();
   std::ostringstream why;
   why.precision(1);
   why << std::fixed;
@@ -101,50 +151,16 @@ GraspReport ConveyorCell::close(const Pose& base_T_tcp, double, TimePoint at) {
     r.detail = "the gripper does not point down at the belt";
     return r;
   }
-  // The TCP in bit i's frame: along its axis and across it; with its length and widest width.
-  struct InBit {
-    const BitType* type;
-    Eigen::Vector2d axis;
-    double along, across, half_w, distance;
-  };
-  const auto inBit = [&](size_t i) {
-    const auto& b = belt_.bits()[i];
-    const BitType& t = types[static_cast<size_t>(b.class_id)];
-    const Eigen::Vector2d axis(std::cos(rad(b.heading_deg)), std::sin(rad(b.heading_deg)));
-    const Eigen::Vector2d d = p.head<2>() - Eigen::Vector2d(b.belt_mm.x + travel, b.belt_mm.y);
-    return InBit{&t, axis, d.dot(axis), d.x() * -axis.y() + d.y() * axis.x(), widestMm(t) / 2, d.norm()};
-  };
+  const auto& bits = belt_.bits();
   // The bit aimed at: the nearest with the TCP over it or between it and where a finger lands.
-  int best = -1;
-  double best_d = 1e9;
-  for (size_t i = 0; i < belt_.bits().size(); ++i) {
-    if (!on_belt_[i]) continue;
-    const InBit g = inBit(i);
-    if (std::abs(g.along) <= g.type->length_mm / 2 && std::abs(g.across) <= o_.jaws.stroke_mm / 2 + g.half_w &&
-        g.distance < best_d) {
-      best_d = g.distance;
-      best = static_cast<int>(i);
-    }
-  }
+  const int best = aimedBit(bits, on_belt_, travel, p.head<2>(), o_.jaws.stroke_mm);
   if (best < 0) {
     r.detail = "no bit between the jaws";
     return r;
   }
-  // Any other bit under a finger, or in what the closing fingers sweep.
-  const motion::JawFootprint jaws =
-      motion::jawFootprint({p.x(), p.y()}, std::atan2(x.y(), x.x()) * 180 / kPi, o_.jaws);
-  int landed_on = -1, swept = -1;
-  for (size_t i = 0; i < belt_.bits().size(); ++i) {
-    if (!on_belt_[i] || static_cast<int>(i) == best) continue;
-    const auto& b = belt_.bits()[i];
-    const BitType& t = types[static_cast<size_t>(b.class_id)];
-    const cv::RotatedRect shape = motion::outline({b.belt_mm.x + travel, b.belt_mm.y}, b.heading_deg, t.length_mm, widestMm(t));
-    if (motion::overlaps(shape, jaws.fingers[0]) || motion::overlaps(shape, jaws.fingers[1]))
-      landed_on = static_cast<int>(i);
-    else if (motion::overlaps(shape, jaws.sweep))
-      swept = static_cast<int>(i);
-  }
-  const InBit g = inBit(static_cast<size_t>(best));
+  const auto [landed_on, swept] = jawContacts(
+      bits, on_belt_, best, motion::jawFootprint({p.x(), p.y()}, std::atan2(x.y(), x.x()) * 180 / kPi, o_.jaws), travel);
+  const InBit g = inBit(bits[static_cast<size_t>(best)], travel, p.head<2>());
   const BitType& t = *g.type;
   const Eigen::Vector2d& axis = g.axis;
   const double along = g.along, across = g.across, half_w = g.half_w;
