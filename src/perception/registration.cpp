@@ -14,6 +14,7 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "perception/part_frames.hpp"
 #include "perception/two_threads.hpp"
 
 namespace picker::perception {
@@ -24,11 +25,9 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 using XYZ = pcl::PointCloud<pcl::PointXYZ>;
-// The nearest-point grid: 2 mm cells, out to the coarse stage's correspondence distance.
-constexpr double kGridCellMm = 2.0, kGridMarginMm = 32.0;
 // Visible-side z-buffer cells: each must hold a sample of any surface facing the camera, or the
 // surface behind shows through: 3 mm for the model as sampled, coarser for its sparse copy.
-constexpr double kZBufferCellMm = 3.0, kSparseSpacingMm = 6.0, kSparseZBufferCellMm = 9.0;
+constexpr double kZBufferCellMm = 3.0, kSparseZBufferCellMm = 9.0;
 // A symmetric part's axis within this of the floor's normal: standing.
 constexpr double kStandingDeg = 20.0;
 // Whether a symmetric part's axis stands within kStandingDeg of the unit vector up: pointing along
@@ -38,26 +37,6 @@ bool standing(const Pose& camera_T_part, const Eigen::Vector3d& up, int way = 0)
   return (way == 0 ? std::abs(c) : way * c) >= std::cos(kStandingDeg * M_PI / 180);
 }
 
-Eigen::Matrix3d principalAxes(const std::vector<Eigen::Vector3d>& pts, Eigen::Vector3d* mean_out,
-                              Eigen::Vector3d* eigenvalues = nullptr) {
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const auto& p : pts) mean += p;
-  mean /= static_cast<double>(std::max<size_t>(1, pts.size()));
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const auto& p : pts) cov += (p - mean) * (p - mean).transpose();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
-  Eigen::Matrix3d axes;
-  axes << es.eigenvectors().col(2), es.eigenvectors().col(1), es.eigenvectors().col(0);  // largest first
-  if (axes.determinant() < 0) axes.col(2) *= -1;
-  if (mean_out) *mean_out = mean;
-  if (eigenvalues) *eigenvalues = Eigen::Vector3d(es.eigenvalues()[2], es.eigenvalues()[1], es.eigenvalues()[0]);
-  return axes;
-}
-
-// How far (rad) the wrist turns from the tool orientation `from` to a grasp's.
-double wristTurn(const Pose& camera_T_grasp, const Eigen::Matrix3d& from) {
-  return Eigen::AngleAxisd(from.transpose() * camera_T_grasp.linear()).angle();
-}
 
 Eigen::Matrix3d rotationTaking(const Eigen::Vector3d& from, const Eigen::Vector3d& to) {
   return Eigen::Quaterniond::FromTwoVectors(from, to).toRotationMatrix();
@@ -82,13 +61,6 @@ struct Score {
   double fitness = 0, rmse = 1e9, coverage = 0;
 };
 
-// A rotationally symmetric part turned end for end: half a turn about x through its centroid.
-Pose endForEnd(const Eigen::Vector3d& centroid) {
-  Pose part_T_flipped = Pose::Identity();
-  part_T_flipped.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
-  part_T_flipped.translation() = centroid - part_T_flipped.linear() * centroid;
-  return part_T_flipped;
-}
 
 // A cluster subsample and the support cells it is scored against, built once per cluster: the
 // scene's when given, else its own points' at supportRadiusMm of the inlier distance.
@@ -338,6 +310,8 @@ Pose refine(const ClusterData& c, const PartModel& model, Pose camera_T_part, co
 }
 }  // namespace
 
+// The grid is built with the part model (part_model.cpp); its lookup lives here, beside the
+// scoring and ICP loops that call it for every point, so that it can be inlined into them.
 int NearestPointGrid::lookup(const Eigen::Vector3f& q, bool precise) const {
   const Eigen::Vector3f g = (q - origin) / cell_mm;
   const int x = static_cast<int>(std::lround(g.x())), y = static_cast<int>(std::lround(g.y())),
@@ -373,152 +347,6 @@ int NearestPointGrid::lookup(const Eigen::Vector3f& q, bool precise) const {
     }
   }
   return best;
-}
-
-NearestPointGrid buildNearestPointGrid(const Cloud& cloud, double cell_mm, double margin_mm) {
-  NearestPointGrid g;
-  g.cell_mm = static_cast<float>(cell_mm);
-  g.margin_mm = static_cast<float>(margin_mm);
-  if (cloud.empty()) return g;
-  Eigen::Vector3f lo = Eigen::Vector3f::Constant(INFINITY), hi = -lo;
-  for (const auto& p : cloud.points) {
-    g.points.push_back(p.getVector3fMap());
-    lo = lo.cwiseMin(g.points.back());
-    hi = hi.cwiseMax(g.points.back());
-  }
-  const float m = std::max(g.margin_mm, 3.0f * g.cell_mm) + g.cell_mm;
-  g.origin = lo - Eigen::Vector3f::Constant(m);
-  g.size = (((hi - lo).array() + 2 * m) / g.cell_mm).ceil().cast<int>() + 1;
-  const size_t sx = static_cast<size_t>(g.size.x()), sy = static_cast<size_t>(g.size.y()),
-               sz = static_cast<size_t>(g.size.z());
-  g.nearest.assign(sx * sy * sz, -1);
-  std::vector<float> d2(g.nearest.size(), INFINITY);
-  const auto centre = [&](size_t x, size_t y, size_t z) {
-    return Eigen::Vector3f(g.origin + g.cell_mm * Eigen::Vector3f(static_cast<float>(x), static_cast<float>(y),
-                                                                  static_cast<float>(z)));
-  };
-  // Seeds: each point into the cells within three of its own, exactly (correspondences near the
-  // surface are the ones that set the final pose).
-  constexpr int kSeed = 3;
-  for (size_t i = 0; i < g.points.size(); ++i) {
-    const Eigen::Vector3i c = ((g.points[i] - g.origin) / g.cell_mm).array().round().cast<int>();
-    for (int dz = -kSeed; dz <= kSeed; ++dz)
-      for (int dy = -kSeed; dy <= kSeed; ++dy)
-        for (int dx = -kSeed; dx <= kSeed; ++dx) {
-          const size_t x = static_cast<size_t>(c.x() + dx), y = static_cast<size_t>(c.y() + dy),
-                       z = static_cast<size_t>(c.z() + dz);
-          const size_t k = (z * sy + y) * sx + x;
-          const float d = (centre(x, y, z) - g.points[i]).squaredNorm();
-          if (d < d2[k]) d2[k] = d, g.nearest[k] = static_cast<int32_t>(i);
-        }
-  }
-  // Propagation: a forward and a backward sweep pass each cell's nearest point on to its
-  // neighbours (a vector distance transform; near-exact for a sampled surface).
-  const auto relax = [&](size_t x, size_t y, size_t z, int sign) {
-    const size_t k = (z * sy + y) * sx + x;
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int order = dz != 0 ? dz : dy != 0 ? dy : dx;  // visit only already swept neighbours
-          if (order != -sign) continue;
-          const long nx = static_cast<long>(x) + dx, ny = static_cast<long>(y) + dy, nz = static_cast<long>(z) + dz;
-          if (nx < 0 || ny < 0 || nz < 0 || nx >= g.size.x() || ny >= g.size.y() || nz >= g.size.z()) continue;
-          const int i = g.nearest[(static_cast<size_t>(nz) * sy + static_cast<size_t>(ny)) * sx + static_cast<size_t>(nx)];
-          if (i < 0 || i == g.nearest[k]) continue;
-          const float d = (centre(x, y, z) - g.points[static_cast<size_t>(i)]).squaredNorm();
-          if (d < d2[k]) d2[k] = d, g.nearest[k] = i;
-        }
-  };
-  for (size_t z = 0; z < sz; ++z)
-    for (size_t y = 0; y < sy; ++y)
-      for (size_t x = 0; x < sx; ++x) relax(x, y, z, 1);
-  for (size_t z = sz; z-- > 0;)
-    for (size_t y = sy; y-- > 0;)
-      for (size_t x = sx; x-- > 0;) relax(x, y, z, -1);
-  const float limit = m * m;
-  for (size_t k = 0; k < d2.size(); ++k)
-    if (d2[k] > limit) g.nearest[k] = -1;
-  // Each sample's nearest neighbours, for the lookup's final descent.
-  pcl::PointCloud<pcl::PointXYZ>::Ptr xyz(new pcl::PointCloud<pcl::PointXYZ>);
-  pcl::copyPointCloud(cloud, *xyz);
-  pcl::KdTreeFLANN<pcl::PointXYZ> tree;
-  tree.setInputCloud(xyz);
-  g.neighbours.resize(g.points.size());
-  const int k = static_cast<int>(NearestPointGrid::kNeighbours) + 1;
-  std::vector<int> idx(static_cast<size_t>(k));
-  std::vector<float> dist(static_cast<size_t>(k));
-  for (size_t i = 0; i < g.points.size(); ++i) {
-    g.neighbours[i].fill(-1);
-    const int found = tree.nearestKSearch(xyz->points[i], k, idx, dist);
-    size_t n = 0;
-    for (int j = 0; j < found && n < NearestPointGrid::kNeighbours; ++j)
-      if (static_cast<size_t>(idx[static_cast<size_t>(j)]) != i) g.neighbours[i][n++] = idx[static_cast<size_t>(j)];
-  }
-  return g;
-}
-
-PartModel modelFromCloud(const std::string& name, Cloud::Ptr points, Symmetry symmetry) {
-  PartModel m;
-  m.name = name;
-  m.points = std::move(points);
-  m.symmetry = symmetry;
-  std::vector<Eigen::Vector3d> pts;
-  for (const auto& p : m.points->points) pts.push_back(p.getVector3fMap().cast<double>());
-  m.principal_axes = principalAxes(pts, &m.centroid);
-  for (const auto& p : pts) m.radius_mm = std::max(m.radius_mm, (p - m.centroid).norm());
-  m.grid = std::make_shared<const NearestPointGrid>(buildNearestPointGrid(*m.points, kGridCellMm, kGridMarginMm));
-  m.sparse = voxelDownsample(*m.points, {kSparseSpacingMm}).cloud;
-  if (symmetry == Symmetry::kRotationalZ && !m.points->empty()) {
-    // End for end: turned half a turn about x through the centroid, each sample within
-    // kEndSymmetryMm of the surface (its nearest sample's tangent plane) on average. The cheese
-    // bobbin: 0.25 mm (facets and edges); the tower bobbin, a cone: 7.0 mm.
-    constexpr double kEndSymmetryMm = 0.5;
-    const Eigen::Isometry3f flipped = endForEnd(m.centroid).cast<float>();
-    double sum = 0;
-    for (const auto& p : m.points->points) {
-      const Eigen::Vector3f q = flipped * p.getVector3fMap();
-      const int i = m.grid->lookup(q, true);
-      if (i < 0) {
-        sum = INFINITY;
-        break;
-      }
-      const Point& t = m.points->points[static_cast<size_t>(i)];
-      sum += std::abs(Eigen::Vector3f(t.normal_x, t.normal_y, t.normal_z).dot(q - t.getVector3fMap()));
-    }
-    m.end_symmetric = sum / static_cast<double>(m.points->size()) < kEndSymmetryMm;
-  }
-  return m;
-}
-
-namespace {
-Cloud::Ptr samplesOf(const TriangleMesh& mesh, double spacing_mm) {
-  const SurfaceSample s = sampleSurface(mesh, spacing_mm);
-  Cloud::Ptr cloud(new Cloud);
-  for (size_t i = 0; i < s.points.size(); ++i) {
-    Point p;
-    p.getVector3fMap() = s.points[i];
-    p.normal_x = s.normals[i].x();
-    p.normal_y = s.normals[i].y();
-    p.normal_z = s.normals[i].z();
-    cloud->push_back(p);
-  }
-  return cloud;
-}
-}  // namespace
-
-// A face smaller than this has too few pixels at a metre for its outline to be fitted.
-constexpr double kMinFaceAreaMm2 = 400.0;
-
-Expected<PartModel> buildPartModel(const PartConfig& part, double spacing_mm) {
-  auto mesh = loadMesh(part.mesh_path);
-  if (!mesh) return mesh.error();
-  PartModel m = modelFromCloud(part.name, samplesOf(mesh.value(), spacing_mm), part.symmetry);
-  m.grasps = part.grasps;
-  // The tight stage pairs within 6 mm of the surface: its grid reaches 8 mm.
-  m.dense = samplesOf(mesh.value(), spacing_mm / 2);
-  m.dense_grid = std::make_shared<const NearestPointGrid>(buildNearestPointGrid(*m.dense, kGridCellMm, 8.0));
-  m.faces = flatConvexFaces(mesh.value(), kMinFaceAreaMm2);
-  return m;
 }
 
 IcpResult icp(const Cloud& source, const Cloud& target, const IcpOptions& o) {
@@ -968,142 +796,6 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   }
   refineBest(hyps, source, model, o, r);
   if (symmetric) r.camera_T_part = canonicalSpin(r.camera_T_part);
-  r.elapsed_ms = msSince(t0);
-  return r;
-}
-
-GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartModel& model, const Cloud& scene,
-                         const Pose& base_T_camera, const GraspOptions& o) {
-  const auto t0 = Clock::now();
-  GraspResult r;
-  const Eigen::Vector3d down_in_camera = base_T_camera.linear().transpose() * Eigen::Vector3d(0, 0, -1);
-  const double s2 = o.stroke_mm / 2, th = o.finger_thickness_mm, w2 = o.finger_width_mm / 2;
-  const double zmin = -(o.finger_length_mm + o.approach_mm);
-
-  // Finger boxes (open), swept from the approach pose to the grasp, in the grasp frame.
-  const double step = std::max(3.0, o.clearance_mm * 1.5);
-  const SupportCells occupied(scene, step * 0.75 + o.clearance_mm);  // around a box sample: scene points
-  // A sample of the gripper (camera frame) outside the bin's inner walls, below its floor, or on the scene.
-  const auto blocked = [&](const Eigen::Vector3d& c) {
-    if (o.camera_T_bin) {
-      const Eigen::Vector3d b = o.camera_T_bin->inverse() * c;
-      if (std::abs(b.x()) > o.bin_inner_mm.x() / 2 || std::abs(b.y()) > o.bin_inner_mm.y() / 2 || b.z() < 1.0) return true;
-    }
-    return occupied.anyWithin(c.cast<float>());
-  };
-  const auto collides = [&](const Pose& camera_T_grasp) {
-    // Sample the swept boxes; query the scene around each sample.
-    for (double side : {-1.0, 1.0}) {
-      for (double z = zmin; z <= 0.0; z += step) {
-        for (double y = -w2; y <= w2 + 1e-9; y += step) {
-          for (double x = s2; x <= s2 + th + 1e-9; x += step) {
-            const Eigen::Vector3d g(side * x, y, z);
-            if (blocked(camera_T_grasp * g)) return true;
-          }
-        }
-      }
-    }
-    return false;
-  };
-
-  // Suction: the tool, a cylinder of the pad's width from seal_depth_mm behind the pad back to the
-  // approach start, must be clear of the scene, and the pad's disc must meet the seen surface.
-  const double pad_r = o.pad_diameter_mm / 2;
-  const auto padRing = [&](double r_max, const auto& each) {
-    for (double r = 0; r <= r_max + 1e-9; r += step) {
-      const int n = r < 1e-9 ? 1 : static_cast<int>(std::ceil(2 * M_PI * r / step));
-      for (int k = 0; k < n; ++k) {
-        const double a = 2 * M_PI * k / n;
-        if (!each(r * std::cos(a), r * std::sin(a))) return false;
-      }
-    }
-    return true;
-  };
-  const std::optional<SupportCells> surface =
-      o.kind == GripperKind::kSuction ? std::optional<SupportCells>(std::in_place, scene, o.seal_depth_mm) : std::nullopt;
-  const auto suctionBlocked = [&](const Pose& camera_T_grasp) {
-    const double z_far = -(o.tool_length_mm + o.approach_mm);
-    for (double z = z_far; z <= -(o.seal_depth_mm + o.clearance_mm) + 1e-9; z += step) {
-      const bool clear =
-          padRing(pad_r, [&](double x, double y) { return !blocked(camera_T_grasp * Eigen::Vector3d(x, y, z)); });
-      if (!clear) return true;
-    }
-    size_t on = 0, all = 0;
-    padRing(pad_r, [&](double x, double y) {
-      ++all;
-      on += surface->anyWithin((camera_T_grasp * Eigen::Vector3d(x, y, 0)).cast<float>());
-      return true;
-    });
-    return static_cast<double>(on) < o.min_seal * static_cast<double>(all);
-  };
-
-  // Objects are independent: half on each core, merged in object order.
-  std::vector<GraspResult> per_object(objects.size());
-  onTwoThreads(objects.size(), [&](size_t i) {
-    GraspResult& out = per_object[i];
-    const PerceivedPart& obj = objects[i];
-    if (obj.covered > o.max_covered) {
-      ++out.rejected_covered;
-      return;
-    }
-    for (const auto& g : model.grasps) {
-      if (g.gripper != o.kind) continue;
-      std::vector<Pose> trials;
-      const int spins = model.symmetry == Symmetry::kRotationalZ ? o.spins : 1;
-      for (int s = 0; s < spins; ++s) {
-        const Pose spin(Eigen::AngleAxisd(2 * M_PI * s / spins, Eigen::Vector3d::UnitZ()));
-        trials.push_back(obj.camera_T_part * spin * g.part_T_grasp);
-      }
-      // A parallel gripper's jaws are alike: the grasp turned half a turn about its approach is the
-      // same grasp, and the fingers' footprint the same.
-      if (o.kind == GripperKind::kParallel && o.camera_R_tool)
-        for (Pose& t : trials) {
-          const Pose flipped = t * Pose(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()));
-          if (wristTurn(flipped, *o.camera_R_tool) < wristTurn(t, *o.camera_R_tool)) t = flipped;
-        }
-      // Most vertical approach first (to a thousandth of its cosine); of those, the least turn of
-      // the wrist from where the tool comes from.
-      const auto steepness = [&](const Pose& p) { return std::lround(1000.0 * p.linear().col(2).dot(down_in_camera)); };
-      std::stable_sort(trials.begin(), trials.end(), [&](const Pose& a, const Pose& b) {
-        const long sa = steepness(a), sb = steepness(b);
-        if (sa != sb) return sa > sb;
-        return o.camera_R_tool && wristTurn(a, *o.camera_R_tool) < wristTurn(b, *o.camera_R_tool);
-      });
-      for (const Pose& camera_T_grasp : trials) {
-        if (angleBetweenDeg(camera_T_grasp.linear().col(2), down_in_camera) > o.approach_cone_deg) {
-          ++out.rejected_cone;
-          break;  // sorted: the rest tilt more
-        }
-        if (o.kind == GripperKind::kSuction ? suctionBlocked(camera_T_grasp) : collides(camera_T_grasp)) {
-          ++out.rejected_collision;
-          continue;
-        }
-        GraspCandidate c;
-        c.object = static_cast<int>(i);
-        c.name = g.name;
-        c.camera_T_grasp = camera_T_grasp;
-        c.base_T_grasp = base_T_camera * camera_T_grasp;
-        c.score = obj.score;
-        out.grasps.push_back(c);
-        break;  // one grasp per configured grasp and object
-      }
-    }
-  });
-  for (const auto& po : per_object) {
-    r.grasps.insert(r.grasps.end(), po.grasps.begin(), po.grasps.end());
-    r.rejected_cone += po.rejected_cone;
-    r.rejected_collision += po.rejected_collision;
-    r.rejected_covered += po.rejected_covered;
-  }
-  if (o.order == GraspOrder::kMostVisible) {
-    std::stable_sort(r.grasps.begin(), r.grasps.end(), [&](const GraspCandidate& a, const GraspCandidate& b) {
-      return objects[static_cast<size_t>(a.object)].points > objects[static_cast<size_t>(b.object)].points;
-    });
-  } else {
-    std::stable_sort(r.grasps.begin(), r.grasps.end(), [](const GraspCandidate& a, const GraspCandidate& b) {
-      return a.base_T_grasp.translation().z() > b.base_T_grasp.translation().z();
-    });
-  }
   r.elapsed_ms = msSince(t0);
   return r;
 }
