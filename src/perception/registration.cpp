@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <type_traits>
 #include <opencv2/imgproc.hpp>
 
 #include "perception/part_frames.hpp"
@@ -354,34 +355,28 @@ IcpResult icp(const Cloud& source, const Cloud& target, const IcpOptions& o) {
   IcpResult r;
   if (source.empty() || target.empty()) return r;
   Eigen::Matrix4f T;
-  if (o.point_to_plane) {
-    Cloud::Ptr src(new Cloud(source)), tgt(new Cloud(target));
-    pcl::IterativeClosestPointWithNormals<Point, Point> reg;
+  // PCL's ICP on two clouds of one point type: the transform, and whether it converged.
+  const auto align = [&](auto& reg, const auto& src, const auto& tgt) {
     reg.setInputSource(src);
     reg.setInputTarget(tgt);
     reg.setMaxCorrespondenceDistance(o.max_correspondence);
     reg.setMaximumIterations(o.iterations);
     reg.setTransformationEpsilon(1e-10);
     reg.setEuclideanFitnessEpsilon(1e-10);
-    Cloud aligned;
+    std::remove_cvref_t<decltype(*src)> aligned;
     reg.align(aligned);
     r.converged = reg.hasConverged();
-    T = reg.getFinalTransformation();
+    return Eigen::Matrix4f(reg.getFinalTransformation());
+  };
+  if (o.point_to_plane) {
+    pcl::IterativeClosestPointWithNormals<Point, Point> reg;
+    T = align(reg, Cloud::Ptr(new Cloud(source)), Cloud::Ptr(new Cloud(target)));
   } else {
     XYZ::Ptr src(new XYZ), tgt(new XYZ);
     pcl::copyPointCloud(source, *src);
     pcl::copyPointCloud(target, *tgt);
     pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ> reg;
-    reg.setInputSource(src);
-    reg.setInputTarget(tgt);
-    reg.setMaxCorrespondenceDistance(o.max_correspondence);
-    reg.setMaximumIterations(o.iterations);
-    reg.setTransformationEpsilon(1e-10);
-    reg.setEuclideanFitnessEpsilon(1e-10);
-    XYZ aligned;
-    reg.align(aligned);
-    r.converged = reg.hasConverged();
-    T = reg.getFinalTransformation();
+    T = align(reg, src, tgt);
   }
   r.target_T_source = T.cast<double>();
   // Quality at the inlier distance, over every source point.

@@ -165,12 +165,15 @@ SceneReport SimCell::generate(Scenario scenario, int count, int type, uint64_t s
   return report;
 }
 
+SimCell::DropInputs SimCell::dropInputs(int type) const {
+  const auto& bin = config_.bin;
+  return {bin, bin.inner_size_mm[0], bin.inner_size_mm[1], meshes_.at(static_cast<size_t>(type)),
+          config_.parts.at(static_cast<size_t>(type)).mass_kg};
+}
+
 SettleReport SimCell::placeSeparated(int count, int type, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> uni(0.0, 1.0);
-  const auto& bin = config_.bin;
-  const double lx = bin.inner_size_mm[0], ly = bin.inner_size_mm[1];
-  const TriangleMesh& mesh = meshes_.at(static_cast<size_t>(type));
-  const double mass = config_.parts.at(static_cast<size_t>(type)).mass_kg;
+  const auto [bin, lx, ly, mesh, mass] = dropInputs(type);
   // Lying or standing, no contact, room for the fingers between parts.
   constexpr double kGap = 45.0, kWallGap = 30.0;
   std::vector<Rect2> rects;
@@ -227,10 +230,7 @@ SettleReport SimCell::placeSeparated(int count, int type, std::mt19937_64& rng) 
 
 SettleReport SimCell::dropStacked(int count, int type, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> uni(0.0, 1.0);
-  const auto& bin = config_.bin;
-  const double lx = bin.inner_size_mm[0], ly = bin.inner_size_mm[1];
-  const TriangleMesh& mesh = meshes_.at(static_cast<size_t>(type));
-  const double mass = config_.parts.at(static_cast<size_t>(type)).mass_kg;
+  const auto [bin, lx, ly, mesh, mass] = dropInputs(type);
   // A disordered pile: dropped one by one from above the pile, random orientations.
   const double radius = mesh.maxCorner().cast<double>().norm();
   double top = 0;

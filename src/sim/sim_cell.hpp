@@ -81,6 +81,14 @@ class SimCell final : public GraspWorld {
   // With mutex_ held: the suction pad's close, and the last step of either (the part held, or pinned).
   GraspReport closeSuction(const Pose& base_T_tcp, double approach_mm);
   GraspReport take(int best, GraspReport r);
+  // What a scenario places: the bin, its inner length and width, and the part's mesh and mass.
+  struct DropInputs {
+    const BinConfig& bin;
+    double lx, ly;
+    const TriangleMesh& mesh;
+    double mass;
+  };
+  DropInputs dropInputs(int type) const;
   // The scenarios: parts apart on the floor; dropped a few at a time onto each other; a heap.
   SettleReport placeSeparated(int count, int type, std::mt19937_64& rng);
   SettleReport dropStacked(int count, int type, std::mt19937_64& rng);
