@@ -101,6 +101,7 @@ class DemoSession {
   float f32(int address) const { return plc::decodeF32(&ir_[static_cast<size_t>(address)], wo_); }
 
   bool read() { return c_.readStatus(ir_, di_); }
+  const std::string& error() const { return c_.error(); }
   bool begin() {
     if (!read()) return false;
     seq_ = static_cast<uint16_t>(ir_[plc::ir::kCmdAck] + 1);  // past what the station last acknowledged
@@ -161,14 +162,14 @@ struct RunFigures {
   std::vector<double> cycle_s, robot_s, gripper_s, perception_ms;
   uint32_t placed = 0, failed = 0;
   uint16_t final_state = 0, reason = 0;
-  double wall_s = 0;
+  SteadyClock::time_point started = SteadyClock::now();  // Start acknowledged
 };
 
 // From whatever state the station is in to Idle: Clear after an abort, Reset when not Idle.
 bool toIdle(DemoSession& s) {
   if (s.inState(packml::State::kAborted) && !s.command(packml::Command::kClear)) return false;
   if (!s.waitState({packml::State::kStopped, packml::State::kComplete, packml::State::kIdle}, 30)) {
-    std::fprintf(stderr, "picker plc demo: waiting for Stopped: state %s\n", stateName(s.state()));
+    std::fprintf(stderr, "picker plc demo: waiting for Stopped: %s\n", s.error().c_str());
     return false;
   }
   if (s.inState(packml::State::kIdle)) return true;
@@ -189,7 +190,6 @@ Expected<RunFigures> watchRun(DemoSession& s, double timeout_s) {
   const uint32_t placed0 = s.u32(plc::ir::kPartsPlaced);
   const uint32_t failed0 = s.u32(plc::ir::kPartsFailed);
   const bool tty = isatty(STDOUT_FILENO);
-  const auto t0 = SteadyClock::now();
   const auto& ir = s.ir();
   while (true) {
     s.beat();
@@ -212,7 +212,7 @@ Expected<RunFigures> watchRun(DemoSession& s, double timeout_s) {
     if (s.inState(State::kSuspended) || s.inState(State::kComplete) || s.inState(State::kAborted) ||
         s.inState(State::kStopped))
       break;
-    if (std::chrono::duration<double>(SteadyClock::now() - t0).count() > timeout_s) {
+    if (std::chrono::duration<double>(SteadyClock::now() - f.started).count() > timeout_s) {
       std::fprintf(stderr, "\npicker plc demo: still running after %.0f s: stopping\n", timeout_s);
       break;
     }
@@ -221,7 +221,6 @@ Expected<RunFigures> watchRun(DemoSession& s, double timeout_s) {
   if (tty) std::printf("\n");
   f.final_state = s.state();
   f.reason = ir[plc::ir::kStopReason];
-  f.wall_s = std::chrono::duration<double>(SteadyClock::now() - t0).count();
   return f;
 }
 
@@ -240,7 +239,7 @@ void printSummary(const RunFigures& f, const DemoSession& s) {
   }
   std::printf("perception per scan mean %.0f ms, p95 %.0f ms (wall clock)\n", mean(f.perception_ms),
               percentile(f.perception_ms, 95));
-  std::printf("wall time           %.1f s\n", f.wall_s);
+  std::printf("wall time           %.1f s\n", std::chrono::duration<double>(SteadyClock::now() - f.started).count());
   // A conveyor station's figures (its registers are 0 on a bin station).
   const auto& ir = s.ir();
   uint32_t by_class = 0;

@@ -39,10 +39,12 @@ class GuardedBelt final : public Belt {
   Status connect() override { return guard_.call("connect", [&] { return belt_->connect(); }); }
   void disconnect() override { guard_.run("disconnect", [&] { belt_->disconnect(); }); }
   Status run(double speed_mm_s) override { return guard_.call("run", [&] { return belt_->run(speed_mm_s); }); }
+  // A status read that throws reports the last reading, so that nothing plans on a belt that
+  // jumped back to travel 0, with the exception as its fault (it answered: not a lost link).
   BeltStatus status() override {
-    return guard_.call("status", [&] { return belt_->status(); }, [](std::string text) {
-      BeltStatus s;
-      s.connected = true;  // it answered, with an exception: a fault, not a lost link
+    return guard_.call("status", [&] { return last_ = belt_->status(); }, [&](std::string text) {
+      BeltStatus s = last_;
+      s.connected = true;
       s.fault = std::move(text);
       return s;
     });
@@ -50,6 +52,7 @@ class GuardedBelt final : public Belt {
 
  private:
   std::unique_ptr<Belt> belt_;
+  BeltStatus last_;
   ExceptionGuard guard_{"belt"};
 };
 

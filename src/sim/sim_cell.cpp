@@ -136,6 +136,8 @@ void SimCell::rebuildPhysics() {
 
 SceneReport SimCell::generate(Scenario scenario, int count, int type, uint64_t seed) {
   std::lock_guard<std::mutex> lock(mutex_);
+  if (type < 0 || static_cast<size_t>(type) >= meshes_.size())  // before the scene is touched
+    throw std::out_of_range("sim: part type " + std::to_string(type) + " of " + std::to_string(meshes_.size()));
   std::mt19937_64 rng(seed * 2654435761ULL + 12345);
   const auto& bin = config_.bin;
   const double lx = bin.inner_size_mm[0], ly = bin.inner_size_mm[1];

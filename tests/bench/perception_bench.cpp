@@ -46,6 +46,8 @@ int main(int argc, char** argv) {
   for (std::string list = argc > 5 ? argv[5] : "separated,stacked"; !list.empty();) {
     const size_t comma = list.find(',');
     scenarios.push_back(list.substr(0, comma));
+    if (!parseName<Scenario>(scenarios.back()))
+      return std::fprintf(stderr, "scenario '%s': not %s\n", scenarios.back().c_str(), allowedNames<Scenario>().c_str()), 2;
     list = comma == std::string::npos ? "" : list.substr(comma + 1);
   }
   const int first_seed = argc > 6 ? std::atoi(argv[6]) : 1000;

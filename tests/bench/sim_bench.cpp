@@ -13,12 +13,12 @@ int main(int argc, char** argv) {
   auto config = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/station.yaml");
   if (!config) return std::fprintf(stderr, "%s\n", config.error().message.c_str()), 1;
   for (int part = 0; part < static_cast<int>(config->parts.size()); ++part) {
-    for (const char* scenario : {"separated", "stacked"}) {
+    for (const Scenario scenario : {Scenario::kSeparated, Scenario::kStacked}) {
       std::vector<double> settle_ms, settle_sim_s, render_ms, pen;
       int at_rest = 0;
       for (int s = 0; s < scenes; ++s) {
         sim::SimCell cell(config.value());
-        const auto rep = cell.generate(*parseName<Scenario>(scenario), 9, part, static_cast<uint64_t>(100 + s));
+        const auto rep = cell.generate(scenario, 9, part, static_cast<uint64_t>(100 + s));
         settle_ms.push_back(rep.settle_wall_ms);
         settle_sim_s.push_back(rep.settle.simulated_s);
         pen.push_back(rep.settle.max_penetration_mm);
@@ -32,7 +32,7 @@ int main(int argc, char** argv) {
       }
       std::printf("%-14s %-9s render p50 %5.1f ms p95 %5.1f ms | settle p50 %6.0f ms p95 %6.0f ms wall (%.2f s simulated), "
                   "%d/%d at rest, deepest contact %.2f mm\n",
-                  config->parts[static_cast<size_t>(part)].name.c_str(), scenario, bench::percentile(render_ms, 50),
+                  config->parts[static_cast<size_t>(part)].name.c_str(), name(scenario), bench::percentile(render_ms, 50),
                   bench::percentile(render_ms, 95), bench::percentile(settle_ms, 50), bench::percentile(settle_ms, 95),
                   bench::percentile(settle_sim_s, 50), at_rest, scenes, bench::percentile(pen, 100));
     }
