@@ -140,6 +140,9 @@ cycle:
   max_retries: 3
   step_timeout_ms: 15000
   empty_scans_before_suspend: 2
+  # Bobbins that stand on end offer the pad no grasp (the end is the core tube and a ring of yarn
+  # around it): the tool pushes the topmost over, and the bin is scanned again.
+  push: {max_in_a_row: 3}
 
 # The web view (docs/web.md): http://<bind_address>:<port>/. Commands from it need Maintenance or Manual
 # mode and the token in token_file.

@@ -34,7 +34,9 @@ namespace {
 
 // Robot, gripper and digital I/O: the same on both kinds of station. `world` is what a simulated
 // gripper closes on.
-Status buildArm(const StationConfig& config, Station& s, std::shared_ptr<sim::GraspWorld> world) {
+// `contact`: what a simulated robot's tool pushes (none on a belt).
+Status buildArm(const StationConfig& config, Station& s, std::shared_ptr<sim::GraspWorld> world,
+                std::shared_ptr<sim::ContactWorld> contact = nullptr) {
   // Switches without a default: a backend added to an enum and not built here is a compiler warning,
   // which the project's builds treat as an error.
   switch (config.dio.backend) {
@@ -53,6 +55,7 @@ Status buildArm(const StationConfig& config, Station& s, std::shared_ptr<sim::Gr
     case RobotBackend::kSim: {
       auto robot = std::make_unique<sim::SimRobot>(config.robot, *s.clock);
       sim_robot = robot.get();
+      robot->touches(std::move(contact));
       s.devices.robot = std::move(robot);
       break;
     }
@@ -174,7 +177,7 @@ Expected<Station> buildStation(const StationConfig& config) {
       break;
   }
 
-  if (auto a = buildArm(config, s, s.cell); !a) return a.error();
+  if (auto a = buildArm(config, s, s.cell, s.cell); !a) return a.error();
 
   if (s.cell) s.devices.bin = std::make_unique<sim::SimBinExchange>(config.sim, s.cell);
 

@@ -112,6 +112,7 @@ void PlcAdapter::publish(const StationStatus& st, std::chrono::steady_clock::tim
   encodeU32(st.parts_placed, wo, &r[ir::kPartsPlaced]);
   encodeU32(st.parts_failed, wo, &r[ir::kPartsFailed]);
   encodeU32(st.bins_exchanged, wo, &r[ir::kBinsExchanged]);
+  encodeU32(st.pushes, wo, &r[ir::kPushes]);
   encodeU32(st.cycles, wo, &r[ir::kCycles]);
   r[ir::kPartsSeen] = static_cast<uint16_t>(st.parts_seen);
   r[ir::kCycleTimeMs] = static_cast<uint16_t>(std::min(65535.0, st.last_cycle_ms));

@@ -41,7 +41,7 @@ struct StationStatus {
   StopReason stop_reason = StopReason::kNone;
   Warning warning = Warning::kNone;
   int part_id = 0;
-  uint32_t parts_placed = 0, parts_failed = 0, bins_exchanged = 0, cycles = 0;
+  uint32_t parts_placed = 0, parts_failed = 0, bins_exchanged = 0, cycles = 0, pushes = 0;
   int parts_seen = 0;
   double last_cycle_ms = 0, last_perception_ms = 0;
   double last_cycle_robot_ms = 0, last_cycle_gripper_ms = 0;  // of last_cycle_ms, moving and gripping

@@ -55,6 +55,8 @@ const std::vector<Entry>& registerMap() {
       {T::kInputRegister, ir::kCycleRobotMs, 1, K::kU16, "CycleRobotMs",
        "last cycle: ms the robot was moving (station clock); CycleTimeMs less this and CycleGripperMs is time spent waiting"},
       {T::kInputRegister, ir::kCycleGripperMs, 1, K::kU16, "CycleGripperMs", "last cycle: ms the gripper was closing or opening (station clock)"},
+      {T::kInputRegister, ir::kPushes, 2, K::kU32, "Pushes",
+       "bin: parts pushed over with the tool when a scan found parts but no grasp (cycle.push), since pickerd started"},
 
       {T::kCoil, coil::kReset, 1, K::kBit, "Reset", "write 1: PackML Reset; cleared when handled"},
       {T::kCoil, coil::kStart, 1, K::kBit, "Start", "write 1: Start"},

@@ -41,9 +41,11 @@ constexpr int kStateCurrent = 0, kUnitModeCurrent = 1, kCmdAck = 2, kCmdResult =
               kBeltSpeed = 35, kBitsMissed = 36, kBitsRejected = 38, kLastClass = 40, kLastAngle = 41,
               kLastHeading = 42, kBitsTracked = 43, kClassPlaced = 44,
               // Both kinds.
-              kCycleRobotMs = 60, kCycleGripperMs = 61;
+              kCycleRobotMs = 60, kCycleGripperMs = 61,
+              // Bin stations (0 on a conveyor).
+              kPushes = 62;
 constexpr int kClassPlacedWords = 16;
-constexpr int kCount = 62;
+constexpr int kCount = 64;
 }  // namespace ir
 
 namespace coil {

@@ -52,6 +52,7 @@ json statusJson(const StationSnapshot& s, const std::string& station, double upt
   j["grasp_attempts"] = c.grasp_attempts;
   j["cycles"] = c.cycles;
   j["bins_exchanged"] = c.bins_exchanged;
+  j["pushes"] = c.pushes;
   j["cycle_ms"] = c.last_cycle_ms;
   j["perception_ms"] = c.last_perception_ms;
   j["parts_seen"] = c.parts_seen;

@@ -308,6 +308,21 @@ void readCycle(MapReader m, CycleConfig& c) {
   c.step_timeout_ms = m.number("step_timeout_ms", c.step_timeout_ms, 10, 600000, "ms", "timeout of each cycle step");
   c.empty_scans_before_suspend =
       m.integer("empty_scans_before_suspend", c.empty_scans_before_suspend, 1, 100, "scans", "empty scans that mean the bin is empty");
+  {
+    auto p = m.map("push");
+    auto& push = c.push;
+    push.max_in_a_row = p.integer("max_in_a_row", push.max_in_a_row, 0, 100, "pushes",
+                                  "when parts are found but none can be grasped, the topmost is pushed over with the "
+                                  "tool and the bin scanned again, this many times until a part is picked; 0: off "
+                                  "(the station suspends, StopReason 21)");
+    push.below_top_mm = p.number("below_top_mm", push.below_top_mm, 5, 500, "mm",
+                                 "the tool's tip meets the part this far below its top (at most half its height)");
+    push.distance_mm = p.number("distance_mm", push.distance_mm, 10, 1000, "mm", "how far the tool goes on past where it meets the part");
+    push.speed = p.number("speed", push.speed, 0.01, 0.5, "", "fraction of the robot's speed and acceleration limits while pushing");
+    push.clearance_mm = p.number("clearance_mm", push.clearance_mm, 1, 100, "mm",
+                                 "between the tool and the part (and anything else) where the tool comes down");
+    p.finish();
+  }
   m.finish();
 }
 

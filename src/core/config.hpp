@@ -2,6 +2,7 @@
 // The whole station in typed structs, with units in the names. Parsed once, at start-up, by
 // loadStationConfig(); component code never sees YAML.
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <optional>
@@ -220,6 +221,14 @@ struct GripperConfig {
   double seal_depth_mm = 6.0;
   double command_timeout_ms = 3000.0;
   FaultInjection fault;
+
+  // The tool seen from above as a circle, for pushing parts with it (CycleConfig::push): the pad
+  // (suction), or around the open fingers (parallel); and how far it reaches back from the TCP.
+  double toolRadiusMm() const {
+    return kind == GripperKind::kSuction ? pad_diameter_mm / 2
+                                         : std::hypot(stroke_mm / 2 + finger_thickness_mm, finger_width_mm / 2);
+  }
+  double toolLengthMm() const { return kind == GripperKind::kSuction ? tool_length_mm : finger_length_mm; }
 };
 
 enum class DioBackend { kSim, kModbusRemoteIo };
@@ -318,6 +327,18 @@ struct SimCellConfig {
   int part_index = 0;  // which of `parts` fills the bin
 };
 
+// When a scan finds parts but a grasp on none (they stand on end, tilt past the approach cone, or
+// leave the tool no room), the robot pushes the topmost of them over with its tool and the bin is
+// scanned again: at most max_in_a_row pushes until a part is picked, then the station suspends
+// with StopReason 21 as it does at once when pushing is off (0).
+struct PushConfig {
+  int max_in_a_row = 0;
+  double below_top_mm = 30.0;   // the tool's tip meets the part this far below its top
+  double distance_mm = 100.0;   // and goes on this far past where it met the part
+  double speed = 0.1;           // fraction of the robot's limits during the push
+  double clearance_mm = 5.0;    // between the tool and the part where the push starts
+};
+
 struct CycleConfig {
   std::vector<Pose> place_poses;  // base_T_tcp at release
   double approach_mm = 100.0;
@@ -332,6 +353,7 @@ struct CycleConfig {
   double failed_grasp_radius_mm = 20.0;
   double step_timeout_ms = 15000.0;
   int empty_scans_before_suspend = 2;
+  PushConfig push;
 };
 
 // Station telemetry on DDS, for a line controller watching many stations.

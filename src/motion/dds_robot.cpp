@@ -97,6 +97,7 @@ struct DdsRobot::Impl {
     m.speed_fractions._length = m.speed_fractions._maximum = static_cast<uint32_t>(speeds.size());
     m.speed_fractions._release = false;
     m.blend_mm = path.blend_mm;
+    m.contact = path.contact;
     if (id_out) *id_out = m.id;
     return dds::write(writer, &m, topics.motion_request);
   }

@@ -18,6 +18,9 @@ struct PathPoint {
 struct Path {
   std::vector<PathPoint> points;
   double blend_mm = 0.0;
+  // The tool is meant to touch parts on this path (a push): a controller runs it with its contact
+  // settings, and the simulated cell moves the parts the tool goes through.
+  bool contact = false;
 
   static Path to(const Pose& pose, double speed_fraction) { return Path{{{pose, speed_fraction}}, 0.0}; }
 };

@@ -74,6 +74,18 @@ std::vector<SequenceStep> pickSteps(const SequenceOptions& o, bool belt) {
   wait.waits = true;
   wait.next = kDescend;
   steps.push_back(wait);
+  // A push: down beside the part, through it at push_speed alone (a path of its own, meant to
+  // touch), up as from a grasp, and out of the camera's view above the place while it looks.
+  steps.push_back(move(kPushLeave, "leave the place for a push", Waypoint::kAboveLastPlace, 1.0, true, kPushAbove));
+  steps.push_back(move(kPushAbove, "above the push", Waypoint::kAbovePushStart, o.approach_speed, true, kPushDown));
+  steps.push_back(move(kPushDown, "down beside the part", Waypoint::kPushStart, o.descend_speed, false, kPush));
+  SequenceStep push = move(kPush, "push", Waypoint::kPushEnd, o.push_speed, false, kPushBack);
+  push.contact = true;
+  steps.push_back(push);
+  SequenceStep back = move(kPushBack, "up from the push", Waypoint::kPushLifted, o.descend_speed, true, kPushClear);
+  back.on_end = Event::kPushed;
+  steps.push_back(back);
+  steps.push_back(move(kPushClear, "clear of the bin", Waypoint::kAboveLastPlace, 1.0, false, kEnd));
   return steps;
 }
 
@@ -94,6 +106,10 @@ Pose pointOf(Waypoint w, const CycleGeometry& g) {
     case Waypoint::kLifted: return liftedBy(g.grasp, g.lift_mm);
     case Waypoint::kAbovePlace: return liftedBy(g.place, g.approach_mm);
     case Waypoint::kPlace: return g.place;
+    case Waypoint::kAbovePushStart: return liftedBy(g.push_start, g.approach_mm);
+    case Waypoint::kPushStart: return g.push_start;
+    case Waypoint::kPushEnd: return g.push_end;
+    case Waypoint::kPushLifted: return liftedBy(g.push_end, g.lift_mm);
     case Waypoint::kNone: break;
   }
   return g.grasp;
@@ -144,8 +160,9 @@ Path PickSequence::chainFrom(StepId first) {
   for (StepId id = first;;) {
     const SequenceStep& s = at(id);
     path.points.push_back({pointOf(s.move, geometry_), s.speed});
+    path.contact |= s.contact;
     chain_.push_back(id);
-    if (!s.fly_by || s.next == StepId::kEnd || at(s.next).move == Waypoint::kNone) break;
+    if (!s.fly_by || s.contact || s.next == StepId::kEnd || at(s.next).move == Waypoint::kNone) break;
     id = s.next;
   }
   return path;

@@ -29,6 +29,10 @@ enum class Waypoint : uint8_t {
   kLifted,          // lift_mm straight up from the grasp
   kAbovePlace,      // approach_mm above the place pose
   kPlace,
+  kAbovePushStart,  // approach_mm above where a push starts
+  kPushStart,       // beside the part to push, the tool's tip at the height it meets it
+  kPushEnd,         // through where the part was
+  kPushLifted,      // lift_mm straight up from where the push ended
 };
 
 enum class GripAction : uint8_t { kNone, kClose, kOpen };
@@ -36,6 +40,8 @@ enum class GripAction : uint8_t { kNone, kClose, kOpen };
 enum class StepId : uint8_t {
   kLeavePlace, kApproach, kDescend, kClose, kLift, kAbovePlace, kPlace, kRelease, kMissOpen, kMissRetreat, kRetreat,
   kWaitAbove,  // a conveyor's: above where the part will be, until it comes
+  // A bin's, when no part can be grasped: the tool pushes one over (cycle.push).
+  kPushLeave, kPushAbove, kPushDown, kPush, kPushBack, kPushClear,
   kEnd,
 };
 
@@ -50,6 +56,7 @@ enum class Event : uint8_t {
   kRetry,         // back above a missed grasp: the next candidate may be tried
   kRetreated,     // above the last place pose with the gripper empty
   kLate,          // above the grasp after the part's time there (it has moved on): the sequence ends
+  kPushed,        // the tool lifted from a push: the camera may look again
 };
 
 struct SequenceStep {
@@ -61,6 +68,7 @@ struct SequenceStep {
   GripAction grip = GripAction::kNone;
   bool needs_part = false;  // the gripper must hold the part while the step runs, or the part is lost
   bool waits = false;       // no motion: the step ends at CycleGeometry::go_at, or at once with kLate
+  bool contact = false;     // the tool is meant to touch parts on the way (Path::contact)
   Event on_start = Event::kNone, on_end = Event::kNone;
   StepId next = StepId::kEnd;
   StepId if_empty = StepId::kEnd;  // after a close that holds nothing
@@ -75,6 +83,7 @@ struct SequenceOptions {
   double approach_speed = 1.0;  // to above the grasp
   double descend_speed = 0.3;   // the last of the approach, into the parts
   double place_speed = 0.5;
+  double push_speed = 0.1;
 };
 // A bin's: the next part is taken on the way back from the place, blended through above the grasp.
 std::vector<SequenceStep> standardPickSteps(const SequenceOptions& options);
@@ -92,6 +101,9 @@ struct CycleGeometry {
   // A moving part (kWaitAbove): when the descent starts, and how late above the grasp is too late.
   TimePoint go_at{};
   std::chrono::milliseconds late_after{0};
+  // A push (StepId::kPushLeave on): the tool comes down at push_start and goes straight to push_end.
+  Pose push_start = Pose::Identity();
+  Pose push_end = Pose::Identity();
 };
 Pose pointOf(Waypoint w, const CycleGeometry& g);
 

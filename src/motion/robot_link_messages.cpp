@@ -55,6 +55,7 @@ Expected<LinkRequest> decodeMotionRequest(const picker_msgs_msg_dds__MotionReque
     return Error{where + "blend_mm " + std::to_string(m.blend_mm) + " is not in [0, " +
                  std::to_string(static_cast<int>(kMaxLinkBlendMm)) + "]"};
   r.path.blend_mm = m.blend_mm;
+  r.path.contact = m.contact;
   for (uint32_t i = 0; i < m.waypoints._length; ++i) {
     auto p = decodePose(m.waypoints._buffer[i]);
     if (!p) return Error{where + "waypoint " + std::to_string(i) + ": " + p.error().message};

@@ -154,4 +154,115 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
   return r;
 }
 
+std::vector<PushCandidate> planPushes(const std::vector<PerceivedPart>& objects, const PartModel& model, const Cloud& scene,
+                                      const Pose& base_T_camera, const PushOptions& o) {
+  std::vector<PushCandidate> out;
+  const Cloud::Ptr& samples = model.sparse && !model.sparse->empty() ? model.sparse : model.points;
+  // Without the bin's walls a push has nothing to keep it, or the part, inside the bin.
+  if (!samples || samples->empty() || scene.empty() || !o.camera_T_bin) return out;
+  const Pose camera_T_base = base_T_camera.inverse();
+  const Pose base_T_bin = base_T_camera * *o.camera_T_bin;
+  const Pose bin_T_base = base_T_bin.inverse();
+  // The tool is sampled `step` apart, each sample looking `reach` around it: together they cover
+  // the tool and the clearance around it with no gap between samples.
+  constexpr double step = 3.0;
+  const double reach = step * 0.75 + o.clearance_mm;
+  const SupportCells occupied(scene, reach);
+  // Where the tool's tip may go: inside the inner walls, above the floor (by the tolerance of a
+  // floor pixel's depth, so that a tip just over the floor is not refused).
+  constexpr double kFloorMm = 1.0;
+  const auto insideBin = [&](const Eigen::Vector3d& p, double margin) {
+    const Eigen::Vector3d b = bin_T_base * p;
+    return std::abs(b.x()) + margin <= o.bin_inner_mm.x() / 2 && std::abs(b.y()) + margin <= o.bin_inner_mm.y() / 2 &&
+           b.z() >= kFloorMm;
+  };
+  // The tool's disc at `centre` outside the bin, or, with `scene`, near what the camera sees: on
+  // rings `step` apart out to the tool's own radius.
+  const double r_tool = o.tool_radius_mm;
+  const auto discBlocked = [&](const Eigen::Vector3d& centre, bool scene) {
+    if (!insideBin(centre, r_tool)) return true;
+    if (!scene) return false;
+    const int rings = static_cast<int>(std::ceil(r_tool / step));
+    for (int i = 0; i <= rings; ++i) {
+      const double r = r_tool * i / std::max(rings, 1);
+      const int n = i == 0 ? 1 : static_cast<int>(std::ceil(2 * M_PI * r / step));
+      for (int k = 0; k < n; ++k) {
+        const double a = 2 * M_PI * k / n;
+        if (occupied.anyWithin((camera_T_base * (centre + Eigen::Vector3d(r * std::cos(a), r * std::sin(a), 0))).cast<float>()))
+          return true;
+      }
+    }
+    return false;
+  };
+  const Eigen::Vector2d bin_middle = base_T_bin.translation().head<2>();
+  // An axis leaning less than this from upright gives no way to fall: such a part is pushed
+  // towards the bin's middle, where it has room.
+  const double upright = std::sin(10.0 * M_PI / 180.0);
+
+  struct Planned {
+    double top;
+    PushCandidate push;
+  };
+  std::vector<Planned> planned;
+  for (size_t i = 0; i < objects.size(); ++i) {
+    const PerceivedPart& obj = objects[i];
+    if (obj.covered > o.max_covered) continue;
+    const Pose base_T_part = base_T_camera * obj.camera_T_part;
+    std::vector<Eigen::Vector3d> pts;
+    pts.reserve(samples->size());
+    for (const auto& q : samples->points) pts.push_back(base_T_part * q.getVector3fMap().cast<double>());
+    double top = -1e18, bottom = 1e18;
+    Eigen::Vector2d centre = Eigen::Vector2d::Zero();
+    for (const auto& p : pts) {
+      top = std::max(top, p.z());
+      bottom = std::min(bottom, p.z());
+      centre += p.head<2>();
+    }
+    centre /= static_cast<double>(pts.size());
+    const double tip_z = top - std::min(o.below_top_mm, (top - bottom) / 2);
+    // A rotational part falls most easily the way its axis leans from upright.
+    Eigen::Vector2d first = bin_middle - centre;
+    if (model.symmetry == Symmetry::kRotationalZ) {
+      Eigen::Vector3d axis = base_T_part.linear().col(2);
+      if (axis.z() < 0) axis = -axis;
+      if (axis.head<2>().norm() >= upright) first = axis.head<2>();
+    }
+    first = first.norm() > 1e-9 ? first.normalized() : Eigen::Vector2d::UnitX();
+    for (int k = 0; k < o.directions; ++k) {
+      // The likeliest way first, then alternately either side of it, further each time.
+      const int turn = (k + 1) / 2 * (k % 2 ? 1 : -1);
+      const double a = 2 * M_PI * turn / o.directions;
+      const Eigen::Vector2d d = Eigen::Rotation2Dd(a) * first;
+      // Where the tool meets the part: its hindmost point at or above the tip.
+      double back = 1e18;
+      for (const auto& p : pts)
+        if (p.z() >= tip_z - o.clearance_mm) back = std::min(back, (p.head<2>() - centre).dot(d));
+      // The tool's edge starts far enough from the part that its samples' reach stays clear of
+      // it, with the clearance again for the pose's error.
+      const Eigen::Vector2d start = centre + d * (back - r_tool - reach - o.clearance_mm);
+      const Eigen::Vector2d end = centre + d * (back - r_tool + o.distance_mm);
+      const Eigen::Vector3d start3(start.x(), start.y(), tip_z), end3(end.x(), end.y(), tip_z);
+      // Room in the bin for the part to fall the way it is pushed: as far beyond its middle as it
+      // is tall, or it is squeezed between the tool and a wall.
+      const Eigen::Vector2d fallen = centre + d * (top - bottom);
+      if (!insideBin(Eigen::Vector3d(fallen.x(), fallen.y(), tip_z), 0)) continue;
+      // Where the tool comes down, nothing; where it ends, inside the walls (it goes through the part).
+      bool clear = !discBlocked(end3, false);
+      for (double z = 0; clear && z <= o.tool_length_mm + o.approach_mm + 1e-9; z += step)
+        clear = !discBlocked(start3 + Eigen::Vector3d(0, 0, z), true);
+      if (!clear) continue;
+      PushCandidate c;
+      c.object = static_cast<int>(i);
+      c.base_T_start.linear() = c.base_T_end.linear() = o.base_R_tool;
+      c.base_T_start.translation() = start3;
+      c.base_T_end.translation() = end3;
+      planned.push_back({top, c});
+      break;
+    }
+  }
+  std::stable_sort(planned.begin(), planned.end(), [](const Planned& a, const Planned& b) { return a.top > b.top; });
+  for (const auto& p : planned) out.push_back(p.push);
+  return out;
+}
+
 }  // namespace picker::perception

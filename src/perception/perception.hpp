@@ -33,6 +33,14 @@ struct GraspCandidate {
   double score = 0;
 };
 
+// A push that may free a part no grasp reaches (cycle.push): the tool, pointing down, comes down
+// at base_T_start beside the part and goes straight on to base_T_end, through where it lies.
+struct PushCandidate {
+  int object = -1;  // index into objects
+  Pose base_T_start = Pose::Identity();
+  Pose base_T_end = Pose::Identity();
+};
+
 // A pose recognition found and verification threw out, kept so that a person can see why a part
 // in view was not taken.
 struct RejectedPose {
@@ -50,6 +58,7 @@ enum class BinContents {
 struct PerceptionResult {
   std::vector<PerceivedPart> objects;  // ordered by grasp priority
   std::vector<GraspCandidate> grasps;  // ordered, first is best
+  std::vector<PushCandidate> pushes;   // where there is no grasp and pushing is on: ordered, first is best
   std::vector<RejectedPose> rejected;
   std::map<std::string, double> timing_ms;
   std::string reason;  // why nothing was found, when nothing was

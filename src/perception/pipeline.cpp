@@ -51,6 +51,7 @@ PipelineOptions pipelineOptionsFrom(const StationConfig& c) {
   o.approach_mm = c.cycle.approach_mm;
   if (!c.cycle.place_poses.empty()) o.base_R_tool = c.cycle.place_poses.front().linear();
   o.bin = c.bin;
+  o.push = c.cycle.push;
   return o;
 }
 
@@ -721,6 +722,23 @@ void Pipeline::finishWithGrasps(PerceptionResult& result, const PartModel& model
   for (size_t k = 0; k < result.objects.size(); ++k)
     if (remap[k] < 0) ordered.push_back(result.objects[k]);
   result.objects = std::move(ordered);
+
+  if (result.grasps.empty() && !result.objects.empty() && options_.push.max_in_a_row > 0) {
+    const auto tp = Clock::now();
+    PushOptions pu;
+    pu.tool_radius_mm = options_.gripper.toolRadiusMm();
+    pu.tool_length_mm = options_.gripper.toolLengthMm();
+    pu.approach_mm = options_.approach_mm;
+    pu.below_top_mm = options_.push.below_top_mm;
+    pu.distance_mm = options_.push.distance_mm;
+    pu.clearance_mm = options_.push.clearance_mm;
+    pu.max_covered = po.max_covered;
+    pu.camera_T_bin = camera_T_bin;
+    pu.bin_inner_mm = bin_inner;
+    if (options_.base_R_tool && options_.base_R_tool->col(2).z() < -0.9) pu.base_R_tool = *options_.base_R_tool;
+    result.pushes = planPushes(result.objects, model, scene, base_T_camera, pu);
+    result.timing_ms["pushes"] = msSince(tp);
+  }
 
   if (result.objects.empty())
     result.reason = none_reason;

@@ -21,6 +21,8 @@ struct PipelineOptions {
   // pose. Of grasps equally good, the one the wrist turns least to reach is taken.
   std::optional<Eigen::Matrix3d> base_R_tool;
   std::optional<BinConfig> bin;  // absent: the bin is found in the image
+  // Pushes are planned where parts are found but none can be grasped, when push.max_in_a_row > 0.
+  PushConfig push;
   double model_spacing_mm = 3.0;
   // Explaining away (rotational parts): rounds of clustering again the points that no found part
   // explains (within explained_mm of its surface), while a round finds new parts.

@@ -266,4 +266,27 @@ struct GraspResult : StageTime {
 GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartModel& model, const Cloud& scene,
                          const Pose& base_T_camera, const GraspOptions& o);
 
+// Pushing a part over where none can be grasped (PushConfig): the tool, a cylinder pointing down,
+// comes down beside the part with its tip below the part's top, and pushes it the way it leans
+// (one standing upright: towards the bin's middle first).
+struct PushOptions {
+  double tool_radius_mm = 20.0;   // GripperConfig::toolRadiusMm
+  double tool_length_mm = 150.0;  // from the tip back: the tool must find room for this much
+  double approach_mm = 100.0;     // the tool comes down from this far above where the push starts
+  double below_top_mm = 30.0;
+  double distance_mm = 100.0;
+  // Scene points this near the tool where it comes down (or the bin's walls) forbid the push; the
+  // tool starts twice this far from the part.
+  double clearance_mm = 5.0;
+  double max_covered = 1.0;  // GraspOptions::max_covered: a part under another is not pushed
+  std::optional<Pose> camera_T_bin;  // the tool stays inside the bin's inner walls, above its floor
+  Eigen::Vector2d bin_inner_mm{0, 0};
+  Eigen::Matrix3d base_R_tool = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();  // z down
+  int directions = 8;  // tried about the part, the likeliest first
+};
+
+// At most one push per object, topmost part first.
+std::vector<PushCandidate> planPushes(const std::vector<PerceivedPart>& objects, const PartModel& model, const Cloud& scene,
+                                      const Pose& base_T_camera, const PushOptions& o);
+
 }  // namespace picker::perception

@@ -152,6 +152,38 @@ SettleReport Physics::settle(double max_s) {
   return r;
 }
 
+void Physics::sweepTool(double radius_mm, double length_mm, const std::vector<Pose>& base_T_tcp, double speed_mm_s) {
+  if (base_T_tcp.size() < 2 || speed_mm_s <= 0) return;
+  const double r = radius_mm * kMmToM, half = length_mm / 2 * kMmToM;
+  btCylinderShapeZ shape(btVector3(r, r, half));
+  const Pose tcp_T_body(Eigen::Translation3d(0, 0, -length_mm / 2));
+  btDefaultMotionState state(toBt(base_T_tcp.front() * tcp_T_body));
+  btRigidBody::btRigidBodyConstructionInfo info(0.0, &state, &shape);
+  info.m_friction = 0.5;
+  btRigidBody body(info);
+  body.setCollisionFlags(body.getCollisionFlags() | btCollisionObject::CF_KINEMATIC_OBJECT);
+  body.setActivationState(DISABLE_DEACTIVATION);
+  impl_->world.addRigidBody(&body);
+  for (auto& [id, b] : impl_->parts) b->activate(true);
+  constexpr double kStep = 1.0 / 240.0;
+  for (size_t i = 1; i < base_T_tcp.size(); ++i) {
+    const Pose& a = base_T_tcp[i - 1];
+    const Pose& b = base_T_tcp[i];
+    const Eigen::Quaterniond qa(a.linear()), qb(b.linear());
+    const double length = (b.translation() - a.translation()).norm();
+    const int steps = std::max(1, static_cast<int>(std::ceil(length / (speed_mm_s * kStep))));
+    for (int k = 1; k <= steps; ++k) {
+      const double t = static_cast<double>(k) / steps;
+      Pose p = Pose::Identity();
+      p.linear() = qa.slerp(t, qb).toRotationMatrix();
+      p.translation() = a.translation() + t * (b.translation() - a.translation());
+      state.setWorldTransform(toBt(p * tcp_T_body));  // a kinematic body: Bullet reads its motion state
+      impl_->world.stepSimulation(kStep, 1, kStep);
+    }
+  }
+  impl_->world.removeRigidBody(&body);
+}
+
 double Physics::maxPenetrationMm() const {
   double worst = 0;
   auto& d = impl_->dispatcher;

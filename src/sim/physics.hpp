@@ -34,6 +34,10 @@ class Physics {
   Pose pose(int id) const;
   bool exists(int id) const;
   SettleReport settle(double max_s = 5.0);
+  // A tool, a cylinder of radius_mm reaching length_mm back along -z from the TCP, moved without
+  // regard to what it meets (a robot) through base_T_tcp in order at speed_mm_s, pushing the parts
+  // on its way; the parts are left moving (settle() next).
+  void sweepTool(double radius_mm, double length_mm, const std::vector<Pose>& base_T_tcp, double speed_mm_s);
   // Parts touching part `id` whose centres lie higher: the heap's layers.
   std::vector<int> partsOnTopOf(int id) const { return touchingAbove(id, false); }
   // Parts resting on part `id` (a contact within 45 deg of vertical, the other body on the upper

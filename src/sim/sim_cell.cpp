@@ -124,6 +124,7 @@ std::vector<RenderInstance> SimCell::instances(int only) const {
 }
 
 void SimCell::rebuildPhysics() {
+  pushes_.clear();
   physics_ = std::make_unique<Physics>();
   for (const auto& b : bin_boxes_) physics_->addStaticBox(b);
   body_.assign(parts_.size(), -1);
@@ -142,6 +143,7 @@ SceneReport SimCell::generate(Scenario scenario, int count, int type, uint64_t s
   const auto& bin = config_.bin;
   const double lx = bin.inner_size_mm[0], ly = bin.inner_size_mm[1];
   parts_.clear();
+  pushes_.clear();
   held_ = -1;
   SceneReport report;
   const auto t0 = std::chrono::steady_clock::now();
@@ -342,10 +344,19 @@ int SimCell::layers() const {
   return layersLocked();
 }
 
+void SimCell::pushed(const std::vector<Pose>& base_T_tcp, double speed_mm_s) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  pushes_.push_back({base_T_tcp, speed_mm_s});
+  dirty_ = true;
+}
+
 SettleReport SimCell::settleIfNeeded() {
   std::lock_guard<std::mutex> lock(mutex_);
   SettleReport r;
   if (!dirty_) return r;
+  for (const Push& p : pushes_)
+    physics_->sweepTool(config_.gripper.toolRadiusMm(), config_.gripper.toolLengthMm(), p.base_T_tcp, p.speed_mm_s);
+  pushes_.clear();
   r = physics_->settle(3.0);
   for (size_t i = 0; i < parts_.size(); ++i)
     if (body_[i] >= 0) parts_[i].base_T_part = physics_->pose(body_[i]);

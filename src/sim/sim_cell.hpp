@@ -38,7 +38,7 @@ struct SceneReport {
   int layers = 0;  // the heap's depth in parts: 1 when every part lies on the floor
 };
 
-class SimCell final : public GraspWorld {
+class SimCell final : public GraspWorld, public ContactWorld {
  public:
   // Loads every configured part mesh. Throws std::runtime_error on an unreadable mesh (the config
   // loader has already checked readability, so this is a broken file).
@@ -62,6 +62,9 @@ class SimCell final : public GraspWorld {
   // The gripper's view: the parts lie still, so when the fingers meet does not matter.
   GraspReport close(const Pose& base_T_tcp, double approach_mm, TimePoint) override { return close(base_T_tcp, approach_mm); }
   void release(const Pose&) override { release(); }
+  // The robot's tool (GripperConfig::toolRadiusMm, toolLengthMm) pushed the parts on its way: done
+  // in the physics with the next settle, before the next render or grasp.
+  void pushed(const std::vector<Pose>& base_T_tcp, double speed_mm_s) override;
 
   // A chessboard target in the scene (for calibration): inner corners cols x rows, square size,
   // at base_T_board (board frame: origin at the pattern centre, z towards the viewer). Seen in
@@ -113,6 +116,11 @@ class SimCell final : public GraspWorld {
   std::vector<int> body_;  // physics id per part, -1 when not in the bin
   std::unique_ptr<Physics> physics_;
   bool dirty_ = false;
+  struct Push {
+    std::vector<Pose> base_T_tcp;
+    double speed_mm_s;
+  };
+  std::vector<Push> pushes_;  // not yet done in the physics
   uint64_t version_ = 1, rendered_version_ = 0;  // the renderer's geometry is rebuilt on change
   int held_ = -1;
   DepthRenderer renderer_;

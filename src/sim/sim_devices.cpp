@@ -46,9 +46,16 @@ Status SimRobot::moveAlong(const motion::Path& path) {
     return s;
   }
   const TimePoint now = clock_.now();
-  profile_ = motion::PathProfile(sampleAt(now).pose, path, {config_.max_speed_mm_s, config_.max_accel_mm_s2});
+  const Pose from = sampleAt(now).pose;
+  profile_ = motion::PathProfile(from, path, {config_.max_speed_mm_s, config_.max_accel_mm_s2});
   start_ = now;
   duration_s_ = profile_.durationS() + faults_.latencyMs() / 1000.0;
+  contact_path_.clear();
+  if (path.contact && contact_world_) {
+    contact_path_.push_back(from);
+    for (const auto& p : path.points) contact_path_.push_back(p.pose);
+    contact_speed_mm_s_ = config_.max_speed_mm_s * path.points.back().speed_fraction;
+  }
   return success();
 }
 
@@ -58,18 +65,32 @@ void SimRobot::stop() {
   profile_ = motion::PathProfile(sampleAt(now).pose);  // a kinematic robot stops where it is
   start_ = now;
   duration_s_ = 0;
+  // A push stopped part-way moves no part: the cell is pushed only by a whole path.
+  contact_path_.clear();
 }
 
 RobotStatus SimRobot::status() {
-  std::lock_guard<std::mutex> lock(mutex_);
   RobotStatus s;
-  const TimePoint now = clock_.now();
-  s.connected = connected_;
-  s.moving = connected_ && toS(now - start_) < duration_s_;
-  const motion::PathProfile::Sample at = sampleAt(now);
-  s.base_T_tcp = at.pose;
-  s.waypoints_passed = at.passed;
-  s.fault = fault_;
+  std::vector<Pose> pushed;
+  double speed = 0;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const TimePoint now = clock_.now();
+    s.connected = connected_;
+    s.moving = connected_ && toS(now - start_) < duration_s_;
+    const motion::PathProfile::Sample at = sampleAt(now);
+    s.base_T_tcp = at.pose;
+    s.waypoints_passed = at.passed;
+    s.fault = fault_;
+    // Done when the path's time is over with the robot there (a disconnect ends it unfinished).
+    if (connected_ && !s.moving && !contact_path_.empty()) {
+      pushed.swap(contact_path_);
+      speed = contact_speed_mm_s_;
+    }
+    if (!connected_) contact_path_.clear();
+  }
+  // Outside the lock: the cell takes its own, and nothing here needs this robot held meanwhile.
+  if (!pushed.empty()) contact_world_->pushed(pushed, speed);
   return s;
 }
 

@@ -27,6 +27,9 @@ class SimRobot final : public Robot {
   void stop() override;
   RobotStatus status() override;
   Status clearFault() override;
+  // What the tool pushes on a path that touches parts (Path::contact): the cell, told when the
+  // path is done. None: such a path only moves the robot.
+  void touches(std::shared_ptr<ContactWorld> world) { contact_world_ = std::move(world); }
   Pose tcp();  // current pose, for the sim gripper
   Pose tcpAt(TimePoint t);  // as the current path's profile has it then
   // Duration of a move from a to b at a speed fraction, from the profile alone.
@@ -43,6 +46,9 @@ class SimRobot final : public Robot {
   motion::PathProfile profile_;
   TimePoint start_{};
   double duration_s_ = 0;
+  std::shared_ptr<ContactWorld> contact_world_;
+  std::vector<Pose> contact_path_;  // the contact path under way, from where it started
+  double contact_speed_mm_s_ = 0;
 };
 
 class SimGripper final : public Gripper {

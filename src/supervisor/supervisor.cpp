@@ -19,6 +19,7 @@ std::vector<motion::SequenceStep> pickSteps(const StationConfig& c, const convey
   motion::SequenceOptions o;
   o.move_timeout = std::chrono::milliseconds(static_cast<int64_t>(c.robot.move_timeout_ms));
   o.gripper_timeout = std::chrono::milliseconds(static_cast<int64_t>(c.gripper.command_timeout_ms));
+  o.push_speed = c.cycle.push.speed;
   if (!line) return motion::standardPickSteps(o);
   o.approach_speed = line->config().pick.approach_speed;
   o.descend_speed = line->config().pick.descend_speed;
@@ -104,6 +105,7 @@ void Supervisor::enter(State s) {
       scan_.reset();
       step_ = devices_.line ? Step::kConvChoose : Step::kScan;
       empty_scans_ = 0;
+      pushes_in_a_row_ = 0;
       break;
     default:
       break;
@@ -412,6 +414,8 @@ void Supervisor::runStarting() {
   }
   placed_this_run_ = 0;
   empty_scans_ = 0;
+  pushes_in_a_row_ = 0;
+  push_robot_ms0_.reset();
   failed_at_.clear();
   step_ = Step::kScan;
   cycle_active_ = false;

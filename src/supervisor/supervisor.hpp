@@ -50,6 +50,7 @@ struct Counters {
   uint32_t grasp_attempts = 0;
   uint32_t bins_exchanged = 0;  // BinExchanged coils taken
   uint32_t cycles = 0;
+  uint32_t pushes = 0;  // parts pushed over when none could be grasped (cycle.push)
   std::array<double, packml::kStateCount + 1> state_time_s{};  // index = state number
   double last_cycle_ms = 0;
   double last_cycle_robot_ms = 0, last_cycle_gripper_ms = 0;  // of it, the robot moving and the gripper acting
@@ -168,6 +169,7 @@ class Supervisor final : public plc::PlcStation {
   bool chooseGrasp(TimePoint now);
   bool nothingToPick();
   bool beginSequence(motion::StepId first, TimePoint now);
+  bool beginPush(const PushCandidate& push, TimePoint now);
   bool advanceSequence(TimePoint now);
   void onSequenceEvent(motion::Event e, TimePoint now);
   void startScan();
@@ -225,6 +227,8 @@ class Supervisor final : public plc::PlcStation {
   // Where grasps failed (base frame) since the last part was picked: not tried there again.
   std::vector<Eigen::Vector3d> failed_at_;
   int empty_scans_ = 0;
+  int pushes_in_a_row_ = 0;  // since a part was last held (cycle.push.max_in_a_row)
+  std::optional<double> push_robot_ms0_;  // the sequence's robot time when the pushes before the next cycle began
   TimePoint cycle_start_{};
   // Where the cycle's time goes: the robot's moves and the gripper's strokes (the sequence times them).
   double cycle_robot_ms_ = 0, cycle_gripper_ms_ = 0;

@@ -236,6 +236,7 @@ void Supervisor::onConveyorEvent(motion::Event e) {
   switch (e) {
     case Event::kNone:
     case Event::kClearOfBin:
+    case Event::kPushed:  // a belt's parts are not pushed
       break;
     case Event::kGraspStarted: graspStarted(); break;
     case Event::kHeld:

@@ -115,7 +115,8 @@ void Supervisor::beginCycle(TimePoint now) {
   cycle_active_ = true;
   cycle_start_ = now;
   cycle_robot_ms_ = cycle_gripper_ms_ = 0;
-  sequence_robot_ms0_ = sequence_.robotMs();
+  sequence_robot_ms0_ = push_robot_ms0_.value_or(sequence_.robotMs());
+  push_robot_ms0_.reset();
   sequence_gripper_ms0_ = sequence_.gripperMs();
 }
 
@@ -256,6 +257,8 @@ bool Supervisor::nothingToPick() {
   const PerceptionResult& r = *scan_->result;
   const bool unrecognized = r.objects.empty() && r.contents == BinContents::kOccupied;
   const NothingToPick& nothing = !r.objects.empty() ? kNoneGraspable : unrecognized ? kUnrecognized : kEmpty;
+  if (&nothing == &kNoneGraspable && !r.pushes.empty() && pushes_in_a_row_ < config_.cycle.push.max_in_a_row)
+    return beginPush(r.pushes.front(), clock_.now());
   ++empty_scans_;
   warning_ = nothing.warning;
   saveScan(nothing.saved_as);
@@ -285,6 +288,30 @@ bool Supervisor::beginSequence(motion::StepId first, TimePoint now) {
   g.lift_mm = config_.cycle.lift_mm;
   g.blend_mm = config_.cycle.blend_mm;
   sequence_.begin(first, g, now);
+  step_ = Step::kSequence;
+  return true;
+}
+
+// No part can be grasped: one of them is pushed over, and the bin scanned again when the tool is
+// back up (Event::kPushed).
+bool Supervisor::beginPush(const PushCandidate& push, TimePoint now) {
+  ++pushes_in_a_row_;
+  empty_scans_ = 0;
+  // The push's moves belong to the cycle of the next part picked (CycleRobotMs).
+  if (!push_robot_ms0_) push_robot_ms0_ = sequence_.robotMs();
+  log::info(kLog, "no part of " + std::to_string(scan_->result->objects.size()) + " found can be grasped: pushing one over (" +
+                      std::to_string(pushes_in_a_row_) + " of at most " + std::to_string(config_.cycle.push.max_in_a_row) +
+                      " in a row) from " + poseText(push.base_T_start) + " to " + poseText(push.base_T_end));
+  scan_.reset();
+  motion::CycleGeometry g;
+  g.last_place = config_.cycle.place_poses[static_cast<size_t>(place_slot_)];
+  g.approach_mm = config_.cycle.approach_mm;
+  g.lift_mm = config_.cycle.lift_mm;
+  g.blend_mm = config_.cycle.blend_mm;
+  g.push_start = push.base_T_start;
+  g.push_end = push.base_T_end;
+  sequence_.begin(at_place_ ? motion::StepId::kPushLeave : motion::StepId::kPushAbove, g, now);
+  at_place_ = false;
   step_ = Step::kSequence;
   return true;
 }
@@ -342,6 +369,13 @@ void Supervisor::onSequenceEvent(motion::Event e, TimePoint now) {
       counters_.last_grasp = current_grasp_.base_T_grasp;
       counters_.last_score = current_grasp_.score;
       failed_at_.clear();  // the bin has changed
+      pushes_in_a_row_ = 0;
+      break;
+    case Event::kPushed:
+      ++counters_.pushes;
+      failed_at_.clear();  // the bin has changed
+      scan_.reset();
+      startScan();  // while the tool goes clear of the bin; the next choice takes it
       break;
     case Event::kMissed: failedAttempt("no part between the fingers"); break;
     case Event::kClearOfBin:

@@ -72,6 +72,7 @@ plc::StationStatus Supervisor::plcStatus() const {
   s.parts_placed = counters_.parts_placed;
   s.parts_failed = counters_.parts_failed;
   s.bins_exchanged = counters_.bins_exchanged;
+  s.pushes = counters_.pushes;
   s.cycles = counters_.cycles;
   s.parts_seen = counters_.parts_seen;
   s.last_cycle_ms = counters_.last_cycle_ms;

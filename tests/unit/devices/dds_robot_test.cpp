@@ -259,6 +259,9 @@ TEST(RobotLinkMessages, PerWaypointSpeedsAndTheBlendAreDecodedAndChecked) {
   ASSERT_TRUE(r) << r.error().message;
   EXPECT_DOUBLE_EQ(r->path.points[1].speed_fraction, 0.3);
   EXPECT_DOUBLE_EQ(r->path.blend_mm, 50.0);
+  EXPECT_FALSE(r->path.contact);
+  m.contact = true;
+  EXPECT_TRUE(decodeMotionRequest(m)->path.contact);
   speeds[1] = 0;
   ASSERT_FALSE(decodeMotionRequest(m));
   EXPECT_NE(decodeMotionRequest(m).error().message.find("speed_fractions[1] 0.000000 is not in (0, 1]"), std::string::npos);

@@ -87,6 +87,7 @@ StationStatus distinctiveStatus() {
   s.parts_placed = 0x00010002;
   s.parts_failed = 70000;
   s.bins_exchanged = 0x00030004;
+  s.pushes = 0x00070008;
   s.cycles = 123456;
   s.parts_seen = 9;
   s.last_cycle_ms = 4321.4;
@@ -165,6 +166,7 @@ TEST_P(AdapterTest, EveryInputRegisterRowCarriesTheStatus) {
        }},
       {"LastScore", [&](const Entry& e) { EXPECT_EQ(r[e.address], 877); }},
       {"BinsExchanged", [&](const Entry& e) { EXPECT_EQ(u32(e.address), 0x00030004); }},
+      {"Pushes", [&](const Entry& e) { EXPECT_EQ(u32(e.address), 0x00070008); }},
       {"BeltSpeed", [&](const Entry& e) { EXPECT_EQ(r[e.address], 1235); }},
       {"BitsMissed", [&](const Entry& e) { EXPECT_EQ(u32(e.address), 0x00050006); }},
       {"BitsRejected", [&](const Entry& e) { EXPECT_EQ(u32(e.address), 7); }},

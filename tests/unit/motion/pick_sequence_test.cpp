@@ -145,6 +145,51 @@ TEST(PickSequence, ARetreatAloneStopsAboveThePlace) {
   EXPECT_FALSE(r.seq.active());
 }
 
+TEST(PickSequence, APushComesDownBesideThePartGoesThroughItAsAContactPathAndLiftsClear) {
+  Drive r;
+  r.options.push_speed = 0.1;
+  r.seq = PickSequence{standardPickSteps(r.options)};
+  r.g.push_start = poseFromXyzRpyDeg({450, 0, 120}, {180, 0, 0});
+  r.g.push_end = poseFromXyzRpyDeg({570, 0, 120}, {180, 0, 0});
+  r.seq.begin(StepId::kPushLeave, r.g, r.now);
+  ASSERT_FALSE(r.settle());
+  // Leaving the place, above the push and down beside the part: one path, stopping beside it.
+  ASSERT_EQ(r.paths.size(), 1u);
+  ASSERT_EQ(r.paths[0].points.size(), 3u);
+  EXPECT_FALSE(r.paths[0].contact);
+  EXPECT_TRUE(r.paths[0].points[0].pose.isApprox(pointOf(Waypoint::kAboveLastPlace, r.g)));
+  EXPECT_NEAR(r.paths[0].points[1].pose.translation().z(), 200.0, 1e-9);  // approach_mm above
+  EXPECT_TRUE(r.paths[0].points[2].pose.isApprox(r.g.push_start));
+  r.arrive();
+  ASSERT_FALSE(r.settle());
+  // The push alone, slowly, meant to touch.
+  ASSERT_EQ(r.paths.size(), 2u);
+  ASSERT_EQ(r.paths[1].points.size(), 1u);
+  EXPECT_TRUE(r.paths[1].contact);
+  EXPECT_DOUBLE_EQ(r.paths[1].points[0].speed_fraction, 0.1);
+  EXPECT_TRUE(r.paths[1].points[0].pose.isApprox(r.g.push_end));
+  r.arrive();
+  ASSERT_FALSE(r.settle());
+  // Up as from a grasp, blended into the way out of the camera's view: the camera may look once
+  // the tool is lifted.
+  ASSERT_EQ(r.paths.size(), 3u);
+  EXPECT_FALSE(r.paths[2].contact);
+  ASSERT_EQ(r.paths[2].points.size(), 2u);
+  EXPECT_TRUE(r.paths[2].points[0].pose.isApprox(pointOf(Waypoint::kPushLifted, r.g)));
+  EXPECT_NEAR(r.paths[2].points[0].pose.translation().z(), 120.0 + r.g.lift_mm, 1e-9);
+  EXPECT_TRUE(r.paths[2].points[1].pose.isApprox(pointOf(Waypoint::kAboveLastPlace, r.g)));
+  EXPECT_TRUE(r.events.empty());
+  r.pass(1);
+  ASSERT_FALSE(r.settle());
+  EXPECT_EQ(r.events, std::vector<Event>{Event::kPushed});
+  EXPECT_TRUE(r.seq.active());
+  r.arrive();
+  ASSERT_FALSE(r.settle());
+  EXPECT_FALSE(r.seq.active());
+  EXPECT_EQ(r.events, std::vector<Event>{Event::kPushed});
+  EXPECT_TRUE(r.grips.empty());  // the gripper is not used
+}
+
 TEST(PickSequence, AMissOpensBacksOffAlongTheApproachAndAsksForTheNextCandidate) {
   Drive r;
   r.seq.begin(StepId::kApproach, r.g, r.now);

@@ -385,6 +385,101 @@ TEST(Grasps, OfEquallySteepGraspsTheWristTurnsLeast) {
   EXPECT_NEAR(turnDeg(selectGrasps({cube}, shippedModel(2), Cloud(), base_T_camera, c), straight), 10.0, 1e-6);
 }
 
+// A standing bobbin no grasp reaches is pushed over: the tool comes down beside it on the side away
+// from the way it is pushed, its tip below the top, and goes on through where it stands. It is
+// pushed the way it leans, or, upright, towards the bin's middle; a tool that would come down on
+// something takes another side; a part under another is not pushed.
+TEST(Pushes, AStandingPartIsPushedFromTheSideWhereTheToolFindsRoom) {
+  const PartModel model = shippedModel(0);  // cheese bobbin: 120 mm across, 160 mm long with its tube
+  Pose base_T_camera = Pose::Identity();
+  base_T_camera.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  base_T_camera.translation() = Eigen::Vector3d(0, 0, 1000);
+  const Pose camera_T_base = base_T_camera.inverse();
+  PushOptions o;
+  o.tool_radius_mm = 15;
+  o.camera_T_bin = camera_T_base;  // the bin's floor at the base's origin
+  o.bin_inner_mm = {600, 420};
+  const auto partAt = [&](const Eigen::Vector3d& base_position, const Eigen::Matrix3d& base_R_part) {
+    PerceivedPart p;
+    Pose base_T_part = Pose::Identity();
+    base_T_part.linear() = base_R_part;
+    base_T_part.translation() = base_position;
+    p.camera_T_part = camera_T_base * base_T_part;
+    p.symmetric = true;
+    return p;
+  };
+  const auto sceneOf = [&](const PerceivedPart& p) {
+    Cloud scene;
+    for (const auto& q : model.points->points) {
+      Point s;
+      s.getVector3fMap() = (p.camera_T_part * q.getVector3fMap().cast<double>()).cast<float>();
+      scene.push_back(s);
+    }
+    return scene;
+  };
+  const auto column = [&](Cloud& scene, double x, double y) {  // something 200 mm tall there
+    for (double z = 0; z <= 200; z += 4)
+      for (int k = 0; k < 12; ++k) {
+        Point s;
+        s.getVector3fMap() =
+            (camera_T_base * Eigen::Vector3d(x + 10 * std::cos(k * M_PI / 6), y + 10 * std::sin(k * M_PI / 6), z)).cast<float>();
+        scene.push_back(s);
+      }
+  };
+
+  const PerceivedPart upright = partAt({100, 0, 80}, Eigen::Matrix3d::Identity());
+  Cloud scene = sceneOf(upright);
+  auto pushes = planPushes({upright}, model, scene, base_T_camera, o);
+  ASSERT_EQ(pushes.size(), 1u);
+  const Eigen::Vector3d start = pushes[0].base_T_start.translation(), end = pushes[0].base_T_end.translation();
+  // Towards the bin's middle (-x): the tool's edge starts at least 2 clearances beyond the bobbin's
+  // far side (x 160), and ends distance_mm past it.
+  EXPECT_NEAR(start.z(), 160 - o.below_top_mm, 1.0);
+  EXPECT_NEAR(end.z(), start.z(), 1e-9);
+  EXPECT_GE(start.x() - 15, 160 + 2 * o.clearance_mm - 1.0);
+  EXPECT_LE(start.x() - 15, 160 + 2 * o.clearance_mm + 5.0);
+  EXPECT_NEAR(end.x() - 15, 160 - o.distance_mm, 2.0);
+  EXPECT_NEAR(start.y(), 0, 1.0);
+  EXPECT_NEAR(end.y(), 0, 1.0);
+  EXPECT_LT(angleBetweenDeg(pushes[0].base_T_start.linear().col(2), -Eigen::Vector3d::UnitZ()), 1e-6);
+
+  // Something where the tool would come down: another side.
+  column(scene, start.x(), start.y());
+  pushes = planPushes({upright}, model, scene, base_T_camera, o);
+  ASSERT_EQ(pushes.size(), 1u);
+  EXPECT_GT((pushes[0].base_T_start.translation() - start).norm(), 50.0);
+  // Something on every side: no push.
+  for (int k = 0; k < 8; ++k) column(scene, 100 + 95 * std::cos(k * M_PI / 4), 95 * std::sin(k * M_PI / 4));
+  EXPECT_TRUE(planPushes({upright}, model, scene, base_T_camera, o).empty());
+
+  // Leaning 30 deg towards +y (its top over +y): pushed that way.
+  const PerceivedPart leaning =
+      partAt({100, 0, 100}, Eigen::AngleAxisd(-30 * M_PI / 180, Eigen::Vector3d::UnitX()).toRotationMatrix());
+  pushes = planPushes({leaning}, model, sceneOf(leaning), base_T_camera, o);
+  ASSERT_EQ(pushes.size(), 1u);
+  const Eigen::Vector3d way = pushes[0].base_T_end.translation() - pushes[0].base_T_start.translation();
+  EXPECT_GT(way.y(), 0.99 * way.norm());
+
+  // Against the bin's wall (its far side 10 mm from it): the tool cannot come down there, so the
+  // push comes from elsewhere, inside the walls.
+  const PerceivedPart by_wall = partAt({-230, 0, 80}, Eigen::Matrix3d::Identity());
+  pushes = planPushes({by_wall}, model, sceneOf(by_wall), base_T_camera, o);
+  ASSERT_EQ(pushes.size(), 1u);
+  for (const Pose& p : {pushes[0].base_T_start, pushes[0].base_T_end})
+    EXPECT_LE(std::abs(p.translation().x()) + 15, 300.0);
+
+  // No bin known: nothing keeps a push inside one, so none.
+  PushOptions no_bin = o;
+  no_bin.camera_T_bin.reset();
+  EXPECT_TRUE(planPushes({upright}, model, sceneOf(upright), base_T_camera, no_bin).empty());
+
+  // Under another: not pushed.
+  PerceivedPart covered = upright;
+  covered.covered = 0.5;
+  o.max_covered = 0.3;
+  EXPECT_TRUE(planPushes({covered}, model, sceneOf(covered), base_T_camera, o).empty());
+}
+
 INSTANTIATE_TEST_SUITE_P(
     Poses, Refinement,
     ::testing::Combine(::testing::Bool(),

@@ -383,6 +383,76 @@ TEST(SimGripper, ClosesOnThePartUnderTheRobot) {
   EXPECT_FALSE(cell->holding());
 }
 
+// A bobbin standing on end in the middle of the bin, its tube on the floor: the shipped cheese
+// bobbin (type 0), or the tower (type 1) on its narrow end.
+SimPart standing(const StationConfig& c, int type) {
+  SimPart p;
+  p.type = type;
+  p.base_T_part = c.bin.base_T_bin * Pose(Eigen::Translation3d(0, 0, 80.5));
+  if (type == 1) p.base_T_part.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  return p;
+}
+
+// The tool pointing down with its tip at `bin_point`.
+Pose toolAt(const StationConfig& c, const Eigen::Vector3d& bin_point) {
+  return c.bin.base_T_bin * poseFromXyzRpyDeg(bin_point, {180, 0, 0});
+}
+
+double tiltFromUprightDeg(const SimPart& p) {
+  return angleBetweenDeg(p.base_T_part.linear().col(2).cwiseAbs(), Eigen::Vector3d::UnitZ());
+}
+
+// A path meant to touch (a push) moves the parts the tool goes through once the robot has done it;
+// the same path not meant to touch only moves the robot. Pushed near its top, a part topples where
+// the floor's friction holds its foot (its foot's radius under the friction times the push's
+// height: the tower on its narrow end) and slides where it does not (the wide cheese bobbin).
+TEST(SimRobot, AContactPathPushesThePartsItGoesThroughAndAnotherPathTouchesNothing) {
+  const StationConfig c = suction();
+  ManualClock clock;
+  auto cell = std::make_shared<SimCell>(c);
+  SimRobot robot(c.robot, clock);
+  robot.touches(cell);
+  ASSERT_TRUE(robot.connect());
+  const auto run = [&](const motion::Path& path) {
+    ASSERT_TRUE(robot.moveAlong(path));
+    EXPECT_TRUE(robot.status().moving);
+    cell->settleIfNeeded();
+    clock.advance(std::chrono::seconds(5));
+    ASSERT_FALSE(robot.status().moving);
+    cell->settleIfNeeded();
+  };
+  const auto binPosition = [&] { return Eigen::Vector3d(c.bin.base_T_bin.inverse() * cell->parts()[0].base_T_part.translation()); };
+  // From beside the bobbin (120 mm across at most) with the tool's tip 15 mm below its top (160 mm)
+  // straight through where it stands, 70 mm past its far side.
+  motion::Path to_start = motion::Path::to(toolAt(c, {-90, 0, 145}), 1.0);
+  motion::Path push = motion::Path::to(toolAt(c, {40, 0, 145}), 0.1);
+  for (const int type : {0, 1}) {
+    SCOPED_TRACE(type == 0 ? "cheese bobbin" : "tower on its narrow end");
+    cell->setParts({standing(c, type)});
+    ASSERT_LT(tiltFromUprightDeg(cell->parts()[0]), 1.0);
+    run(to_start);
+    push.contact = false;
+    run(push);
+    EXPECT_LT(tiltFromUprightDeg(cell->parts()[0]), 1.0) << "a path not meant to touch moved the part";
+    EXPECT_LT(binPosition().head<2>().norm(), 1.0);
+    run(to_start);
+    push.contact = true;
+    ASSERT_TRUE(robot.moveAlong(push));
+    cell->settleIfNeeded();
+    EXPECT_LT(binPosition().head<2>().norm(), 1.0) << "pushed before the robot went through";
+    clock.advance(std::chrono::seconds(5));
+    ASSERT_FALSE(robot.status().moving);
+    cell->settleIfNeeded();
+    EXPECT_GT(binPosition().x(), 20.0) << "it went the way it was pushed";
+    EXPECT_LT(std::abs(binPosition().y()), 20.0);
+    if (type == 0)
+      EXPECT_LT(tiltFromUprightDeg(cell->parts()[0]), 10.0) << "the wide bobbin slid";
+    else
+      EXPECT_GT(tiltFromUprightDeg(cell->parts()[0]), 60.0) << "the tower toppled";
+    EXPECT_EQ(cell->partsInBin(), 1);
+  }
+}
+
 TEST(SceneIo, SavedSceneReloadsToTheSamePoses) {
   const StationConfig c = station();
   SimCell a(c);

@@ -202,6 +202,56 @@ INSTANTIATE_TEST_SUITE_P(
                       Warning::kNothingFound, "no graspable part", false}),
     [](const ::testing::TestParamInfo<NothingToPick>& i) { return std::string(i.param.name); });
 
+// Parts found, none graspable, and a push planned: with cycle.push on, the robot pushes (a contact
+// path from beside the part through it, without the gripper) and the bin is scanned again, up to
+// max_in_a_row times until a part is held; then, or with pushing off, the station suspends with
+// NoGraspablePart as before.
+TEST_F(SupervisorTest, WhenNothingCanBeGraspedAPartIsPushedOverAndTheBinScannedAgain) {
+  PerceptionResult stuck = withContents(BinContents::kOccupied, 2);
+  PushCandidate push;
+  push.object = 1;
+  push.base_T_start = poseFromXyzRpyDeg({450, 20, 130}, {180, 0, 0});
+  push.base_T_end = poseFromXyzRpyDeg({560, 20, 130}, {180, 0, 0});
+  stuck.pushes = {push};
+  for (const int max_in_a_row : {0, 2}) {
+    SCOPED_TRACE("cycle.push.max_in_a_row " + std::to_string(max_in_a_row));
+    StationConfig c = testConfig();
+    c.cycle.push.max_in_a_row = max_in_a_row;
+    build(c);
+    // A part; stuck (pushed); a part again (the pushes in a row count from 0 again); stuck for good.
+    perception->script = {test::FakePerception::parts(1), stuck, test::FakePerception::parts(1)};
+    perception->after = stuck;
+    toIdle();
+    plcCommand(2);  // Start
+    ASSERT_TRUE(reach(State::kSuspended, 30000)) << packml::name(sup->state());
+    // Off, a scan that finds nothing to grasp is looked at again (cycle.empty_scans_before_suspend 2).
+    const int pushes = max_in_a_row == 0 ? 0 : 1 + max_in_a_row;
+    const int placed = 2;
+    EXPECT_EQ(sup->counters().parts_placed, static_cast<uint32_t>(placed));
+    EXPECT_EQ(sup->counters().pushes, static_cast<uint32_t>(pushes));
+    sup->tick();  // the registers of the tick after
+    EXPECT_EQ(plc::decodeU32(&status().input[plc::ir::kPushes], WordOrder::kAbcd), static_cast<uint32_t>(pushes));
+    EXPECT_EQ(gripper->closes, placed);
+    EXPECT_EQ(status().input[plc::ir::kStopReason], static_cast<uint16_t>(StopReason::kNoGraspablePart));
+    // Each push: down beside the part (a path ending there), through it (a contact path alone), up
+    // and clear.
+    int contact = 0;
+    for (size_t i = 0; i < robot->paths.size(); ++i) {
+      const motion::Path& p = robot->paths[i];
+      if (!p.contact) continue;
+      ++contact;
+      ASSERT_EQ(p.points.size(), 1u);
+      EXPECT_TRUE(p.points[0].pose.isApprox(push.base_T_end));
+      EXPECT_DOUBLE_EQ(p.points[0].speed_fraction, c.cycle.push.speed);
+      ASSERT_GT(i, 0u);
+      EXPECT_TRUE(robot->paths[i - 1].points.back().pose.isApprox(push.base_T_start));
+      ASSERT_LT(i + 1, robot->paths.size());
+      EXPECT_NEAR(robot->paths[i + 1].points.front().pose.translation().z(), 130 + c.cycle.lift_mm, 1e-9);
+    }
+    EXPECT_EQ(contact, pushes);
+  }
+}
+
 TEST_F(SupervisorTest, TargetCountCompletes) {
   StationConfig c = testConfig();
   c.cycle.target_count = 2;
