@@ -28,7 +28,9 @@ perception:
   min_fitness: 0.6
   max_rmse_mm: 3.0
   grasp_order: topmost
-  approach_cone_deg: 35
+  # A pad meets a surface along its normal: bobbins tilted up to 50 deg from lying flat are taken
+  # from their flank.
+  approach_cone_deg: 50
   timeout_ms: 20000
 
 robot:
