@@ -12,6 +12,14 @@ namespace picker::perception {
 namespace {
 using Clock = std::chrono::steady_clock;
 
+// Where the tool may go, in the bin's frame: inside its inner walls by `margin`, and above its floor
+// by the tolerance of a floor pixel's depth (a tool just over the floor is not refused).
+constexpr double kAboveFloorMm = 1.0;
+bool insideBin(const Eigen::Vector3d& bin_point, const Eigen::Vector2d& inner_mm, double margin) {
+  return std::abs(bin_point.x()) + margin <= inner_mm.x() / 2 && std::abs(bin_point.y()) + margin <= inner_mm.y() / 2 &&
+         bin_point.z() >= kAboveFloorMm;
+}
+
 // How far (rad) the wrist turns from the tool orientation `from` to a grasp's.
 double wristTurn(const Pose& camera_T_grasp, const Eigen::Matrix3d& from) {
   return Eigen::AngleAxisd(from.transpose() * camera_T_grasp.linear()).angle();
@@ -32,8 +40,7 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
   // A sample of the gripper (camera frame) outside the bin's inner walls, below its floor, or on the scene.
   const auto blocked = [&](const Eigen::Vector3d& c) {
     if (o.camera_T_bin) {
-      const Eigen::Vector3d b = o.camera_T_bin->inverse() * c;
-      if (std::abs(b.x()) > o.bin_inner_mm.x() / 2 || std::abs(b.y()) > o.bin_inner_mm.y() / 2 || b.z() < 1.0) return true;
+      if (!insideBin(o.camera_T_bin->inverse() * c, o.bin_inner_mm, 0)) return true;
     }
     return occupied.anyWithin(c.cast<float>());
   };
@@ -168,19 +175,14 @@ std::vector<PushCandidate> planPushes(const std::vector<PerceivedPart>& objects,
   constexpr double step = 3.0;
   const double reach = step * 0.75 + o.clearance_mm;
   const SupportCells occupied(scene, reach);
-  // Where the tool's tip may go: inside the inner walls, above the floor (by the tolerance of a
-  // floor pixel's depth, so that a tip just over the floor is not refused).
-  constexpr double kFloorMm = 1.0;
-  const auto insideBin = [&](const Eigen::Vector3d& p, double margin) {
-    const Eigen::Vector3d b = bin_T_base * p;
-    return std::abs(b.x()) + margin <= o.bin_inner_mm.x() / 2 && std::abs(b.y()) + margin <= o.bin_inner_mm.y() / 2 &&
-           b.z() >= kFloorMm;
+  const auto inBin = [&](const Eigen::Vector3d& base_point, double margin) {
+    return insideBin(bin_T_base * base_point, o.bin_inner_mm, margin);
   };
   // The tool's disc at `centre` outside the bin, or, with `scene`, near what the camera sees: on
   // rings `step` apart out to the tool's own radius.
   const double r_tool = o.tool_radius_mm;
   const auto discBlocked = [&](const Eigen::Vector3d& centre, bool scene) {
-    if (!insideBin(centre, r_tool)) return true;
+    if (!inBin(centre, r_tool)) return true;
     if (!scene) return false;
     const int rings = static_cast<int>(std::ceil(r_tool / step));
     for (int i = 0; i <= rings; ++i) {
@@ -245,7 +247,7 @@ std::vector<PushCandidate> planPushes(const std::vector<PerceivedPart>& objects,
       // Room in the bin for the part to fall the way it is pushed: as far beyond its middle as it
       // is tall, or it is squeezed between the tool and a wall.
       const Eigen::Vector2d fallen = centre + d * (top - bottom);
-      if (!insideBin(Eigen::Vector3d(fallen.x(), fallen.y(), tip_z), 0)) continue;
+      if (!inBin(Eigen::Vector3d(fallen.x(), fallen.y(), tip_z), 0)) continue;
       // Where the tool comes down, nothing; where it ends, inside the walls (it goes through the part).
       bool clear = !discBlocked(end3, false);
       for (double z = 0; clear && z <= o.tool_length_mm + o.approach_mm + 1e-9; z += step)

@@ -12,6 +12,7 @@ namespace picker::sim {
 namespace {
 constexpr double kMmToM = 0.001;
 constexpr btScalar kHullMarginM = 0.0005;  // parts' collision margin (boxes keep theirs inside)
+constexpr double kStepS = 1.0 / 240.0;     // one physics step, settling or sweeping
 
 btTransform toBt(const Pose& p) {
   const Eigen::Quaterniond q(p.linear());
@@ -130,11 +131,10 @@ Pose Physics::pose(int id) const {
 
 SettleReport Physics::settle(double max_s) {
   SettleReport r;
-  constexpr double kStep = 1.0 / 240.0;
   int calm_steps = 0;
-  for (double t = 0; t < max_s; t += kStep) {
-    impl_->world.stepSimulation(kStep, 1, kStep);
-    r.simulated_s = t + kStep;
+  for (double t = 0; t < max_s; t += kStepS) {
+    impl_->world.stepSimulation(kStepS, 1, kStepS);
+    r.simulated_s = t + kStepS;
     bool calm = true;
     for (const auto& [id, b] : impl_->parts) {
       if (b->getLinearVelocity().length() > 0.002 || b->getAngularVelocity().length() > 0.02) {
@@ -165,20 +165,19 @@ void Physics::sweepTool(double radius_mm, double length_mm, const std::vector<Po
   body.setActivationState(DISABLE_DEACTIVATION);
   impl_->world.addRigidBody(&body);
   for (auto& [id, b] : impl_->parts) b->activate(true);
-  constexpr double kStep = 1.0 / 240.0;
   for (size_t i = 1; i < base_T_tcp.size(); ++i) {
     const Pose& a = base_T_tcp[i - 1];
     const Pose& b = base_T_tcp[i];
     const Eigen::Quaterniond qa(a.linear()), qb(b.linear());
     const double length = (b.translation() - a.translation()).norm();
-    const int steps = std::max(1, static_cast<int>(std::ceil(length / (speed_mm_s * kStep))));
+    const int steps = std::max(1, static_cast<int>(std::ceil(length / (speed_mm_s * kStepS))));
     for (int k = 1; k <= steps; ++k) {
       const double t = static_cast<double>(k) / steps;
       Pose p = Pose::Identity();
       p.linear() = qa.slerp(t, qb).toRotationMatrix();
       p.translation() = a.translation() + t * (b.translation() - a.translation());
       state.setWorldTransform(toBt(p * tcp_T_body));  // a kinematic body: Bullet reads its motion state
-      impl_->world.stepSimulation(kStep, 1, kStep);
+      impl_->world.stepSimulation(kStepS, 1, kStepS);
     }
   }
   impl_->world.removeRigidBody(&body);

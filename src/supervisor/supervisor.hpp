@@ -168,6 +168,7 @@ class Supervisor final : public plc::PlcStation {
   bool takeScan();
   bool chooseGrasp(TimePoint now);
   bool nothingToPick();
+  motion::CycleGeometry binGeometry() const;  // the place and the distances; a grasp or a push added
   bool beginSequence(motion::StepId first, TimePoint now);
   bool beginPush(const PushCandidate& push, TimePoint now);
   bool advanceSequence(TimePoint now);

@@ -280,13 +280,18 @@ bool Supervisor::nothingToPick() {
   return false;
 }
 
-bool Supervisor::beginSequence(motion::StepId first, TimePoint now) {
+motion::CycleGeometry Supervisor::binGeometry() const {
   motion::CycleGeometry g;
-  g.grasp = current_grasp_.base_T_grasp;
   g.place = g.last_place = config_.cycle.place_poses[static_cast<size_t>(place_slot_)];
   g.approach_mm = config_.cycle.approach_mm;
   g.lift_mm = config_.cycle.lift_mm;
   g.blend_mm = config_.cycle.blend_mm;
+  return g;
+}
+
+bool Supervisor::beginSequence(motion::StepId first, TimePoint now) {
+  motion::CycleGeometry g = binGeometry();
+  g.grasp = current_grasp_.base_T_grasp;
   sequence_.begin(first, g, now);
   step_ = Step::kSequence;
   return true;
@@ -303,11 +308,7 @@ bool Supervisor::beginPush(const PushCandidate& push, TimePoint now) {
                       std::to_string(pushes_in_a_row_) + " of at most " + std::to_string(config_.cycle.push.max_in_a_row) +
                       " in a row) from " + poseText(push.base_T_start) + " to " + poseText(push.base_T_end));
   scan_.reset();
-  motion::CycleGeometry g;
-  g.last_place = config_.cycle.place_poses[static_cast<size_t>(place_slot_)];
-  g.approach_mm = config_.cycle.approach_mm;
-  g.lift_mm = config_.cycle.lift_mm;
-  g.blend_mm = config_.cycle.blend_mm;
+  motion::CycleGeometry g = binGeometry();
   g.push_start = push.base_T_start;
   g.push_end = push.base_T_end;
   sequence_.begin(at_place_ ? motion::StepId::kPushLeave : motion::StepId::kPushAbove, g, now);
@@ -371,15 +372,13 @@ void Supervisor::onSequenceEvent(motion::Event e, TimePoint now) {
       failed_at_.clear();  // the bin has changed
       pushes_in_a_row_ = 0;
       break;
+    case Event::kMissed: failedAttempt("no part between the fingers"); break;
     case Event::kPushed:
       ++counters_.pushes;
       failed_at_.clear();  // the bin has changed
-      scan_.reset();
-      startScan();  // while the tool goes clear of the bin; the next choice takes it
-      break;
-    case Event::kMissed: failedAttempt("no part between the fingers"); break;
+      [[fallthrough]];     // and the tool is lifted clear of it
     case Event::kClearOfBin:
-      // The part is out of the camera's view: scan the next one while this one is placed.
+      // The part (or the tool) is out of the camera's view: scan the next one meanwhile.
       scan_.reset();
       startScan();
       break;
