@@ -303,8 +303,9 @@ void readCycle(MapReader m, CycleConfig& c) {
   c.target_count = m.integer("target_count", c.target_count, 0, 1000000, "parts", "parts to place; 0 until the bin is empty");
   c.max_retries = m.integer("max_retries", c.max_retries, 0, 100, "", "grasp candidates tried per cycle after the first");
   c.failed_grasp_radius_mm = m.number("failed_grasp_radius_mm", c.failed_grasp_radius_mm, 0, 1000, "mm",
-                                      "a grasp that failed is not tried again this near where it failed until a part "
-                                      "has been picked; 0: off");
+                                      "a part on which a grasp failed is not tried again (by any grasp) while it lies "
+                                      "this near where it lay, nor a push from this near where one started, until "
+                                      "a part has been picked; 0: off");
   c.step_timeout_ms = m.number("step_timeout_ms", c.step_timeout_ms, 10, 600000, "ms", "timeout of each cycle step");
   c.empty_scans_before_suspend =
       m.integer("empty_scans_before_suspend", c.empty_scans_before_suspend, 1, 100, "scans", "empty scans that mean the bin is empty");
@@ -312,8 +313,9 @@ void readCycle(MapReader m, CycleConfig& c) {
     auto p = m.map("push");
     auto& push = c.push;
     push.max_in_a_row = p.integer("max_in_a_row", push.max_in_a_row, 0, 100, "pushes",
-                                  "when parts are found but none can be grasped, the topmost is pushed over with the "
-                                  "tool and the bin scanned again, this many times until a part is picked; 0: off "
+                                  "when parts are found but none can be grasped (or every grasp found has failed), "
+                                  "the topmost is pushed over with the tool and the bin scanned again, this many times "
+                                  "until a part is picked; 0: off "
                                   "(the station suspends, StopReason 21)");
     push.below_top_mm = p.number("below_top_mm", push.below_top_mm, 5, 500, "mm",
                                  "the tool's tip meets the part this far below its top (at most half its height)");

@@ -58,7 +58,7 @@ enum class BinContents {
 struct PerceptionResult {
   std::vector<PerceivedPart> objects;  // ordered by grasp priority
   std::vector<GraspCandidate> grasps;  // ordered, first is best
-  std::vector<PushCandidate> pushes;   // where there is no grasp and pushing is on: ordered, first is best
+  std::vector<PushCandidate> pushes;   // where pushing is on: ordered, first is best
   std::vector<RejectedPose> rejected;
   std::map<std::string, double> timing_ms;
   std::string reason;  // why nothing was found, when nothing was

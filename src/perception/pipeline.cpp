@@ -723,7 +723,9 @@ void Pipeline::finishWithGrasps(PerceptionResult& result, const PartModel& model
     if (remap[k] < 0) ordered.push_back(result.objects[k]);
   result.objects = std::move(ordered);
 
-  if (result.grasps.empty() && !result.objects.empty() && options_.push.max_in_a_row > 0) {
+  // Pushes also where there are grasps: the station pushes when every grasp it is offered has
+  // already failed there.
+  if (!result.objects.empty() && options_.push.max_in_a_row > 0) {
     const auto tp = Clock::now();
     PushOptions pu;
     pu.tool_radius_mm = options_.gripper.toolRadiusMm();

@@ -43,6 +43,15 @@ nlohmann::json resultToJson(const PerceptionResult& r) {
     j["score"] = g.score;
     out["grasps"].push_back(j);
   }
+  // Where the tool would push a part over (base frame), the first is the one the station takes.
+  out["pushes"] = json::array();
+  for (const auto& p : r.pushes) {
+    json j;
+    j["object"] = p.object;
+    poseJson(p.base_T_start, j["start"]);
+    poseJson(p.base_T_end, j["end"]);
+    out["pushes"].push_back(j);
+  }
   out["timing_ms"] = json::object();
   for (const auto& [k, v] : r.timing_ms) out["timing_ms"][k] = v;
   out["rejected"] = json::array();

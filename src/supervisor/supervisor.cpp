@@ -173,6 +173,7 @@ void Supervisor::binExchanged() {
   scan_.reset();
   if (ready(scan_job_)) scan_job_.get();
   failed_at_.clear();
+  pushed_from_.clear();
   ++counters_.bins_exchanged;
   log::info(kLog, "bin exchanged (" + std::to_string(counters_.bins_exchanged) + " so far)");
   if (devices_.bin) devices_.bin->exchanged();
@@ -417,6 +418,7 @@ void Supervisor::runStarting() {
   pushes_in_a_row_ = 0;
   push_robot_ms0_.reset();
   failed_at_.clear();
+  pushed_from_.clear();
   step_ = Step::kScan;
   cycle_active_ = false;
   scan_.reset();

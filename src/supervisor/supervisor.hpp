@@ -225,8 +225,12 @@ class Supervisor final : public plc::PlcStation {
   bool attempt_open_ = false;  // a grasp attempt neither placed nor failed yet
   size_t candidate_ = 0;
   int attempts_this_cycle_ = 0;
-  // Where grasps failed (base frame) since the last part was picked: not tried there again.
-  std::vector<Eigen::Vector3d> failed_at_;
+  // Where the parts lie on which a grasp failed, and where pushes started (base frame), since the
+  // last part was picked: such a part is as it was, and neither it (by any grasp) nor the push is
+  // tried there again (cycle.failed_grasp_radius_mm).
+  std::vector<Eigen::Vector3d> failed_at_, pushed_from_;
+  bool triedNear(const std::vector<Eigen::Vector3d>& tried, const Eigen::Vector3d& at) const;
+  static Eigen::Vector3d partOf(const GraspCandidate& g, const PerceptionResult& r);
   int empty_scans_ = 0;
   int pushes_in_a_row_ = 0;  // since a part was last held (cycle.push.max_in_a_row)
   std::optional<double> push_robot_ms0_;  // the sequence's robot time when the pushes before the next cycle began
@@ -235,6 +239,7 @@ class Supervisor final : public plc::PlcStation {
   double cycle_robot_ms_ = 0, cycle_gripper_ms_ = 0;
   bool cycle_active_ = false;
   GraspCandidate current_grasp_;
+  Eigen::Vector3d current_part_at_ = Eigen::Vector3d::Zero();  // where current_grasp_'s part lies (base frame)
   motion::PickSequence sequence_;
   double sequence_robot_ms0_ = 0, sequence_gripper_ms0_ = 0;  // the sequence's totals at the cycle's start
   bool at_place_ = false;  // the robot stands at the place pose, the part just released

@@ -215,13 +215,9 @@ bool Supervisor::chooseGrasp(TimePoint now) {
     if (!takeScan()) return false;
   }
   const auto& grasps = scan_->result->grasps;
-  // Candidates where a grasp already failed are passed over (the part is still there, as it was).
-  const double radius = config_.cycle.failed_grasp_radius_mm;
-  while (radius > 0 && candidate_ < grasps.size() &&
-         std::any_of(failed_at_.begin(), failed_at_.end(), [&](const Eigen::Vector3d& at) {
-           return (grasps[candidate_].base_T_grasp.translation() - at).norm() < radius;
-         }))
-    ++candidate_;
+  // Candidates on a part where a grasp already failed are passed over (the part is still there, as
+  // it was, and what held it, another part lying on it, holds it for every grasp).
+  while (candidate_ < grasps.size() && triedNear(failed_at_, partOf(grasps[candidate_], *scan_->result))) ++candidate_;
   if (candidate_ >= grasps.size() || attempts_this_cycle_ > config_.cycle.max_retries) {
     if (cycle_active_) {
       finishCycle(false);  // every candidate of this scan failed
@@ -233,9 +229,21 @@ bool Supervisor::chooseGrasp(TimePoint now) {
   empty_scans_ = 0;
   if (!cycle_active_) beginCycle(next_cycle_from_.value_or(now));
   current_grasp_ = grasps[candidate_];
+  current_part_at_ = partOf(current_grasp_, *scan_->result);
   log::debug(kLog, "grasp " + std::to_string(candidate_ + 1) + " of " + std::to_string(grasps.size()) + " at " +
                        poseText(current_grasp_.base_T_grasp) + (at_place_ ? ", leaving the place" : ""));
   return beginSequence(at_place_ ? motion::StepId::kLeavePlace : motion::StepId::kApproach, now);
+}
+
+// The base frame through the grasp, which has both frames: the part's origin.
+Eigen::Vector3d Supervisor::partOf(const GraspCandidate& g, const PerceptionResult& r) {
+  if (g.object < 0 || static_cast<size_t>(g.object) >= r.objects.size()) return g.base_T_grasp.translation();
+  return (g.base_T_grasp * g.camera_T_grasp.inverse() * r.objects[static_cast<size_t>(g.object)].camera_T_part).translation();
+}
+
+bool Supervisor::triedNear(const std::vector<Eigen::Vector3d>& tried, const Eigen::Vector3d& at) const {
+  const double radius = config_.cycle.failed_grasp_radius_mm;
+  return std::any_of(tried.begin(), tried.end(), [&](const Eigen::Vector3d& t) { return (at - t).norm() < radius; });
 }
 
 // Empty is what the bin's depths say; recognition finding nothing in an occupied bin is its own
@@ -257,8 +265,11 @@ bool Supervisor::nothingToPick() {
   const PerceptionResult& r = *scan_->result;
   const bool unrecognized = r.objects.empty() && r.contents == BinContents::kOccupied;
   const NothingToPick& nothing = !r.objects.empty() ? kNoneGraspable : unrecognized ? kUnrecognized : kEmpty;
-  if (&nothing == &kNoneGraspable && !r.pushes.empty() && pushes_in_a_row_ < config_.cycle.push.max_in_a_row)
-    return beginPush(r.pushes.front(), clock_.now());
+  // Parts there, none to grasp (or every grasp failed): one is pushed, not where a push has left
+  // the bin as it was.
+  if (&nothing == &kNoneGraspable && pushes_in_a_row_ < config_.cycle.push.max_in_a_row)
+    for (const PushCandidate& push : r.pushes)
+      if (!triedNear(pushed_from_, push.base_T_start.translation())) return beginPush(push, clock_.now());
   ++empty_scans_;
   warning_ = nothing.warning;
   saveScan(nothing.saved_as);
@@ -301,6 +312,7 @@ bool Supervisor::beginSequence(motion::StepId first, TimePoint now) {
 // back up (Event::kPushed).
 bool Supervisor::beginPush(const PushCandidate& push, TimePoint now) {
   ++pushes_in_a_row_;
+  pushed_from_.push_back(push.base_T_start.translation());
   empty_scans_ = 0;
   // The push's moves belong to the cycle of the next part picked (CycleRobotMs).
   if (!push_robot_ms0_) push_robot_ms0_ = sequence_.robotMs();
@@ -370,13 +382,13 @@ void Supervisor::onSequenceEvent(motion::Event e, TimePoint now) {
       counters_.last_grasp = current_grasp_.base_T_grasp;
       counters_.last_score = current_grasp_.score;
       failed_at_.clear();  // the bin has changed
+      pushed_from_.clear();
       pushes_in_a_row_ = 0;
       break;
     case Event::kMissed: failedAttempt("no part between the fingers"); break;
     case Event::kPushed:
       ++counters_.pushes;
-      failed_at_.clear();  // the bin has changed
-      [[fallthrough]];     // and the tool is lifted clear of it
+      [[fallthrough]];  // and the tool is lifted clear of the bin
     case Event::kClearOfBin:
       // The part (or the tool) is out of the camera's view: scan the next one meanwhile.
       scan_.reset();
@@ -392,7 +404,7 @@ void Supervisor::onSequenceEvent(motion::Event e, TimePoint now) {
       finishCycle(true);
       break;
     case Event::kRetry:
-      failed_at_.push_back(current_grasp_.base_T_grasp.translation());
+      failed_at_.push_back(current_part_at_);
       ++candidate_;
       ++attempts_this_cycle_;
       step_ = Step::kChoose;

@@ -78,6 +78,22 @@ TEST(ResultIo, JsonCarriesTheContract) {
   EXPECT_TRUE(j["rejected"].empty());
 }
 
+TEST(ResultIo, PushesGiveThePartAndWhereTheToolStartsAndEnds) {
+  PerceptionResult r;
+  r.objects.resize(2);
+  PushCandidate push;
+  push.object = 1;
+  push.base_T_start = poseFromXyzRpyDeg({450, 20, 130}, {180, 0, 0});
+  push.base_T_end = poseFromXyzRpyDeg({560, 20, 130}, {180, 0, 0});
+  r.pushes = {push};
+  const auto j = resultToJson(r);
+  ASSERT_EQ(j["pushes"].size(), 1u);
+  EXPECT_EQ(j["pushes"][0]["object"], 1);
+  EXPECT_DOUBLE_EQ(j["pushes"][0]["start"]["position_mm"][0].get<double>(), 450);
+  EXPECT_DOUBLE_EQ(j["pushes"][0]["end"]["position_mm"][0].get<double>(), 560);
+  EXPECT_NEAR(j["pushes"][0]["end"]["rotation"][2][2].get<double>(), -1.0, 1e-12);  // the tool points down
+}
+
 TEST(ResultIo, RejectedPosesSayWhy) {
   PerceptionResult r;
   r.rejected.push_back({poseFromXyzRpyDeg({5, 6, 950}, {0, 0, 0}), "the depth image saw past 40 % of its visible side"});

@@ -207,20 +207,25 @@ INSTANTIATE_TEST_SUITE_P(
 // max_in_a_row times until a part is held; then, or with pushing off, the station suspends with
 // NoGraspablePart as before.
 TEST_F(SupervisorTest, WhenNothingCanBeGraspedAPartIsPushedOverAndTheBinScannedAgain) {
-  PerceptionResult stuck = withContents(BinContents::kOccupied, 2);
-  PushCandidate push;
-  push.object = 1;
-  push.base_T_start = poseFromXyzRpyDeg({450, 20, 130}, {180, 0, 0});
-  push.base_T_end = poseFromXyzRpyDeg({560, 20, 130}, {180, 0, 0});
-  stuck.pushes = {push};
+  // Each scan stuck offers a push from further along: a push that moved nothing is not made again.
+  const auto stuckAt = [](double x) {
+    PerceptionResult stuck = withContents(BinContents::kOccupied, 2);
+    PushCandidate push;
+    push.object = 1;
+    push.base_T_start = poseFromXyzRpyDeg({x, 20, 130}, {180, 0, 0});
+    push.base_T_end = poseFromXyzRpyDeg({x + 110, 20, 130}, {180, 0, 0});
+    stuck.pushes = {push};
+    return stuck;
+  };
   for (const int max_in_a_row : {0, 2}) {
     SCOPED_TRACE("cycle.push.max_in_a_row " + std::to_string(max_in_a_row));
     StationConfig c = testConfig();
     c.cycle.push.max_in_a_row = max_in_a_row;
     build(c);
     // A part; stuck (pushed); a part again (the pushes in a row count from 0 again); stuck for good.
-    perception->script = {test::FakePerception::parts(1), stuck, test::FakePerception::parts(1)};
-    perception->after = stuck;
+    perception->script = {test::FakePerception::parts(1), stuckAt(450), test::FakePerception::parts(1),
+                          stuckAt(450), stuckAt(500), stuckAt(550)};
+    perception->after = stuckAt(600);
     toIdle();
     plcCommand(2);  // Start
     ASSERT_TRUE(reach(State::kSuspended, 30000)) << packml::name(sup->state());
@@ -241,15 +246,77 @@ TEST_F(SupervisorTest, WhenNothingCanBeGraspedAPartIsPushedOverAndTheBinScannedA
       if (!p.contact) continue;
       ++contact;
       ASSERT_EQ(p.points.size(), 1u);
-      EXPECT_TRUE(p.points[0].pose.isApprox(push.base_T_end));
-      EXPECT_DOUBLE_EQ(p.points[0].speed_fraction, c.cycle.push.speed);
       ASSERT_GT(i, 0u);
-      EXPECT_TRUE(robot->paths[i - 1].points.back().pose.isApprox(push.base_T_start));
+      const Pose& start = robot->paths[i - 1].points.back().pose;
+      EXPECT_TRUE(start.linear().isApprox(p.points[0].pose.linear()));
+      EXPECT_TRUE((p.points[0].pose.translation() - start.translation()).isApprox(Eigen::Vector3d(110, 0, 0)));
+      EXPECT_DOUBLE_EQ(p.points[0].speed_fraction, c.cycle.push.speed);
       ASSERT_LT(i + 1, robot->paths.size());
       EXPECT_NEAR(robot->paths[i + 1].points.front().pose.translation().z(), 130 + c.cycle.lift_mm, 1e-9);
     }
     EXPECT_EQ(contact, pushes);
   }
+}
+
+// A part whose grasp failed is still there, as it was: once every grasp a scan offers has failed,
+// a part is pushed. A push that left the bin as it was is not made again, nor is a failed grasp
+// tried again, until a part is held.
+TEST_F(SupervisorTest, WhenEveryGraspFailedAPartIsPushedOnceAndTheFailedGraspsAreNotTriedAgain) {
+  PushCandidate push;
+  push.object = 1;
+  push.base_T_start = poseFromXyzRpyDeg({450, 20, 130}, {180, 0, 0});
+  push.base_T_end = poseFromXyzRpyDeg({560, 20, 130}, {180, 0, 0});
+  PerceptionResult pinned = test::FakePerception::parts(2);
+  pinned.contents = BinContents::kOccupied;
+  pinned.pushes = {push};
+  for (const bool moved : {false, true}) {
+    SCOPED_TRACE(moved ? "the push moved a part" : "the push changed nothing");
+    StationConfig c = testConfig();
+    c.cycle.push.max_in_a_row = 3;
+    build(c);
+    // Both grasps fail, and the scan after offers the same two; after the push, unless it moved
+    // a part, the same again.
+    perception->script = {pinned, pinned};
+    perception->after = pinned;
+    if (moved) {
+      PerceptionResult shifted = pinned;
+      shifted.grasps[0].base_T_grasp.translation().x() -= 100;  // a part where none was
+      perception->script.push_back(shifted);
+      perception->after = withContents(BinContents::kOccupied, 2);  // then nothing to grasp or push
+    }
+    gripper->outcomes = {false, false, true};
+    toIdle();
+    plcCommand(2);  // Start
+    ASSERT_TRUE(reach(State::kSuspended, 30000)) << packml::name(sup->state());
+    EXPECT_EQ(sup->counters().pushes, 1u);
+    // Both grasps failed once; then, after the push, only the part where none was is tried.
+    EXPECT_EQ(gripper->closes, moved ? 3 : 2);
+    EXPECT_EQ(sup->counters().parts_failed, 2u);
+    EXPECT_EQ(sup->counters().parts_placed, moved ? 1u : 0u);
+    EXPECT_EQ(sup->stopReason(), StopReason::kNoGraspablePart);
+  }
+}
+
+// What held a part when its grasp failed (another lying on it) holds it for every grasp: its other
+// grasps are passed over too.
+TEST_F(SupervisorTest, APartAGraspFailedOnIsNotTriedByItsOtherGrasps) {
+  PerceptionResult r = test::FakePerception::parts(2);  // parts at x 400 and 450, camera_T_part identity
+  GraspCandidate other = r.grasps[0];                   // on the first part, 36 mm from its first grasp
+  const Pose part_T_other = poseFromXyzRpyDeg({0, 30, 20}, {0, 0, 0});
+  other.camera_T_grasp = part_T_other;
+  other.base_T_grasp = r.grasps[0].base_T_grasp * part_T_other;
+  r.grasps.insert(r.grasps.begin() + 1, other);
+  build();
+  perception->script = {r};
+  perception->after = withContents(BinContents::kEmpty);
+  gripper->outcomes = {false, false, true};
+  toIdle();
+  sup->command(Command::kStart);
+  ASSERT_TRUE(reach(State::kSuspended, 20000)) << packml::name(sup->state());
+  // The first part's first grasp, then the second part's: the first part's other grasp is not tried.
+  EXPECT_EQ(gripper->closes, 2);
+  EXPECT_EQ(sup->counters().parts_failed, 2u);
+  EXPECT_EQ(sup->counters().parts_placed, 0u);
 }
 
 TEST_F(SupervisorTest, TargetCountCompletes) {
