@@ -85,7 +85,7 @@ picker_library(picker_supervisor
 # PCL templates are slow to build on two cores: all PCL code lives in few translation units.
 picker_library(picker_perception
   SOURCES src/perception/cloud_stages.cpp src/perception/registration.cpp src/perception/part_model.cpp
-          src/perception/grasp_selection.cpp src/perception/pipeline.cpp
+          src/perception/grasp_selection.cpp src/perception/pipeline.cpp src/perception/cluster_recognition.cpp
           src/perception/face_fit.cpp src/perception/verification.cpp src/perception/cluster_split.cpp
           src/perception/feature_recognition.cpp
           src/perception/result_io.cpp src/perception/folder_scan_archive.cpp

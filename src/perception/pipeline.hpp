@@ -7,41 +7,15 @@
 #include <vector>
 
 #include "perception/cloud_stages.hpp"
+#include "perception/cluster_recognition.hpp"
 #include "perception/feature_recognition.hpp"
 #include "perception/perception.hpp"
+#include "perception/pipeline_options.hpp"
 #include "perception/recognition.hpp"
+#include "perception/verification.hpp"
 
 namespace picker::perception {
 
-struct PipelineOptions {
-  PerceptionConfig perception;
-  GripperConfig gripper;
-  double approach_mm = 100.0;
-  // The tool's orientation (base frame) the robot comes from and goes back to: the first place
-  // pose. Of grasps equally good, the one the wrist turns least to reach is taken.
-  std::optional<Eigen::Matrix3d> base_R_tool;
-  std::optional<BinConfig> bin;  // absent: the bin is found in the image
-  // Pushes are planned where parts are found but none can be grasped, when push.max_in_a_row > 0.
-  PushConfig push;
-  double model_spacing_mm = 3.0;
-  // Explaining away (rotational parts): rounds of clustering again the points that no found part
-  // explains (within explained_mm of its surface), while a round finds new parts.
-  int explain_rounds = 2;
-  double explained_mm = 6.0;
-  // A rotational part's pose that the depth image contradicts anywhere is also tried slid along
-  // its axis, in steps of axial_slide_step_mm up to axial_slide_mm either way. 0: not tried.
-  double axial_slide_mm = 30.0;
-  double axial_slide_step_mm = 5.0;
-  // A block (flat faces, no axis) that registration cannot explain is split into as many pieces
-  // as the area it covers seen from above holds the block's largest face (counted on a grid of
-  // block_count_cell_mm): first by the smooth surfaces of the depth image (neighbouring pixels
-  // within surface_jump_mm of each other), then by k-means across the floor. Off: split in two.
-  bool split_blocks = true;
-  double block_count_cell_mm = 4.0;
-  double surface_jump_mm = 6.0;
-};
-
-PipelineOptions pipelineOptionsFrom(const StationConfig& config);
 FeatureOptions featureOptionsFrom(const PerceptionConfig& p);
 
 class Pipeline final : public Perception {
@@ -64,6 +38,19 @@ class Pipeline final : public Perception {
 
  private:
   Pipeline(PipelineOptions options, std::vector<PartModel> models, std::vector<FeatureModel> features);
+  // The stages, in the order perceiveCloud runs them.
+  Expected<bool> segment(SceneView& scene, const Pose& base_T_camera, PerceptionResult& result) const;
+  bool findFloor(SceneView& scene, const Cloud& roi, PerceptionResult& result) const;
+  void aboveFloor(SceneView& scene, const Cloud& roi, const Cloud::Ptr& roi_image, PerceptionResult& result) const;
+  Expected<std::string> recognizeFeatures(const SceneView& scene, const PartModel& model, int part_index,
+                                          PerceptionResult& result) const;
+  void fitFaces(const SceneView& scene, const PartModel& model, PerceptionResult& result) const;
+  void layOnFloor(const SceneView& scene, const PartModel& model, PerceptionResult& result) const;
+  void verify(const SceneView& scene, const PartModel& model, const ClusterRecognition& found,
+              PerceptionResult& result) const;
+  FreeSpaceResult slideAlongAxis(const SceneView& scene, const PartModel& model, const Cloud& cluster,
+                                 const RegistrationOptions& ro, const FreeSpaceOptions& fso, FreeSpaceResult check,
+                                 PerceivedPart& p) const;
   // Grasps for the found objects, the objects put in grasp priority, the reason when none.
   void finishWithGrasps(PerceptionResult& result, const PartModel& model, const Cloud& scene, const Pose& base_T_camera,
                         const std::optional<Pose>& camera_T_bin, const Eigen::Vector2d& bin_inner,
