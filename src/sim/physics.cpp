@@ -200,10 +200,16 @@ std::vector<int> Physics::touchingAbove(int id, bool resting_only) const {
   if (it == impl_->parts.end()) return out;
   const btRigidBody* self = it->second.get();
   auto& d = impl_->dispatcher;
-  // Resting on it: a contact whose normal is within kRestDeg of vertical with the other body on
-  // the upper side. A neighbour touching the flank (a normal near horizontal) pushes sideways and
-  // does not hold the part down.
+  // Resting on it: touching it, through a contact whose normal is within kRestDeg of vertical
+  // with the other body on the upper side, and the other's centre higher. A neighbour touching
+  // the flank (a normal near horizontal) pushes sideways and does not hold the part down. Nor does
+  // one a fraction of a millimetre away, or one beside it with its top level with the part's:
+  // where blocks' top edges come near or cross, the contact's normal may point up (in simulated
+  // heaps of cubes, most of the pads that "pinned" parts were such neighbours).
   constexpr double kRestDeg = 45.0;
+  constexpr double kTouchingM = 0.001;   // a neighbour this near touches: a layer of the heap
+  constexpr double kRestingM = 0.00005;  // one resting on it (Bullet leaves it a little inside)
+  constexpr double kHigherM = 0.005;     // a layer above, or a part on top: its centre this much higher
   const double min_up = std::cos(kRestDeg * M_PI / 180.0);
   for (int i = 0; i < d.getNumManifolds(); ++i) {
     const btPersistentManifold* m = d.getManifoldByIndexInternal(i);
@@ -216,15 +222,14 @@ std::vector<int> Physics::touchingAbove(int id, bool resting_only) const {
     bool touching = false, rests = false;
     for (int k = 0; k < m->getNumContacts(); ++k) {
       const btManifoldPoint& p = m->getContactPoint(k);
-      if (p.getDistance() >= 0.001) continue;
+      if (p.getDistance() >= kTouchingM) continue;
       touching = true;
       // normalWorldOnB points from body 1 towards body 0: up towards the other when self is body 1.
       const double up = (b == self ? 1.0 : -1.0) * p.m_normalWorldOnB.z();
-      rests |= up >= min_up;
+      rests |= up >= min_up && p.getDistance() <= kRestingM;
     }
-    if (resting_only ? rests
-                     : touching && other->getWorldTransform().getOrigin().z() > self->getWorldTransform().getOrigin().z() + 0.005)
-      out.push_back(other_id);
+    const bool higher = other->getWorldTransform().getOrigin().z() > self->getWorldTransform().getOrigin().z() + kHigherM;
+    if (higher && (resting_only ? rests : touching)) out.push_back(other_id);
   }
   return out;
 }

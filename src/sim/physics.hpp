@@ -40,8 +40,9 @@ class Physics {
   void sweepTool(double radius_mm, double length_mm, const std::vector<Pose>& base_T_tcp, double speed_mm_s);
   // Parts touching part `id` whose centres lie higher: the heap's layers.
   std::vector<int> partsOnTopOf(int id) const { return touchingAbove(id, false); }
-  // Parts resting on part `id` (a contact within 45 deg of vertical, the other body on the upper
-  // side): `id` is pinned under them. A neighbour against its flank is not.
+  // Parts resting on part `id` (touching it, with a contact within 45 deg of vertical, the other
+  // body on the upper side and its centre higher): `id` is pinned under them. A neighbour against
+  // its flank is not, nor one a fraction of a millimetre away or level with it.
   std::vector<int> partsPinning(int id) const { return touchingAbove(id, true); }
   double maxPenetrationMm() const;
 

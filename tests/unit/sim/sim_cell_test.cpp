@@ -273,6 +273,22 @@ TEST(Physics, ANeighbourAgainstTheSideDoesNotPin) {
   EXPECT_TRUE(ph.partsPinning(high).empty());
 }
 
+// A part a fraction of a millimetre above another is near it, a layer of the heap, but does not
+// hold it down (blocks side by side come so near at their top edges, where the nearest points'
+// normal may point up); once it rests on it, it does.
+TEST(Physics, APartJustAboveAnotherDoesNotPinItUntilItRestsOnIt) {
+  const TriangleMesh cube = cube50();
+  Physics ph;
+  ph.addStaticBox({poseFromXyzRpyDeg({0, 0, -5}, {0, 0, 0}), {500, 500, 5}});
+  const int lower = ph.addPart(cube, poseFromXyzRpyDeg({0, 0, 25}, {0, 0, 0}), 0.3);
+  const int upper = ph.addPart(cube, poseFromXyzRpyDeg({10, 0, 75.3}, {0, 0, 0}), 0.3);  // 0.3 mm over it
+  ph.settle(1.0 / 240);  // one step: the contacts found where the parts were
+  EXPECT_EQ(ph.partsOnTopOf(lower), std::vector<int>{upper});
+  EXPECT_TRUE(ph.partsPinning(lower).empty());
+  EXPECT_TRUE(ph.settle(2.0).at_rest);
+  EXPECT_EQ(ph.partsPinning(lower), std::vector<int>{upper});
+}
+
 // A part at rest touches what it rests on: the renderer draws the mesh where the physics put it,
 // so a collision margin around the hull would float every part above the floor and above the
 // parts below it (Bullet's 0.5 mm margin: 0.49 mm over the floor, seen as a biased pose).
