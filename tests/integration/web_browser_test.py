@@ -113,6 +113,10 @@ def main():
                 assert a == b, seen
             assert placed[-1] >= 3 and placed[0] < placed[-1], "counters did not rise: %s" % placed[:3]
             assert text("stop-reason").startswith("3:"), text("stop-reason")  # bin empty
+            ir = plc.ir(64)
+            # The counters as the PLC reads them (32-bit, high word first): placed 7-8, pushes 62-63.
+            assert int(text("placed")) == (ir[7] << 16) | ir[8], (text("placed"), ir[7:9])
+            assert text("pushes") == str((ir[62] << 16) | ir[63]), (text("pushes"), ir[62:64])
             charts = d.find_elements("css selector", "#chart-cycle polyline")
             assert charts, "no cycle-time chart"
             d.save_screenshot(os.path.join(SHOTS, "station.png"))

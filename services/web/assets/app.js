@@ -154,6 +154,7 @@ function showStatus(s) {
   $("attempts").textContent = s.grasp_attempts;
   $("cycles").textContent = s.cycles;
   $("bins").textContent = s.bins_exchanged;
+  $("pushes").textContent = s.pushes;
   $("seen").textContent = s.parts_seen;
   $("cycle-ms").textContent = s.cycles ? (s.cycle_ms / 1000).toFixed(2) + " s" : "";
   $("perception-ms").textContent = s.perception_ms ? s.perception_ms.toFixed(0) + " ms" : "";
