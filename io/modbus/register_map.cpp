@@ -56,7 +56,7 @@ const std::vector<Entry>& registerMap() {
        "last cycle: ms the robot was moving (station clock); CycleTimeMs less this and CycleGripperMs is time spent waiting"},
       {T::kInputRegister, ir::kCycleGripperMs, 1, K::kU16, "CycleGripperMs", "last cycle: ms the gripper was closing or opening (station clock)"},
       {T::kInputRegister, ir::kPushes, 2, K::kU32, "Pushes",
-       "bin: parts pushed over with the tool when a scan found parts but no grasp (cycle.push), since pickerd started"},
+       "bin: parts pushed over with the tool when a scan found parts but no grasp, or only grasps that had failed (cycle.push), since pickerd started"},
 
       {T::kCoil, coil::kReset, 1, K::kBit, "Reset", "write 1: PackML Reset; cleared when handled"},
       {T::kCoil, coil::kStart, 1, K::kBit, "Start", "write 1: Start"},

@@ -367,7 +367,7 @@ void WebView::Impl::metrics(httplib::Response& res) {
   metric("picker_grasp_attempts_total", "counter", "gripper closes on a part commanded", c.grasp_attempts);
   metric("picker_cycles_total", "counter", "pick cycles finished", c.cycles);
   metric("picker_bins_exchanged_total", "counter", "bins exchanged", c.bins_exchanged);
-  metric("picker_pushes_total", "counter", "parts pushed over when none could be grasped", c.pushes);
+  metric("picker_pushes_total", "counter", "parts pushed over when none could be grasped, or every grasp had failed", c.pushes);
   metric("picker_last_cycle_seconds", "gauge", "the last cycle's time", c.last_cycle_ms / 1000.0);
   metric("picker_last_perception_seconds", "gauge", "the last scan's capture and perception time", c.last_perception_ms / 1000.0);
   metric("picker_faults", "gauge", "faults in the fault log", static_cast<double>(s.faults.size()));

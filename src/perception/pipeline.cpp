@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <chrono>
-#include <functional>
 
 #include "core/log.hpp"
 #include "perception/cluster_recognition.hpp"

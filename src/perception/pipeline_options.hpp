@@ -17,7 +17,8 @@ struct PipelineOptions {
   // pose. Of grasps equally good, the one the wrist turns least to reach is taken.
   std::optional<Eigen::Matrix3d> base_R_tool;
   std::optional<BinConfig> bin;  // absent: the bin is found in the image
-  // Pushes are planned where parts are found but none can be grasped, when push.max_in_a_row > 0.
+  // Pushes are planned when push.max_in_a_row > 0 (the station pushes where parts are found but
+  // none can be grasped, or every grasp has failed).
   PushConfig push;
   double model_spacing_mm = 3.0;
   // Explaining away (rotational parts): rounds of clustering again the points that no found part

@@ -101,11 +101,14 @@ void Supervisor::enter(State s) {
     case State::kUnholding:
       sequence_.resume(now);
       break;
-    case State::kUnsuspending:  // after a refill: look again
+    case State::kUnsuspending:  // after a refill, or a person's hand in the bin: look again
       scan_.reset();
       step_ = devices_.line ? Step::kConvChoose : Step::kScan;
       empty_scans_ = 0;
       pushes_in_a_row_ = 0;
+      failed_at_.clear();
+      pushed_from_.clear();
+      pushed_part_at_.reset();
       break;
     default:
       break;
@@ -174,6 +177,7 @@ void Supervisor::binExchanged() {
   if (ready(scan_job_)) scan_job_.get();
   failed_at_.clear();
   pushed_from_.clear();
+  pushed_part_at_.reset();
   ++counters_.bins_exchanged;
   log::info(kLog, "bin exchanged (" + std::to_string(counters_.bins_exchanged) + " so far)");
   if (devices_.bin) devices_.bin->exchanged();
@@ -198,6 +202,10 @@ bool Supervisor::shutdownComplete() const {
 
 void Supervisor::fault(StopReason code, const std::string& component, const std::string& text_) {
   stop_reason_ = code;
+  recordFault(code, component, text_);
+}
+
+void Supervisor::recordFault(StopReason code, const std::string& component, const std::string& text_) {
   fault_log_.add({code, text_, component, std::chrono::system_clock::now()});
   log::error(component, std::string(text(code)) + ": " + text_);
 }
@@ -419,6 +427,7 @@ void Supervisor::runStarting() {
   push_robot_ms0_.reset();
   failed_at_.clear();
   pushed_from_.clear();
+  pushed_part_at_.reset();
   step_ = Step::kScan;
   cycle_active_ = false;
   scan_.reset();

@@ -140,7 +140,10 @@ class Supervisor final : public plc::PlcStation {
 
   void enter(packml::State s);
   void complete();
+  // The fault becomes the StopReason; logged, and kept in the fault log.
   void fault(StopReason code, const std::string& component, const std::string& text);
+  // Logged and kept in the fault log only: the StopReason stays.
+  void recordFault(StopReason code, const std::string& component, const std::string& text);
   void abortFor(StopReason code, const std::string& component, const std::string& text);
   // A component's Error: its StopReason by the one table (supervisor/faults.hpp), its text as given.
   void abortOn(Component c, const Error& e);
@@ -170,7 +173,7 @@ class Supervisor final : public plc::PlcStation {
   bool nothingToPick();
   motion::CycleGeometry binGeometry() const;  // the place and the distances; a grasp or a push added
   bool beginSequence(motion::StepId first, TimePoint now);
-  bool beginPush(const PushCandidate& push, TimePoint now);
+  bool beginPush(PushCandidate push, TimePoint now);
   bool advanceSequence(TimePoint now);
   void onSequenceEvent(motion::Event e, TimePoint now);
   void startScan();
@@ -230,6 +233,8 @@ class Supervisor final : public plc::PlcStation {
   // tried there again (cycle.failed_grasp_radius_mm).
   std::vector<Eigen::Vector3d> failed_at_, pushed_from_;
   bool triedNear(const std::vector<Eigen::Vector3d>& tried, const Eigen::Vector3d& at) const;
+  void afterPush();
+  std::optional<Eigen::Vector3d> pushed_part_at_;  // where the part last pushed lay (base frame), until the scan after
   static Eigen::Vector3d partOf(const GraspCandidate& g, const PerceptionResult& r);
   int empty_scans_ = 0;
   int pushes_in_a_row_ = 0;  // since a part was last held (cycle.push.max_in_a_row)

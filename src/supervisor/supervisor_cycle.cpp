@@ -183,10 +183,11 @@ bool Supervisor::takeScan() {
   }
   if (!ready(scan_job_)) {
     if (wall_.now() > scan_deadline_) {
+      // The reason by the fault matrix, as for any other timeout of the two.
       if (*scan_capturing_)
-        abortFor(StopReason::kCameraTimeout, "camera", "capture did not return");
+        abortOn(Component::kCamera, Error{"capture did not return", ErrorCode::kTimeout});
       else
-        abortFor(StopReason::kPerceptionTimeout, "perception", "scan timed out");
+        abortOn(Component::kPerception, Error{"scan timed out", ErrorCode::kTimeout});
     }
     return false;
   }
@@ -205,7 +206,25 @@ bool Supervisor::takeScan() {
     return false;
   }
   counters_.parts_seen = static_cast<int>(scan_->result->objects.size());
+  afterPush();
   return true;
+}
+
+// The first scan after a push: where the pushed part has gone, the bin has changed, and the parts
+// whose grasps failed (one may have lain under it) and the pushes are tried again. Where it still
+// lies, the push moved nothing, and neither is.
+void Supervisor::afterPush() {
+  if (!pushed_part_at_) return;
+  const Eigen::Vector3d was = *pushed_part_at_;
+  pushed_part_at_.reset();
+  const Pose& base_T_camera = config_.camera.base_T_camera;
+  const auto& objects = scan_->result->objects;
+  const bool still_there = std::any_of(objects.begin(), objects.end(), [&](const PerceivedPart& o) {
+    return triedNear({was}, base_T_camera * o.camera_T_part.translation());
+  });
+  if (still_there) return;
+  failed_at_.clear();
+  pushed_from_.clear();
 }
 
 bool Supervisor::chooseGrasp(TimePoint now) {
@@ -310,9 +329,12 @@ bool Supervisor::beginSequence(motion::StepId first, TimePoint now) {
 
 // No part can be grasped: one of them is pushed over, and the bin scanned again when the tool is
 // back up (Event::kPushed).
-bool Supervisor::beginPush(const PushCandidate& push, TimePoint now) {
+bool Supervisor::beginPush(PushCandidate push, TimePoint now) {  // a copy: the scan it came from goes
   ++pushes_in_a_row_;
   pushed_from_.push_back(push.base_T_start.translation());
+  const auto& objects = scan_->result->objects;
+  if (push.object >= 0 && static_cast<size_t>(push.object) < objects.size())
+    pushed_part_at_ = config_.camera.base_T_camera * objects[static_cast<size_t>(push.object)].camera_T_part.translation();
   empty_scans_ = 0;
   // The push's moves belong to the cycle of the next part picked (CycleRobotMs).
   if (!push_robot_ms0_) push_robot_ms0_ = sequence_.robotMs();

@@ -53,8 +53,7 @@ void Supervisor::plcInterfaceFault(const std::string& text) {
     command(action);
     fault(StopReason::kPlcInterfaceFault, "plc", text);
   } else {  // nothing runs: logged, the state and its reason kept
-    fault_log_.add({StopReason::kPlcInterfaceFault, text, "plc", std::chrono::system_clock::now()});
-    log::error("plc", std::string(picker::text(StopReason::kPlcInterfaceFault)) + ": " + text);
+    recordFault(StopReason::kPlcInterfaceFault, "plc", text);
   }
 }
 

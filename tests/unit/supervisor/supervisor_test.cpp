@@ -319,6 +319,35 @@ TEST_F(SupervisorTest, APartAGraspFailedOnIsNotTriedByItsOtherGrasps) {
   EXPECT_EQ(sup->counters().parts_placed, 0u);
 }
 
+// A push that moved the part it pushed has changed the bin: the part a grasp failed on (it may have
+// lain under the one pushed) is tried again.
+TEST_F(SupervisorTest, AfterAPushThatMovedItsPartTheFailedPartsAreTriedAgain) {
+  PushCandidate push;
+  push.object = 1;
+  push.base_T_start = poseFromXyzRpyDeg({450, 20, 130}, {180, 0, 0});
+  push.base_T_end = poseFromXyzRpyDeg({560, 20, 130}, {180, 0, 0});
+  PerceptionResult pinned = test::FakePerception::parts(2);
+  pinned.contents = BinContents::kOccupied;
+  pinned.objects[1].camera_T_part = poseFromXyzRpyDeg({0, 0, 500}, {0, 0, 0});  // the part on top
+  pinned.pushes = {push};
+  PerceptionResult pushed_off = pinned;  // the part on top gone elsewhere, with no grasp; the other where it was
+  pushed_off.objects[1].camera_T_part = poseFromXyzRpyDeg({150, 0, 500}, {0, 0, 0});
+  pushed_off.grasps.resize(1);
+  pushed_off.pushes.clear();
+  StationConfig c = testConfig();
+  c.cycle.push.max_in_a_row = 3;
+  build(c);
+  perception->script = {pinned, pinned, pushed_off};
+  perception->after = withContents(BinContents::kOccupied, 2);
+  gripper->outcomes = {false, false, true};
+  toIdle();
+  plcCommand(2);  // Start
+  ASSERT_TRUE(reach(State::kSuspended, 30000)) << packml::name(sup->state());
+  EXPECT_EQ(sup->counters().pushes, 1u);
+  EXPECT_EQ(gripper->closes, 3);  // both failed, then the first again after the push
+  EXPECT_EQ(sup->counters().parts_placed, 1u);
+}
+
 TEST_F(SupervisorTest, TargetCountCompletes) {
   StationConfig c = testConfig();
   c.cycle.target_count = 2;
