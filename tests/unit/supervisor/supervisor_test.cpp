@@ -202,6 +202,15 @@ INSTANTIATE_TEST_SUITE_P(
                       Warning::kNothingFound, "no graspable part", false}),
     [](const ::testing::TestParamInfo<NothingToPick>& i) { return std::string(i.param.name); });
 
+// A push of object 1 from x (base frame, mm), 110 mm on along x, the tool pointing down.
+PushCandidate pushFrom(double x) {
+  PushCandidate push;
+  push.object = 1;
+  push.base_T_start = poseFromXyzRpyDeg({x, 20, 130}, {180, 0, 0});
+  push.base_T_end = poseFromXyzRpyDeg({x + 110, 20, 130}, {180, 0, 0});
+  return push;
+}
+
 // Parts found, none graspable, and a push planned: with cycle.push on, the robot pushes (a contact
 // path from beside the part through it, without the gripper) and the bin is scanned again, up to
 // max_in_a_row times until a part is held; then, or with pushing off, the station suspends with
@@ -210,11 +219,7 @@ TEST_F(SupervisorTest, WhenNothingCanBeGraspedAPartIsPushedOverAndTheBinScannedA
   // Each scan stuck offers a push from further along: a push that moved nothing is not made again.
   const auto stuckAt = [](double x) {
     PerceptionResult stuck = withContents(BinContents::kOccupied, 2);
-    PushCandidate push;
-    push.object = 1;
-    push.base_T_start = poseFromXyzRpyDeg({x, 20, 130}, {180, 0, 0});
-    push.base_T_end = poseFromXyzRpyDeg({x + 110, 20, 130}, {180, 0, 0});
-    stuck.pushes = {push};
+    stuck.pushes = {pushFrom(x)};
     return stuck;
   };
   for (const int max_in_a_row : {0, 2}) {
@@ -262,13 +267,9 @@ TEST_F(SupervisorTest, WhenNothingCanBeGraspedAPartIsPushedOverAndTheBinScannedA
 // a part is pushed. A push that left the bin as it was is not made again, nor is a failed grasp
 // tried again, until a part is held.
 TEST_F(SupervisorTest, WhenEveryGraspFailedAPartIsPushedOnceAndTheFailedGraspsAreNotTriedAgain) {
-  PushCandidate push;
-  push.object = 1;
-  push.base_T_start = poseFromXyzRpyDeg({450, 20, 130}, {180, 0, 0});
-  push.base_T_end = poseFromXyzRpyDeg({560, 20, 130}, {180, 0, 0});
   PerceptionResult pinned = test::FakePerception::parts(2);
   pinned.contents = BinContents::kOccupied;
-  pinned.pushes = {push};
+  pinned.pushes = {pushFrom(450)};
   for (const bool moved : {false, true}) {
     SCOPED_TRACE(moved ? "the push moved a part" : "the push changed nothing");
     StationConfig c = testConfig();
@@ -322,14 +323,10 @@ TEST_F(SupervisorTest, APartAGraspFailedOnIsNotTriedByItsOtherGrasps) {
 // A push that moved the part it pushed has changed the bin: the part a grasp failed on (it may have
 // lain under the one pushed) is tried again.
 TEST_F(SupervisorTest, AfterAPushThatMovedItsPartTheFailedPartsAreTriedAgain) {
-  PushCandidate push;
-  push.object = 1;
-  push.base_T_start = poseFromXyzRpyDeg({450, 20, 130}, {180, 0, 0});
-  push.base_T_end = poseFromXyzRpyDeg({560, 20, 130}, {180, 0, 0});
   PerceptionResult pinned = test::FakePerception::parts(2);
   pinned.contents = BinContents::kOccupied;
   pinned.objects[1].camera_T_part = poseFromXyzRpyDeg({0, 0, 500}, {0, 0, 0});  // the part on top
-  pinned.pushes = {push};
+  pinned.pushes = {pushFrom(450)};
   PerceptionResult pushed_off = pinned;  // the part on top gone elsewhere, with no grasp; the other where it was
   pushed_off.objects[1].camera_T_part = poseFromXyzRpyDeg({150, 0, 500}, {0, 0, 0});
   pushed_off.grasps.resize(1);
