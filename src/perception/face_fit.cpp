@@ -439,7 +439,8 @@ FaceFitResult fitFace(const Cloud& cloud, const PixelRays& rays, const std::vect
 
   r.shift_mm = (pose.translation() - camera_T_part.translation()).norm();
   r.turn_deg = Eigen::AngleAxisd(pose.linear() * camera_T_part.linear().transpose()).angle() * 180.0 / M_PI;
-  if (r.shift_mm > o.max_shift_mm || r.turn_deg > o.max_turn_deg)
+  r.too_far = r.shift_mm > o.max_shift_mm || r.turn_deg > o.max_turn_deg;
+  if (r.too_far)
     return done("the fit moved the pose too far (" + std::to_string(r.shift_mm) + " mm, " + std::to_string(r.turn_deg) + " deg)");
   r.fitted = true;
   r.camera_T_part = pose;

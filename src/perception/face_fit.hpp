@@ -64,6 +64,9 @@ struct FaceFitResult : StageTime {
   // fit): across the face's plane along its two axes (mm), and the turn about its normal (deg).
   Eigen::Vector3d sigma = Eigen::Vector3d::Zero();
   std::string why_not;                    // when not fitted
+  // Not fitted because the fit moved the pose farther than max_shift_mm or max_turn_deg: the
+  // image's outline of the face lies elsewhere, and the pose is in doubt.
+  bool too_far = false;
 };
 
 // organized: the frame's cloud, one point per pixel (NaN: no depth), as cloudFromDepth makes it;

@@ -157,6 +157,10 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
       return a.base_T_grasp.translation().z() > b.base_T_grasp.translation().z();
     });
   }
+  // A part whose pose the image's outline disputes is tried only when no other is left: picking
+  // the others first often leaves it alone, where the next scan finds it whole.
+  std::stable_partition(r.grasps.begin(), r.grasps.end(),
+                        [&](const GraspCandidate& g) { return !objects[static_cast<size_t>(g.object)].outline_disagrees; });
   r.elapsed_ms = msSince(t0);
   return r;
 }

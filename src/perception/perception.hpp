@@ -23,6 +23,10 @@ struct PerceivedPart {
   double free_space_violation = 0;
   // The share of those samples something nearer hides (a part under another); 0 where not checked.
   double covered = 0;
+  // The image's outline of the part's face lies farther from this pose than a refit may move it
+  // (perception/face_fit.hpp): a pose put together from pieces of neighbours, or a neighbour's face
+  // in the same plane beside it. Its grasps come after every other part's.
+  bool outline_disagrees = false;
 };
 
 struct GraspCandidate {

@@ -332,6 +332,7 @@ void Pipeline::fitFaces(const SceneView& scene, const PartModel& model, Percepti
     const FaceFitResult& f = fits[i];
     PerceivedPart& p = result.objects[i];
     if (f.fitted) p.camera_T_part = f.camera_T_part;
+    p.outline_disagrees = f.too_far;
     if (!log::enabled(log::Level::kDebug)) continue;
     const Eigen::Vector3d t = p.camera_T_part.translation();
     log::debug("perception", "face fit at (" + std::to_string(static_cast<int>(t.x())) + ", " +

@@ -29,6 +29,7 @@ nlohmann::json resultToJson(const PerceptionResult& r) {
     // contradicts (free space) and hides (a part under another).
     j["free_space_violation"] = o.free_space_violation;
     j["covered"] = o.covered;
+    j["outline_disagrees"] = o.outline_disagrees;
     out["objects"].push_back(j);
   }
   out["grasps"] = json::array();

@@ -65,6 +65,7 @@ int main(int argc, char** argv) {
       const char* scenario = scenario_name.c_str();
       const int count = scenario_name == "pile" ? (name == "cube_block" ? 30 : 20) : 9;
       int visible = 0, found = 0, false_pos = 0, objects = 0, empty_reports = 0, layers = 0;
+      int doubted = 0, doubted_false = 0;  // found parts whose outline disagrees (their grasps come last)
       std::vector<double> pos, rot, tilts, total, violations;
       std::map<std::string, std::vector<double>> stages;
       for (int s = 0; s < scenes; ++s) {
@@ -101,7 +102,9 @@ int main(int argc, char** argv) {
                                                             base_T_part.linear())
                                         : 180;
           // A match is within 10 mm and 10 degrees: a part slid along its axis or upside down is not.
+          doubted += o.outline_disagrees;
           if (best < 0 || best_d > 10 || rerr > 10) {
+            doubted_false += o.outline_disagrees;
             if (std::getenv("BENCH_FP"))
               std::printf("  false positive, scene %d: %.1f mm, %.1f deg from the nearest part (%.0f %% visible), score %.2f, fitness %.2f, "
                           "free-space violation %.3f\n", s,
@@ -196,6 +199,9 @@ int main(int argc, char** argv) {
                   static_cast<double>(layers) / std::max(1, scenes), empty_reports,
                   violations.empty() ? 0 : bench::percentile(violations, 50), violations.empty() ? 0 : bench::percentile(violations, 95),
                   violations.empty() ? 0 : bench::percentile(violations, 100));
+      if (doubted > 0)
+        std::printf("    %d found with the image's outline disagreeing (grasped last), %d of them false positives\n", doubted,
+                    doubted_false);
       if (name == "cube_block")
         std::printf("    top face's normal: tilt mean %.2f max %.2f deg (the axis figure is the whole rotation, its turn about that normal too)\n",
                     bench::mean(tilts), tilts.empty() ? 0 : bench::percentile(tilts, 100));

@@ -214,6 +214,7 @@ TEST(FaceFit, LeavesThePoseAloneWhenItCannotFit) {
     const FaceFitResult r = fitFace(cloud, *b.rays, b.faces, b.camera_T_part, o);
     EXPECT_FALSE(r.fitted);
     EXPECT_EQ(r.why_not, "too few pixels on the face");
+    EXPECT_FALSE(r.too_far);
     EXPECT_TRUE(r.camera_T_part.isApprox(b.camera_T_part));
   }
   {
@@ -235,6 +236,7 @@ TEST(FaceFit, LeavesThePoseAloneWhenItCannotFit) {
     const FaceFitResult r = fitFace(cloud, *b.rays, b.faces, off, o);
     EXPECT_FALSE(r.fitted);
     EXPECT_NE(r.why_not.find("moved the pose too far"), std::string::npos) << r.why_not;
+    EXPECT_TRUE(r.too_far);
     EXPECT_TRUE(r.camera_T_part.isApprox(off));
   }
   {

@@ -343,6 +343,32 @@ TEST(Grasps, AFingerThatWouldHitANeighbourRejectsTheGrasp) {
   EXPECT_EQ(wide_blocked.rejected_collision, 1);
 }
 
+// A part whose pose the image's outline disputes is grasped last, however high it lies: the
+// others are taken first, topmost first.
+TEST(Grasps, APartWhoseOutlineDisagreesIsGraspedLast) {
+  const PartModel model = shippedModel(2);
+  Pose base_T_camera = Pose::Identity();
+  base_T_camera.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  const auto cubeAt = [](double x, double depth, bool disputed) {
+    PerceivedPart c;
+    c.camera_T_part.translation() = Eigen::Vector3d(x, 0, depth);
+    c.score = 0.9;
+    c.outline_disagrees = disputed;
+    return c;
+  };
+  // Nearest the camera (topmost) first: 0, then 2, then 1; the disputed one after them all.
+  const std::vector<PerceivedPart> cubes = {cubeAt(-120, 850, true), cubeAt(0, 900, false), cubeAt(120, 880, false)};
+  const GraspResult r = selectGrasps(cubes, model, Cloud(), base_T_camera, GraspOptions{});
+  ASSERT_EQ(r.grasps.size(), 3u);
+  EXPECT_EQ(r.grasps[0].object, 2);
+  EXPECT_EQ(r.grasps[1].object, 1);
+  EXPECT_EQ(r.grasps[2].object, 0);
+  // Left alone, it is grasped.
+  const GraspResult alone = selectGrasps({cubes[0]}, model, Cloud(), base_T_camera, GraspOptions{});
+  ASSERT_EQ(alone.grasps.size(), 1u);
+  EXPECT_EQ(alone.grasps[0].object, 0);
+}
+
 // Of grasps that approach equally steeply, the one the wrist turns least to from the tool's
 // orientation: a standing bobbin's top grasp is spun to it, a parallel grasp is taken turned half a
 // turn about its approach when that is nearer.
