@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "core/config.hpp"
+#include "core/mesh.hpp"
 #include "sim/physics.hpp"
 #include "sim/scene_io.hpp"
 #include "sim/sim_cell.hpp"
@@ -127,6 +128,48 @@ TEST(SimCell, SuctionPadOnTheTopOfAFlankHolds) {
   const auto r = cell.close(graspAt(c, centre + Eigen::Vector3d(0, 0, 60)), 80);
   EXPECT_EQ(r.outcome, GraspOutcome::kHolding) << r.detail;
   EXPECT_TRUE(cell.holding());
+}
+
+// Every suction grasp heap.yaml ships, the pad put where the grasp says with its approach straight
+// down: it holds the part, and its axis passes through the part's centre of mass (as the simulator
+// takes it, the mean of its surface samples), so that the pad lifts the part without turning it.
+TEST(SimCell, EveryShippedSuctionGraspHoldsThroughTheCentreOfMass) {
+  auto loaded = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/heap.yaml");
+  ASSERT_TRUE(loaded) << loaded.error().message;
+  const StationConfig& c = loaded.value();
+  ASSERT_EQ(c.gripper.kind, GripperKind::kSuction);
+  int grasps = 0;
+  for (size_t type = 0; type < c.parts.size(); ++type) {
+    const auto mesh = loadMesh(c.parts[type].mesh_path);
+    ASSERT_TRUE(mesh) << mesh.error().message;
+    const SurfaceSample samples = sampleSurface(mesh.value(), 4.0);
+    Eigen::Vector3d com = Eigen::Vector3d::Zero();
+    for (const auto& q : samples.points) com += q.cast<double>();
+    com /= static_cast<double>(samples.points.size());
+    for (const auto& g : c.parts[type].grasps) {
+      if (g.gripper != GripperKind::kSuction) continue;
+      ++grasps;
+      // The pad's axis: the grasp's origin along its z.
+      const Eigen::Vector3d along = g.part_T_grasp.linear().col(2), from = com - g.part_T_grasp.translation();
+      EXPECT_LT((from - from.dot(along) * along).norm(), 1.0) << c.parts[type].name << " " << g.name;
+      // The part on the floor in the bin's middle, turned so that the grasp points down; the pad
+      // where the grasp lies on it once it has settled.
+      Pose bin_T_grasp = Pose::Identity();
+      bin_T_grasp.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+      Pose bin_T_part = bin_T_grasp * g.part_T_grasp.inverse();
+      double lowest = 1e9;
+      for (const auto& q : samples.points) lowest = std::min(lowest, (bin_T_part * q.cast<double>()).z());
+      bin_T_part.translation().z() += 0.5 - lowest;
+      SimCell cell(c);
+      SimPart part;
+      part.type = static_cast<int>(type);
+      part.base_T_part = c.bin.base_T_bin * bin_T_part;
+      cell.setParts({part});
+      const auto r = cell.close(cell.parts()[0].base_T_part * g.part_T_grasp, 80);
+      EXPECT_EQ(r.outcome, GraspOutcome::kHolding) << c.parts[type].name << " " << g.name << ": " << r.detail;
+    }
+  }
+  EXPECT_GE(grasps, 8);  // the tower's and the cheese bobbin's flanks, the cube's six faces
 }
 
 // The pad over the floor, or half over the part's edge, does not seal; a pad pressed through the
