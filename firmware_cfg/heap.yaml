@@ -88,12 +88,12 @@ parts:
     symmetry: rotational_z
     mass_kg: 0.9
     grasps:
-      - {name: side, part_T_grasp: {position_mm: [0, 0, -10], rpy_deg: [90, 0, 0]}}  # at the centre of mass
+      - {name: side, part_T_grasp: {position_mm: [0, 0, -15.4], rpy_deg: [90, 0, 0]}}  # at the centre of mass
       - {name: top, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [180, 0, 0]}}
       - {name: bottom, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [0, 0, 0]}}
-      # Where the flank's normal, the pad's axis, passes through the centre of mass (z -10.4): a
-      # pad pulling off that line turns the bobbin about its edge.
-      - {name: flank, gripper: suction, part_T_grasp: {position_mm: [44.0, 0, -3.7], rpy_deg: [0, -98.7, 0]}}
+      # Where the flank's normal, the pad's axis, passes through the centre of mass (z -15.4, the
+      # yarn's, towards the wide end): a pad pulling off that line turns the bobbin about its edge.
+      - {name: flank, gripper: suction, part_T_grasp: {position_mm: [44.8, 0, -8.5], rpy_deg: [0, -98.7, 0]}}
   - name: cheese_bobbin
     mesh: models/cheese_bobbin.ply
     symmetry: rotational_z

@@ -84,7 +84,7 @@ parts:
     symmetry: rotational_z
     mass_kg: 0.9
     grasps:
-      - {name: side, part_T_grasp: {position_mm: [0, 0, -10], rpy_deg: [90, 0, 0]}}  # at the centre of mass
+      - {name: side, part_T_grasp: {position_mm: [0, 0, -15.4], rpy_deg: [90, 0, 0]}}  # at the centre of mass
       - {name: top, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [180, 0, 0]}}
       - {name: bottom, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [0, 0, 0]}}
   - name: cube_block

@@ -109,7 +109,7 @@ void readPerception(MapReader m, PerceptionConfig& p) {
   p.face_fit = m.flag("face_fit", p.face_fit,
                       "a found part with a flat convex face towards the camera (a block's top) is refined against that "
                       "face's outline in the depth image: moved across the face's plane and turned about its normal "
-                      "(depth images only)");
+                      "(depth images only); one the fit would move more than 5 mm or 12 deg is disputed, and grasped last");
   p.segmentation = m.choice("segmentation", p.segmentation,
                             "part segmentation: distance only (organized: between neighbouring pixels of the depth "
                             "image, faster, splits a part where pixels drop out), or normals and curvature (splits "
@@ -138,7 +138,8 @@ void readPerception(MapReader m, PerceptionConfig& p) {
   p.max_covered = m.number("max_covered", p.max_covered, 0, 1, "",
                            "a found part more of whose side facing the camera than this something nearer hides lies "
                            "under another and is not grasped (depth images only); 1: off");
-  p.grasp_order = m.choice("grasp_order", p.grasp_order, "grasp priority");
+  p.grasp_order = m.choice("grasp_order", p.grasp_order,
+                           "grasp priority (a part whose outline the image disputes comes after all others)");
   p.approach_cone_deg = m.number("approach_cone_deg", p.approach_cone_deg, 0, 90, "deg", "allowed approach tilt from vertical");
   p.timeout_ms = m.number("timeout_ms", p.timeout_ms, 10, 600000, "ms", "perception step timeout; with camera.capture_timeout_ms, a scan's budget (wall clock, whatever sim.time_scale)");
   m.finish();

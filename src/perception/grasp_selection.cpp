@@ -1,5 +1,6 @@
 // Grasps on the parts found: each configured grasp of each part, checked against the scene (the
-// fingers or the pad and tool, the bin) and ordered as perception.grasp_order says.
+// fingers or the pad and tool, the bin) and ordered as perception.grasp_order says, those on a part
+// whose outline the image disputes last.
 #include <algorithm>
 #include <chrono>
 #include <cmath>

@@ -262,7 +262,8 @@ struct GraspResult : StageTime {
   int rejected_collision = 0, rejected_cone = 0;
 };
 
-// Grasps on every object, ordered: topmost (nearest to the camera along base z) or most visible.
+// Grasps on every object, ordered: topmost (nearest to the camera along base z) or most visible,
+// and those on a part whose outline disagrees (PerceivedPart::outline_disagrees) after all others.
 GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartModel& model, const Cloud& scene,
                          const Pose& base_T_camera, const GraspOptions& o);
 

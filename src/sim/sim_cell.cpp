@@ -50,6 +50,25 @@ bool overlaps(const Rect2& a, const Rect2& b, double gap) {
   return true;
 }
 
+// The centroid of the solid a closed, consistently wound mesh bounds (the tetrahedra from the
+// origin to each triangle, signed); where the mesh bounds no volume (open, or flat), the surface's.
+Eigen::Vector3f solidOrSurfaceCentroid(const TriangleMesh& mesh, const SurfaceSample& surface) {
+  double volume = 0;
+  Eigen::Vector3d moment = Eigen::Vector3d::Zero();
+  for (const auto& t : mesh.triangles) {
+    const Eigen::Vector3d a = mesh.vertices[t[0]].cast<double>(), b = mesh.vertices[t[1]].cast<double>(),
+                          c = mesh.vertices[t[2]].cast<double>();
+    const double v = a.dot(b.cross(c)) / 6;
+    volume += v;
+    moment += v * (a + b + c) / 4;
+  }
+  const Eigen::Vector3d extent = (mesh.maxCorner() - mesh.minCorner()).cast<double>();
+  if (std::abs(volume) > 1e-3 * extent.prod()) return (moment / volume).cast<float>();
+  Eigen::Vector3f com = Eigen::Vector3f::Zero();
+  for (const auto& s : surface.points) com += s;
+  return surface.points.empty() ? com : Eigen::Vector3f(com / static_cast<float>(surface.points.size()));
+}
+
 Eigen::Matrix3d randomRotation(std::mt19937_64& rng) {
   std::normal_distribution<double> g(0, 1);
   Eigen::Quaterniond q(g(rng), g(rng), g(rng), g(rng));
@@ -63,9 +82,7 @@ SimCell::SimCell(const StationConfig& config) : config_(config) {
     auto mesh = loadMesh(p.mesh_path);
     if (!mesh) throw std::runtime_error(mesh.error().message);
     samples_.push_back(sampleSurface(mesh.value(), 4.0));
-    Eigen::Vector3f com = Eigen::Vector3f::Zero();
-    for (const auto& s : samples_.back().points) com += s;
-    part_com_.push_back(com / static_cast<float>(samples_.back().points.size()));
+    part_com_.push_back(solidOrSurfaceCentroid(mesh.value(), samples_.back()));
     meshes_.push_back(std::move(mesh.value()));
   }
   buildBin();

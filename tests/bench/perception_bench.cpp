@@ -101,8 +101,8 @@ int main(int argc, char** argv) {
           const double rerr = best >= 0 ? rotationErrorDeg(name, truth[static_cast<size_t>(best)].base_T_part.linear(),
                                                             base_T_part.linear())
                                         : 180;
-          // A match is within 10 mm and 10 degrees: a part slid along its axis or upside down is not.
           doubted += o.outline_disagrees;
+          // A match is within 10 mm and 10 degrees: a part slid along its axis or upside down is not.
           if (best < 0 || best_d > 10 || rerr > 10) {
             doubted_false += o.outline_disagrees;
             if (std::getenv("BENCH_FP"))

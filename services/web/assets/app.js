@@ -219,7 +219,7 @@ async function refreshScan(id) {
     const g = grasps.findIndex((x) => x.object === i);
     return row([i, o.position_mm.map((v) => v.toFixed(1)).join(", "), fixed(o.score, 3), fixed(o.fitness, 3),
                 fixed(o.rmse_mm, 2), fixed(o.covered, 2), fixed(o.free_space_violation, 2),
-                o.outline_disagrees ? "disputed: grasped last" : "",
+                o.outline_disagrees ? "disputed" : "",
                 g < 0 ? "none" : (g === 0 ? "first: " : "#" + g + ": ") + grasps[g].name]);
   }));
 }

@@ -363,6 +363,16 @@ TEST(Grasps, APartWhoseOutlineDisagreesIsGraspedLast) {
   EXPECT_EQ(r.grasps[0].object, 2);
   EXPECT_EQ(r.grasps[1].object, 1);
   EXPECT_EQ(r.grasps[2].object, 0);
+  // Most visible first: the same, the disputed one last though it shows the most.
+  std::vector<PerceivedPart> seen = cubes;
+  for (size_t i = 0; i < seen.size(); ++i) seen[i].points = static_cast<int>(300 - 100 * i);
+  GraspOptions most_visible;
+  most_visible.order = GraspOrder::kMostVisible;
+  const GraspResult v = selectGrasps(seen, model, Cloud(), base_T_camera, most_visible);
+  ASSERT_EQ(v.grasps.size(), 3u);
+  EXPECT_EQ(v.grasps[0].object, 1);
+  EXPECT_EQ(v.grasps[1].object, 2);
+  EXPECT_EQ(v.grasps[2].object, 0);
   // Left alone, it is grasped.
   const GraspResult alone = selectGrasps({cubes[0]}, model, Cloud(), base_T_camera, GraspOptions{});
   ASSERT_EQ(alone.grasps.size(), 1u);

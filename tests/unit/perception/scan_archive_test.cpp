@@ -67,9 +67,11 @@ TEST(ResultIo, JsonCarriesTheContract) {
   PerceivedPart o;
   o.camera_T_part = poseFromXyzRpyDeg({1, 2, 900}, {0, 0, 90});
   o.score = 0.75;
+  o.outline_disagrees = true;
   r.objects.push_back(o);
   r.timing_ms["total"] = 12;
   const auto j = resultToJson(r);
+  EXPECT_TRUE(j["objects"][0]["outline_disagrees"].get<bool>());
   EXPECT_DOUBLE_EQ(j["objects"][0]["position_mm"][2].get<double>(), 900);
   EXPECT_NEAR(j["objects"][0]["rotation"][1][0].get<double>(), 1.0, 1e-12);  // Rz(90): x -> y
   EXPECT_DOUBLE_EQ(j["objects"][0]["score"].get<double>(), 0.75);

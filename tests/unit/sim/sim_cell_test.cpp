@@ -130,9 +130,23 @@ TEST(SimCell, SuctionPadOnTheTopOfAFlankHolds) {
   EXPECT_TRUE(cell.holding());
 }
 
-// Every suction grasp heap.yaml ships, the pad put where the grasp says with its approach straight
-// down: it holds the part, and its axis passes through the part's centre of mass (as the simulator
-// takes it, the mean of its surface samples), so that the pad lifts the part without turning it.
+// A part's centre of mass is its solid's: a tower bobbin's lies towards its wide end, below the
+// middle of its surface; the symmetric cheese bobbin's and cube's at their middles.
+TEST(SimCell, TheCentreOfMassIsTheSolids) {
+  auto loaded = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/heap.yaml");
+  ASSERT_TRUE(loaded) << loaded.error().message;
+  const SimCell cell(loaded.value());
+  const auto names = [&](int type) { return loaded.value().parts[static_cast<size_t>(type)].name; };
+  ASSERT_EQ(names(0), "tower_bobbin");
+  // A frustum of radii 55 and 32 mm over z -75..75, less a bore, capped by the core tube.
+  EXPECT_NEAR(cell.centreOfMass(0).z(), -15.4, 0.1);
+  EXPECT_NEAR(cell.centreOfMass(0).head<2>().norm(), 0.0, 1e-3);
+  for (int type : {1, 2}) EXPECT_NEAR(cell.centreOfMass(type).norm(), 0.0, 1e-3) << names(type);
+}
+
+// Every suction grasp heap.yaml ships: its pad's axis passes through the part's centre of mass, so
+// that the pad lifts the part without turning it; and the pad put where the grasp lies on the part
+// resting on the floor (turned so that the grasp would point down, then settled) holds it.
 TEST(SimCell, EveryShippedSuctionGraspHoldsThroughTheCentreOfMass) {
   auto loaded = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/heap.yaml");
   ASSERT_TRUE(loaded) << loaded.error().message;
@@ -143,17 +157,13 @@ TEST(SimCell, EveryShippedSuctionGraspHoldsThroughTheCentreOfMass) {
     const auto mesh = loadMesh(c.parts[type].mesh_path);
     ASSERT_TRUE(mesh) << mesh.error().message;
     const SurfaceSample samples = sampleSurface(mesh.value(), 4.0);
-    Eigen::Vector3d com = Eigen::Vector3d::Zero();
-    for (const auto& q : samples.points) com += q.cast<double>();
-    com /= static_cast<double>(samples.points.size());
+    const Eigen::Vector3d com = SimCell(c).centreOfMass(static_cast<int>(type)).cast<double>();
     for (const auto& g : c.parts[type].grasps) {
       if (g.gripper != GripperKind::kSuction) continue;
       ++grasps;
       // The pad's axis: the grasp's origin along its z.
       const Eigen::Vector3d along = g.part_T_grasp.linear().col(2), from = com - g.part_T_grasp.translation();
       EXPECT_LT((from - from.dot(along) * along).norm(), 1.0) << c.parts[type].name << " " << g.name;
-      // The part on the floor in the bin's middle, turned so that the grasp points down; the pad
-      // where the grasp lies on it once it has settled.
       Pose bin_T_grasp = Pose::Identity();
       bin_T_grasp.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
       Pose bin_T_part = bin_T_grasp * g.part_T_grasp.inverse();
