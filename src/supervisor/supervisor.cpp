@@ -106,9 +106,7 @@ void Supervisor::enter(State s) {
       step_ = devices_.line ? Step::kConvChoose : Step::kScan;
       empty_scans_ = 0;
       pushes_in_a_row_ = 0;
-      failed_at_.clear();
-      pushed_from_.clear();
-      pushed_part_at_.reset();
+      forgetTried();
       break;
     default:
       break;
@@ -175,9 +173,7 @@ void Supervisor::binExchanged() {
   }
   scan_.reset();
   if (ready(scan_job_)) scan_job_.get();
-  failed_at_.clear();
-  pushed_from_.clear();
-  pushed_part_at_.reset();
+  forgetTried();
   ++counters_.bins_exchanged;
   log::info(kLog, "bin exchanged (" + std::to_string(counters_.bins_exchanged) + " so far)");
   if (devices_.bin) devices_.bin->exchanged();
@@ -425,9 +421,7 @@ void Supervisor::runStarting() {
   empty_scans_ = 0;
   pushes_in_a_row_ = 0;
   push_robot_ms0_.reset();
-  failed_at_.clear();
-  pushed_from_.clear();
-  pushed_part_at_.reset();
+  forgetTried();
   step_ = Step::kScan;
   cycle_active_ = false;
   scan_.reset();

@@ -234,6 +234,9 @@ class Supervisor final : public plc::PlcStation {
   std::vector<Eigen::Vector3d> failed_at_, pushed_from_;
   bool triedNear(const std::vector<Eigen::Vector3d>& tried, const Eigen::Vector3d& at) const;
   void afterPush();
+  // The bin has changed (a part held or pushed away, a refill, a new run): every part and push
+  // may be tried again.
+  void forgetTried();
   std::optional<Eigen::Vector3d> pushed_part_at_;  // where the part last pushed lay (base frame), until the scan after
   static Eigen::Vector3d partOf(const GraspCandidate& g, const PerceptionResult& r);
   int empty_scans_ = 0;

@@ -222,9 +222,13 @@ void Supervisor::afterPush() {
   const bool still_there = std::any_of(objects.begin(), objects.end(), [&](const PerceivedPart& o) {
     return triedNear({was}, base_T_camera * o.camera_T_part.translation());
   });
-  if (still_there) return;
+  if (!still_there) forgetTried();
+}
+
+void Supervisor::forgetTried() {
   failed_at_.clear();
   pushed_from_.clear();
+  pushed_part_at_.reset();
 }
 
 bool Supervisor::chooseGrasp(TimePoint now) {
@@ -403,8 +407,7 @@ void Supervisor::onSequenceEvent(motion::Event e, TimePoint now) {
     case Event::kHeld:
       counters_.last_grasp = current_grasp_.base_T_grasp;
       counters_.last_score = current_grasp_.score;
-      failed_at_.clear();  // the bin has changed
-      pushed_from_.clear();
+      forgetTried();  // the bin has changed
       pushes_in_a_row_ = 0;
       break;
     case Event::kMissed: failedAttempt("no part between the fingers"); break;
