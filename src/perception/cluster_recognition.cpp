@@ -152,9 +152,10 @@ void ClusterRecognizer::prepareRegistration() {
 }
 
 RegistrationResult ClusterRecognizer::registerOne(const Cloud& c) const {
-  RegistrationResult reg = registerCluster(c, model_, ro_);
+  ClusterRegistration registration(c, model_);
+  RegistrationResult reg = registration.run(ro_);
   if (!acceptable(reg) && model_.symmetry == Symmetry::kRotationalZ) {
-    auto second = registerCluster(c, model_, retry_);
+    auto second = registration.run(retry_);
     if (acceptable(second)) reg = second;
   }
   return reg;

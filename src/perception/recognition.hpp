@@ -221,6 +221,24 @@ Cloud::Ptr visibleSide(const Cloud& model_points, const Pose& camera_T_part, dou
 Pose canonicalSpin(const Pose& camera_T_part);
 
 RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model, const RegistrationOptions& o);
+// One cluster registered with several options in turn (a first try, then a second with more
+// guesses): what depends only on the cluster (its subsamples, its shape) is built once, and a
+// coarse hypothesis that tries share (the same rotation) is placed and refined once. Each run
+// returns what registerCluster returns for its options. Holds references to both arguments.
+class ClusterRegistration {
+ public:
+  ClusterRegistration(const Cloud& cluster, const PartModel& model);
+  ClusterRegistration(const ClusterRegistration&) = delete;
+  ClusterRegistration& operator=(const ClusterRegistration&) = delete;
+  ~ClusterRegistration();
+  RegistrationResult run(const RegistrationOptions& o);
+
+ private:
+  struct Shared;
+  const Cloud& cluster_;
+  const PartModel& model_;
+  std::unique_ptr<Shared> shared_;
+};
 // Each start refined on the cluster by registerCluster's fine stage and scored as it scores: the
 // alternatives to a found pose (slid along its axis) on the same figures. A start refined through
 // the floor comes back unconverged with fitness 0.

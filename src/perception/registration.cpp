@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <type_traits>
 #include <opencv2/imgproc.hpp>
 
@@ -651,29 +652,45 @@ struct Hyp {
   Score score;
 };
 
-// Coarse: each rotation placed so that its visible side's centroid meets the cluster's, then a
-// short loose ICP, scored on the subsample.
+// A coarse hypothesis before the up direction is looked at: a rotation placed so that its visible
+// side's centroid meets the cluster's, then a short loose ICP, scored on the subsample. It depends
+// only on the rotation, the cluster and the coarse pairing distance, so tries of one cluster that
+// share a rotation share it.
+struct Coarse {
+  Eigen::Matrix3d rotation;
+  Pose placed;
+  Hyp refined;
+};
+
+Coarse coarseFrom(const Eigen::Matrix3d& R, const Eigen::Vector3d& centroid, const ClusterData& quick, const PartModel& model,
+                  const RegistrationOptions& o) {
+  Pose p = Pose::Identity();
+  p.linear() = R;
+  p.translation() = centroid - R * model.centroid;
+  for (int k = 0; k < 2; ++k) {  // the visible side depends on the position: iterate twice
+    // (all the points: the sparse copy shifts a lying cone's centroid)
+    const auto vc = visibleCentroid(*model.points, p, kPlacementZBufferCellMm);
+    if (!vc) break;
+    p.translation() += centroid - *vc;
+  }
+  bool conv = false;
+  const Pose refined = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
+  return {R, p, {refined, scorePose(quick, model, refined, true)}};
+}
+
+// The coarse hypotheses of the rotations, reusing those already in memo (and adding the new).
 std::vector<Hyp> coarseHypotheses(const std::vector<Eigen::Matrix3d>& rotations, const Eigen::Vector3d& centroid,
-                                  const ClusterData& quick, const PartModel& model, const RegistrationOptions& o) {
+                                  const ClusterData& quick, const PartModel& model, const RegistrationOptions& o,
+                                  std::vector<Coarse>& memo) {
   std::vector<Hyp> hyps;
   for (const auto& R : rotations) {
-    Pose p = Pose::Identity();
-    p.linear() = R;
-    p.translation() = centroid - R * model.centroid;
-    for (int k = 0; k < 2; ++k) {  // the visible side depends on the position: iterate twice
-      // (all the points: the sparse copy shifts a lying cone's centroid)
-      const auto vc = visibleCentroid(*model.points, p, kPlacementZBufferCellMm);
-      if (!vc) break;
-      p.translation() += centroid - *vc;
-    }
-    bool conv = false;
-    const Pose placed = p;
-    p = refine(quick, model, p, {o.coarse_correspondence_mm}, 10, Metric::kPointToPoint, &conv);
-    hyps.push_back({p, scorePose(quick, model, p, true)});
+    auto c = std::find_if(memo.begin(), memo.end(), [&](const Coarse& m) { return m.rotation == R; });
+    if (c == memo.end()) c = memo.insert(memo.end(), coarseFrom(R, centroid, quick, model, o));
+    hyps.push_back(c->refined);
     // A standing guess that the loose ICP tips over also stays as placed, so that the standing
     // guesses of addStandingGuesses start from it.
-    if (o.up && standing(placed, o.up->normalized()) && !standing(p, o.up->normalized()))
-      hyps.push_back({placed, scorePose(quick, model, placed, true)});
+    if (o.up && standing(c->placed, o.up->normalized()) && !standing(c->refined.pose, o.up->normalized()))
+      hyps.push_back({c->placed, scorePose(quick, model, c->placed, true)});
   }
   return hyps;
 }
@@ -764,20 +781,51 @@ void refineBest(const std::vector<Hyp>& hyps, const ClusterData& source, const P
 
 }  // namespace
 
-RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model, const RegistrationOptions& o) {
-  const auto t0 = Clock::now();
-  RegistrationResult r;
+// What one cluster's tries share: its subsamples and shape, built on the first try, and the coarse
+// hypotheses placed so far (for the pairing distance they were refined at).
+struct ClusterRegistration::Shared {
+  ClusterData source, quick;
+  ClusterShape shape;
+  double inlier_mm;
+  int max_source_points;
+  std::shared_ptr<const SupportCells> scene_support;
+  double coarse_correspondence_mm;
+  std::vector<Coarse> coarse;
+  Shared(const Cloud& cluster, const RegistrationOptions& o)
+      : source(sourceOf(cluster, o)),
+        quick(quickOf(cluster), o.inlier_mm * 2),  // quick ranks at twice the distance, on its own points
+        shape(shapeOf(cluster)),
+        inlier_mm(o.inlier_mm),
+        max_source_points(o.max_source_points),
+        scene_support(o.scene_support),
+        coarse_correspondence_mm(o.coarse_correspondence_mm) {}
+  bool builtFor(const RegistrationOptions& o) const {
+    return inlier_mm == o.inlier_mm && max_source_points == o.max_source_points && scene_support == o.scene_support &&
+           coarse_correspondence_mm == o.coarse_correspondence_mm;
+  }
   // A subsample of the cluster drives ICP; every point scores.
-  Cloud::Ptr quick_pts(new Cloud);
-  const size_t qstep = std::max<size_t>(1, cluster.size() / 150);
-  for (size_t i = 0; i < cluster.size(); i += qstep) quick_pts->push_back(cluster.points[i]);
-  const ClusterData source = sourceOf(cluster, o);
-  const ClusterData quick(quick_pts, o.inlier_mm * 2);  // quick ranks at twice the distance, on its own points
+  static Cloud::Ptr quickOf(const Cloud& cluster) {
+    Cloud::Ptr quick(new Cloud);
+    const size_t step = std::max<size_t>(1, cluster.size() / 150);
+    for (size_t i = 0; i < cluster.size(); i += step) quick->push_back(cluster.points[i]);
+    return quick;
+  }
+};
 
-  const ClusterShape shape = shapeOf(cluster);
+ClusterRegistration::ClusterRegistration(const Cloud& cluster, const PartModel& model) : cluster_(cluster), model_(model) {}
+ClusterRegistration::~ClusterRegistration() = default;
+
+RegistrationResult ClusterRegistration::run(const RegistrationOptions& o) {
+  const auto t0 = Clock::now();
+  if (!shared_ || !shared_->builtFor(o)) shared_ = std::make_unique<Shared>(cluster_, o);
+  const PartModel& model = model_;
+  const ClusterData& source = shared_->source;
+  const ClusterData& quick = shared_->quick;
+  const ClusterShape& shape = shared_->shape;
+  RegistrationResult r;
   const bool symmetric = model.symmetry == Symmetry::kRotationalZ;
   const auto rotations = symmetric ? axisHypotheses(shape, model, o) : frameHypotheses(shape, model);
-  std::vector<Hyp> hyps = coarseHypotheses(rotations, shape.centroid, quick, model, o);
+  std::vector<Hyp> hyps = coarseHypotheses(rotations, shape.centroid, quick, model, o, shared_->coarse);
   r.hypotheses = static_cast<int>(hyps.size());
   const auto by_score = [](const Hyp& a, const Hyp& b) { return better(a.score, b.score); };
   std::sort(hyps.begin(), hyps.end(), by_score);
@@ -793,6 +841,10 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
   if (symmetric) r.camera_T_part = canonicalSpin(r.camera_T_part);
   r.elapsed_ms = msSince(t0);
   return r;
+}
+
+RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model, const RegistrationOptions& o) {
+  return ClusterRegistration(cluster, model).run(o);
 }
 
 }  // namespace picker::perception

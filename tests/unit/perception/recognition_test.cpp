@@ -160,6 +160,33 @@ TEST(Registration, KeepsNoPoseThatSinksThePartIntoTheFloor) {
   EXPECT_EQ(through.fitness, 0);
 }
 
+// One cluster tried twice, first without the floor's guesses and then with them, as the pipeline
+// tries what the first try cannot explain: each try returns what a try of its own would, though the
+// second reuses the first's subsamples and the coarse hypotheses they share.
+TEST(Registration, ASecondTryOfAClusterReturnsWhatATryOfItsOwnReturns) {
+  const PartModel model = towerModel();
+  Pose camera_T_part = Pose::Identity();  // standing, tilted a little, its narrow end up
+  camera_T_part.linear() = Eigen::AngleAxisd(M_PI - 0.2, Eigen::Vector3d(1, 0.4, 0).normalized()).toRotationMatrix();
+  camera_T_part.translation() = Eigen::Vector3d(30, -40, 850);
+  const Cloud::Ptr cluster = visibleSide(model, camera_T_part);
+  RegistrationOptions first;
+  first.floor = Eigen::Vector4d(0, 0, -1, 1000.0);
+  RegistrationOptions second = first;
+  second.up = Eigen::Vector3d(0, 0, -1);
+  RegistrationOptions tighter = second;  // the coarse hypotheses paired differently
+  tighter.coarse_correspondence_mm = 4.0;
+  ClusterRegistration tries(*cluster, model);
+  for (const RegistrationOptions* o : {&first, &second, &tighter}) {
+    const RegistrationResult shared = tries.run(*o), own = registerCluster(*cluster, model, *o);
+    EXPECT_EQ(shared.hypotheses, own.hypotheses);
+    EXPECT_EQ(shared.converged, own.converged);
+    EXPECT_EQ(shared.fitness, own.fitness);
+    EXPECT_EQ(shared.coverage, own.coverage);
+    EXPECT_TRUE(shared.camera_T_part.matrix() == own.camera_T_part.matrix());
+  }
+  EXPECT_GT(tries.run(second).hypotheses, tries.run(first).hypotheses);  // the floor's guesses were added
+}
+
 TEST(Registration, RefinesNoGuessTheCoarseStageFoundPoor) {
   const PartModel model = towerModel();
   // A flat patch far wider than the part: no pose explains it.
