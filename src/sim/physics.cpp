@@ -40,6 +40,7 @@ struct Physics::Impl {
   std::vector<std::unique_ptr<btDefaultMotionState>> states;
   std::vector<std::unique_ptr<btRigidBody>> statics;
   std::map<int, std::unique_ptr<btRigidBody>> parts;
+  std::map<int, Pose> com_T_part;  // per part: its mesh frame seen from its body (centre of mass) frame
   int next_id = 0;
 
   Impl() { world.setGravity(btVector3(0, 0, -9.81)); }
@@ -71,7 +72,7 @@ void Physics::addStaticBox(const BoxShape& box) {
   impl_->statics.push_back(std::move(body));
 }
 
-int Physics::addPart(const TriangleMesh& mesh, const Pose& base_T_part, double mass_kg) {
+int Physics::addPart(const TriangleMesh& mesh, const Pose& base_T_part, double mass_kg, const Eigen::Vector3d& centre_of_mass_mm) {
   // Bullet collides a convex hull inflated by its margin: the hull is shrunk by that margin first
   // (each face moved in along its normal), so the part rests with its mesh touching what carries
   // it (an unshrunk hull left every part 0.49 mm above the floor, 0.98 above the part below).
@@ -92,10 +93,15 @@ int Physics::addPart(const TriangleMesh& mesh, const Pose& base_T_part, double m
   hull->recalcLocalAabb();
   hull->optimizeConvexHull();
   hull->setMargin(shrunk ? margin : kHullMarginM);
+  // A Bullet body turns about its own origin: the hull hangs from the centre of mass in a compound
+  // (a tower bobbin's lies 15 mm from its mesh's origin, towards its wide end).
+  const Pose com_T_part(Eigen::Translation3d(-centre_of_mass_mm));
+  auto body_shape = std::make_unique<btCompoundShape>(false, 1);
+  body_shape->addChildShape(toBt(com_T_part), hull.get());
   btVector3 inertia(0, 0, 0);
-  hull->calculateLocalInertia(mass_kg, inertia);
-  auto state = std::make_unique<btDefaultMotionState>(toBt(base_T_part));
-  btRigidBody::btRigidBodyConstructionInfo info(mass_kg, state.get(), hull.get(), inertia);
+  body_shape->calculateLocalInertia(mass_kg, inertia);  // of the box around the hull, as the hull's own
+  auto state = std::make_unique<btDefaultMotionState>(toBt(base_T_part * com_T_part.inverse()));
+  btRigidBody::btRigidBodyConstructionInfo info(mass_kg, state.get(), body_shape.get(), inertia);
   info.m_friction = 0.5;
   info.m_rollingFriction = 0.002;
   info.m_restitution = 0.05;
@@ -106,9 +112,11 @@ int Physics::addPart(const TriangleMesh& mesh, const Pose& base_T_part, double m
   body->setCcdSweptSphereRadius(0.01);
   impl_->world.addRigidBody(body.get());
   impl_->shapes.push_back(std::move(hull));
+  impl_->shapes.push_back(std::move(body_shape));
   impl_->states.push_back(std::move(state));
   const int id = impl_->next_id++;
   impl_->parts[id] = std::move(body);
+  impl_->com_T_part[id] = com_T_part;
   return id;
 }
 
@@ -117,6 +125,7 @@ void Physics::removePart(int id) {
   if (it == impl_->parts.end()) return;
   impl_->world.removeRigidBody(it->second.get());
   impl_->parts.erase(it);
+  impl_->com_T_part.erase(id);
   for (auto& [other, b] : impl_->parts) b->activate(true);  // the rest may move now
 }
 
@@ -126,7 +135,7 @@ Pose Physics::pose(int id) const {
   const auto& b = impl_->parts.at(id);
   btTransform t;
   b->getMotionState()->getWorldTransform(t);
-  return fromBt(t);
+  return fromBt(t) * impl_->com_T_part.at(id);
 }
 
 SettleReport Physics::settle(double max_s) {

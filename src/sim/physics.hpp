@@ -28,8 +28,10 @@ class Physics {
   Physics& operator=(const Physics&) = delete;
 
   void addStaticBox(const BoxShape& box);
-  // Returns a body id. The convex hull of the mesh collides (a hollow core counts as filled).
-  int addPart(const TriangleMesh& mesh, const Pose& base_T_part, double mass_kg);
+  // Returns a body id. The convex hull of the mesh collides (a hollow core counts as filled); the
+  // body turns about centre_of_mass_mm (part frame), where its weight acts. pose() is the mesh's.
+  int addPart(const TriangleMesh& mesh, const Pose& base_T_part, double mass_kg,
+              const Eigen::Vector3d& centre_of_mass_mm = Eigen::Vector3d::Zero());
   void removePart(int id);
   Pose pose(int id) const;
   bool exists(int id) const;

@@ -147,8 +147,7 @@ void SimCell::rebuildPhysics() {
   body_.assign(parts_.size(), -1);
   for (size_t i = 0; i < parts_.size(); ++i) {
     if (!parts_[i].in_bin) continue;
-    const auto& pc = config_.parts[static_cast<size_t>(parts_[i].type)];
-    body_[i] = physics_->addPart(meshes_[static_cast<size_t>(parts_[i].type)], parts_[i].base_T_part, pc.mass_kg);
+    body_[i] = addBody(parts_[i].type, parts_[i].base_T_part);
   }
 }
 
@@ -186,15 +185,19 @@ SceneReport SimCell::generate(Scenario scenario, int count, int type, uint64_t s
   return report;
 }
 
+int SimCell::addBody(int type, const Pose& base_T_part) {
+  const auto t = static_cast<size_t>(type);
+  return physics_->addPart(meshes_.at(t), base_T_part, config_.parts.at(t).mass_kg, part_com_.at(t).cast<double>());
+}
+
 SimCell::DropInputs SimCell::dropInputs(int type) const {
   const auto& bin = config_.bin;
-  return {bin, bin.inner_size_mm[0], bin.inner_size_mm[1], meshes_.at(static_cast<size_t>(type)),
-          config_.parts.at(static_cast<size_t>(type)).mass_kg};
+  return {bin, bin.inner_size_mm[0], bin.inner_size_mm[1], meshes_.at(static_cast<size_t>(type))};
 }
 
 SettleReport SimCell::placeSeparated(int count, int type, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> uni(0.0, 1.0);
-  const auto [bin, lx, ly, mesh, mass] = dropInputs(type);
+  const auto [bin, lx, ly, mesh] = dropInputs(type);
   // Lying or standing, no contact, room for the fingers between parts.
   constexpr double kGap = 45.0, kWallGap = 30.0;
   std::vector<Rect2> rects;
@@ -242,7 +245,7 @@ SettleReport SimCell::placeSeparated(int count, int type, std::mt19937_64& rng) 
       bin_T_part.translation() = Eigen::Vector3d(r.c.x(), r.c.y(), -lowest + 0.6);
       p.base_T_part = bin.base_T_bin * bin_T_part;
       parts_.push_back(p);
-      body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
+      body_.push_back(addBody(type, p.base_T_part));
       break;
     }
   }
@@ -251,7 +254,7 @@ SettleReport SimCell::placeSeparated(int count, int type, std::mt19937_64& rng) 
 
 SettleReport SimCell::dropStacked(int count, int type, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> uni(0.0, 1.0);
-  const auto [bin, lx, ly, mesh, mass] = dropInputs(type);
+  const auto [bin, lx, ly, mesh] = dropInputs(type);
   // A disordered pile: dropped one by one from above the pile, random orientations.
   const double radius = mesh.maxCorner().cast<double>().norm();
   double top = 0;
@@ -265,7 +268,7 @@ SettleReport SimCell::dropStacked(int count, int type, std::mt19937_64& rng) {
                                                top + radius + 20);
     p.base_T_part = bin.base_T_bin * bin_T_part;
     parts_.push_back(p);
-    body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
+    body_.push_back(addBody(type, p.base_T_part));
     if (i % 3 == 2 || i == count - 1) {
       physics_->settle(3.0);
       top = 0;
@@ -284,7 +287,6 @@ SettleReport SimCell::dropPile(int count, int type, std::mt19937_64& rng) {
   std::normal_distribution<double> spread(0.0, 0.35);
   const auto& bin = config_.bin;
   const TriangleMesh& mesh = meshes_.at(static_cast<size_t>(type));
-  const double mass = config_.parts.at(static_cast<size_t>(type)).mass_kg;
   const double radius = mesh.maxCorner().cast<double>().norm();
   const double free_x = std::max(0.0, bin.inner_size_mm[0] / 2 - radius - 5);
   const double free_y = std::max(0.0, bin.inner_size_mm[1] / 2 - radius - 5);
@@ -311,7 +313,7 @@ SettleReport SimCell::dropPile(int count, int type, std::mt19937_64& rng) {
     p.type = type;
     p.base_T_part = dropAt(top + 2 * radius * (i % kBatch), false);
     parts_.push_back(p);
-    body_.push_back(physics_->addPart(mesh, p.base_T_part, mass));
+    body_.push_back(addBody(type, p.base_T_part));
     if (i % kBatch == kBatch - 1 || i == count - 1) {
       physics_->settle(3.0);
       top = heapTop();
@@ -327,7 +329,7 @@ SettleReport SimCell::dropPile(int count, int type, std::mt19937_64& rng) {
         continue;
       const Pose again = dropAt(heapTop(), true);  // while every body is still there
       physics_->removePart(body_[k]);
-      body_[k] = physics_->addPart(mesh, again, mass);
+      body_[k] = addBody(type, again);
       redropped = true;
     }
     if (!redropped) break;

@@ -84,15 +84,16 @@ class SimCell final : public GraspWorld, public ContactWorld {
 
  private:
   void rebuildPhysics();
+  // The part's body in the physics, turning about its centre of mass; returns its id.
+  int addBody(int type, const Pose& base_T_part);
   // With mutex_ held: the suction pad's close, and the last step of either (the part held, or pinned).
   GraspReport closeSuction(const Pose& base_T_tcp, double approach_mm);
   GraspReport take(int best, GraspReport r);
-  // What a scenario places: the bin, its inner length and width, and the part's mesh and mass.
+  // What a scenario places: the bin, its inner length and width, and the part's mesh.
   struct DropInputs {
     const BinConfig& bin;
     double lx, ly;
     const TriangleMesh& mesh;
-    double mass;
   };
   DropInputs dropInputs(int type) const;
   // The scenarios: parts apart on the floor; dropped a few at a time onto each other; a heap.
