@@ -267,7 +267,11 @@ std::vector<PushCandidate> planPushes(const std::vector<PerceivedPart>& objects,
       break;
     }
   }
+  // Topmost first, a part whose outline disagrees after all others (its pose, and so where the
+  // tool meets it, is the least certain).
   std::stable_sort(planned.begin(), planned.end(), [](const Planned& a, const Planned& b) { return a.top > b.top; });
+  std::stable_partition(planned.begin(), planned.end(),
+                        [&](const Planned& p) { return !objects[static_cast<size_t>(p.push.object)].outline_disagrees; });
   for (const auto& p : planned) out.push_back(p.push);
   return out;
 }

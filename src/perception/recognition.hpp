@@ -304,7 +304,7 @@ struct PushOptions {
   int directions = 8;  // tried about the part, the likeliest first
 };
 
-// At most one push per object, topmost part first.
+// At most one push per object, topmost part first, parts whose outline disagrees last.
 std::vector<PushCandidate> planPushes(const std::vector<PerceivedPart>& objects, const PartModel& model, const Cloud& scene,
                                       const Pose& base_T_camera, const PushOptions& o);
 

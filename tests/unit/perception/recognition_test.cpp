@@ -451,7 +451,8 @@ TEST(Grasps, OfEquallySteepGraspsTheWristTurnsLeast) {
 // A standing bobbin no grasp reaches is pushed over: the tool comes down beside it on the side away
 // from the way it is pushed, its tip below the top, and goes on through where it stands. It is
 // pushed the way it leans, or, upright, towards the bin's middle; a tool that would come down on
-// something takes another side; a part under another is not pushed.
+// something takes another side; a part under another is not pushed; the topmost is pushed first,
+// one whose outline disagrees last.
 TEST(Pushes, AStandingPartIsPushedFromTheSideWhereTheToolFindsRoom) {
   const PartModel model = shippedModel(0);  // cheese bobbin: 120 mm across, 160 mm long with its tube
   Pose base_T_camera = Pose::Identity();
@@ -541,6 +542,18 @@ TEST(Pushes, AStandingPartIsPushedFromTheSideWhereTheToolFindsRoom) {
   covered.covered = 0.5;
   o.max_covered = 0.3;
   EXPECT_TRUE(planPushes({covered}, model, sceneOf(covered), base_T_camera, o).empty());
+
+  // Two standing apart, the higher first; its outline disputed, it comes last.
+  PerceivedPart higher = partAt({100, 100, 100}, Eigen::Matrix3d::Identity()), lower = partAt({-100, -100, 80}, Eigen::Matrix3d::Identity());
+  Cloud both = sceneOf(higher);
+  both += sceneOf(lower);
+  pushes = planPushes({lower, higher}, model, both, base_T_camera, o);
+  ASSERT_EQ(pushes.size(), 2u);
+  EXPECT_EQ(pushes[0].object, 1);
+  higher.outline_disagrees = true;
+  pushes = planPushes({lower, higher}, model, both, base_T_camera, o);
+  ASSERT_EQ(pushes.size(), 2u);
+  EXPECT_EQ(pushes[0].object, 0);
 }
 
 INSTANTIATE_TEST_SUITE_P(
