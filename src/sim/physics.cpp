@@ -73,13 +73,16 @@ void Physics::addStaticBox(const BoxShape& box) {
 }
 
 int Physics::addPart(const TriangleMesh& mesh, const Pose& base_T_part, double mass_kg, const Eigen::Vector3d& centre_of_mass_mm) {
+  // A Bullet body turns about its own origin: the hull is built about the centre of mass (a tower
+  // bobbin's lies 15 mm from its mesh's origin, towards its wide end).
+  const Pose com_T_part(Eigen::Translation3d(-centre_of_mass_mm));
   // Bullet collides a convex hull inflated by its margin: the hull is shrunk by that margin first
   // (each face moved in along its normal), so the part rests with its mesh touching what carries
   // it (an unshrunk hull left every part 0.49 mm above the floor, 0.98 above the part below).
   std::vector<double> coords;
   coords.reserve(mesh.vertices.size() * 3);
   for (const auto& v : mesh.vertices)
-    for (int k = 0; k < 3; ++k) coords.push_back(v[k] * kMmToM);
+    for (int k = 0; k < 3; ++k) coords.push_back((v[k] - centre_of_mass_mm[k]) * kMmToM);
   btConvexHullComputer computer;
   const btScalar margin = computer.compute(coords.data(), 3 * sizeof(double), static_cast<int>(mesh.vertices.size()),
                                            kHullMarginM, 0.25);  // at most a quarter of the inner radius
@@ -93,15 +96,10 @@ int Physics::addPart(const TriangleMesh& mesh, const Pose& base_T_part, double m
   hull->recalcLocalAabb();
   hull->optimizeConvexHull();
   hull->setMargin(shrunk ? margin : kHullMarginM);
-  // A Bullet body turns about its own origin: the hull hangs from the centre of mass in a compound
-  // (a tower bobbin's lies 15 mm from its mesh's origin, towards its wide end).
-  const Pose com_T_part(Eigen::Translation3d(-centre_of_mass_mm));
-  auto body_shape = std::make_unique<btCompoundShape>(false, 1);
-  body_shape->addChildShape(toBt(com_T_part), hull.get());
   btVector3 inertia(0, 0, 0);
-  body_shape->calculateLocalInertia(mass_kg, inertia);  // of the box around the hull, as the hull's own
+  hull->calculateLocalInertia(mass_kg, inertia);
   auto state = std::make_unique<btDefaultMotionState>(toBt(base_T_part * com_T_part.inverse()));
-  btRigidBody::btRigidBodyConstructionInfo info(mass_kg, state.get(), body_shape.get(), inertia);
+  btRigidBody::btRigidBodyConstructionInfo info(mass_kg, state.get(), hull.get(), inertia);
   info.m_friction = 0.5;
   info.m_rollingFriction = 0.002;
   info.m_restitution = 0.05;
@@ -112,7 +110,6 @@ int Physics::addPart(const TriangleMesh& mesh, const Pose& base_T_part, double m
   body->setCcdSweptSphereRadius(0.01);
   impl_->world.addRigidBody(body.get());
   impl_->shapes.push_back(std::move(hull));
-  impl_->shapes.push_back(std::move(body_shape));
   impl_->states.push_back(std::move(state));
   const int id = impl_->next_id++;
   impl_->parts[id] = std::move(body);
