@@ -228,6 +228,7 @@ RegistrationResult registerCluster(const Cloud& cluster, const PartModel& model,
 class ClusterRegistration {
  public:
   ClusterRegistration(const Cloud& cluster, const PartModel& model);
+  ClusterRegistration(Cloud&&, const PartModel&) = delete;  // it would outlive the cluster
   ClusterRegistration(const ClusterRegistration&) = delete;
   ClusterRegistration& operator=(const ClusterRegistration&) = delete;
   ~ClusterRegistration();

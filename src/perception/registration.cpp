@@ -654,8 +654,8 @@ struct Hyp {
 
 // A coarse hypothesis before the up direction is looked at: a rotation placed so that its visible
 // side's centroid meets the cluster's, then a short loose ICP, scored on the subsample. It depends
-// only on the rotation, the cluster and the coarse pairing distance, so tries of one cluster that
-// share a rotation share it.
+// only on the rotation, the cluster's subsample (and the distance it is scored at) and the coarse
+// pairing distance, so tries of one cluster that share a rotation share it.
 struct Coarse {
   Eigen::Matrix3d rotation;
   Pose placed;

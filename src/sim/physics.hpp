@@ -40,10 +40,10 @@ class Physics {
   // regard to what it meets (a robot) through base_T_tcp in order at speed_mm_s, pushing the parts
   // on its way; the parts are left moving (settle() next).
   void sweepTool(double radius_mm, double length_mm, const std::vector<Pose>& base_T_tcp, double speed_mm_s);
-  // Parts touching part `id` whose centres lie higher: the heap's layers.
+  // Parts touching part `id` whose centres of mass lie higher: the heap's layers.
   std::vector<int> partsOnTopOf(int id) const { return touchingAbove(id, false); }
   // Parts resting on part `id` (touching it, with a contact within 45 deg of vertical, the other
-  // body on the upper side and its centre higher): `id` is pinned under them. A neighbour against
+  // body on the upper side and its centre of mass higher): `id` is pinned under them. A neighbour against
   // its flank is not, nor one a fraction of a millimetre away or level with it.
   std::vector<int> partsPinning(int id) const { return touchingAbove(id, true); }
   double maxPenetrationMm() const;

@@ -343,9 +343,12 @@ int SimCell::layersLocked() const {
   std::vector<size_t> order;
   for (size_t i = 0; i < parts_.size(); ++i)
     if (parts_[i].in_bin && body_.size() > i && body_[i] >= 0) order.push_back(i);
-  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    return parts_[a].base_T_part.translation().z() < parts_[b].base_T_part.translation().z();
-  });
+  // Lowest first by the centre of mass, the point the physics calls a part's centre when it says
+  // which parts lie higher.
+  const auto comHeight = [&](size_t i) {
+    return (parts_[i].base_T_part * centreOfMass(parts_[i].type).cast<double>()).z();
+  };
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return comHeight(a) < comHeight(b); });
   std::vector<int> layer(parts_.size(), 1);
   int deepest = 0;
   for (const size_t i : order) {

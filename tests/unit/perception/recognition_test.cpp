@@ -173,15 +173,27 @@ TEST(Registration, ASecondTryOfAClusterReturnsWhatATryOfItsOwnReturns) {
   first.floor = Eigen::Vector4d(0, 0, -1, 1000.0);
   RegistrationOptions second = first;
   second.up = Eigen::Vector3d(0, 0, -1);
+  // Then options the shared subsamples or coarse hypotheses depend on, each changed in turn.
   RegistrationOptions tighter = second;  // the coarse hypotheses paired differently
   tighter.coarse_correspondence_mm = 4.0;
+  RegistrationOptions stricter = tighter;  // both subsamples scored at another distance
+  stricter.inlier_mm = 1.5;
+  RegistrationOptions fewer = stricter;  // another ICP subsample
+  fewer.max_source_points = 100;
+  RegistrationOptions scene = fewer;  // coverage from other points than the cluster's own
+  Cloud::Ptr half(new Cloud);
+  for (size_t i = 0; i < cluster->size(); i += 2) half->push_back(cluster->points[i]);
+  scene.scene_support = std::make_shared<const SupportCells>(*half, supportRadiusMm(scene.inlier_mm));
   ClusterRegistration tries(*cluster, model);
-  for (const RegistrationOptions* o : {&first, &second, &tighter}) {
-    const RegistrationResult shared = tries.run(*o), own = registerCluster(*cluster, model, *o);
+  const std::vector<RegistrationOptions> in_turn = {first, second, tighter, stricter, fewer, scene};
+  for (size_t k = 0; k < in_turn.size(); ++k) {
+    SCOPED_TRACE("try " + std::to_string(k + 1));
+    const RegistrationResult shared = tries.run(in_turn[k]), own = registerCluster(*cluster, model, in_turn[k]);
     EXPECT_EQ(shared.hypotheses, own.hypotheses);
     EXPECT_EQ(shared.converged, own.converged);
     EXPECT_EQ(shared.fitness, own.fitness);
     EXPECT_EQ(shared.coverage, own.coverage);
+    EXPECT_EQ(shared.rmse_mm, own.rmse_mm);
     EXPECT_TRUE(shared.camera_T_part.matrix() == own.camera_T_part.matrix());
   }
   EXPECT_GT(tries.run(second).hypotheses, tries.run(first).hypotheses);  // the floor's guesses were added

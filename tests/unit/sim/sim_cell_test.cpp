@@ -310,27 +310,33 @@ TEST(Physics, PartOnTopPinsThePartBelow) {
 
 
 // A bar 200 mm long lying across a ledge, its middle 20 mm in from the edge: it stays when its
-// weight acts at its middle, and tips over the edge when its centre of mass lies 60 mm towards the
-// overhanging end. Either way, pose() is where its mesh lies, from the first step.
+// weight acts at its middle or over the ledge, and tips over the edge when its centre of mass lies
+// 60 mm towards the overhanging end (turned half a turn, the centre of mass turns with it).
+// Either way, pose() is where its mesh lies, from the first step.
 TEST(Physics, APartTurnsAboutItsCentreOfMass) {
   TriangleMesh bar;
   for (int i = 0; i < 8; ++i)
     bar.vertices.emplace_back((i & 1) ? 100.f : -100.f, (i & 2) ? 10.f : -10.f, (i & 4) ? 10.f : -10.f);
   bar.triangles = {{0, 1, 2}};
-  for (const double com_x : {0.0, 60.0}) {
+  struct Case {
+    double com_x, yaw_deg;
+    bool tips;
+  };
+  for (const Case c : {Case{0, 0, false}, Case{60, 0, true}, Case{60, 180, false}, Case{-60, 180, true}}) {
+    SCOPED_TRACE("centre of mass at x " + std::to_string(c.com_x) + ", turned " + std::to_string(c.yaw_deg) + " deg");
     Physics ph;
     ph.addStaticBox({poseFromXyzRpyDeg({-100, 0, 50}, {0, 0, 0}), {100, 100, 50}});  // a ledge, its edge at x 0
-    const Pose start = poseFromXyzRpyDeg({-20, 0, 110.5}, {0, 0, 0});
-    const int id = ph.addPart(bar, start, 0.5, Eigen::Vector3d(com_x, 0, 0));
-    EXPECT_LT((ph.pose(id).translation() - start.translation()).norm(), 0.01) << "centre of mass at x " << com_x;
+    const Pose start = poseFromXyzRpyDeg({-20, 0, 110.5}, {0, 0, c.yaw_deg});
+    const int id = ph.addPart(bar, start, 0.5, Eigen::Vector3d(c.com_x, 0, 0));
+    EXPECT_LT((ph.pose(id).translation() - start.translation()).norm(), 0.01);
     EXPECT_TRUE(ph.pose(id).linear().isApprox(start.linear(), 1e-6));
     ph.settle(3.0);
     const Pose end = ph.pose(id);
-    if (com_x == 0.0) {
-      EXPECT_NEAR(end.translation().z(), 110.0, 1.0);
-      EXPECT_GT(end.linear().col(0).x(), 0.99);  // still level
-    } else {
+    if (c.tips) {
       EXPECT_LT(end.translation().z(), 80.0) << "the bar should have tipped off the ledge";
+    } else {
+      EXPECT_NEAR(end.translation().z(), 110.0, 1.0);
+      EXPECT_GT(std::abs(end.linear().col(0).x()), 0.99);  // still level
     }
   }
 }
