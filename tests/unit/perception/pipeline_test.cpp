@@ -134,8 +134,8 @@ TEST(Pipeline, FindsTowerBobbinsStandingAndLyingNoneEndForEnd) {
 
 // A tower bobbin lying on the floor is seen by its upper flank, along which the points leave it
 // free to slide and rise together; resting on the floor, its lowest point touches it and holds
-// it. In these bins (as the benchmark's stacked bins 3 and 13) a tower slid 3.4-4.5 mm along its
-// axis without the contact and 1.0-1.4 mm with it.
+// it. In these bins (as the benchmark's stacked bins 0 and 9) a tower slid 3.2-3.8 mm along its
+// axis without the contact and 1.6-1.8 mm with it.
 TEST(Pipeline, RestsALyingTowerOnTheFloor) {
   auto c = station();
   constexpr int kTower = 1;
@@ -144,7 +144,7 @@ TEST(Pipeline, RestsALyingTowerOnTheFloor) {
     c.perception.floor_contact_mm = contact_mm;
     auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
     ASSERT_TRUE(pipeline) << pipeline.error().message;
-    for (uint64_t scene : {3, 13}) {
+    for (uint64_t scene : {0, 9}) {
       sim::SimCell cell(c);
       auto r = perceiveBin(cell, *pipeline.value(), c, "stacked", kTower, 1000 + scene, scene + 1);
       ASSERT_TRUE(r) << r.error().message;
