@@ -25,6 +25,16 @@ bool insideBin(const Eigen::Vector3d& bin_point, const Eigen::Vector2d& inner_mm
 double wristTurn(const Pose& camera_T_grasp, const Eigen::Matrix3d& from) {
   return Eigen::AngleAxisd(from.transpose() * camera_T_grasp.linear()).angle();
 }
+
+// Grasps or pushes on a part whose pose the image's outline disputes go after all others, in the
+// order they had: picking the others first often leaves it alone, where the next scan finds it
+// whole, and its pose (so where the tool meets it) is the least certain. object(item) is an
+// index into objects.
+template <typename Item, typename ObjectOf>
+void disputedLast(std::vector<Item>& items, const std::vector<PerceivedPart>& objects, const ObjectOf& object) {
+  std::stable_partition(items.begin(), items.end(),
+                        [&](const Item& i) { return !objects[static_cast<size_t>(object(i))].outline_disagrees; });
+}
 }  // namespace
 
 GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartModel& model, const Cloud& scene,
@@ -158,10 +168,7 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
       return a.base_T_grasp.translation().z() > b.base_T_grasp.translation().z();
     });
   }
-  // A part whose pose the image's outline disputes is tried only when no other is left: picking
-  // the others first often leaves it alone, where the next scan finds it whole.
-  std::stable_partition(r.grasps.begin(), r.grasps.end(),
-                        [&](const GraspCandidate& g) { return !objects[static_cast<size_t>(g.object)].outline_disagrees; });
+  disputedLast(r.grasps, objects, [](const GraspCandidate& g) { return g.object; });
   r.elapsed_ms = msSince(t0);
   return r;
 }
@@ -267,11 +274,8 @@ std::vector<PushCandidate> planPushes(const std::vector<PerceivedPart>& objects,
       break;
     }
   }
-  // Topmost first, a part whose outline disagrees after all others (its pose, and so where the
-  // tool meets it, is the least certain).
   std::stable_sort(planned.begin(), planned.end(), [](const Planned& a, const Planned& b) { return a.top > b.top; });
-  std::stable_partition(planned.begin(), planned.end(),
-                        [&](const Planned& p) { return !objects[static_cast<size_t>(p.push.object)].outline_disagrees; });
+  disputedLast(planned, objects, [](const Planned& p) { return p.push.object; });
   for (const auto& p : planned) out.push_back(p.push);
   return out;
 }

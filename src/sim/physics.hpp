@@ -43,8 +43,8 @@ class Physics {
   // Parts touching part `id` whose centres of mass lie higher: the heap's layers.
   std::vector<int> partsOnTopOf(int id) const { return touchingAbove(id, false); }
   // Parts resting on part `id` (touching it, with a contact within 45 deg of vertical, the other
-  // body on the upper side and its centre of mass higher): `id` is pinned under them. A neighbour against
-  // its flank is not, nor one a fraction of a millimetre away or level with it.
+  // body on the upper side and its centre of mass higher): `id` is pinned under them. A neighbour
+  // against its flank is not, nor one a fraction of a millimetre away or level with it.
   std::vector<int> partsPinning(int id) const { return touchingAbove(id, true); }
   double maxPenetrationMm() const;
 

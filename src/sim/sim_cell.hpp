@@ -77,8 +77,8 @@ class SimCell final : public GraspWorld, public ContactWorld {
   int layers() const;  // the heap's depth in parts now (SceneReport::layers)
   const StationConfig& config() const { return config_; }
   const TriangleMesh& mesh(int type) const { return meshes_.at(static_cast<size_t>(type)); }
-  // Where a grasp is judged from (part frame): the centroid of the solid a closed mesh bounds (a
-  // bobbin's mass is its yarn), of the surface where the mesh is open.
+  // Where a grasp is judged from and the part's body turns about (part frame): the centroid of the
+  // solid a closed mesh bounds (a bobbin's mass is its yarn), of the surface where the mesh is open.
   Eigen::Vector3f centreOfMass(int type) const { return part_com_.at(static_cast<size_t>(type)); }
   double maxPenetrationMm() const;
 
