@@ -48,6 +48,11 @@ gripper:
   pad_diameter_mm: 30
   tool_length_mm: 150
   seal_depth_mm: 6
+  # On the pad's axis, a mandrel for the bobbins' core tubes (36-40 mm inside): a bobbin standing
+  # on its end shows no flank a pad could hold it by, only its tube's mouth.
+  mandrel_diameter_mm: 26
+  mandrel_length_mm: 50
+  mandrel_expand_mm: 16
   stroke_mm: 140
   finger_length_mm: 70
   finger_width_mm: 20
@@ -94,6 +99,9 @@ parts:
       # Where the flank's normal, the pad's axis, passes through the centre of mass (z -15.4, the
       # yarn's, towards the wide end): a pad pulling off that line turns the bobbin about its edge.
       - {name: flank, gripper: suction, part_T_grasp: {position_mm: [44.8, 0, -8.5], rpy_deg: [0, -98.7, 0]}}
+      # The mandrel into the core tube, from either end: the tube's mouth, 80 mm from the middle.
+      - {name: tube_narrow, gripper: mandrel, part_T_grasp: {position_mm: [0, 0, 80], rpy_deg: [180, 0, 0]}}
+      - {name: tube_wide, gripper: mandrel, part_T_grasp: {position_mm: [0, 0, -80], rpy_deg: [0, 0, 0]}}
   - name: cheese_bobbin
     mesh: models/cheese_bobbin.ply
     symmetry: rotational_z
@@ -103,6 +111,8 @@ parts:
       - {name: top, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [180, 0, 0]}}
       - {name: bottom, part_T_grasp: {position_mm: [0, 0, 0], rpy_deg: [0, 0, 0]}}
       - {name: flank, gripper: suction, part_T_grasp: {position_mm: [60, 0, 0], rpy_deg: [0, -90, 0]}}
+      - {name: tube_top, gripper: mandrel, part_T_grasp: {position_mm: [0, 0, 80], rpy_deg: [180, 0, 0]}}
+      - {name: tube_bottom, gripper: mandrel, part_T_grasp: {position_mm: [0, 0, -80], rpy_deg: [0, 0, 0]}}
   - name: cube_block
     mesh: models/cube_block.ply
     symmetry: none

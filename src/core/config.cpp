@@ -4,12 +4,19 @@
 
 #include <algorithm>
 #include <fstream>
+#include <sstream>
 
 #include "core/config_reader.hpp"
 #include "core/ipv4_net.hpp"
 
 namespace picker {
 namespace {
+
+std::string mmText(double v) {
+  std::ostringstream o;
+  o << v << " mm";
+  return o.str();
+}
 
 using config::MapReader;
 
@@ -178,7 +185,9 @@ void readGripper(MapReader m, GripperConfig& g) {
         c.number("sim_part_width_mm", g.can.sim_part_width_mm, 0, 1000, "mm", "can sim: part width every close meets; 0 none");
     c.finish();
   }
-  g.kind = m.choice("kind", g.kind, "parallel: two fingers; suction: a cup or needle pad sealing on the part's surface");
+  // A mandrel is not a gripper of its own: it rides on a suction pad (mandrel_diameter_mm).
+  g.kind = *parseName<GripperKind>(m.choice("kind", std::string(name(g.kind)), {"parallel", "suction"},
+                                            "parallel: two fingers; suction: a cup or needle pad sealing on the part's surface"));
   g.stroke_mm = m.number("stroke_mm", g.stroke_mm, 1, 1000, "mm", "finger gap when open");
   g.finger_length_mm = m.number("finger_length_mm", g.finger_length_mm, 1, 500, "mm", "finger length below the TCP");
   g.finger_width_mm = m.number("finger_width_mm", g.finger_width_mm, 1, 200, "mm", "finger width across the closing axis");
@@ -190,6 +199,18 @@ void readGripper(MapReader m, GripperConfig& g) {
   g.tool_length_mm = m.number("tool_length_mm", g.tool_length_mm, 10, 1000, "mm", "suction: from the pad to the flange, the pad's width all along");
   g.seal_depth_mm = m.number("seal_depth_mm", g.seal_depth_mm, 0.5, 50, "mm",
                              "suction: how far the bellows give; the surface under the pad may be this far from flat");
+  g.mandrel_diameter_mm = m.number("mandrel_diameter_mm", g.mandrel_diameter_mm, 0, 300, "mm",
+                                   "suction: an expanding mandrel on the pad's axis for grasps `gripper: mandrel` (a bore, a core tube), "
+                                   "its diameter closed; 0 none");
+  g.mandrel_length_mm = m.number("mandrel_length_mm", g.mandrel_length_mm, 1, 500, "mm", "suction: how far the mandrel reaches beyond the pad");
+  g.mandrel_expand_mm = m.number("mandrel_expand_mm", g.mandrel_expand_mm, 0.5, 100, "mm",
+                                 "suction: how much the mandrel's diameter grows when it closes; it holds a bore up to its diameter plus this");
+  if (g.mandrel_diameter_mm > 0 && g.kind != GripperKind::kSuction)
+    m.fail(YAML::Node(), "mandrel_diameter_mm", mmText(g.mandrel_diameter_mm) + " on a " + name(g.kind) + " gripper",
+           "0 (a mandrel sits on a suction pad's axis)");
+  if (g.mandrel_diameter_mm >= g.pad_diameter_mm && g.mandrel_diameter_mm > 0)
+    m.fail(YAML::Node(), "mandrel_diameter_mm", mmText(g.mandrel_diameter_mm),
+           "less than pad_diameter_mm (" + mmText(g.pad_diameter_mm) + ")");
   g.command_timeout_ms = m.number("command_timeout_ms", g.command_timeout_ms, 10, 60000, "ms", "open/close timeout");
   g.fault = config::readFault(m.map("fault"));
   m.finish();
@@ -250,7 +271,7 @@ void readParts(MapReader& root, std::vector<PartConfig>& parts) {
       GraspConfig gc;
       gc.name = g.text("name", gc.name, "grasp name");
       gc.part_T_grasp = g.pose("part_T_grasp", gc.part_T_grasp, "grasp frame in the part frame");
-      gc.gripper = g.choice("gripper", gc.gripper, "the gripper kind the grasp is for (suction: origin on the surface, z into it)");
+      gc.gripper = g.choice("gripper", gc.gripper, "the gripper kind the grasp is for (suction: origin on the surface, z into it; mandrel: origin at the bore's mouth, z along its axis into the bore)");
       g.finish();
       p.grasps.push_back(gc);
     }
@@ -431,7 +452,7 @@ Expected<StationConfig> parseStationConfig(const std::string& path,
                 "can or dio (the simulated gripper moves simulated parts with the simulated robot)");
     for (size_t i = 0; i < c.parts.size(); ++i) {
       const auto& grasps = c.parts[i].grasps;
-      if (std::none_of(grasps.begin(), grasps.end(), [&](const GraspConfig& g) { return g.gripper == c.gripper.kind; }))
+      if (std::none_of(grasps.begin(), grasps.end(), [&](const GraspConfig& g) { return c.gripper.makes(g.gripper); }))
         root.fail(YAML::Node(), "parts[" + std::to_string(i) + "].grasps",
                   std::string("no grasp for gripper.kind ") + name(c.gripper.kind),
                   "at least one grasp with that gripper");

@@ -192,10 +192,12 @@ struct CanGripperConfig {
 };
 
 // The gripper's kind: two fingers closing on the part, or a suction cup (or a needle pad) sealing
-// on its surface. A grasp frame names the kind it is for (GraspConfig::gripper).
-enum class GripperKind { kParallel, kSuction };
-constexpr std::array<EnumName<GripperKind>, 2> enumNames(GripperKind) {
-  return {{{GripperKind::kParallel, "parallel"}, {GripperKind::kSuction, "suction"}}};
+// on its surface. A grasp frame names the kind it is for (GraspConfig::gripper): mandrel names the
+// expanding mandrel a suction tool may carry at its pad's centre (GripperConfig::mandrel_diameter_mm),
+// which holds a part by a bore, such as a bobbin's core tube.
+enum class GripperKind { kParallel, kSuction, kMandrel };
+constexpr std::array<EnumName<GripperKind>, 3> enumNames(GripperKind) {
+  return {{{GripperKind::kParallel, "parallel"}, {GripperKind::kSuction, "suction"}, {GripperKind::kMandrel, "mandrel"}}};
 }
 // dio: valve_open/valve_close outputs and a part_present input.
 enum class GripperBackend { kSim, kCan, kDio };
@@ -219,8 +221,18 @@ struct GripperConfig {
   double pad_diameter_mm = 40.0;
   double tool_length_mm = 150.0;
   double seal_depth_mm = 6.0;
+  // kind suction: an expanding mandrel on the pad's axis, 0: none. It reaches mandrel_length_mm
+  // beyond the pad and springs back into the tool where the pad meets a surface; where the pad
+  // meets a bore instead, it enters and, closing with the vacuum, grows mandrel_expand_mm in
+  // diameter to hold the bore's wall.
+  double mandrel_diameter_mm = 0.0;
+  double mandrel_length_mm = 50.0;
+  double mandrel_expand_mm = 10.0;
   double command_timeout_ms = 3000.0;
   FaultInjection fault;
+
+  // Whether the grasps for `k` can be made with this gripper.
+  bool makes(GripperKind k) const { return k == kind || (k == GripperKind::kMandrel && mandrel_diameter_mm > 0); }
 
   // The tool seen from above as a circle, for pushing parts with it (CycleConfig::push): the pad
   // (suction), or around the open fingers (parallel); and how far it reaches back from the TCP.

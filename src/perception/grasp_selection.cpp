@@ -71,7 +71,8 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
   };
 
   // Suction: the tool, a cylinder of the pad's width from seal_depth_mm behind the pad back to the
-  // approach start, must be clear of the scene, and the pad's disc must meet the seen surface.
+  // approach start, must be clear of the scene, and the pad's disc must meet the seen surface
+  // (`seal`; a mandrel grasp's pad lies over a bore).
   const double pad_r = o.pad_diameter_mm / 2;
   const auto padRing = [&](double r_max, const auto& each) {
     for (double r = 0; r <= r_max + 1e-9; r += step) {
@@ -85,13 +86,14 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
   };
   const std::optional<SupportCells> surface =
       o.kind == GripperKind::kSuction ? std::optional<SupportCells>(std::in_place, scene, o.seal_depth_mm) : std::nullopt;
-  const auto suctionBlocked = [&](const Pose& camera_T_grasp) {
+  const auto suctionBlocked = [&](const Pose& camera_T_grasp, bool seal) {
     const double z_far = -(o.tool_length_mm + o.approach_mm);
     for (double z = z_far; z <= -(o.seal_depth_mm + o.clearance_mm) + 1e-9; z += step) {
       const bool clear =
           padRing(pad_r, [&](double x, double y) { return !blocked(camera_T_grasp * Eigen::Vector3d(x, y, z)); });
       if (!clear) return true;
     }
+    if (!seal) return false;
     size_t on = 0, all = 0;
     padRing(pad_r, [&](double x, double y) {
       ++all;
@@ -111,7 +113,8 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
       return;
     }
     for (const auto& g : model.grasps) {
-      if (g.gripper != o.kind) continue;
+      const bool by_mandrel = g.gripper == GripperKind::kMandrel;
+      if (g.gripper != o.kind && !(by_mandrel && o.mandrel && o.kind == GripperKind::kSuction)) continue;
       std::vector<Pose> trials;
       const int spins = model.symmetry == Symmetry::kRotationalZ ? o.spins : 1;
       for (int s = 0; s < spins; ++s) {
@@ -138,7 +141,7 @@ GraspResult selectGrasps(const std::vector<PerceivedPart>& objects, const PartMo
           ++out.rejected_cone;
           break;  // sorted: the rest tilt more
         }
-        if (o.kind == GripperKind::kSuction ? suctionBlocked(camera_T_grasp) : collides(camera_T_grasp)) {
+        if (o.kind == GripperKind::kSuction ? suctionBlocked(camera_T_grasp, !by_mandrel) : collides(camera_T_grasp)) {
           ++out.rejected_collision;
           continue;
         }

@@ -449,6 +449,7 @@ void Pipeline::finishWithGrasps(PerceptionResult& result, const PartModel& model
   go.pad_diameter_mm = options_.gripper.pad_diameter_mm;
   go.tool_length_mm = options_.gripper.tool_length_mm;
   go.seal_depth_mm = options_.gripper.seal_depth_mm;
+  go.mandrel = options_.gripper.makes(GripperKind::kMandrel);
   go.stroke_mm = options_.gripper.stroke_mm;
   go.finger_length_mm = options_.gripper.finger_length_mm;
   go.finger_width_mm = options_.gripper.finger_width_mm;

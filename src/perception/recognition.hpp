@@ -247,7 +247,7 @@ std::vector<RegistrationResult> refineOnCluster(const Cloud& cluster, const Part
                                                 const RegistrationOptions& o);
 
 struct GraspOptions {
-  GripperKind kind = GripperKind::kParallel;  // only the part's grasps for this kind are tried
+  GripperKind kind = GripperKind::kParallel;  // the part's grasps for this kind are tried (and see `mandrel`)
   double approach_cone_deg = 35.0;
   double approach_mm = 100.0;
   double stroke_mm = 140.0;
@@ -261,6 +261,11 @@ struct GraspOptions {
   double tool_length_mm = 150.0;
   double seal_depth_mm = 6.0;
   double min_seal = 0.8;
+  // kind suction: the tool carries a mandrel (GripperConfig::mandrel_diameter_mm), so the part's
+  // mandrel grasps are tried too. The bore it enters is the part's own, which registration placed:
+  // only the tool above the bore's mouth is checked against the scene. Whether the mandrel fits
+  // the bore is the recipe's to say (a grasp names no bore size).
+  bool mandrel = false;
   GraspOrder order = GraspOrder::kTopmost;
   // Optional bin, camera frame: fingers must stay inside its inner walls and above its floor.
   std::optional<Pose> camera_T_bin;

@@ -1,8 +1,10 @@
 #include "sim/sim_cell.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
 namespace picker::sim {
@@ -554,6 +556,7 @@ GraspReport SimCell::closeSuction(const Pose& base_T_tcp, double approach_mm) {
   }
   constexpr double kMinSeal = 0.8;  // of the disc: less leaks
   if (best < 0 || static_cast<double>(best_sealed) < kMinSeal * static_cast<double>(disc.size())) {
+    if (g.mandrel_diameter_mm > 0) return closeMandrel(tcp_T_base);
     r.outcome = GraspOutcome::kNoPart;
     r.part = best;
     r.detail = "the pad does not seal (" + std::to_string(best_sealed) + " of " + std::to_string(disc.size()) +
@@ -566,6 +569,71 @@ GraspReport SimCell::closeSuction(const Pose& base_T_tcp, double approach_mm) {
   if (com.head<2>().norm() > g.tolerance_mm) {
     r.outcome = GraspOutcome::kOffCentre;
     r.detail = "centre of mass " + std::to_string(com.head<2>().norm()) + " mm off the pad's axis";
+    return r;
+  }
+  return take(best, r);
+}
+
+// The mandrel on the pad's axis, where the pad found no surface: it reaches from the bellows'
+// give behind the pad to mandrel_length_mm beyond it, and springs back (holds nothing) where it
+// meets the bin or a part there. It holds the part whose bore surrounds it and is, across every
+// direction (kSectors sectors about the axis, opposite pairs), no wider than the mandrel open:
+// opening, it would push the bore onto its axis, so it holds a few millimetres off the bore's
+// axis too. The part is not moved; its centre of mass is checked where it lies.
+GraspReport SimCell::closeMandrel(const Pose& tcp_T_base) {
+  const auto& g = config_.gripper;
+  const double r_in = g.mandrel_diameter_mm / 2, open = g.mandrel_diameter_mm + g.mandrel_expand_mm;
+  const double z_near = -g.seal_depth_mm, z_far = g.mandrel_length_mm;
+  GraspReport r;
+  for (const auto& bp : bin_points_) {
+    const Eigen::Vector3d p = tcp_T_base * bp.cast<double>();
+    if (p.z() >= z_near && p.z() <= z_far && p.head<2>().norm() < r_in) {
+      r.outcome = GraspOutcome::kNoPart;
+      r.detail = "the pad does not seal and the mandrel meets the bin or the floor";
+      return r;
+    }
+  }
+  constexpr int kSectors = 8;
+  int best = -1;
+  double best_width = std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i < parts_.size(); ++i) {
+    if (!parts_[i].in_bin) continue;
+    const Pose tcp_T_part = tcp_T_base * parts_[i].base_T_part;
+    std::array<double, kSectors> wall;  // the nearest surface about the mandrel, per sector
+    wall.fill(std::numeric_limits<double>::infinity());
+    for (const auto& sp : samples_[static_cast<size_t>(parts_[i].type)].points) {
+      const Eigen::Vector3d p = tcp_T_part * sp.cast<double>();
+      if (p.z() < z_near || p.z() > z_far) continue;
+      const double radius = p.head<2>().norm();
+      if (radius < r_in) {
+        r.outcome = GraspOutcome::kNoPart;
+        r.part = static_cast<int>(i);
+        r.detail = "the pad does not seal and the mandrel meets part " + std::to_string(i);
+        return r;
+      }
+      if (p.z() < 0) continue;
+      const double a = std::atan2(p.y(), p.x()) + M_PI;
+      auto& w = wall[static_cast<size_t>(std::min(kSectors - 1, static_cast<int>(a / (2 * M_PI) * kSectors)))];
+      w = std::min(w, radius);
+    }
+    double width = 0;
+    for (int k = 0; k < kSectors / 2; ++k) width = std::max(width, wall[static_cast<size_t>(k)] + wall[static_cast<size_t>(k + kSectors / 2)]);
+    if (width < best_width) best_width = width, best = static_cast<int>(i);
+  }
+  if (best < 0 || best_width > open) {
+    r.outcome = GraspOutcome::kNoPart;
+    r.part = best;
+    r.detail = "neither the pad seals nor the mandrel holds a bore (" +
+               (std::isfinite(best_width) ? std::to_string(std::lround(best_width)) + " mm across" : std::string("none about it")) +
+               ", the mandrel opens to " + std::to_string(std::lround(open)) + " mm)";
+    return r;
+  }
+  r.part = best;
+  const SimPart& part = parts_[static_cast<size_t>(best)];
+  const Eigen::Vector3d com = tcp_T_base * (part.base_T_part * part_com_[static_cast<size_t>(part.type)].cast<double>());
+  if (com.head<2>().norm() > g.tolerance_mm) {
+    r.outcome = GraspOutcome::kOffCentre;
+    r.detail = "centre of mass " + std::to_string(com.head<2>().norm()) + " mm off the mandrel's axis";
     return r;
   }
   return take(best, r);

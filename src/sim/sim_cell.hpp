@@ -86,8 +86,10 @@ class SimCell final : public GraspWorld, public ContactWorld {
   void rebuildPhysics();
   // The part's body in the physics, turning about its centre of mass; returns its id.
   int addBody(int type, const Pose& base_T_part);
-  // With mutex_ held: the suction pad's close, and the last step of either (the part held, or pinned).
+  // With mutex_ held: the suction pad's close, the mandrel's where the pad finds no surface, and
+  // the last step of each (the part held, or pinned).
   GraspReport closeSuction(const Pose& base_T_tcp, double approach_mm);
+  GraspReport closeMandrel(const Pose& tcp_T_base);
   GraspReport take(int best, GraspReport r);
   // What a scenario places: the bin, its inner length and width, and the part's mesh.
   struct DropInputs {

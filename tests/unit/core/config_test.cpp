@@ -199,6 +199,35 @@ TEST_F(ConfigVariant, SuctionGripperNeedsASuctionGraspOnEveryPart) {
   }
 }
 
+// A mandrel sits on a suction pad's axis and inside its width; its grasps count for a part only
+// when the gripper carries one.
+TEST_F(ConfigVariant, AMandrelIsCheckedAgainstItsPadAndCountsForItsGrasps) {
+  auto c = loadStationConfig(variant("gripper:\n  backend: sim", "gripper:\n  backend: sim\n  kind: mandrel"));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("gripper.kind: found \"mandrel\"; allowed: one of parallel, suction"), std::string::npos)
+      << c.error().message;
+  c = loadStationConfig(variant("gripper:\n  backend: sim", "gripper:\n  backend: sim\n  mandrel_diameter_mm: 30"));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("gripper.mandrel_diameter_mm: found 30 mm on a parallel gripper"), std::string::npos)
+      << c.error().message;
+  const std::string suction = "gripper:\n  backend: sim\n  kind: suction\n  pad_diameter_mm: 30\n";
+  c = loadStationConfig(variant("gripper:\n  backend: sim", suction + "  mandrel_diameter_mm: 30"));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("less than pad_diameter_mm (30 mm)"), std::string::npos) << c.error().message;
+  // Every part's grasps for the mandrel only: enough with a mandrel, none without.
+  std::string t = original_;
+  t.replace(t.find("gripper:\n  backend: sim"), std::string("gripper:\n  backend: sim").size(), suction + "  mandrel_diameter_mm: 20");
+  for (size_t at = 0; (at = t.find("part_T_grasp:", at)) != std::string::npos; at += 20) t.insert(at, "gripper: mandrel, ");
+  c = loadStationConfig(write(t));
+  ASSERT_TRUE(c) << c.error().message;
+  EXPECT_TRUE(c->gripper.makes(GripperKind::kMandrel));
+  EXPECT_EQ(c->parts[0].grasps[0].gripper, GripperKind::kMandrel);
+  t.replace(t.find("  mandrel_diameter_mm: 20"), std::string("  mandrel_diameter_mm: 20").size(), "  mandrel_diameter_mm: 0");
+  c = loadStationConfig(write(t));
+  ASSERT_FALSE(c);
+  EXPECT_NE(c.error().message.find("no grasp for gripper.kind suction"), std::string::npos) << c.error().message;
+}
+
 TEST_F(ConfigVariant, TheWebViewsSettingsAreChecked) {
   auto ok = loadStationConfig(kStation);
   ASSERT_TRUE(ok) << ok.error().message;

@@ -1,6 +1,7 @@
 // The whole pipeline on rendered bins: every part found where the simulator put it, with grasps.
 #include <functional>
 #include <limits>
+#include <set>
 
 #include <gtest/gtest.h>
 
@@ -434,8 +435,8 @@ TEST(Pipeline, ExplainingAwayAndAxialSlidesFindMoreOfAHeap) {
 
 // In a heap a parallel gripper's fingers find little room between touching bobbins; heap.yaml's
 // suction pad needs only a part's top free. Over three heaps the pad has a grasp in each, more
-// grasps than the fingers in all, and the first grasp of each heap, closed in the simulated cell,
-// holds its part.
+// grasps than the fingers in all, and the first grasp of each heap (the pad's or its mandrel's),
+// closed in the simulated cell, holds its part.
 TEST(Pipeline, ASuctionPadFindsGraspsInAHeapThatHold) {
   const auto suction = heap();
   ASSERT_EQ(suction.gripper.kind, GripperKind::kSuction);
@@ -454,11 +455,52 @@ TEST(Pipeline, ASuctionPadFindsGraspsInAHeapThatHold) {
     pad_grasps += by_pad->grasps.size();
     finger_grasps += by_fingers->grasps.size();
     ASSERT_FALSE(by_pad->grasps.empty()) << "seed " << seed << ": " << by_pad->reason;
-    EXPECT_EQ(by_pad->grasps[0].name, "flank");
     const sim::GraspReport r = cell.close(by_pad->grasps[0].base_T_grasp, suction.cycle.approach_mm);
     EXPECT_EQ(r.outcome, sim::GraspOutcome::kHolding) << "seed " << seed << ": " << sim::name(r.outcome) << " " << r.detail;
   }
   EXPECT_GT(pad_grasps, finger_grasps);
+}
+
+// Cheese bobbins standing on their ends show no flank for the pad, only the mouths of their core
+// tubes. heap.yaml's tool carries a mandrel on the pad's axis: each standing bobbin gets a tube
+// grasp, and the first, closed in the simulated cell, holds it. Without the mandrel none is
+// graspable.
+TEST(Pipeline, BobbinsStandingOnTheirEndsAreTakenByTheirCoreTubes) {
+  auto c = heap();
+  ASSERT_GT(c.gripper.mandrel_diameter_mm, 0);
+  constexpr int kCheese = 1;
+  ASSERT_EQ(c.parts[kCheese].name, "cheese_bobbin");
+  std::vector<sim::SimPart> standing;
+  for (const Eigen::Vector3d& at : {Eigen::Vector3d(-150, -90, 0), Eigen::Vector3d(20, 100, 0), Eigen::Vector3d(170, -40, 0)}) {
+    sim::SimPart p;
+    p.type = kCheese;
+    p.base_T_part = c.bin.base_T_bin * Pose(Eigen::Translation3d(at + Eigen::Vector3d(0, 0, 80.5)));
+    standing.push_back(p);
+  }
+  sim::SimCell cell(c);
+  cell.setParts(standing);
+  auto pipeline = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(pipeline);
+  auto r = perceiveScene(cell, *pipeline.value(), c, kCheese, 5);
+  ASSERT_TRUE(r) << r.error().message;
+  ASSERT_EQ(r->objects.size(), 3u) << r->reason;
+  std::set<int> with_tube;
+  for (const auto& g : r->grasps)
+    if (g.name.rfind("tube_", 0) == 0) with_tube.insert(g.object);
+  EXPECT_EQ(with_tube.size(), 3u);
+  ASSERT_FALSE(r->grasps.empty());
+  const sim::GraspReport held = cell.close(r->grasps[0].base_T_grasp, c.cycle.approach_mm);
+  EXPECT_EQ(held.outcome, sim::GraspOutcome::kHolding) << sim::name(held.outcome) << " " << held.detail;
+
+  c.gripper.mandrel_diameter_mm = 0;
+  sim::SimCell bare(c);
+  bare.setParts(standing);
+  auto without = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  ASSERT_TRUE(without);
+  r = perceiveScene(bare, *without.value(), c, kCheese, 5);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->objects.size(), 3u) << r->reason;
+  EXPECT_TRUE(r->grasps.empty());
 }
 
 // One part is contents, whatever recognition makes of it: with a recipe that cannot match it

@@ -144,9 +144,10 @@ TEST(SimCell, TheCentreOfMassIsTheSolids) {
   for (int type : {1, 2}) EXPECT_NEAR(cell.centreOfMass(type).norm(), 0.0, 1e-3) << names(type);
 }
 
-// Every suction grasp heap.yaml ships: its pad's axis passes through the part's centre of mass, so
-// that the pad lifts the part without turning it; and the pad put where the grasp lies on the part
-// resting on the floor (turned so that the grasp would point down, then settled) holds it.
+// Every suction and mandrel grasp heap.yaml ships: its pad's axis passes through the part's centre
+// of mass, so that the tool lifts the part without turning it; and the tool put where the grasp
+// lies on the part resting on the floor (turned so that the grasp would point down, then settled)
+// holds it.
 TEST(SimCell, EveryShippedSuctionGraspHoldsThroughTheCentreOfMass) {
   auto loaded = loadStationConfig(PICKER_SOURCE_DIR "/firmware_cfg/heap.yaml");
   ASSERT_TRUE(loaded) << loaded.error().message;
@@ -159,7 +160,7 @@ TEST(SimCell, EveryShippedSuctionGraspHoldsThroughTheCentreOfMass) {
     const SurfaceSample samples = sampleSurface(mesh.value(), 4.0);
     const Eigen::Vector3d com = SimCell(c).centreOfMass(static_cast<int>(type)).cast<double>();
     for (const auto& g : c.parts[type].grasps) {
-      if (g.gripper != GripperKind::kSuction) continue;
+      if (!c.gripper.makes(g.gripper)) continue;
       ++grasps;
       // The pad's axis: the grasp's origin along its z.
       const Eigen::Vector3d along = g.part_T_grasp.linear().col(2), from = com - g.part_T_grasp.translation();
@@ -179,7 +180,7 @@ TEST(SimCell, EveryShippedSuctionGraspHoldsThroughTheCentreOfMass) {
       EXPECT_EQ(r.outcome, GraspOutcome::kHolding) << c.parts[type].name << " " << g.name << ": " << r.detail;
     }
   }
-  EXPECT_GE(grasps, 8);  // the tower's and the cheese bobbin's flanks, the cube's six faces
+  EXPECT_GE(grasps, 12);  // the tower's and the cheese bobbin's flanks and tube ends, the cube's six faces
 }
 
 // The pad over the floor, or half over the part's edge, does not seal; a pad pressed through the
@@ -200,6 +201,51 @@ TEST(SimCell, SuctionPadThatDoesNotSealOrHitsHoldsNothing) {
   r = cell.close(graspAt(c, centre + Eigen::Vector3d(c.gripper.tolerance_mm + 30, 0, 60)), 80);  // along the axis
   EXPECT_EQ(r.outcome, GraspOutcome::kOffCentre) << r.detail;
   EXPECT_EQ(cell.partsInBin(), 1);
+}
+
+// A cheese bobbin standing on its end (core tube 40 mm inside, its mouth 80 mm above the middle)
+// under the pad: the pad finds no surface over the tube's mouth. The mandrel enters the tube and
+// holds it, also a little off its axis; one too thin for the tube does not reach its wall, one far
+// off the tube's axis meets the tube.
+TEST(SimCell, AMandrelHoldsAStandingBobbinByItsCoreTube) {
+  auto c = suction();
+  SimPart standing;
+  standing.type = 0;
+  standing.base_T_part = c.bin.base_T_bin * Pose(Eigen::Translation3d(0, 0, 80.5));
+  const auto closeAt = [&](const StationConfig& with, const Eigen::Vector3d& bin_point) {
+    SimCell cell(with);
+    cell.setParts({standing});
+    const Eigen::Vector3d mouth = c.bin.base_T_bin.inverse() * (cell.parts()[0].base_T_part * Eigen::Vector3d(0, 0, 80));
+    GraspReport r = cell.close(graspAt(with, mouth + bin_point), 80);
+    EXPECT_EQ(cell.holding(), r.outcome == GraspOutcome::kHolding);
+    return r;
+  };
+  auto r = closeAt(c, {0, 0, 0});
+  EXPECT_EQ(r.outcome, GraspOutcome::kNoPart) << r.detail;
+  EXPECT_NE(r.detail.find("does not seal"), std::string::npos) << r.detail;
+  c.gripper.mandrel_diameter_mm = 26;  // heap.yaml's: up to 42 mm open
+  c.gripper.mandrel_expand_mm = 16;
+  r = closeAt(c, {0, 0, 0});
+  EXPECT_EQ(r.outcome, GraspOutcome::kHolding) << r.detail;
+  EXPECT_EQ(r.part, 0);
+  r = closeAt(c, {8, 0, 0});
+  EXPECT_EQ(r.outcome, GraspOutcome::kNoPart) << r.detail;
+  EXPECT_NE(r.detail.find("mandrel meets part 0"), std::string::npos) << r.detail;
+  auto thin = c;
+  thin.gripper.mandrel_diameter_mm = 20;
+  thin.gripper.mandrel_expand_mm = 10;  // 30 mm at most in a 40 mm tube
+  r = closeAt(thin, {0, 0, 0});
+  EXPECT_EQ(r.outcome, GraspOutcome::kNoPart) << r.detail;
+  EXPECT_NE(r.detail.find("mandrel holds a bore (40 mm across, the mandrel opens to 30 mm)"), std::string::npos) << r.detail;
+  // Off the tube's axis by less than the mandrel's slack in it: it holds (opening, it would centre the tube).
+  r = closeAt(c, {3, 2, 0});
+  EXPECT_EQ(r.outcome, GraspOutcome::kHolding) << r.detail;
+  // With the mandrel fitted the pad still holds a flank: the mandrel springs back into the tool.
+  SimCell cell(c);
+  cell.setParts({lying(c, 0, 0)});
+  const Eigen::Vector3d centre = c.bin.base_T_bin.inverse() * cell.parts()[0].base_T_part.translation();
+  r = cell.close(graspAt(c, centre + Eigen::Vector3d(0, 0, 60)), 80);
+  EXPECT_EQ(r.outcome, GraspOutcome::kHolding) << r.detail;
 }
 
 // The tool beside the pad is checked too: a neighbour standing higher than the part held blocks it.
