@@ -24,7 +24,13 @@ class ModbusBelt final : public Belt {
   BeltStatus status() override;
 
  private:
+  struct Link;  // the poller's connection to the drive and the last count it read
   void poll();
+  bool reconnect(Link& link);  // false: not yet, or the drive did not answer
+  // One exchange: run and speed out, count and fault in. False: the drive did not answer.
+  bool exchange(Link& link, double speed);
+  void lost(Link& link, const char* what);
+  void forget();  // the drive not connected, and not told to run
   ModbusBeltConfig config_;
   std::mutex mutex_;  // the cache below
   double commanded_mm_s_ = 0;

@@ -231,21 +231,14 @@ Expected<HandEyeResult> calibrateHandEye(const std::vector<Pose>& base_T_flange,
 }
 
 namespace {
-Expected<HandEyeResult> solve(const std::vector<Pose>& base_T_flange, const std::vector<Pose>& camera_T_board,
-                              const HandEyeOptions& o, const std::vector<int>* index) {
-  if (base_T_flange.size() != camera_T_board.size())
-    return Error{"hand-eye: " + std::to_string(base_T_flange.size()) + " robot poses but " +
-                 std::to_string(camera_T_board.size()) + " board poses"};
-  const int n = static_cast<int>(base_T_flange.size());
-  if (n < std::max(3, o.min_poses))
-    return Error{"hand-eye: too few poses: " + std::to_string(n) + ", at least " + std::to_string(std::max(3, o.min_poses)) +
-                 " needed"};
-  // Degenerate motion: the relative rotations of the flange must be large and about several axes.
+// Degenerate motion: the relative rotations of the flange must be large and about several axes.
+Status checkMotion(const std::vector<Pose>& base_T_flange, const HandEyeOptions& o) {
+  const size_t n = base_T_flange.size();
   Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
   double max_angle = 0, weight = 0;
-  for (int i = 0; i < n; ++i)
-    for (int j = i + 1; j < n; ++j) {
-      const Eigen::AngleAxisd aa((base_T_flange[static_cast<size_t>(i)].inverse() * base_T_flange[static_cast<size_t>(j)]).linear());
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = i + 1; j < n; ++j) {
+      const Eigen::AngleAxisd aa((base_T_flange[i].inverse() * base_T_flange[j]).linear());
       max_angle = std::max(max_angle, aa.angle() * kDeg);
       if (aa.angle() * kDeg < 2.0) continue;
       scatter += aa.axis() * aa.axis().transpose();
@@ -265,20 +258,25 @@ Expected<HandEyeResult> solve(const std::vector<Pose>& base_T_flange, const std:
                   "tilt the flange about two different axes between poses", ev(1), o.min_axis_spread);
     return Error{msg};
   }
+  return success();
+}
 
-  HandEyeResult result;
+// Every closed-form solver OpenCV has, each evaluated on the poses, into result.methods.
+void closedFormSolutions(const std::vector<Pose>& base_T_flange, const std::vector<Pose>& camera_T_board,
+                         const HandEyeOptions& o, HandEyeResult& result) {
+  const size_t n = base_T_flange.size();
   // AX = XB: OpenCV's eye-in-hand form. For eye-to-hand the robot poses go in inverted and the
   // answer is base_T_camera.
   std::vector<cv::Mat> R_robot, t_robot, R_cam, t_cam, R_robot_inv, t_robot_inv;
-  for (int i = 0; i < n; ++i) {
+  for (size_t i = 0; i < n; ++i) {
     cv::Mat R, t;
-    toCv(base_T_flange[static_cast<size_t>(i)], R, t);
+    toCv(base_T_flange[i], R, t);
     R_robot.push_back(R);
     t_robot.push_back(t);
-    toCv(base_T_flange[static_cast<size_t>(i)].inverse(), R, t);
+    toCv(base_T_flange[i].inverse(), R, t);
     R_robot_inv.push_back(R);
     t_robot_inv.push_back(t);
-    toCv(camera_T_board[static_cast<size_t>(i)], R, t);
+    toCv(camera_T_board[i], R, t);
     R_cam.push_back(R);
     t_cam.push_back(t);
   }
@@ -298,9 +296,9 @@ Expected<HandEyeResult> solve(const std::vector<Pose>& base_T_flange, const std:
     const Pose camera = fromCv(R, t);
     // The other unknown, averaged over the poses.
     std::vector<Pose> boards;
-    for (int i = 0; i < n; ++i) {
-      const Pose& f = base_T_flange[static_cast<size_t>(i)];
-      const Pose& c = camera_T_board[static_cast<size_t>(i)];
+    for (size_t i = 0; i < n; ++i) {
+      const Pose& f = base_T_flange[i];
+      const Pose& c = camera_T_board[i];
       boards.push_back(to_hand ? f.inverse() * camera * c : f * camera * c);
     }
     result.methods.push_back(evaluate(label, camera, meanPose(boards), base_T_flange, camera_T_board, o));
@@ -324,61 +322,85 @@ Expected<HandEyeResult> solve(const std::vector<Pose>& base_T_flange, const std:
     const Pose board = X.inverse();      // flange_T_board or base_T_board
     result.methods.push_back(evaluate(label, camera, board, base_T_flange, camera_T_board, o));
   }
+}
+
+// The best solution refined on the board's corners in the images (bundle adjustment), taken when
+// it reprojects them better.
+void refineOnCorners(const std::vector<Pose>& base_T_flange, const std::vector<Pose>& camera_T_board, const HandEyeOptions& o,
+                     const std::vector<int>& index, HandEyeResult& result) {
+  ReprojectionFunctor f;
+  f.flange = &base_T_flange;
+  f.obs = &o.observations;
+  f.index = &index;
+  f.camera0 = result.best.camera;
+  f.board0 = result.best.board;
+  f.setup = o.setup;
+  for (size_t i = 0; i < base_T_flange.size(); ++i)
+    f.count += 2 * static_cast<int>(o.observations.image_points[static_cast<size_t>(index[i])].size());
+  Eigen::NumericalDiff<ReprojectionFunctor> numeric(f);
+  Eigen::LevenbergMarquardt<Eigen::NumericalDiff<ReprojectionFunctor>> lm(numeric);
+  lm.parameters.maxfev = 5000;
+  lm.parameters.xtol = 1e-12;
+  lm.parameters.ftol = 1e-12;
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(12);
+  Eigen::VectorXd before(f.count), after(f.count);
+  f(x, before);
+  lm.minimize(x);
+  f(x, after);
+  HandEyeSolution refined = evaluate(result.best.method + "+ba", perturbed(f.camera0, x.data()), perturbed(f.board0, x.data() + 6),
+                                     base_T_flange, camera_T_board, o);
+  refined.rms_reprojection_px = std::sqrt(after.squaredNorm() / (f.count / 2));
+  result.best.rms_reprojection_px = std::sqrt(before.squaredNorm() / (f.count / 2));
+  if (after.squaredNorm() < before.squaredNorm()) {
+    result.best = refined;
+    result.refined = true;
+  }
+}
+
+// The best solution refined on the poses' residuals, weighted by their sigmas, taken when it
+// costs less.
+void refineOnPoses(const std::vector<Pose>& base_T_flange, const std::vector<Pose>& camera_T_board, const HandEyeOptions& o,
+                   HandEyeResult& result) {
+  RefineFunctor f;
+  f.flange = &base_T_flange;
+  f.boards = &camera_T_board;
+  f.camera0 = result.best.camera;
+  f.board0 = result.best.board;
+  f.setup = o.setup;
+  f.w_rot = kDeg / o.rotation_sigma_deg;
+  f.w_trans = 1.0 / o.translation_sigma_mm;
+  Eigen::NumericalDiff<RefineFunctor> numeric(f);
+  Eigen::LevenbergMarquardt<Eigen::NumericalDiff<RefineFunctor>> lm(numeric);
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(12);
+  lm.minimize(x);
+  HandEyeSolution refined = evaluate(result.best.method + "+lm", perturbed(f.camera0, x.data()), perturbed(f.board0, x.data() + 6),
+                                     base_T_flange, camera_T_board, o);
+  if (refined.cost < result.best.cost) {
+    result.best = refined;
+    result.refined = true;
+  }
+}
+
+Expected<HandEyeResult> solve(const std::vector<Pose>& base_T_flange, const std::vector<Pose>& camera_T_board,
+                              const HandEyeOptions& o, const std::vector<int>* index) {
+  if (base_T_flange.size() != camera_T_board.size())
+    return Error{"hand-eye: " + std::to_string(base_T_flange.size()) + " robot poses but " +
+                 std::to_string(camera_T_board.size()) + " board poses"};
+  const int n = static_cast<int>(base_T_flange.size());
+  if (n < std::max(3, o.min_poses))
+    return Error{"hand-eye: too few poses: " + std::to_string(n) + ", at least " + std::to_string(std::max(3, o.min_poses)) +
+                 " needed"};
+  if (auto motion = checkMotion(base_T_flange, o); !motion) return motion.error();
+  HandEyeResult result;
+  closedFormSolutions(base_T_flange, camera_T_board, o, result);
   if (result.methods.empty()) return Error{"hand-eye: every method failed on these poses"};
   const HandEyeSolution* best = &result.methods.front();
   for (const auto& m : result.methods)
     if (m.cost < best->cost) best = &m;
   result.best = *best;
   result.chosen_method = best->method;
-
-  if (o.refine && !o.observations.empty() && index) {
-    ReprojectionFunctor f;
-    f.flange = &base_T_flange;
-    f.obs = &o.observations;
-    f.index = index;
-    f.camera0 = best->camera;
-    f.board0 = best->board;
-    f.setup = o.setup;
-    for (size_t i = 0; i < base_T_flange.size(); ++i)
-      f.count += 2 * static_cast<int>(o.observations.image_points[static_cast<size_t>((*index)[i])].size());
-    Eigen::NumericalDiff<ReprojectionFunctor> numeric(f);
-    Eigen::LevenbergMarquardt<Eigen::NumericalDiff<ReprojectionFunctor>> lm(numeric);
-    lm.parameters.maxfev = 5000;
-    lm.parameters.xtol = 1e-12;
-    lm.parameters.ftol = 1e-12;
-    Eigen::VectorXd x = Eigen::VectorXd::Zero(12);
-    Eigen::VectorXd before(f.count), after(f.count);
-    f(x, before);
-    lm.minimize(x);
-    f(x, after);
-    HandEyeSolution refined = evaluate(best->method + "+ba", perturbed(f.camera0, x.data()), perturbed(f.board0, x.data() + 6),
-                                       base_T_flange, camera_T_board, o);
-    refined.rms_reprojection_px = std::sqrt(after.squaredNorm() / (f.count / 2));
-    result.best.rms_reprojection_px = std::sqrt(before.squaredNorm() / (f.count / 2));
-    if (after.squaredNorm() < before.squaredNorm()) {
-      result.best = refined;
-      result.refined = true;
-    }
-  } else if (o.refine) {
-    RefineFunctor f;
-    f.flange = &base_T_flange;
-    f.boards = &camera_T_board;
-    f.camera0 = best->camera;
-    f.board0 = best->board;
-    f.setup = o.setup;
-    f.w_rot = kDeg / o.rotation_sigma_deg;
-    f.w_trans = 1.0 / o.translation_sigma_mm;
-    Eigen::NumericalDiff<RefineFunctor> numeric(f);
-    Eigen::LevenbergMarquardt<Eigen::NumericalDiff<RefineFunctor>> lm(numeric);
-    Eigen::VectorXd x = Eigen::VectorXd::Zero(12);
-    lm.minimize(x);
-    HandEyeSolution refined = evaluate(best->method + "+lm", perturbed(f.camera0, x.data()), perturbed(f.board0, x.data() + 6),
-                                       base_T_flange, camera_T_board, o);
-    if (refined.cost < result.best.cost) {
-      result.best = refined;
-      result.refined = true;
-    }
-  }
+  if (o.refine && !o.observations.empty() && index) refineOnCorners(base_T_flange, camera_T_board, o, *index, result);
+  else if (o.refine) refineOnPoses(base_T_flange, camera_T_board, o, result);
   return result;
 }
 }  // namespace

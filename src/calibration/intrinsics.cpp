@@ -79,17 +79,9 @@ bool detectBoard(const cv::Mat& gray, const BoardOptions& board, std::vector<cv:
   return true;
 }
 
-Expected<IntrinsicsResult> calibrateIntrinsics(const std::vector<std::string>& image_files,
-                                               const IntrinsicsOptions& o) {
-  const auto t0 = std::chrono::steady_clock::now();
-  if (o.board.target == Target::kCharuco && !charucoBoard(o.board))
-    return Error{"unknown ArUco dictionary '" + o.board.dictionary + "'"};
-  if (o.board.inner_corners.width < 2 || o.board.inner_corners.height < 2 || o.board.square_mm <= 0)
-    return Error{"board must have at least 2 x 2 corners and a positive square size"};
-  if (static_cast<int>(image_files.size()) < o.min_views)
-    return Error{"too few views: " + std::to_string(image_files.size()) + " images given, at least " +
-                 std::to_string(o.min_views) + " needed"};
-  IntrinsicsResult r;
+namespace {
+// Each image read and its board looked for, into r.views; the board must be in most of them.
+Status readViews(const std::vector<std::string>& image_files, const IntrinsicsOptions& o, IntrinsicsResult& r) {
   for (const auto& file : image_files) {
     const cv::Mat gray = cv::imread(file, cv::IMREAD_GRAYSCALE);
     if (gray.empty()) return Error{file + ": not a readable image"};
@@ -113,34 +105,37 @@ Expected<IntrinsicsResult> calibrateIntrinsics(const std::vector<std::string>& i
                  std::to_string(r.views.size()) + " (need " + std::to_string(o.min_views) + " and " +
                  std::to_string(static_cast<int>(o.min_found_fraction * 100)) + "%); not found in: " + missing};
   }
-  r.flags = (o.fix_aspect_ratio ? cv::CALIB_FIX_ASPECT_RATIO : 0) |
-            (o.fix_principal_point ? cv::CALIB_FIX_PRINCIPAL_POINT : 0) |
-            (o.zero_tangential ? cv::CALIB_ZERO_TANGENT_DIST : 0) | (o.rational_model ? cv::CALIB_RATIONAL_MODEL : 0);
+  return success();
+}
 
-  auto run = [&](bool skip_outliers) {
-    std::vector<std::vector<cv::Point2f>> image_points;
-    std::vector<std::vector<cv::Point3f>> object_points;
-    std::vector<ViewResult*> used;
-    for (auto& v : r.views) {
-      v.used = v.found && !(skip_outliers && v.outlier);
-      if (!v.used) continue;
-      image_points.push_back(v.image_points);
-      object_points.push_back(v.object_points);
-      used.push_back(&v);
-    }
-    r.camera_matrix = cv::Mat::eye(3, 3, CV_64F);  // fx/fy = 1 for the fixed aspect ratio
-    r.distortion_coefficients = cv::Mat();
-    std::vector<cv::Mat> rvecs, tvecs;
-    r.rms_px = cv::calibrateCamera(object_points, image_points, r.image_size, r.camera_matrix,
-                                   r.distortion_coefficients, rvecs, tvecs, r.flags);
-    r.views_used = static_cast<int>(used.size());
-    for (size_t i = 0; i < used.size(); ++i) {
-      used[i]->rvec = rvecs[i];
-      used[i]->tvec = tvecs[i];
-      used[i]->error_px = viewRms(*used[i], r.camera_matrix, r.distortion_coefficients);
-    }
-  };
-  run(false);
+// The intrinsics from every view the board was found in (less the outliers, with skip_outliers),
+// and each view's pose and error under them.
+void solveIntrinsics(IntrinsicsResult& r, bool skip_outliers) {
+  std::vector<std::vector<cv::Point2f>> image_points;
+  std::vector<std::vector<cv::Point3f>> object_points;
+  std::vector<ViewResult*> used;
+  for (auto& v : r.views) {
+    v.used = v.found && !(skip_outliers && v.outlier);
+    if (!v.used) continue;
+    image_points.push_back(v.image_points);
+    object_points.push_back(v.object_points);
+    used.push_back(&v);
+  }
+  r.camera_matrix = cv::Mat::eye(3, 3, CV_64F);  // fx/fy = 1 for the fixed aspect ratio
+  r.distortion_coefficients = cv::Mat();
+  std::vector<cv::Mat> rvecs, tvecs;
+  r.rms_px = cv::calibrateCamera(object_points, image_points, r.image_size, r.camera_matrix, r.distortion_coefficients,
+                                 rvecs, tvecs, r.flags);
+  r.views_used = static_cast<int>(used.size());
+  for (size_t i = 0; i < used.size(); ++i) {
+    used[i]->rvec = rvecs[i];
+    used[i]->tvec = tvecs[i];
+    used[i]->error_px = viewRms(*used[i], r.camera_matrix, r.distortion_coefficients);
+  }
+}
+
+// Views whose error is far over the median marked outliers, each with a warning; their count.
+int markOutliers(IntrinsicsResult& r, const IntrinsicsOptions& o) {
   std::vector<double> errors;
   for (const auto& v : r.views)
     if (v.used) errors.push_back(v.error_px);
@@ -148,19 +143,39 @@ Expected<IntrinsicsResult> calibrateIntrinsics(const std::vector<std::string>& i
   int outliers = 0;
   for (auto& v : r.views) {
     v.outlier = v.used && v.error_px > o.outlier_factor * med && v.error_px > o.outlier_min_px;
-    if (v.outlier) {
-      ++outliers;
-      char line[256];
-      std::snprintf(line, sizeof line, "%s: outlier view, %.3f px against a median of %.3f px%s", v.file.c_str(),
-                    v.error_px, med, o.drop_outliers ? " (dropped)" : "");
-      r.warnings.push_back(line);
-    }
+    if (!v.outlier) continue;
+    ++outliers;
+    char line[256];
+    std::snprintf(line, sizeof line, "%s: outlier view, %.3f px against a median of %.3f px%s", v.file.c_str(),
+                  v.error_px, med, o.drop_outliers ? " (dropped)" : "");
+    r.warnings.push_back(line);
   }
+  return outliers;
+}
+}  // namespace
+
+Expected<IntrinsicsResult> calibrateIntrinsics(const std::vector<std::string>& image_files,
+                                               const IntrinsicsOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (o.board.target == Target::kCharuco && !charucoBoard(o.board))
+    return Error{"unknown ArUco dictionary '" + o.board.dictionary + "'"};
+  if (o.board.inner_corners.width < 2 || o.board.inner_corners.height < 2 || o.board.square_mm <= 0)
+    return Error{"board must have at least 2 x 2 corners and a positive square size"};
+  if (static_cast<int>(image_files.size()) < o.min_views)
+    return Error{"too few views: " + std::to_string(image_files.size()) + " images given, at least " +
+                 std::to_string(o.min_views) + " needed"};
+  IntrinsicsResult r;
+  if (auto read = readViews(image_files, o, r); !read) return read.error();
+  r.flags = (o.fix_aspect_ratio ? cv::CALIB_FIX_ASPECT_RATIO : 0) |
+            (o.fix_principal_point ? cv::CALIB_FIX_PRINCIPAL_POINT : 0) |
+            (o.zero_tangential ? cv::CALIB_ZERO_TANGENT_DIST : 0) | (o.rational_model ? cv::CALIB_RATIONAL_MODEL : 0);
+  solveIntrinsics(r, false);
+  const int outliers = markOutliers(r, o);
   if (o.drop_outliers && outliers > 0) {
     if (r.views_found - outliers < o.min_views)
       return Error{"too few views left after dropping " + std::to_string(outliers) + " outliers: " +
                    std::to_string(r.views_found - outliers) + ", at least " + std::to_string(o.min_views) + " needed"};
-    run(true);
+    solveIntrinsics(r, true);
     // A dropped view's error under the new intrinsics, with its pose found again under them.
     for (auto& v : r.views)
       if (v.outlier && cv::solvePnP(v.object_points, v.image_points, r.camera_matrix, r.distortion_coefficients, v.rvec,

@@ -77,6 +77,32 @@ Expected<std::vector<cv::Point>> outlineHull(cv::Mat& grey, const OrientationOpt
   return hull;
 }
 
+// The long side of the outline's minimum-area rectangle, or the silhouette's principal axis (from
+// its second moments) where the two agree within kAxisAgreeDeg: a unit vector, in pixels.
+cv::Point2d longAxis(const cv::RotatedRect& rect, const cv::Moments& m) {
+  cv::Point2f p[4];
+  rect.points(p);
+  const cv::Point2f side_a = p[1] - p[0], side_b = p[2] - p[1];
+  const cv::Point2f long_side = cv::norm(side_a) >= cv::norm(side_b) ? side_a : side_b;
+  cv::Point2d u(long_side.x, long_side.y);
+  u /= cv::norm(u);
+  const double theta = 0.5 * std::atan2(2 * m.mu11, m.mu20 - m.mu02);
+  cv::Point2d axis(std::cos(theta), std::sin(theta));
+  if (axis.dot(u) < 0) axis = -axis;
+  if (std::acos(std::min(1.0, std::abs(axis.dot(u)))) * 180 / kPi < kAxisAgreeDeg) u = axis;
+  return u;
+}
+
+// Where each pixel of the silhouette lies along u, from c.
+std::vector<double> alongAxis(const cv::Mat& mask, const cv::Point2d& c, const cv::Point2d& u, size_t pixels) {
+  std::vector<double> along;
+  along.reserve(pixels);
+  for (int v = 0; v < mask.rows; ++v)
+    for (int x = 0; x < mask.cols; ++x)
+      if (mask.at<uchar>(v, x)) along.push_back((cv::Point2d(x, v) - c).dot(u));
+  return along;
+}
+
 }  // namespace
 
 BitOrientation orientBit(const cv::Mat& bgr, const cv::Rect& box, const OrientationOptions& o) {
@@ -111,34 +137,19 @@ BitOrientation orientBit(const cv::Mat& bgr, const cv::Rect& box, const Orientat
   const std::vector<cv::Point>& hull = outline.value();
   cv::Mat mask(grey.size(), CV_8U, cv::Scalar(0));
   cv::fillConvexPoly(mask, hull, cv::Scalar(255));
-
   r.rect = cv::minAreaRect(hull);
   r.rect.center += cv::Point2f(static_cast<float>(roi.x), static_cast<float>(roi.y));
-  cv::Point2f p[4];
-  r.rect.points(p);
-  const cv::Point2f side_a = p[1] - p[0], side_b = p[2] - p[1];
-  const cv::Point2f long_side = cv::norm(side_a) >= cv::norm(side_b) ? side_a : side_b;
-  cv::Point2d u(long_side.x, long_side.y);
-  u /= cv::norm(u);
-  // The silhouette's principal axis, from its second moments.
   const cv::Moments m = cv::moments(mask, true);
   if (m.m00 <= 0) {
     r.why_not = "no silhouette";
     return done();
   }
-  const double theta = 0.5 * std::atan2(2 * m.mu11, m.mu20 - m.mu02);
-  cv::Point2d axis(std::cos(theta), std::sin(theta));
-  if (axis.dot(u) < 0) axis = -axis;
-  if (std::acos(std::min(1.0, std::abs(axis.dot(u)))) * 180 / kPi < kAxisAgreeDeg) u = axis;
+  const cv::Point2d u = longAxis(r.rect, m);
   r.angle_deg = wrap(seenDeg(u), 180);
 
   // Width along the axis: pixels of the silhouette per pixel of length.
   const cv::Point2d c_local(m.m10 / m.m00, m.m01 / m.m00);
-  std::vector<double> along;
-  along.reserve(static_cast<size_t>(m.m00));
-  for (int v = 0; v < mask.rows; ++v)
-    for (int x = 0; x < mask.cols; ++x)
-      if (mask.at<uchar>(v, x)) along.push_back((cv::Point2d(x, v) - c_local).dot(u));
+  const std::vector<double> along = alongAxis(mask, c_local, u, static_cast<size_t>(m.m00));
   const auto [lo, hi] = std::minmax_element(along.begin(), along.end());
   r.length_px = *hi - *lo + 1;
   r.width_px = static_cast<double>(along.size()) / r.length_px;

@@ -189,17 +189,39 @@ struct BitPlacement {
   double steel = 195;
 };
 
+// A bit drawn, where it goes in the image, and its truth.
+struct DrawnBit {
+  Drawn drawn;
+  cv::Mat affine;
+  BitTruth truth;
+};
+
+// Every bit's shadow, cast away from the light, darkening the belt under it.
+void castShadows(cv::Mat& image, const std::vector<DrawnBit>& placed, const ConveyorCameraOptions& o) {
+  const double ppm = o.px_per_mm, l = o.light_deg * kPi / 180;
+  const cv::Point2d away(-std::cos(l) * kShadowMm * ppm, std::sin(l) * kShadowMm * ppm);
+  cv::Mat shadow(image.size(), CV_32F, cv::Scalar(0));
+  for (const auto& p : placed) {
+    cv::Mat m = p.affine.clone();
+    m.at<double>(0, 2) += away.x;
+    m.at<double>(1, 2) += away.y;
+    cv::Mat s;
+    cv::warpAffine(p.drawn.mask, s, m, image.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+    shadow = cv::max(shadow, s);
+  }
+  cv::GaussianBlur(shadow, shadow, cv::Size(0, 0), 0.8 * ppm);
+  cv::Mat keep = 1.0 - kShadowDepth * shadow, keep3;
+  cv::Mat ch[] = {keep, keep, keep};
+  cv::merge(ch, 3, keep3);
+  image = image.mul(keep3);
+}
+
 // The bits as placed, drawn over the belt: shadows, then the bits, the smear of the travel, noise.
 // A bit partly outside the image is drawn as far as it shows; one wholly outside has no truth.
 void drawPlacements(cv::Mat& image, const std::vector<BitPlacement>& placements, cv::RNG& rng, const ConveyorCameraOptions& o,
                     ConveyorImage* out) {
   const double ppm = o.px_per_mm;
-  struct Placed {
-    Drawn drawn;
-    cv::Mat affine;
-    BitTruth truth;
-  };
-  std::vector<Placed> placed;
+  std::vector<DrawnBit> placed;
   for (size_t k = 0; k < placements.size(); ++k) {
     const auto& p = placements[k];
     const BitType& b = kBits[static_cast<size_t>(p.class_id)];
@@ -229,25 +251,7 @@ void drawPlacements(cv::Mat& image, const std::vector<BitPlacement>& placements,
                                static_cast<float>(-heading));
     placed.push_back({std::move(d), m, t});
   }
-  // Shadows first, all of them, then the bits over them.
-  const double l = o.light_deg * kPi / 180;
-  const cv::Point2d away(-std::cos(l) * kShadowMm * ppm, std::sin(l) * kShadowMm * ppm);
-  cv::Mat shadow(image.size(), CV_32F, cv::Scalar(0));
-  for (const auto& p : placed) {
-    cv::Mat m = p.affine.clone();
-    m.at<double>(0, 2) += away.x;
-    m.at<double>(1, 2) += away.y;
-    cv::Mat s;
-    cv::warpAffine(p.drawn.mask, s, m, image.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
-    shadow = cv::max(shadow, s);
-  }
-  cv::GaussianBlur(shadow, shadow, cv::Size(0, 0), 0.8 * ppm);
-  {
-    cv::Mat keep = 1.0 - kShadowDepth * shadow, keep3;
-    cv::Mat ch[] = {keep, keep, keep};
-    cv::merge(ch, 3, keep3);
-    image = image.mul(keep3);
-  }
+  castShadows(image, placed, o);  // all of them, then the bits over them
   // The belt moves while the shutter is open.
   const int blur_px = static_cast<int>(std::lround(o.belt_speed_mm_s * o.exposure_ms / 1000.0 * ppm));
   const cv::Mat blur = blur_px > 1 ? cv::Mat(cv::Mat::ones(1, blur_px, CV_32F) / static_cast<float>(blur_px)) : cv::Mat();
