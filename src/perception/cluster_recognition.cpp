@@ -68,7 +68,8 @@ class ClusterRecognizer {
   void prepareRegistration();
   RegistrationResult registerOne(const Cloud& c) const;
   void registerOrSplit(Cloud::Ptr c, int depth, std::vector<Registered>& out) const;
-  bool splitBlocks(const Cloud::Ptr& c, int depth, std::vector<Registered>& out) const;
+  bool splitSideBySide(const Cloud::Ptr& c, int depth, double area_mm2, int min_parts, std::vector<Registered>& out) const;
+  bool lyingOnTheFloor(const Cloud& c) const;
   void reassignAndRefine(const Cloud& cluster, std::vector<Registered>& parts) const;
   size_t recognize(const std::vector<Cloud::Ptr>& round_clusters);
   void explainAway(const std::vector<Cloud::Ptr>& clusters, size_t found);
@@ -83,6 +84,9 @@ class ClusterRecognizer {
   RegistrationOptions ro_, retry_;
   size_t min_half_ = 0;
   double block_face_mm2_ = 0;  // a block (a part with flat faces and no axis) is counted by its largest face's area
+  // A rotational part lying on the floor is counted by its outline seen across its axis, and lies
+  // no higher than its widest diameter.
+  double lying_area_mm2_ = 0, lying_height_mm_ = 0;
   SurfaceLabels surfaces_;
   Eigen::Vector3f up_ = Eigen::Vector3f::UnitZ();
   std::vector<Cloud::Ptr> object_clusters_;  // per found part: the cluster it was registered on
@@ -144,6 +148,12 @@ void ClusterRecognizer::prepareRegistration() {
   min_half_ = static_cast<size_t>(3 * po_.min_cluster_points);
   if (model_.symmetry == Symmetry::kNone && options_.split_blocks)
     for (const auto& f : model_.faces) block_face_mm2_ = std::max(block_face_mm2_, f.area_mm2);
+  if (model_.symmetry == Symmetry::kRotationalZ && options_.split_lying && model_.points) {
+    for (const auto& q : model_.points->points)
+      lying_height_mm_ = std::max(lying_height_mm_, 2.0 * std::hypot(static_cast<double>(q.x), static_cast<double>(q.y)));
+    // Seen along the part's y: the outline across its axis, counted in 1 mm2 "faces".
+    lying_area_mm2_ = partsSideBySide(*model_.points, Eigen::Vector3f::UnitY(), 1.0, options_.block_count_cell_mm);
+  }
   if (block_face_mm2_ > 0 && scene_.organized && scene_.rays) {
     surfaces_ = smoothSurfaces(*scene_.frame, scene_.floor, po_.above_plane_mm, options_.surface_jump_mm);
     result_.timing_ms["surfaces"] = surfaces_.elapsed_ms;
@@ -168,7 +178,7 @@ void ClusterRecognizer::registerOrSplit(Cloud::Ptr c, int depth, std::vector<Reg
     out.push_back({c, reg, accepted});
     return;
   }
-  if (depth == 0 && splitBlocks(c, depth, out)) return;
+  if (depth == 0 && block_face_mm2_ > 0 && splitSideBySide(c, depth, block_face_mm2_, 2, out)) return;
   if (depth == 0) {
     // First at its necks, where touching parts join: a cut along its longest extent puts some of
     // each part in both halves, and a pose between them can pass (tower bobbins, 20 stacked bins:
@@ -181,6 +191,8 @@ void ClusterRecognizer::registerOrSplit(Cloud::Ptr c, int depth, std::vector<Reg
         if (p->size() >= static_cast<size_t>(po_.min_cluster_points)) registerOrSplit(p, depth + 1, out);
       return;
     }
+    // Rotational parts lying side by side in one layer: two are what the halves below part.
+    if (lying_area_mm2_ > 0 && lyingOnTheFloor(*c) && splitSideBySide(c, depth, lying_area_mm2_, 3, out)) return;
   }
   const auto halves = splitInto(*c, 2);
   const Cloud::Ptr a = halves[0], b = halves[1];
@@ -192,12 +204,25 @@ void ClusterRecognizer::registerOrSplit(Cloud::Ptr c, int depth, std::vector<Reg
   registerOrSplit(b, depth + 1, out);
 }
 
-// Blocks side by side (cubes flat on the floor a few millimetres apart) come as one cluster with
-// no necks, in as many pieces as the area they cover holds faces. False: not a cluster of blocks.
-bool ClusterRecognizer::splitBlocks(const Cloud::Ptr& c, int depth, std::vector<Registered>& out) const {
-  if (block_face_mm2_ <= 0) return false;
-  const int k = partsSideBySide(*c, up_, block_face_mm2_, options_.block_count_cell_mm);
-  if (k < 2) return false;
+// Whether the cluster lies no higher above the floor than a rotational part lying on it.
+bool ClusterRecognizer::lyingOnTheFloor(const Cloud& c) const {
+  const Eigen::Vector4d& f = scene_.floor;
+  const double norm = f.head<3>().norm(), top = lying_height_mm_ + po_.cluster_tolerance_mm;
+  return std::all_of(c.points.begin(), c.points.end(), [&](const Point& p) {
+    return (f.head<3>().dot(p.getVector3fMap().cast<double>()) + f[3]) / norm <= top;
+  });
+}
+
+// Parts side by side on the floor come as one cluster with no necks, in as many pieces as the area
+// they cover seen from above holds parts of area_mm2: blocks (cubes flat on the floor a few
+// millimetres apart) by their largest face, rotational parts lying in one layer (bobbins touching
+// along their flanks) by their outline across the axis. False: fewer than min_parts.
+bool ClusterRecognizer::splitSideBySide(const Cloud::Ptr& c, int depth, double area_mm2, int min_parts,
+                                        std::vector<Registered>& out) const {
+  const int k = partsSideBySide(*c, up_, area_mm2, options_.block_count_cell_mm);
+  log::debug("perception", "a cluster of " + std::to_string(c->size()) + " points covers " + std::to_string(k) +
+                               " parts of " + std::to_string(std::lround(area_mm2)) + " mm2 seen from above");
+  if (k < min_parts) return false;
   // First by the smooth surfaces the image shows (a block's top is one, and the gap beside it,
   // however narrow, parts it from its neighbour's), then a surface that still holds several
   // faces' area by where its points lie. The points on no surface (edges, steep sides) join the
@@ -205,7 +230,7 @@ bool ClusterRecognizer::splitBlocks(const Cloud::Ptr& c, int depth, std::vector<
   std::vector<Cloud::Ptr> pieces;
   if (surfaces_.count > 0)
     for (const auto& s : bySurface(*c, surfaces_, scene_.rays->intrinsics, static_cast<size_t>(po_.min_cluster_points))) {
-      const int ks = partsSideBySide(*s, up_, block_face_mm2_, options_.block_count_cell_mm);
+      const int ks = partsSideBySide(*s, up_, area_mm2, options_.block_count_cell_mm);
       if (ks < 2) pieces.push_back(s);
       else for (const auto& p : splitInto(*s, ks, up_)) pieces.push_back(p);
     }

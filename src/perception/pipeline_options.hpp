@@ -34,6 +34,10 @@ struct PipelineOptions {
   // block_count_cell_mm): first by the smooth surfaces of the depth image (neighbouring pixels
   // within surface_jump_mm of each other), then by k-means across the floor. Off: split in two.
   bool split_blocks = true;
+  // Likewise a rotational part's cluster with no necks and no higher than the part lying, by the
+  // part's outline seen across its axis, when it holds three or more (bobbins lying side by side
+  // on the floor, touching). Off, or two: split in two.
+  bool split_lying = true;
   double block_count_cell_mm = 4.0;
   double surface_jump_mm = 6.0;
 };

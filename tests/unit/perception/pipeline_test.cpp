@@ -662,6 +662,52 @@ TEST(Pipeline, BlocksSideBySideAreSplitOneEach) {
   EXPECT_LE(by_count.false_positives, 6);
 }
 
+// What a bin is left with as it empties: tower bobbins lying on the floor side by side, head to
+// foot, all but touching along their flanks (0.5-4 mm apart), come as one cluster with no necks. Split
+// by how many outlines of a lying tower the area it covers holds, each is found; split in two,
+// not one of them.
+TEST(Pipeline, BobbinsLyingSideBySideAreSplitOneEach) {
+  const auto c = heap();
+  constexpr int kTower = 0;
+  ASSERT_EQ(c.parts[kTower].name, "tower_bobbin");
+  const auto mesh = loadMesh(c.parts[kTower].mesh_path);
+  ASSERT_TRUE(mesh) << mesh.error().message;
+  const auto samples = sampleSurface(mesh.value(), 2.0);
+  // Lying on its flank: the axis along the bin's x (wide end first or last), tilted by the taper
+  // so that a line of the flank lies along the floor, lowered onto it.
+  const auto lying = [&](double y, bool wide_first) {
+    const double taper = std::atan2(55.0 - 32.0, 150.0);
+    Pose bin_T_part(Eigen::AngleAxisd(wide_first ? M_PI : 0.0, Eigen::Vector3d::UnitZ()) *
+                    Eigen::AngleAxisd(M_PI / 2 + taper, Eigen::Vector3d::UnitY()));
+    bin_T_part.translation() = Eigen::Vector3d(20, y, 0);
+    double lowest = 1e9;
+    for (const auto& q : samples.points) lowest = std::min(lowest, (bin_T_part * q.cast<double>()).z());
+    bin_T_part.translation().z() = 0.5 - lowest;
+    sim::SimPart p;
+    p.type = kTower;
+    p.base_T_part = c.bin.base_T_bin * bin_T_part;
+    return p;
+  };
+  sim::SimCell cell(c);
+  cell.setParts({lying(-87.5, true), lying(0, false), lying(87.5, true)});
+  PipelineOptions halves = pipelineOptionsFrom(c);
+  halves.split_lying = false;
+  auto split = Pipeline::create(pipelineOptionsFrom(c), c.parts);
+  auto in_two = Pipeline::create(halves, c.parts);
+  ASSERT_TRUE(split && in_two);
+  auto r = perceiveScene(cell, *split.value(), c, kTower, 3);
+  ASSERT_TRUE(r) << r.error().message;
+  Match m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+  EXPECT_EQ(m.found, 3) << r->reason;
+  EXPECT_EQ(m.false_positives, 0);
+  EXPECT_LE(m.max_position_mm, 3.0);
+  EXPECT_LE(m.max_axis_deg, 2.0);
+  r = perceiveScene(cell, *in_two.value(), c, kTower, 3);
+  ASSERT_TRUE(r) << r.error().message;
+  m = compare(r.value(), cell.parts(), c.camera.base_T_camera);
+  EXPECT_EQ(m.found, 0);
+}
+
 // The free-space check on a rendered bobbin: its true pose is not contradicted; slid along its
 // axis or across, the camera sees the floor where the pose puts the part.
 TEST(FreeSpace, TheTruePosePassesAndASlidOneDoesNot) {
