@@ -563,15 +563,7 @@ GraspReport SimCell::closeSuction(const Pose& base_T_tcp, double approach_mm) {
                " points of its disc on a part)";
     return r;
   }
-  r.part = best;
-  const SimPart& part = parts_[static_cast<size_t>(best)];
-  const Eigen::Vector3d com = tcp_T_base * (part.base_T_part * part_com_[static_cast<size_t>(part.type)].cast<double>());
-  if (com.head<2>().norm() > g.tolerance_mm) {
-    r.outcome = GraspOutcome::kOffCentre;
-    r.detail = "centre of mass " + std::to_string(com.head<2>().norm()) + " mm off the pad's axis";
-    return r;
-  }
-  return take(best, r);
+  return takeOnAxis(tcp_T_base, best, r, "pad");
 }
 
 // The mandrel on the pad's axis, where the pad found no surface: it reaches from the bellows'
@@ -628,12 +620,18 @@ GraspReport SimCell::closeMandrel(const Pose& tcp_T_base) {
                ", the mandrel opens to " + std::to_string(std::lround(open)) + " mm)";
     return r;
   }
+  return takeOnAxis(tcp_T_base, best, r, "mandrel");
+}
+
+// The part a pad or the mandrel holds, unless its centre of mass lies farther off the tool's axis
+// (the TCP's z) than the tolerance: then the part turns off it.
+GraspReport SimCell::takeOnAxis(const Pose& tcp_T_base, int best, GraspReport r, const char* tool) {
   r.part = best;
   const SimPart& part = parts_[static_cast<size_t>(best)];
   const Eigen::Vector3d com = tcp_T_base * (part.base_T_part * part_com_[static_cast<size_t>(part.type)].cast<double>());
-  if (com.head<2>().norm() > g.tolerance_mm) {
+  if (com.head<2>().norm() > config_.gripper.tolerance_mm) {
     r.outcome = GraspOutcome::kOffCentre;
-    r.detail = "centre of mass " + std::to_string(com.head<2>().norm()) + " mm off the mandrel's axis";
+    r.detail = "centre of mass " + std::to_string(com.head<2>().norm()) + " mm off the " + tool + "'s axis";
     return r;
   }
   return take(best, r);

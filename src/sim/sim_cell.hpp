@@ -90,6 +90,7 @@ class SimCell final : public GraspWorld, public ContactWorld {
   // the last step of each (the part held, or pinned).
   GraspReport closeSuction(const Pose& base_T_tcp, double approach_mm);
   GraspReport closeMandrel(const Pose& tcp_T_base);
+  GraspReport takeOnAxis(const Pose& tcp_T_base, int best, GraspReport r, const char* tool);
   GraspReport take(int best, GraspReport r);
   // What a scenario places: the bin, its inner length and width, and the part's mesh.
   struct DropInputs {
