@@ -223,10 +223,11 @@ bool ClusterRecognizer::splitSideBySide(const Cloud::Ptr& c, int depth, double a
   log::debug("perception", "a cluster of " + std::to_string(c->size()) + " points covers " + std::to_string(k) +
                                " parts of " + std::to_string(std::lround(area_mm2)) + " mm2 seen from above");
   if (k < min_parts) return false;
-  // First by the smooth surfaces the image shows (a block's top is one, and the gap beside it,
-  // however narrow, parts it from its neighbour's), then a surface that still holds several
-  // faces' area by where its points lie. The points on no surface (edges, steep sides) join the
-  // parts found when they are refined.
+  // Blocks first by the smooth surfaces the image shows (a block's top is one, and the gap beside
+  // it, however narrow, parts it from its neighbour's), then a surface that still holds several
+  // faces' area by where its points lie; rotational parts (their flanks curve: no surfaces are
+  // looked for) by where their points lie. The points on no surface (edges, steep sides) join
+  // the parts found when they are refined.
   std::vector<Cloud::Ptr> pieces;
   if (surfaces_.count > 0)
     for (const auto& s : bySurface(*c, surfaces_, scene_.rays->intrinsics, static_cast<size_t>(po_.min_cluster_points))) {

@@ -88,7 +88,7 @@ std::vector<Cloud::Ptr> splitInto(const Cloud& c, int k, const std::optional<Eig
 }
 
 // How many parts lie side by side in a cluster: the area it covers seen along `up` (on a grid of
-// cell_mm) over the area of the part's largest face, rounded.
+// cell_mm) over a part's area seen so, rounded.
 int partsSideBySide(const Cloud& c, const Eigen::Vector3f& up, double face_area_mm2, double cell_mm) {
   const Eigen::Vector3f u = up.unitOrthogonal(), v = up.cross(u);
   std::unordered_set<int64_t> cells;

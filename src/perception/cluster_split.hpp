@@ -27,7 +27,7 @@ SurfaceLabels smoothSurfaces(const Cloud& organized, const Eigen::Vector4d& floo
 std::vector<Cloud::Ptr> splitInto(const Cloud& c, int k, const std::optional<Eigen::Vector3f>& up = std::nullopt);
 
 // How many parts lie side by side in a cluster: the area it covers seen along `up` (on a grid of
-// cell_mm) over the area of the part's largest face, rounded.
+// cell_mm) over a part's area seen so (a block's largest face, a bobbin's outline lying), rounded.
 int partsSideBySide(const Cloud& c, const Eigen::Vector3f& up, double face_area_mm2, double cell_mm);
 
 // A cluster's points grouped by the smooth surface their pixel lies on, the surfaces of at least
