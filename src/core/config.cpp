@@ -4,19 +4,12 @@
 
 #include <algorithm>
 #include <fstream>
-#include <sstream>
 
 #include "core/config_reader.hpp"
 #include "core/ipv4_net.hpp"
 
 namespace picker {
 namespace {
-
-std::string mmText(double v) {
-  std::ostringstream o;
-  o << v << " mm";
-  return o.str();
-}
 
 using config::MapReader;
 
@@ -206,11 +199,11 @@ void readGripper(MapReader m, GripperConfig& g) {
   g.mandrel_expand_mm = m.number("mandrel_expand_mm", g.mandrel_expand_mm, 0.5, 100, "mm",
                                  "suction: how much the mandrel's diameter grows when it closes; it holds a bore up to its diameter plus this");
   if (g.mandrel_diameter_mm > 0 && g.kind != GripperKind::kSuction)
-    m.fail(YAML::Node(), "mandrel_diameter_mm", mmText(g.mandrel_diameter_mm) + " on a " + name(g.kind) + " gripper",
+    m.fail(YAML::Node(), "mandrel_diameter_mm", config::fmt(g.mandrel_diameter_mm) + " mm" + " on a " + name(g.kind) + " gripper",
            "0 (a mandrel sits on a suction pad's axis)");
   if (g.mandrel_diameter_mm >= g.pad_diameter_mm && g.mandrel_diameter_mm > 0)
-    m.fail(YAML::Node(), "mandrel_diameter_mm", mmText(g.mandrel_diameter_mm),
-           "less than pad_diameter_mm (" + mmText(g.pad_diameter_mm) + ")");
+    m.fail(YAML::Node(), "mandrel_diameter_mm", config::fmt(g.mandrel_diameter_mm) + " mm",
+           "less than pad_diameter_mm (" + config::fmt(g.pad_diameter_mm) + " mm" + ")");
   g.command_timeout_ms = m.number("command_timeout_ms", g.command_timeout_ms, 10, 60000, "ms", "open/close timeout");
   g.fault = config::readFault(m.map("fault"));
   m.finish();

@@ -10,13 +10,14 @@
 #include <sstream>
 
 namespace picker::config {
-namespace {
 
 std::string fmt(double v) {
   std::ostringstream s;
   s << v;
   return s.str();
 }
+
+namespace {
 
 std::string joinWords(const std::vector<std::string>& v, const char* sep = ", ") {
   std::string out;

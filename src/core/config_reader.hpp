@@ -93,6 +93,8 @@ class MapReader {
 };
 
 std::string describe(const YAML::Node& n);
+// A number as error texts and the docs write it: the shortest form that reads back ("30", "0.5").
+std::string fmt(double v);
 
 // The file's YAML document. The error names the file and, for bad YAML, the line and column;
 // `what` says what the file is ("the station configuration").
